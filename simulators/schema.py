@@ -1,0 +1,148 @@
+"""The one event-log contract every simulator writes (DESIGN.md, "Event-log contract").
+
+Every simulator returns a :class:`SimulationResult` whose tables follow these Arrow
+schemas, so the same SQL runs over micro, macro and SUMO output. Units are SI:
+seconds, metres, m/s, m/s^2, vehicles per metre, vehicles per second.
+
+``veh_id`` is int32 for the micro model and a string for SUMO ids; the catalog reads
+each batch with ``union_by_name`` so both can sit in one store.
+
+Columns beyond DESIGN.md, each documented here:
+- ``events.vtype``: the class of the vehicle at the event (ordinary/acc/cacc), so that
+  discharge headways can be broken down by vehicle type without the steps log (which
+  a run may choose not to write).
+- ``runs.replicate``: index of the run inside its batch (ordering number).
+- ``runs.dt_s``, ``runs.duration_s``: step length and simulated duration.
+- ``runs.count_window_start_s``, ``runs.count_window_s``: the counting window the
+  throughput query uses (crossings with start <= t < start + window).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import pyarrow as pa
+
+VTYPES = ("ordinary", "acc", "cacc")
+EVENT_KINDS = (
+    "detector",
+    "signal",
+    "platoon_join",
+    "platoon_leave",
+    "platoon_split",
+    "platoon_leader_change",
+    "depart",
+    "arrive",
+    "teleport",
+    "collision",
+)
+PLATOON_ROLES = ("standalone", "leader", "follower")
+
+_DICT_STR = pa.dictionary(pa.int8(), pa.string())
+
+
+def steps_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
+    """One row per vehicle per recorded step."""
+    return pa.schema(
+        [
+            pa.field("run_id", pa.string(), nullable=False),
+            pa.field("t", pa.float64(), nullable=False),
+            pa.field("veh_id", veh_id_type, nullable=False),
+            pa.field("vtype", _DICT_STR, nullable=False),
+            pa.field("edge", _DICT_STR),
+            pa.field("lane", _DICT_STR),
+            pa.field("x", pa.float64()),
+            pa.field("v", pa.float64()),
+            pa.field("a", pa.float64()),
+            pa.field("gap", pa.float64()),
+            pa.field("leader_id", veh_id_type),
+            pa.field("cf_mode", _DICT_STR),
+            pa.field("platoon_id", pa.int32()),
+            pa.field("platoon_role", _DICT_STR),
+        ]
+    )
+
+
+def events_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
+    """One row per thing that happened."""
+    return pa.schema(
+        [
+            pa.field("run_id", pa.string(), nullable=False),
+            pa.field("t", pa.float64(), nullable=False),
+            pa.field("kind", pa.string(), nullable=False),
+            pa.field("source", pa.string()),
+            pa.field("veh_id", veh_id_type),
+            pa.field("vtype", pa.string()),
+            pa.field("v", pa.float64()),
+            pa.field("gap", pa.float64()),
+            pa.field("detail", pa.string()),
+        ]
+    )
+
+
+LINKS_SCHEMA = pa.schema(
+    [
+        pa.field("run_id", pa.string(), nullable=False),
+        pa.field("t", pa.float64(), nullable=False),
+        pa.field("link", pa.int32(), nullable=False),
+        pa.field("x", pa.float64(), nullable=False),
+        pa.field("rho", pa.float64(), nullable=False),
+        pa.field("V", pa.float64(), nullable=False),
+        pa.field("f", pa.float64(), nullable=False),
+    ]
+)
+
+# What a simulator knows about each of its runs. The pipeline adds batch_id, sweep_id,
+# created_at and code_version when it stores the batch (RUNS_SCHEMA).
+SIM_RUNS_SCHEMA = pa.schema(
+    [
+        pa.field("run_id", pa.string(), nullable=False),
+        pa.field("simulator", pa.string(), nullable=False),
+        pa.field("scenario", pa.string()),
+        pa.field("experiment", pa.string()),
+        pa.field("model", pa.string()),
+        pa.field("a_max", pa.float64()),
+        pa.field("kind", pa.string()),
+        pa.field("share", pa.float64()),
+        pa.field("placement", pa.string()),
+        pa.field("pattern", pa.string()),
+        pa.field("seed", pa.int64()),
+        pa.field("replicate", pa.int32()),
+        pa.field("dt_s", pa.float64()),
+        pa.field("duration_s", pa.float64()),
+        pa.field("count_window_start_s", pa.float64()),
+        pa.field("count_window_s", pa.float64()),
+        pa.field("config_json", pa.string(), nullable=False),
+    ]
+)
+
+RUNS_SCHEMA = pa.schema(
+    [
+        pa.field("run_id", pa.string(), nullable=False),
+        pa.field("batch_id", pa.string(), nullable=False),
+        pa.field("sweep_id", pa.string()),
+        *[f for f in SIM_RUNS_SCHEMA if f.name != "run_id"],
+        pa.field("created_at", pa.string(), nullable=False),
+        pa.field("code_version", pa.string(), nullable=False),
+    ]
+)
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """What a simulator returns: Arrow tables in the schemas above, nothing else.
+
+    ``links`` is only produced by the macroscopic model; other simulators leave it None.
+    """
+
+    runs: pa.Table
+    steps: pa.Table
+    events: pa.Table
+    links: pa.Table | None = None
+    extra: dict[str, str] = field(default_factory=dict)
+
+    def tables(self) -> dict[str, pa.Table]:
+        out = {"runs": self.runs, "steps": self.steps, "events": self.events}
+        if self.links is not None:
+            out["links"] = self.links
+        return out
