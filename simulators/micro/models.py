@@ -1,0 +1,143 @@
+"""Acceleration functions of the paper's car-following models, vectorized over arrays.
+
+Every function takes arrays of the same shape (any shape: the engine uses
+(replicates x vehicles)) and returns the acceleration a(t) in m/s^2 that the vehicle
+would apply from the state at t. Parameters that differ per vehicle class (tau, g_min)
+are arrays too; scalars broadcast.
+
+Notation (paper Table 1): v own speed, v_l leader speed, gap g = x_l - x - l
+(front-to-tail, +inf when the leader is infinitely far), a_l the leader's acceleration.
+
+Guards, each documented where it is applied:
+- Gipps: the square root's argument is clipped at 0 (it goes negative only when the gap
+  is already below g_min, where the model is undefined); the result is the hardest
+  braking the model allows, -(v + b tau)/dt.
+- IIDM: with v = v_max the free acceleration a* is 0 and the exponent
+  delta1 * a_max / a* is infinite; (g_d/g)^inf = 0 for g_d < g, so a = a*. The same
+  limit is used whenever a* <= 0.
+- CAH: 0/0 when the leader stands still with zero acceleration (NOTES.md); wherever the
+  first branch's denominator v_l^2 - 2 g a_l is not positive the second branch is used,
+  which there reduces to the plain braking term -v^2/(2 g).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# cf_mode codes: which branch set the acceleration (names in MODE_NAMES)
+FREE, VMAX, FOLLOW, TOO_CLOSE, CAH_BLEND, STAND = 0, 1, 2, 3, 4, 5
+MODE_NAMES = ("free", "vmax", "follow", "too_close", "cah", "stand")
+
+
+def gipps(
+    v: np.ndarray,
+    v_l: np.ndarray,
+    gap: np.ndarray,
+    *,
+    a_max: float,
+    v_max: float,
+    b: float,
+    tau: np.ndarray | float,
+    g_min: np.ndarray | float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Paper eq. (gipps): min of a_max, the speed-limit term and the safe-speed term."""
+    bt = b * tau
+    with np.errstate(invalid="ignore", over="ignore"):
+        radicand = np.maximum(bt * bt + v_l * v_l + 2.0 * b * (gap - g_min), 0.0)
+        safe = (-v - bt + np.sqrt(radicand)) / dt
+    cap = (v_max - v) / dt
+    a = np.minimum(np.minimum(a_max, cap), safe)
+    mode = np.where(a == safe, FOLLOW, np.where(a == cap, VMAX, FREE))
+    return a, mode
+
+
+def helly(
+    v: np.ndarray,
+    v_l: np.ndarray,
+    gap: np.ndarray,
+    *,
+    a_max: float,
+    v_max: float,
+    alpha1: float,
+    alpha2: float,
+    tau: np.ndarray | float,
+    g_min: np.ndarray | float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Paper eq. (helly): min of a_max, the speed-limit term and the linear term."""
+    with np.errstate(invalid="ignore"):
+        linear = alpha1 * (v_l - v) + alpha2 * (gap - g_min - v * tau)
+    cap = (v_max - v) / dt
+    a = np.minimum(np.minimum(a_max, cap), linear)
+    mode = np.where(a == linear, FOLLOW, np.where(a == cap, VMAX, FREE))
+    return a, mode
+
+
+def iidm(
+    v: np.ndarray,
+    v_l: np.ndarray,
+    gap: np.ndarray,
+    *,
+    a_max: float,
+    v_max: float,
+    b: float,
+    tau: np.ndarray | float,
+    g_min: np.ndarray | float,
+    delta1: float,
+    delta2: float,
+    free_exponent: str = "delta1",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Paper eqs. (iidm), (iidm_afree), (iidm_desired_gap).
+
+    ``free_exponent`` selects the exponent of g_d/g when g_d/g <= 1: ``delta1`` gives
+    delta1 * a_max / a* as printed (the default), ``delta2`` the authors' later variant.
+    """
+    desired = g_min + np.maximum(0.0, v * tau + v * (v - v_l) / (2.0 * np.sqrt(a_max * b)))
+    z = desired / gap  # 0 when the gap is infinite
+    a_free = a_max * (1.0 - (v / v_max) ** delta2)
+    too_close = z > 1.0
+    exponent_base = delta1 if free_exponent == "delta1" else delta2
+    positive = a_free > 0.0
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        exponent = np.where(positive, exponent_base * a_max / np.where(positive, a_free, 1.0), 1.0)
+        follow = np.where(positive, a_free * (1.0 - z**exponent), a_free)
+        close = a_max * (1.0 - z**delta1)
+    a = np.where(too_close, close, follow)
+    mode = np.where(too_close, TOO_CLOSE, np.where(np.isinf(gap), FREE, FOLLOW))
+    return a, mode
+
+
+def cah(
+    v: np.ndarray,
+    v_l: np.ndarray,
+    gap: np.ndarray,
+    a_l: np.ndarray,
+    *,
+    a_max: float,
+) -> np.ndarray:
+    """Constant-acceleration heuristic, paper eq. (a_cah), with the 0/0 guard above."""
+    a_lead = np.minimum(a_l, a_max)
+    denom = v_l * v_l - 2.0 * gap * a_lead
+    first = (v_l * (v - v_l) <= -2.0 * gap * a_lead) & (denom > 0.0)
+    closing = np.maximum(v - v_l, 0.0)  # (v - v_l)^2 Theta(v - v_l) = max(v - v_l, 0)^2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        branch1 = v * v * a_lead / np.where(first, denom, 1.0)
+        branch2 = a_lead - closing * closing / (2.0 * gap)
+    return np.where(first, branch1, branch2)
+
+
+def cacc_blend(
+    a_iidm: np.ndarray, a_cah: np.ndarray, *, b: float, coolness: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Paper eq. (cacc_model), generalized by the coolness c of Treiber & Kesting.
+
+    With c = 1 (the paper) this is exactly the printed formula; c < 1 gives
+    (1 - c) a_IIDM + c (a_CAH + b tanh((a_IIDM - a_CAH) / b)) in the second branch.
+    """
+    blended = (1.0 - coolness) * a_iidm + coolness * (
+        a_cah + b * np.tanh((a_iidm - a_cah) / b)
+    )
+    use_iidm = a_cah <= a_iidm
+    a = np.where(use_iidm, a_iidm, blended)
+    return a, np.where(use_iidm, -1, CAH_BLEND)
