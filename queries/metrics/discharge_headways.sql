@@ -1,0 +1,191 @@
+-- discharge_headways: headway of every queued vehicle crossing a stop-bar detector after green
+-- inputs: events (kind 'detector'; kind 'signal' for SUMO), runs (counting window)
+-- grain: one row per (run_id, detector, cycle, position): one vehicle of one cycle's discharging queue
+-- units: seconds, metres, m/s; position 1 is the first vehicle to cross after the start of green
+-- outputs: run_id, config_id, detector, cycle (1-based), green_start_s (s), cycle_end_s (s),
+--   position (1-based), veh_id (text), vtype, leader_vtype (type of the vehicle crossing just
+--   before, 'none' for position 1), t_s (s), time_since_green_s (s), headway_s (s),
+--   v_m_per_s (m/s), gap_m (m)
+-- conventions (docs/analytics.md):
+--   green onsets: 'signal' events whose source is the detector id, detail a green state ('G', 'g',
+--     'green'); a run with no signal events at all (micro) has one green at count_window_start_s.
+--   a cycle runs from its green onset to the first red after it, the next green or the end of
+--     the counting window (crossings with start <= t < end), whichever comes first.
+--   headway_s of position 1 is measured from the start of green; of position n > 1 from the
+--     crossing of position n - 1 of the same cycle.
+--   the queue's discharge ends at the first headway longer than discharge_max_headway_s.
+-- tunables: discharge_max_headway_s (10)
+with
+params as (
+    select cast(coalesce(getvariable('discharge_max_headway_s'), 10) as double) as max_headway_s
+),
+
+run_windows as (
+    select
+        run_id,
+        regexp_replace(run_id, '-r[0-9]+$', '') as config_id,
+        cast(coalesce(count_window_start_s, 0) as double) as window_start_s,
+        cast(
+            coalesce(count_window_start_s, 0) + coalesce(count_window_s, 'infinity'::double)
+            as double
+        ) as window_end_s
+    from runs
+),
+
+crossings as (
+    select run_id, source as detector, t, cast(veh_id as varchar) as veh_id, vtype, v, gap
+    from events
+    where kind = 'detector'
+),
+
+signal_states as (
+    select
+        run_id,
+        source as detector,
+        t,
+        case
+            when left(detail, 1) in ('G', 'g') then 'green'
+            when left(detail, 1) in ('Y', 'y') then 'yellow'
+            else 'red'
+        end as state
+    from events
+    where kind = 'signal'
+),
+
+signal_changes as (
+    select
+        *,
+        lag(state) over (partition by run_id, detector order by t) as previous_state
+    from signal_states
+),
+
+signalled_onsets as (
+    select run_id, detector, t as green_start_s
+    from signal_changes
+    where state = 'green' and previous_state is distinct from 'green'
+),
+
+red_onsets as (
+    select run_id, detector, t as red_start_s
+    from signal_changes
+    where state = 'red' and previous_state is distinct from 'red'
+),
+
+unsignalled_onsets as (
+    select distinct c.run_id, c.detector, w.window_start_s as green_start_s
+    from crossings as c
+    inner join run_windows as w on c.run_id = w.run_id
+    where c.run_id not in (select distinct run_id from events where kind = 'signal')
+),
+
+onsets as (
+    select
+        o.run_id,
+        o.detector,
+        o.green_start_s,
+        lead(o.green_start_s) over (
+            partition by o.run_id, o.detector order by o.green_start_s
+        ) as next_green_s
+    from (
+        select * from signalled_onsets
+        union all
+        select * from unsignalled_onsets
+    ) as o
+),
+
+cycles as (
+    select
+        o.run_id,
+        w.config_id,
+        o.detector,
+        o.green_start_s,
+        least(
+            coalesce(o.next_green_s, 'infinity'::double),
+            coalesce(min(r.red_start_s), 'infinity'::double),
+            w.window_end_s
+        ) as cycle_end_s
+    from onsets as o
+    inner join run_windows as w on o.run_id = w.run_id
+    left join red_onsets as r
+        on o.run_id = r.run_id and o.detector = r.detector and r.red_start_s > o.green_start_s
+    where o.green_start_s >= w.window_start_s and o.green_start_s < w.window_end_s
+    group by o.run_id, w.config_id, o.detector, o.green_start_s, o.next_green_s, w.window_end_s
+),
+
+numbered_cycles as (
+    select
+        *,
+        row_number() over (partition by run_id, detector order by green_start_s) as cycle
+    from cycles
+),
+
+cycle_crossings as (
+    select
+        c.run_id,
+        c.config_id,
+        c.detector,
+        c.cycle,
+        c.green_start_s,
+        c.cycle_end_s,
+        x.veh_id,
+        x.vtype,
+        x.t,
+        x.v,
+        x.gap,
+        row_number() over (
+            partition by c.run_id, c.detector, c.cycle order by x.t, x.veh_id
+        ) as position
+    from numbered_cycles as c
+    inner join crossings as x
+        on
+            c.run_id = x.run_id
+            and c.detector = x.detector
+            and x.t >= c.green_start_s
+            and x.t < c.cycle_end_s
+),
+
+with_headways as (
+    select
+        *,
+        t - coalesce(
+            lag(t) over (partition by run_id, detector, cycle order by position), green_start_s
+        ) as headway_s,
+        lag(vtype) over (partition by run_id, detector, cycle order by position) as leader_vtype
+    from cycle_crossings
+),
+
+discharging as (
+    select
+        h.*,
+        sum(case when h.headway_s > p.max_headway_s then 1 else 0 end) over (
+            partition by h.run_id, h.detector, h.cycle
+            order by h.position
+            rows between unbounded preceding and current row
+        ) as n_long_headways
+    from with_headways as h
+    cross join params as p
+),
+
+final as (
+    select
+        run_id,
+        config_id,
+        detector,
+        cycle,
+        green_start_s,
+        cycle_end_s,
+        position,
+        veh_id,
+        vtype,
+        coalesce(leader_vtype, 'none') as leader_vtype,
+        t as t_s,
+        t - green_start_s as time_since_green_s,
+        headway_s,
+        v as v_m_per_s,
+        gap as gap_m
+    from discharging
+    where n_long_headways = 0
+)
+
+select * from final
+order by run_id, detector, cycle, position

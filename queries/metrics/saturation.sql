@@ -1,0 +1,265 @@
+-- saturation: saturation headway, saturation flow and start-up lost time per run and detector
+-- inputs: events (kind 'detector'; kind 'signal' for SUMO), runs (counting window, descriptors)
+-- grain: one row per (run_id, detector); SUMO cycles of one run are pooled
+-- units: seconds, vehicles per hour per lane (a detector covers one lane)
+-- outputs: run_id, config_id, simulator, scenario, experiment, model, a_max (m/s2), kind,
+--   share, placement, replicate, detector, n_cycles, n_vehicles, max_position,
+--   n_saturated_headways, saturation_headway_s (s), saturation_flow_veh_per_h (veh/h/lane),
+--   start_up_lost_time_s (s), mean_first_headways_s (s, list of the mean headway at
+--   positions 1..lost_time_positions)
+-- conventions (docs/analytics.md): the queue positions and headways of discharge_headways.sql
+--   (position 1 measured from the start of green). As in the HCM, the saturation headway is the
+--   mean headway of positions >= saturation_from_position (5) over every cycle of the run, the
+--   saturation flow is 3600 / saturation headway, and the start-up lost time is
+--   sum over positions 1..lost_time_positions (4) of (mean headway at that position - saturation
+--   headway); null when a position is missing. The mean over cycles is taken per position first.
+-- tunables: discharge_max_headway_s (10), saturation_from_position (5), lost_time_positions (4)
+with
+params as (
+    select cast(coalesce(getvariable('discharge_max_headway_s'), 10) as double) as max_headway_s
+),
+
+run_windows as (
+    select
+        run_id,
+        regexp_replace(run_id, '-r[0-9]+$', '') as config_id,
+        cast(coalesce(count_window_start_s, 0) as double) as window_start_s,
+        cast(
+            coalesce(count_window_start_s, 0) + coalesce(count_window_s, 'infinity'::double)
+            as double
+        ) as window_end_s
+    from runs
+),
+
+crossings as (
+    select run_id, source as detector, t, cast(veh_id as varchar) as veh_id, vtype, v, gap
+    from events
+    where kind = 'detector'
+),
+
+signal_states as (
+    select
+        run_id,
+        source as detector,
+        t,
+        case
+            when left(detail, 1) in ('G', 'g') then 'green'
+            when left(detail, 1) in ('Y', 'y') then 'yellow'
+            else 'red'
+        end as state
+    from events
+    where kind = 'signal'
+),
+
+signal_changes as (
+    select
+        *,
+        lag(state) over (partition by run_id, detector order by t) as previous_state
+    from signal_states
+),
+
+signalled_onsets as (
+    select run_id, detector, t as green_start_s
+    from signal_changes
+    where state = 'green' and previous_state is distinct from 'green'
+),
+
+red_onsets as (
+    select run_id, detector, t as red_start_s
+    from signal_changes
+    where state = 'red' and previous_state is distinct from 'red'
+),
+
+unsignalled_onsets as (
+    select distinct c.run_id, c.detector, w.window_start_s as green_start_s
+    from crossings as c
+    inner join run_windows as w on c.run_id = w.run_id
+    where c.run_id not in (select distinct run_id from events where kind = 'signal')
+),
+
+onsets as (
+    select
+        o.run_id,
+        o.detector,
+        o.green_start_s,
+        lead(o.green_start_s) over (
+            partition by o.run_id, o.detector order by o.green_start_s
+        ) as next_green_s
+    from (
+        select * from signalled_onsets
+        union all
+        select * from unsignalled_onsets
+    ) as o
+),
+
+cycles as (
+    select
+        o.run_id,
+        w.config_id,
+        o.detector,
+        o.green_start_s,
+        least(
+            coalesce(o.next_green_s, 'infinity'::double),
+            coalesce(min(r.red_start_s), 'infinity'::double),
+            w.window_end_s
+        ) as cycle_end_s
+    from onsets as o
+    inner join run_windows as w on o.run_id = w.run_id
+    left join red_onsets as r
+        on o.run_id = r.run_id and o.detector = r.detector and r.red_start_s > o.green_start_s
+    where o.green_start_s >= w.window_start_s and o.green_start_s < w.window_end_s
+    group by o.run_id, w.config_id, o.detector, o.green_start_s, o.next_green_s, w.window_end_s
+),
+
+numbered_cycles as (
+    select
+        *,
+        row_number() over (partition by run_id, detector order by green_start_s) as cycle
+    from cycles
+),
+
+cycle_crossings as (
+    select
+        c.run_id,
+        c.config_id,
+        c.detector,
+        c.cycle,
+        c.green_start_s,
+        c.cycle_end_s,
+        x.veh_id,
+        x.vtype,
+        x.t,
+        x.v,
+        x.gap,
+        row_number() over (
+            partition by c.run_id, c.detector, c.cycle order by x.t, x.veh_id
+        ) as position
+    from numbered_cycles as c
+    inner join crossings as x
+        on
+            c.run_id = x.run_id
+            and c.detector = x.detector
+            and x.t >= c.green_start_s
+            and x.t < c.cycle_end_s
+),
+
+with_headways as (
+    select
+        *,
+        t - coalesce(
+            lag(t) over (partition by run_id, detector, cycle order by position), green_start_s
+        ) as headway_s,
+        lag(vtype) over (partition by run_id, detector, cycle order by position) as leader_vtype
+    from cycle_crossings
+),
+
+discharging as (
+    select
+        h.*,
+        sum(case when h.headway_s > p.max_headway_s then 1 else 0 end) over (
+            partition by h.run_id, h.detector, h.cycle
+            order by h.position
+            rows between unbounded preceding and current row
+        ) as n_long_headways
+    from with_headways as h
+    cross join params as p
+),
+
+headways as (
+    select
+        run_id,
+        config_id,
+        detector,
+        cycle,
+        green_start_s,
+        position,
+        veh_id,
+        vtype,
+        coalesce(leader_vtype, 'none') as leader_vtype,
+        t - green_start_s as time_since_green_s,
+        headway_s
+    from discharging
+    where n_long_headways = 0
+),
+
+metric_params as (
+    select
+        cast(coalesce(getvariable('saturation_from_position'), 5) as bigint)
+            as saturation_from_position,
+        cast(coalesce(getvariable('lost_time_positions'), 4) as bigint) as lost_time_positions
+),
+
+per_position as (
+    select run_id, detector, position, avg(headway_s) as mean_headway_s
+    from headways
+    group by run_id, detector, position
+),
+
+saturated as (
+    select h.run_id, h.detector, count(*) as n_saturated_headways,
+        avg(h.headway_s) as saturation_headway_s
+    from headways as h
+    cross join metric_params as p
+    where h.position >= p.saturation_from_position
+    group by h.run_id, h.detector
+),
+
+start_up as (
+    select
+        pp.run_id,
+        pp.detector,
+        count(*) as n_start_up_positions,
+        sum(pp.mean_headway_s) as start_up_headways_s,
+        list(pp.mean_headway_s order by pp.position) as mean_first_headways_s
+    from per_position as pp
+    cross join metric_params as p
+    where pp.position <= p.lost_time_positions
+    group by pp.run_id, pp.detector
+),
+
+totals as (
+    select
+        run_id,
+        any_value(config_id) as config_id,
+        detector,
+        count(distinct cycle) as n_cycles,
+        count(*) as n_vehicles,
+        max(position) as max_position
+    from headways
+    group by run_id, detector
+),
+
+final as (
+    select
+        t.run_id,
+        t.config_id,
+        r.simulator,
+        r.scenario,
+        r.experiment,
+        r.model,
+        r.a_max,
+        r.kind,
+        r.share,
+        r.placement,
+        r.replicate,
+        t.detector,
+        t.n_cycles,
+        t.n_vehicles,
+        t.max_position,
+        coalesce(s.n_saturated_headways, 0) as n_saturated_headways,
+        s.saturation_headway_s,
+        3600.0 / s.saturation_headway_s as saturation_flow_veh_per_h,
+        case
+            when u.n_start_up_positions = p.lost_time_positions
+                then u.start_up_headways_s - p.lost_time_positions * s.saturation_headway_s
+        end as start_up_lost_time_s,
+        u.mean_first_headways_s
+    from totals as t
+    cross join metric_params as p
+    inner join runs as r on t.run_id = r.run_id
+    left join saturated as s on t.run_id = s.run_id and t.detector = s.detector
+    left join start_up as u on t.run_id = u.run_id and t.detector = u.detector
+)
+
+select * from final
+order by run_id, detector

@@ -1,0 +1,57 @@
+-- throughput: vehicles crossing each detector within the run's counting window.
+-- inputs: runs (count_window_start_s, count_window_s; duration_s when no window is set),
+--   events (kind = 'detector')
+-- grain: one row per (run_id, detector)
+-- units: vehicles (count), veh_per_min (veh/min), times in s from the start of green
+-- outputs: run_id, detector, window_start_s (s), window_s (s), vehicles (veh),
+--   veh_per_min (veh/min), last_in_window_s (s, last counted crossing),
+--   first_after_window_s (s, first crossing not counted; null if none was simulated)
+-- notes: a crossing counts when window_start_s <= t < window_start_s + window_s (strictly
+--   before the end: the paper's "vehicles per minute" from green, NOTES.md).
+with crossings as (
+    select run_id, source as detector, t
+    from events
+    where kind = 'detector'
+),
+
+windows as (
+    select
+        run_id,
+        coalesce(count_window_start_s, 0.0) as window_start_s,
+        coalesce(count_window_s, duration_s) as window_s
+    from runs
+),
+
+counted as (
+    select
+        c.run_id,
+        c.detector,
+        w.window_start_s,
+        w.window_s,
+        count(*) filter (
+            where c.t >= w.window_start_s and c.t < w.window_start_s + w.window_s
+        ) as vehicles,
+        max(c.t) filter (
+            where c.t >= w.window_start_s and c.t < w.window_start_s + w.window_s
+        ) as last_in_window_s,
+        min(c.t) filter (where c.t >= w.window_start_s + w.window_s) as first_after_window_s
+    from crossings as c
+    inner join windows as w using (run_id)
+    group by c.run_id, c.detector, w.window_start_s, w.window_s
+),
+
+final as (
+    select
+        run_id,
+        detector,
+        window_start_s,
+        window_s,
+        vehicles,
+        vehicles * 60.0 / window_s as veh_per_min,
+        last_in_window_s,
+        first_after_window_s
+    from counted
+)
+
+select * from final
+order by run_id, detector

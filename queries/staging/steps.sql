@@ -1,0 +1,28 @@
+-- stg_steps: one row per vehicle per recorded step, every simulator.
+-- inputs: {source} (steps.parquet of every complete batch)
+-- grain: (run_id, veh_id, t)
+-- units: t s, x m, v m/s, a m/s^2, gap m
+-- outputs: run_id, t, veh_id (varchar when SUMO and micro batches are mixed), vtype, edge, lane,
+--   x, v, a, gap, leader_id, cf_mode, platoon_id, platoon_role
+with source as (
+    select * from {source}
+),
+renamed as (
+    select
+        cast(run_id as varchar) as run_id,
+        cast(t as double) as t,
+        veh_id,
+        cast(vtype as varchar) as vtype,
+        cast(edge as varchar) as edge,
+        cast(lane as varchar) as lane,
+        cast(x as double) as x,
+        cast(v as double) as v,
+        cast(a as double) as a,
+        cast(gap as double) as gap,
+        leader_id,
+        cast(cf_mode as varchar) as cf_mode,
+        cast(platoon_id as integer) as platoon_id,
+        cast(platoon_role as varchar) as platoon_role
+    from source
+)
+select * from renamed
