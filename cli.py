@@ -1,0 +1,260 @@
+"""acclab command line: thin wrappers that parse flags, call one pipeline function, print.
+
+Every user error (bad value, unknown model, malformed SQL, missing run) is one line on
+stderr and exit code 2, with nothing written.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+from rich.console import Console
+
+from pipeline import commands
+from pipeline.errors import AcclabError, one_line
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+app = typer.Typer(
+    name="acclab",
+    help="How much do ACC, CACC and platooning raise the throughput of signalized "
+    "intersections? Run experiments, then query what happened with SQL.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+run_app = typer.Typer(help="Run one simulation batch and store it.", no_args_is_help=True)
+reproduce_app = typer.Typer(help="Reproduce the paper's tables.", no_args_is_help=True)
+analyze_app = typer.Typer(help="Metric tables over stored runs (SQL in queries/metrics).")
+app.add_typer(run_app, name="run")
+app.add_typer(reproduce_app, name="reproduce")
+app.add_typer(analyze_app, name="analyze")
+
+out = Console(soft_wrap=False, width=200)
+err = Console(stderr=True)
+
+
+@dataclass
+class State:
+    data_dir: Path = Path("data")
+
+
+def guarded(fn: F) -> F:
+    """Turn AcclabError (and stray validation errors) into one stderr line and exit 2."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except AcclabError as exc:
+            err.print(f"error: {exc}", markup=False, highlight=False)
+            raise typer.Exit(2) from None
+        except ValueError as exc:
+            err.print(f"error: {one_line(exc)}", markup=False, highlight=False)
+            raise typer.Exit(2) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def data_dir(ctx: typer.Context) -> Path:
+    return ctx.find_root().obj.data_dir if ctx.find_root().obj else Path("data")
+
+
+DataDirOpt = Annotated[
+    Path,
+    typer.Option(
+        "--data-dir",
+        envvar="ACCLAB_DATA",
+        help="Where the store lives (runs are written to DATA_DIR/store).",
+    ),
+]
+FormatOpt = Annotated[str, typer.Option("--format", "-f", help="table, csv or json.")]
+WhereOpt = Annotated[
+    str | None,
+    typer.Option("--where", help="SQL predicate on the runs view, e.g. \"model = 'iidm'\"."),
+]
+RunIdsOpt = Annotated[
+    list[str] | None, typer.Option("--run", help="Restrict to these run ids (repeatable).")
+]
+
+
+@app.callback()
+def main_options(ctx: typer.Context, data_dir_opt: DataDirOpt = Path("data")) -> None:
+    """acclab: ACC/CACC throughput lab."""
+    ctx.obj = State(data_dir=data_dir_opt)
+
+
+# ---------------------------------------------------------------- run
+
+
+@run_app.command("micro")
+@guarded
+def run_micro(
+    ctx: typer.Context,
+    model: Annotated[str | None, typer.Option(help="gipps, iidm or helly.")] = None,
+    experiment: Annotated[str | None, typer.Option(help="free_road or red_light.")] = None,
+    a_max: Annotated[float | None, typer.Option(help="Maximal acceleration, m/s^2.")] = None,
+    b: Annotated[float | None, typer.Option(help="Desired deceleration, m/s^2.")] = None,
+    v_max: Annotated[float | None, typer.Option(help="Maximal speed, m/s.")] = None,
+    length: Annotated[float | None, typer.Option(help="Vehicle length, m.")] = None,
+    dt: Annotated[float | None, typer.Option(help="Time step, s.")] = None,
+    delta1: Annotated[float | None, typer.Option(help="IIDM gap exponent.")] = None,
+    delta2: Annotated[float | None, typer.Option(help="IIDM free-acceleration exponent.")] = None,
+    alpha1: Annotated[float | None, typer.Option(help="Helly speed gain, 1/s.")] = None,
+    alpha2: Annotated[float | None, typer.Option(help="Helly gap gain, 1/s^2.")] = None,
+    tau_ordinary: Annotated[float | None, typer.Option(help="Ordinary tau, s.")] = None,
+    g_min_ordinary: Annotated[float | None, typer.Option(help="Ordinary g_min, m.")] = None,
+    tau_acc: Annotated[float | None, typer.Option(help="ACC tau, s.")] = None,
+    g_min_acc: Annotated[float | None, typer.Option(help="ACC g_min, m.")] = None,
+    tau_cacc: Annotated[float | None, typer.Option(help="CACC tau, s.")] = None,
+    g_min_cacc: Annotated[float | None, typer.Option(help="CACC g_min, m.")] = None,
+    vehicles: Annotated[int | None, typer.Option(help="Vehicles in the queue.")] = None,
+    duration: Annotated[float | None, typer.Option(help="Simulated seconds of green.")] = None,
+    signal_distance: Annotated[
+        float | None, typer.Option(help="red_light: distance to the second signal, m.")
+    ] = None,
+    detector: Annotated[
+        list[float] | None, typer.Option(help="Detector position, m (repeatable; default 0).")
+    ] = None,
+    window_start: Annotated[float | None, typer.Option(help="Counting window start, s.")] = None,
+    window: Annotated[float | None, typer.Option(help="Counting window length, s.")] = None,
+    initial_speed: Annotated[
+        float | None, typer.Option(help="Initial speed, m/s (equilibrium gaps).")
+    ] = None,
+    kind: Annotated[str | None, typer.Option(help="Equipped kind: acc or cacc.")] = None,
+    share: Annotated[float | None, typer.Option(help="Share of equipped vehicles, 0-1.")] = None,
+    placement: Annotated[
+        str | None,
+        typer.Option(help="pattern, random, shuffle, head, tail or interleave."),
+    ] = None,
+    pattern: Annotated[
+        str | None, typer.Option(help="Explicit queue, head first, of O/A/C (tiled).")
+    ] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed of random orderings.")] = None,
+    replicates: Annotated[int | None, typer.Option(help="Orderings in the batch.")] = None,
+    iidm_free_exponent: Annotated[
+        str | None, typer.Option(help="delta1 (as printed) or delta2 (authors' later code).")
+    ] = None,
+    head_leader_gap: Annotated[
+        float | None, typer.Option(help="Free road: virtual leader this far ahead, m.")
+    ] = None,
+    creep: Annotated[
+        bool | None, typer.Option("--creep/--no-creep", help="Allow standing-behind-standing.")
+    ] = None,
+    cah: Annotated[bool | None, typer.Option("--cah/--no-cah", help="CACC CAH blend.")] = None,
+    cacc_coolness: Annotated[float | None, typer.Option(help="CACC coolness c, 0-1.")] = None,
+    steps: Annotated[
+        str | None, typer.Option(help="Steps log: all, none or every=N.")
+    ] = None,
+    config: Annotated[Path | None, typer.Option(help="TOML file of config values.")] = None,
+    fmt: FormatOpt = "table",
+) -> None:
+    """Run the car-following experiment (paper sections 2 and 4) and store it."""
+    flags = {
+        "model": model,
+        "experiment": experiment,
+        "a_max_mps2": a_max,
+        "b_mps2": b,
+        "v_max_mps": v_max,
+        "length_m": length,
+        "dt_s": dt,
+        "delta1": delta1,
+        "delta2": delta2,
+        "alpha1_per_s": alpha1,
+        "alpha2_per_s2": alpha2,
+        "n_vehicles": vehicles,
+        "duration_s": duration,
+        "signal_distance_m": signal_distance,
+        "detectors_m": tuple(detector) if detector else None,
+        "count_window_start_s": window_start,
+        "count_window_s": window,
+        "initial_speed_mps": initial_speed,
+        "kind": kind,
+        "share": share,
+        "placement": placement,
+        "pattern": pattern,
+        "seed": seed,
+        "replicates": replicates,
+        "iidm_free_exponent": iidm_free_exponent,
+        "head_leader_gap_m": head_leader_gap,
+        "no_creep": None if creep is None else not creep,
+        "cah_enabled": cah,
+        "cacc_coolness": cacc_coolness,
+    }
+    classes = {
+        "ordinary": (tau_ordinary, g_min_ordinary),
+        "acc": (tau_acc, g_min_acc),
+        "cacc": (tau_cacc, g_min_cacc),
+    }
+    summary = commands.run_micro(data_dir(ctx), flags, classes, steps, config)
+    commands.show_run_summary(summary, fmt, out)
+
+
+# ---------------------------------------------------------------- reproduce
+
+
+@reproduce_app.command("throughput")
+@guarded
+def reproduce_throughput(ctx: typer.Context, fmt: FormatOpt = "table") -> None:
+    """The paper's Table 3: 3 models x 2 experiments x a_max 0.8, 1.5, 2.5."""
+    commands.reproduce_throughput(data_dir(ctx), fmt, out, err)
+
+
+# ---------------------------------------------------------------- analyze / sql / runs
+
+
+@analyze_app.command("throughput")
+@guarded
+def analyze_throughput(
+    ctx: typer.Context, where: WhereOpt = None, run: RunIdsOpt = None, fmt: FormatOpt = "table"
+) -> None:
+    """Vehicles through each detector within the counting window, per run."""
+    commands.analyze(data_dir(ctx), "throughput", where, run, fmt, out)
+
+
+@analyze_app.command("headways")
+@guarded
+def analyze_headways(
+    ctx: typer.Context, where: WhereOpt = None, run: RunIdsOpt = None, fmt: FormatOpt = "table"
+) -> None:
+    """Headway and flow of every detector crossing."""
+    commands.analyze(data_dir(ctx), "headways", where, run, fmt, out)
+
+
+@app.command("sql")
+@guarded
+def sql(
+    ctx: typer.Context,
+    query: Annotated[str | None, typer.Argument(help="SQL over runs, steps, events, links.")] = None,
+    file: Annotated[Path | None, typer.Option("--file", help="Read the query from a file.")] = None,
+    where: WhereOpt = None,
+    fmt: FormatOpt = "table",
+) -> None:
+    """Run any SQL against the catalog views (runs, steps, events, links)."""
+    commands.sql(data_dir(ctx), query, file, where, fmt, out)
+
+
+@app.command("runs")
+@guarded
+def runs(
+    ctx: typer.Context,
+    where: WhereOpt = None,
+    limit: Annotated[int, typer.Option(help="Most rows to show.")] = 50,
+    fmt: FormatOpt = "table",
+) -> None:
+    """List the runs in the catalog."""
+    commands.list_runs(data_dir(ctx), where, limit, fmt, out)
+
+
+def main() -> None:
+    sys.exit(app())
+
+
+if __name__ == "__main__":
+    main()
