@@ -54,10 +54,10 @@ def test_throughput_counts_crossings_in_the_window(con) -> None:
     helly = by[("helly", "free_road", "supply_limited")]
     assert helly["window_s"] == 30.0
     # the same count as the plain micro-style query over the window
-    plain = con.execute(
+    plain = con.sql(
         "select count(*) from events e join runs r using (run_id) where r.model = 'helly' "
         "and e.kind = 'detector' and e.source = 'x0' and e.t < 30"
-    ).fetchone()[0]
+    ).fetchall()[0][0]
     assert helly["vehicles"] == plain
     assert helly["last_t_s"] < 30.0
     order = [(r["experiment"], r["model"], r["flux"]) for r in rows]
@@ -71,12 +71,12 @@ def test_throughput_counts_crossings_in_the_window(con) -> None:
 
 def test_contours_rows_units_and_window(con) -> None:
     table = con.sql(_sql("macro_contours")).to_arrow_table()
-    links = con.execute("select count(*) from links").fetchone()[0]
+    links = con.sql("select count(*) from links").fetchall()[0][0]
     assert table.num_rows == links
     d = table.slice(0, 240).to_pydict()
     assert d["x_m"][49] == 0.0 and d["x_mid_m"][49] == 2.5
     assert d["density_vpkm"][0] == pytest.approx(1000 / 9)
-    late = con.execute(
+    late = con.sql(
         "select flow_vph, f * 3600 as ref from (" + _sql("macro_contours") + ") c "
         "join links l on l.run_id = c.run_id and l.t = c.t and l.link = c.link"
     ).fetchnumpy()
