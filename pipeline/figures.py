@@ -1,0 +1,681 @@
+"""PNG figures of the paper's plots, from the catalog only (``acclab plot NAME --out DIR``).
+
+Every figure function takes a DuckDB connection with the catalog views (``runs``,
+``steps``, ``events``, ``links``) and an output directory, writes one PNG and returns its
+path. A figure that shows a metric reads it through the metric's SQL file in
+``queries/metrics`` (throughput, headways, equilibrium_curve, queue_lengths, travel_times);
+raw data (trajectories, macro fields, the acceleration at a crossing) comes from small
+SELECTs over the views. A figure whose runs are missing raises :class:`FigureDataError`
+with a one-line message naming the runs it needs.
+
+Choices (docs/figures.md has the list of figures):
+- The paper's default case is a_max = 1.5 m/s² and no equipped vehicle (share 0); when
+  several stored runs match a panel, the first by run_id is drawn.
+- "First ten vehicles" are veh_id 0-9 (0 is the head of the queue).
+- The acceleration at a detector crossing is the vehicle's acceleration at the last
+  recorded step at or before the crossing time (an ASOF join on ``steps``).
+- Throughput against share is the median over the stored orderings of each
+  (experiment, model, kind, share), computed in SQL over ``throughput.sql``; share 0 is
+  drawn in both the ACC and the CACC panels (it has no equipped vehicle).
+- Macro speed contours leave links with zero density blank (their speed is no traffic's).
+- Every figure is drawn at a fixed size (``FIG_SIZE_IN`` at ``DPI``) so its pixel size is
+  known: 1500 x 1000 px.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import duckdb
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+from matplotlib.figure import Figure
+
+from pipeline.errors import AcclabError
+from pipeline.queries import metric_names, metric_sql, run_sql
+
+FIG_SIZE_IN = (15.0, 10.0)
+DPI = 100
+MODELS = ("gipps", "iidm", "helly")
+MODEL_COLORS = {"gipps": "tab:blue", "iidm": "tab:orange", "helly": "tab:green"}
+EXPERIMENTS = ("free_road", "red_light")
+EXPERIMENT_TITLES = {"free_road": "free road ahead", "red_light": "red light ahead"}
+A_MAX_VALUES = (0.8, 1.5, 2.5)
+DEFAULT_A_MAX = 1.5
+FIRST_VEHICLES = 10
+EQUILIBRIUM_SQL = "equilibrium_curve"
+
+
+class FigureDataError(AcclabError, ValueError):
+    """The runs a figure needs are not in the catalog (one-line message says which)."""
+
+
+def _new_figure() -> Figure:
+    return Figure(figsize=FIG_SIZE_IN, dpi=DPI)
+
+
+def _save(fig: Figure, out_dir: Path | str, name: str) -> Path:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.png"
+    fig.savefig(path, dpi=DPI, format="png")
+    return path
+
+
+def _sql(con: duckdb.DuckDBPyConnection, sql: str, params: list | None = None) -> pa.Table:
+    if params:
+        try:
+            return con.sql(sql, params=params).to_arrow_table()
+        except duckdb.Error as exc:
+            raise AcclabError(f"SQL error: {' '.join(str(exc).split())}") from None
+    return run_sql(con, sql)
+
+
+def _metric(name: str, needed_by: str) -> str:
+    """The SQL text of a metric, or a FigureDataError when the file does not exist yet."""
+    if name not in metric_names():
+        raise FigureDataError(f"{needed_by}: queries/metrics/{name}.sql is not written yet")
+    return metric_sql(name).rstrip().rstrip(";")
+
+
+def _require_columns(tbl: pa.Table, columns: tuple[str, ...], source: str) -> None:
+    missing = [c for c in columns if c not in tbl.column_names]
+    if missing:
+        raise FigureDataError(f"{source} has no column(s) {', '.join(missing)}")
+
+
+def _col(tbl: pa.Table, name: str) -> np.ndarray:
+    return np.asarray(tbl.column(name).to_pylist(), dtype=np.float64)
+
+
+def baseline_runs(
+    con: duckdb.DuckDBPyConnection, experiment: str, a_max: float = DEFAULT_A_MAX
+) -> dict[str, str]:
+    """{model: run_id} of the micro runs without equipped vehicles for one experiment."""
+    tbl = _sql(
+        con,
+        "select model, min(run_id) as run_id from runs where simulator = 'micro' "
+        "and experiment = ? and abs(a_max - ?) < 1e-9 and coalesce(share, 0) = 0 "
+        "group by model order by model",
+        [experiment, a_max],
+    )
+    return dict(zip(tbl.column("model").to_pylist(), tbl.column("run_id").to_pylist(), strict=True))
+
+
+def _need_models(found: dict[str, str], what: str, experiment: str, hint: str) -> list[str]:
+    models = [m for m in MODELS if m in found]
+    if not models:
+        raise FigureDataError(
+            f"no {experiment} micro runs ({what}) in the catalog: run `acclab reproduce {hint}` "
+            "first"
+        )
+    return models
+
+
+# --- trajectories, speeds, accelerations of the first ten vehicles -----------------------
+
+
+def trajectories(
+    con: duckdb.DuckDBPyConnection, out_dir: Path | str, experiment: str = "free_road"
+) -> Path:
+    """Paper figs. trajectories-free / -stop: x, v, a of the first ten vehicles, per model."""
+    runs = baseline_runs(con, experiment)
+    models = _need_models(runs, "a_max 1.5, no ACC/CACC", experiment, "throughput")
+    fig = _new_figure()
+    axes = fig.subplots(3, len(models), sharex=True, squeeze=False)
+    for j, model in enumerate(models):
+        tbl = _sql(
+            con,
+            "select veh_id, t, x, v, a from steps where run_id = ? and veh_id < ? "
+            "order by veh_id, t",
+            [runs[model], FIRST_VEHICLES],
+        )
+        if tbl.num_rows == 0:
+            raise FigureDataError(f"run {runs[model]} has no steps log (record_every = 0?)")
+        veh = np.asarray(tbl.column("veh_id").to_pylist())
+        t_s = _col(tbl, "t")
+        for i, (q, label) in enumerate((("x", "x (m)"), ("v", "v (m/s)"), ("a", "a (m/s²)"))):
+            values = _col(tbl, q)
+            ax = axes[i][j]
+            for vid in np.unique(veh):
+                sel = veh == vid
+                ax.plot(t_s[sel], values[sel], lw=1.0, label=f"veh {vid}")
+            if q == "x":
+                ax.axhline(0.0, color="black", lw=1.5)
+                ax.set_title(f"{model} — {EXPERIMENT_TITLES.get(experiment, experiment)}")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[-1][j].set_xlabel("t (s)")
+    axes[0][0].legend(fontsize=7, ncol=2)
+    return _save(fig, out_dir, f"trajectories_{experiment}")
+
+
+# --- point measurements at the detector ----------------------------------------------------
+
+
+def _crossings(
+    con: duckdb.DuckDBPyConnection, run_ids: list[str], detector: str = "x0"
+) -> pa.Table:
+    """headways.sql rows of the given runs, with the acceleration at the crossing (ASOF)."""
+    if not run_ids:
+        return pa.table({})
+    con.register("_fig_runs", pa.table({"run_id": run_ids}))
+    sql = f"""
+        with h as ({_metric("headways", "detector point measurements")}),
+        sel as (
+            select h.* from h join _fig_runs using (run_id) where h.detector = '{detector}'
+        ),
+        s as (
+            select run_id, veh_id, t, a from steps where run_id in (select run_id from _fig_runs)
+        ),
+        final as (
+            select sel.run_id, sel.position, sel.veh_id, sel.vtype, sel.t, sel.headway_s,
+                   sel.flow_vph, sel.v, sel.gap, sel.in_window, s.a
+            from sel asof left join s
+              on sel.run_id = s.run_id and sel.veh_id = s.veh_id and s.t <= sel.t + 1e-9
+        )
+        select * from final order by run_id, position
+    """
+    try:
+        return run_sql(con, sql)
+    finally:
+        con.unregister("_fig_runs")
+
+
+def equilibrium_curve(con: duckdb.DuckDBPyConnection) -> pa.Table:
+    """The equilibrium flow against share (queries/metrics/equilibrium_curve.sql)."""
+    return run_sql(con, _metric(EQUILIBRIUM_SQL, "equilibrium curve"))
+
+
+def equilibrium_flow_vph(
+    con: duckdb.DuckDBPyConnection, kind: str = "acc", share: float = 0.0
+) -> float:
+    """Free-road equilibrium flow (veh/h) at one share, from the equilibrium SQL."""
+    tbl = _sql(
+        con,
+        f"with e as ({_metric(EQUILIBRIUM_SQL, 'equilibrium flow')}) select veh_per_h from e "
+        "where experiment = 'free_road' and kind = ? and abs(share - ?) < 1e-9",
+        [kind, share],
+    )
+    return float(tbl.column("veh_per_h")[0].as_py())
+
+
+def _point_panels(fig: Figure) -> list:
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    for ax, label in zip(
+        axes,
+        ("flow (veh/h)", "gap to leader (m)", "speed (m/s)", "acceleration (m/s²)"),
+        strict=True,
+    ):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    for ax in axes[2:]:
+        ax.set_xlabel("crossing time t (s)")
+    return list(axes)
+
+
+def _plot_points(axes: list, tbl: pa.Table, label: str, color: str | None, marker: str) -> None:
+    t_s = _col(tbl, "t")
+    for ax, q in zip(axes, ("flow_vph", "gap", "v", "a"), strict=True):
+        ax.plot(t_s, _col(tbl, q), marker=marker, ms=4, lw=0.6, color=color, label=label)
+
+
+def detector_points(
+    con: duckdb.DuckDBPyConnection, out_dir: Path | str, experiment: str = "free_road"
+) -> Path:
+    """Paper figs. model-comparison-free / -stop: flow, gap, speed, a per crossing at x0."""
+    runs = baseline_runs(con, experiment)
+    models = _need_models(runs, "a_max 1.5, no ACC/CACC", experiment, "throughput")
+    data = _crossings(con, [runs[m] for m in models])
+    fig = _new_figure()
+    axes = _point_panels(fig)
+    for model in models:
+        sel = data.filter(pc.equal(data["run_id"], runs[model]))
+        _plot_points(axes, sel, model, MODEL_COLORS[model], "o")
+    f_eq = equilibrium_flow_vph(con)
+    axes[0].axhline(f_eq, color="red", lw=1.5, label=f"equilibrium {f_eq:.0f} veh/h")
+    axes[0].legend()
+    fig.suptitle(f"Detector at the first signal — {EXPERIMENT_TITLES.get(experiment)}")
+    return _save(fig, out_dir, f"detector_{experiment}")
+
+
+def amax_comparison(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
+    """Paper fig. acceleration-comparison: flow per crossing for a_max 0.8, 1.5, 2.5."""
+    found = {(exp, a): baseline_runs(con, exp, a) for exp in EXPERIMENTS for a in A_MAX_VALUES}
+    if not any(found.values()):
+        raise FigureDataError(
+            "no micro runs for a_max 0.8/1.5/2.5 in the catalog: run `acclab reproduce "
+            "throughput` first"
+        )
+    all_runs = [r for runs in found.values() for r in runs.values()]
+    data = _crossings(con, all_runs)
+    fig = _new_figure()
+    axes = fig.subplots(2, 3, sharex=True, sharey=True, squeeze=False)
+    f_eq = equilibrium_flow_vph(con)
+    for i, exp in enumerate(EXPERIMENTS):
+        for j, model in enumerate(MODELS):
+            ax = axes[i][j]
+            for a_max, marker in zip(A_MAX_VALUES, ("o", "s", "^"), strict=True):
+                run = found[(exp, a_max)].get(model)
+                if run is None:
+                    continue
+                sel = data.filter(pc.equal(data["run_id"], run))
+                ax.plot(
+                    _col(sel, "t"),
+                    _col(sel, "flow_vph"),
+                    marker=marker,
+                    ms=4,
+                    lw=0.6,
+                    label=f"a_max {a_max} m/s²",
+                )
+            ax.axhline(f_eq, color="red", lw=1.2)
+            ax.set_title(f"{model} — {EXPERIMENT_TITLES[exp]}")
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("flow (veh/h)")
+            if i == 1:
+                ax.set_xlabel("crossing time t (s)")
+    axes[0][0].legend()
+    return _save(fig, out_dir, "amax_comparison")
+
+
+def acc_portion_points(
+    con: duckdb.DuckDBPyConnection,
+    out_dir: Path | str,
+    experiment: str = "free_road",
+    model: str = "iidm",
+) -> Path:
+    """Paper figs. acc-portion-free / -stop: point measurements at 0, 50, 100 % ACC / CACC."""
+    cases = _sql(
+        con,
+        "select coalesce(case when share = 0 then 'none' else kind end, 'none') as kind, "
+        "coalesce(share, 0) as share, min(run_id) as run_id from runs "
+        "where simulator = 'micro' and experiment = ? and model = ? and abs(a_max - ?) < 1e-9 "
+        "and (coalesce(share, 0) = 0 or abs(share - 0.5) < 1e-9 or abs(share - 1) < 1e-9) "
+        "group by all order by kind, share",
+        [experiment, model, DEFAULT_A_MAX],
+    ).to_pylist()
+    if len(cases) < 2:
+        raise FigureDataError(
+            f"no {experiment} {model} runs with 50/100 % ACC or CACC in the catalog: run "
+            "`acclab reproduce penetration` first"
+        )
+    data = _crossings(con, [c["run_id"] for c in cases])
+    fig = _new_figure()
+    axes = _point_panels(fig)
+    markers = {"none": "o", "acc": "s", "cacc": "^"}
+    for case in cases:
+        sel = data.filter(pc.equal(data["run_id"], case["run_id"]))
+        label = "0 %" if case["kind"] == "none" else f"{case['share']:.0%} {case['kind'].upper()}"
+        _plot_points(axes, sel, label, None, markers.get(case["kind"], "o"))
+    for kind, share in (("acc", 0.0), ("acc", 1.0), ("cacc", 1.0)):
+        axes[0].axhline(equilibrium_flow_vph(con, kind, share), color="red", lw=1.0)
+    axes[0].legend()
+    fig.suptitle(f"{model}, {EXPERIMENT_TITLES.get(experiment)}: detector at the first signal")
+    return _save(fig, out_dir, f"acc_portion_{experiment}")
+
+
+# --- throughput against share ----------------------------------------------------------------
+
+
+def throughput_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
+    """Median vehicles per minute over orderings, per (experiment, model, kind, share)."""
+    return run_sql(
+        con,
+        f"""
+        with t as ({_metric("throughput", "throughput against share")}),
+        r as (
+            select run_id, experiment, model, kind, coalesce(share, 0) as share
+            from runs
+            where simulator = 'micro' and abs(a_max - {DEFAULT_A_MAX}) < 1e-9
+        ),
+        kinds as (select unnest(['acc', 'cacc']) as kind),
+        joined as (
+            select r.experiment, r.model, k.kind, r.share, t.veh_per_min
+            from t join r using (run_id)
+            join kinds as k on (k.kind = r.kind or r.share = 0)
+            where t.detector = 'x0'
+        ),
+        final as (
+            select experiment, model, kind, share, median(veh_per_min) as median_veh_per_min,
+                   count(*) as orderings
+            from joined group by all
+        )
+        select * from final order by experiment, model, kind, share
+        """,
+    )
+
+
+def throughput_share(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
+    """Paper fig. acc-cacc-per-model: throughput against ACC / CACC share, four panels."""
+    data = throughput_by_share(con)
+    if data.num_rows == 0:
+        raise FigureDataError(
+            "no micro runs with a_max 1.5 in the catalog: run `acclab reproduce penetration` first"
+        )
+    eq = equilibrium_curve(con)
+    fig = _new_figure()
+    axes = fig.subplots(2, 2, sharex=True, sharey=True, squeeze=False)
+    rows = data.to_pylist()
+    eq_rows = eq.to_pylist()
+    for i, kind in enumerate(("acc", "cacc")):
+        for j, exp in enumerate(EXPERIMENTS):
+            ax = axes[i][j]
+            for model in MODELS:
+                pts = sorted(
+                    (r["share"], r["median_veh_per_min"])
+                    for r in rows
+                    if r["experiment"] == exp and r["kind"] == kind and r["model"] == model
+                )
+                if pts:
+                    s, v = zip(*pts, strict=True)
+                    ax.plot(
+                        np.array(s) * 100, v, marker="o", color=MODEL_COLORS[model], label=model
+                    )
+            curve = [
+                (r["share"], r["veh_per_min"])
+                for r in eq_rows
+                if r["experiment"] == exp and r["kind"] == kind
+            ]
+            s, v = zip(*curve, strict=True)
+            ax.plot(np.array(s) * 100, v, color="red", lw=1.5, ls="--", label="equilibrium")
+            ax.set_title(f"{kind.upper()} — {EXPERIMENT_TITLES[exp]}")
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("throughput (veh/min)")
+            if i == 1:
+                ax.set_xlabel(f"{kind.upper()} share (%)")
+            ax.legend(fontsize=8)
+    return _save(fig, out_dir, "throughput_share")
+
+
+# --- macro contours --------------------------------------------------------------------------
+
+
+def macro_contours(
+    con: duckdb.DuckDBPyConnection, out_dir: Path | str, model: str = "iidm"
+) -> Path:
+    """Paper fig. macro-contours: flow (top) and speed (bottom), red light, three a_max."""
+    runs = _sql(
+        con,
+        "select a_max, min(run_id) as run_id from runs where simulator = 'macro' "
+        "and experiment = 'red_light' and model = ? group by a_max order by a_max",
+        [model],
+    ).to_pylist()
+    if not runs:
+        raise FigureDataError(
+            f"no red_light {model} macro runs in the catalog: run `acclab reproduce macro` first"
+        )
+    fig = _new_figure()
+    axes = fig.subplots(2, len(runs), squeeze=False, sharex=True, sharey=True)
+    for j, run in enumerate(runs):
+        tbl = _sql(
+            con,
+            'select t, x, f, case when rho > 0 then "V" end as v from links '
+            "where run_id = ? order by x, t",
+            [run["run_id"]],
+        )
+        if tbl.num_rows == 0:
+            raise FigureDataError(f"macro run {run['run_id']} has no links rows")
+        t_s, x_m = _col(tbl, "t"), _col(tbl, "x")
+        tu, ti = np.unique(t_s, return_inverse=True)
+        xu, xi = np.unique(x_m, return_inverse=True)
+        for i, (q, label, scale) in enumerate(
+            (("f", "flow (veh/h)", 3600.0), ("v", "speed (m/s)", 1.0))
+        ):
+            grid = np.full((len(xu), len(tu)), np.nan)
+            grid[xi, ti] = _col(tbl, q) * scale
+            ax = axes[i][j]
+            mesh = ax.pcolormesh(tu, xu, grid, shading="nearest", cmap="jet")
+            fig.colorbar(mesh, ax=ax, label=label)
+            ax.set_title(f"{label.split(' ')[0]}, a_max {run['a_max']} m/s²")
+            if j == 0:
+                ax.set_ylabel("x (m)")
+            if i == 1:
+                ax.set_xlabel("t (s)")
+    return _save(fig, out_dir, "macro_contours")
+
+
+# --- SUMO: queues and travel times -------------------------------------------------------------
+
+QUEUE_COLUMNS = ("run_id", "t", "queue_veh")
+TRAVEL_TIME_COLUMNS = ("run_id", "route", "vclass", "mean_travel_time_s")
+
+
+def _run_label(kind: str | None, share: float | None) -> str:
+    if not share:
+        return "0 %"
+    return f"{share:.0%} {(kind or '').upper()}"
+
+
+def queue_dynamics(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
+    """Paper fig. queues: queue length over time at the bottleneck approach, per scenario."""
+    tbl = run_sql(
+        con,
+        f"""with q as ({_metric("queue_lengths", "queue dynamics")})
+        select q.*, r.kind, r.share from q join runs r using (run_id)
+        order by r.kind, r.share, q.run_id, q.t""",
+    )
+    _require_columns(tbl, QUEUE_COLUMNS, "queue_lengths.sql")
+    if tbl.num_rows == 0:
+        raise FigureDataError(
+            "no SUMO runs with queue lengths in the catalog: run `acclab reproduce travel-times` "
+            "first"
+        )
+    return draw_queue_dynamics(tbl, out_dir)
+
+
+def draw_queue_dynamics(tbl: pa.Table, out_dir: Path | str) -> Path:
+    """Draw queue_lengths rows (run_id, t, queue_veh, kind, share[, location])."""
+    fig = _new_figure()
+    locations = (
+        sorted(set(tbl.column("location").to_pylist()))
+        if "location" in tbl.column_names
+        else [None]
+    )[:4]
+    axes = fig.subplots(len(locations), 1, squeeze=False, sharex=True)[:, 0]
+    rows = tbl.to_pylist()
+    for ax, loc in zip(axes, locations, strict=True):
+        seen: set[str] = set()
+        for run_id in dict.fromkeys(r["run_id"] for r in rows):
+            sel = [
+                r
+                for r in rows
+                if r["run_id"] == run_id and (loc is None or r.get("location") == loc)
+            ]
+            if not sel:
+                continue
+            label = _run_label(sel[0].get("kind"), sel[0].get("share"))
+            ax.step(
+                [r["t"] for r in sel],
+                [r["queue_veh"] for r in sel],
+                where="post",
+                lw=0.8,
+                label=None if label in seen else label,
+            )
+            seen.add(label)
+        ax.set_ylabel("queue (veh)")
+        ax.set_title(f"queue at {loc}" if loc else "queue at the bottleneck approach")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    return _save(fig, out_dir, "queues")
+
+
+def travel_times_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
+    """Mean travel time over stored seeds per (route, vclass, kind, share), from SQL."""
+    tbl = run_sql(
+        con,
+        f"""with tt as ({_metric("travel_times", "travel-time bars")})
+        select * from tt limit 0""",
+    )
+    _require_columns(tbl, TRAVEL_TIME_COLUMNS, "travel_times.sql")
+    return run_sql(
+        con,
+        f"""with tt as ({_metric("travel_times", "travel-time bars")}),
+        final as (
+            select tt.route, tt.vclass, coalesce(r.kind, 'acc') as kind,
+                   coalesce(r.share, 0) as share, avg(tt.mean_travel_time_s) as travel_time_s,
+                   count(distinct tt.run_id) as seeds
+            from tt join runs r using (run_id)
+            group by all
+        )
+        select * from final order by route, kind, share, vclass""",
+    )
+
+
+def travel_times(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
+    """Paper table travel-times as bars: mean travel time by route, class and share."""
+    tbl = travel_times_by_share(con)
+    if tbl.num_rows == 0:
+        raise FigureDataError(
+            "no SUMO runs with travel times in the catalog: run `acclab reproduce travel-times` "
+            "first"
+        )
+    return draw_travel_times(tbl, out_dir)
+
+
+def draw_travel_times(tbl: pa.Table, out_dir: Path | str) -> Path:
+    """Bars of (route, vclass, kind, share, travel_time_s) rows: one panel per route."""
+    rows = tbl.to_pylist()
+    routes = sorted({r["route"] for r in rows})
+    fig = _new_figure()
+    axes = fig.subplots(1, len(routes), squeeze=False, sharey=True)[0]
+    for ax, route in zip(axes, routes, strict=True):
+        sel = [r for r in rows if r["route"] == route]
+        groups = sorted({(r["kind"], r["share"]) for r in sel}, key=lambda k: (k[1], k[0]))
+        classes = sorted({r["vclass"] for r in sel})
+        width = 0.8 / max(len(classes), 1)
+        for c_idx, vclass in enumerate(classes):
+            heights = [
+                next(
+                    (
+                        r["travel_time_s"]
+                        for r in sel
+                        if (r["kind"], r["share"]) == g and r["vclass"] == vclass
+                    ),
+                    np.nan,
+                )
+                for g in groups
+            ]
+            ax.bar(np.arange(len(groups)) + c_idx * width, heights, width=width, label=vclass)
+        ax.set_xticks(np.arange(len(groups)) + 0.4 - width / 2)
+        ax.set_xticklabels([_run_label(k, s) for k, s in groups], rotation=30)
+        ax.set_title(f"route {route}")
+        ax.set_ylabel("mean travel time (s)")
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=8)
+    return _save(fig, out_dir, "travel_times")
+
+
+# --- registry ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    name: str
+    paper_label: str
+    caption: str
+    draw: Callable[[duckdb.DuckDBPyConnection, Path], Path]
+
+
+FIGURES: dict[str, FigureSpec] = {
+    spec.name: spec
+    for spec in (
+        FigureSpec(
+            "trajectories-free",
+            "fig-trajectories-free",
+            "Free road: trajectories, speeds and accelerations of the first ten vehicles.",
+            lambda con, out: trajectories(con, out, "free_road"),
+        ),
+        FigureSpec(
+            "trajectories-red",
+            "fig-trajectories-stop",
+            "Red light ahead: trajectories, speeds and accelerations of the first ten vehicles.",
+            lambda con, out: trajectories(con, out, "red_light"),
+        ),
+        FigureSpec(
+            "detector-free",
+            "fig-model-comparison-free",
+            "Free road: flow, gap, speed and acceleration at the detector per crossing.",
+            lambda con, out: detector_points(con, out, "free_road"),
+        ),
+        FigureSpec(
+            "detector-red",
+            "fig-model-comparison-stop",
+            "Red light ahead: flow, gap, speed and acceleration at the detector.",
+            lambda con, out: detector_points(con, out, "red_light"),
+        ),
+        FigureSpec(
+            "amax",
+            "fig-acceleration-comparison",
+            "Flow at the detector for a_max 0.8, 1.5 and 2.5 m/s².",
+            amax_comparison,
+        ),
+        FigureSpec(
+            "acc-portion-free",
+            "fig-acc-portion-free",
+            "Free road: point measurements at 0, 50 and 100 % ACC / CACC (IIDM).",
+            lambda con, out: acc_portion_points(con, out, "free_road"),
+        ),
+        FigureSpec(
+            "acc-portion-red",
+            "fig-acc-portion-stop",
+            "Red light ahead: point measurements at 0, 50 and 100 % ACC / CACC (IIDM).",
+            lambda con, out: acc_portion_points(con, out, "red_light"),
+        ),
+        FigureSpec(
+            "throughput-share",
+            "fig-acc-cacc-per-model",
+            "Throughput against ACC / CACC share with the equilibrium curve.",
+            throughput_share,
+        ),
+        FigureSpec(
+            "macro-contours",
+            "fig-macro-contours",
+            "IIDM macro model, red light: flow and speed contours for three a_max.",
+            macro_contours,
+        ),
+        FigureSpec(
+            "queues",
+            "fig-queues",
+            "SUMO: queue dynamics at the bottleneck approach.",
+            queue_dynamics,
+        ),
+        FigureSpec(
+            "travel-times",
+            "tab-travel-times",
+            "SUMO: mean travel time by route, vehicle class and share.",
+            travel_times,
+        ),
+    )
+}
+
+
+def figure_names() -> list[str]:
+    return list(FIGURES)
+
+
+def plot(con: duckdb.DuckDBPyConnection, name: str, out_dir: Path | str) -> list[Path]:
+    """``acclab plot NAME --out DIR``: one figure, or ``all`` (skipping those without data).
+
+    For ``all`` the figures whose runs are missing are skipped; if none can be drawn the
+    first FigureDataError is raised.
+    """
+    out = Path(out_dir)
+    if name == "all":
+        paths, errors = [], []
+        for spec in FIGURES.values():
+            try:
+                paths.append(spec.draw(con, out))
+            except FigureDataError as exc:
+                errors.append(exc)
+        if not paths and errors:
+            raise errors[0]
+        return paths
+    if name not in FIGURES:
+        raise FigureDataError(f"unknown figure {name!r} (known: all, {', '.join(FIGURES)})")
+    return [FIGURES[name].draw(con, out)]
