@@ -53,10 +53,10 @@ def guarded(fn: F) -> F:
         try:
             return fn(*args, **kwargs)
         except AcclabError as exc:
-            err.print(f"error: {exc}", markup=False, highlight=False)
+            typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
             raise typer.Exit(2) from None
         except ValueError as exc:
-            err.print(f"error: {one_line(exc)}", markup=False, highlight=False)
+            typer.echo(f"error: {one_line(exc)}", err=True)
             raise typer.Exit(2) from None
 
     return wrapper  # type: ignore[return-value]
@@ -149,9 +149,7 @@ def run_micro(
     ] = None,
     cah: Annotated[bool | None, typer.Option("--cah/--no-cah", help="CACC CAH blend.")] = None,
     cacc_coolness: Annotated[float | None, typer.Option(help="CACC coolness c, 0-1.")] = None,
-    steps: Annotated[
-        str | None, typer.Option(help="Steps log: all, none or every=N.")
-    ] = None,
+    steps: Annotated[str | None, typer.Option(help="Steps log: all, none or every=N.")] = None,
     config: Annotated[Path | None, typer.Option(help="TOML file of config values.")] = None,
     fmt: FormatOpt = "table",
 ) -> None:
@@ -231,7 +229,9 @@ def analyze_headways(
 @guarded
 def sql(
     ctx: typer.Context,
-    query: Annotated[str | None, typer.Argument(help="SQL over runs, steps, events, links.")] = None,
+    query: Annotated[
+        str | None, typer.Argument(help="SQL over runs, steps, events, links.")
+    ] = None,
     file: Annotated[Path | None, typer.Option("--file", help="Read the query from a file.")] = None,
     where: WhereOpt = None,
     fmt: FormatOpt = "table",

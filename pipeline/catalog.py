@@ -50,8 +50,8 @@ def open_catalog(
         con.execute(f"create view _all_{table} as {staging_sql(table, source)}")
     # the public views: the selected runs, and the rows of those runs
     selection = f" where {where}" if where else ""
-    con.execute(f"create view runs as select * from _all_runs{selection}")
     try:
+        con.execute(f"create view runs as select * from _all_runs{selection}")
         con.execute("select count(*) from runs").fetchone()
     except duckdb.Error as exc:
         raise AcclabError(f"bad run selection {where!r}: {_first_line(exc)}") from None

@@ -60,7 +60,9 @@ def reproduce_throughput(data_dir: Path, progress: Progress | None = None) -> pa
         info = run_batch(data_dir, "micro", config)
         run_ids.extend(info.run_ids)
         if progress:
-            progress(f"{overrides['model']} {overrides['experiment']} a_max {overrides['a_max_mps2']}")
+            progress(
+                f"{overrides['model']} {overrides['experiment']} a_max {overrides['a_max_mps2']}"
+            )
     con = open_catalog(data_dir)
     con.register("_table3_runs", pa.table({"run_id": run_ids}))
     con.register(

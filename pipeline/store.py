@@ -189,9 +189,7 @@ def write_parquet(table: pa.Table, path: Path) -> None:
     )
 
 
-def _stored_runs(
-    runs: pa.Table, batch_id: str, sweep_id: str | None, created_at: str
-) -> pa.Table:
+def _stored_runs(runs: pa.Table, batch_id: str, sweep_id: str | None, created_at: str) -> pa.Table:
     n = runs.num_rows
     columns = {name: runs.column(name) for name in runs.column_names}
     columns["batch_id"] = pa.array([batch_id] * n, pa.string())

@@ -138,4 +138,4 @@ class MicroConfig(FrozenConfig):
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.duration_s / self.dt_s))
+        return round(self.duration_s / self.dt_s)

@@ -10,7 +10,7 @@ Conventions (paper section 2, NOTES.md "Car-following experiments"):
 - All vehicles update synchronously from the state at t (eqs. 2.1-2.2):
   v(t+dt) = max(0, v + a dt), x(t+dt) = x + (v(t) + v(t+dt)) dt / 2.
   The acceleration recorded and used as "the leader's acceleration" by CAH is the one
-  actually applied, (v(t+dt) - v(t)) / dt, after the v >= 0 clip.
+  actually applied, max(a, -v/dt) = (v(t+dt) - v(t)) / dt after the v >= 0 clip.
 - A standing vehicle behind a standing leader does not creep (a = 0), except the head.
 - A detector at position d is crossed in the step where x(t) <= d < x(t+dt); the crossing
   time is exact for the step's constant acceleration (solves x + v s + a s^2/2 = d),
@@ -142,7 +142,7 @@ def run_batch(config: MicroConfig, patterns: list[str]) -> tuple[Crossings, Trac
             mode = np.where(stand, models.STAND, mode)
 
         v_new = np.maximum(v + a * dt, 0.0)
-        a_applied = (v_new - v) / dt
+        a_applied = np.maximum(a, -v / dt)  # = (v_new - v) / dt, exact when not clipped
 
         recording = every > 0 and k % every == 0
         if recording:

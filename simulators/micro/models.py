@@ -118,10 +118,10 @@ def cah(
 ) -> np.ndarray:
     """Constant-acceleration heuristic, paper eq. (a_cah), with the 0/0 guard above."""
     a_lead = np.minimum(a_l, a_max)
-    denom = v_l * v_l - 2.0 * gap * a_lead
-    first = (v_l * (v - v_l) <= -2.0 * gap * a_lead) & (denom > 0.0)
     closing = np.maximum(v - v_l, 0.0)  # (v - v_l)^2 Theta(v - v_l) = max(v - v_l, 0)^2
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # inf gap times 0 acceleration
+        denom = v_l * v_l - 2.0 * gap * a_lead
+        first = (v_l * (v - v_l) <= -2.0 * gap * a_lead) & (denom > 0.0)
         branch1 = v * v * a_lead / np.where(first, denom, 1.0)
         branch2 = a_lead - closing * closing / (2.0 * gap)
     return np.where(first, branch1, branch2)
@@ -135,9 +135,7 @@ def cacc_blend(
     With c = 1 (the paper) this is exactly the printed formula; c < 1 gives
     (1 - c) a_IIDM + c (a_CAH + b tanh((a_IIDM - a_CAH) / b)) in the second branch.
     """
-    blended = (1.0 - coolness) * a_iidm + coolness * (
-        a_cah + b * np.tanh((a_iidm - a_cah) / b)
-    )
+    blended = (1.0 - coolness) * a_iidm + coolness * (a_cah + b * np.tanh((a_iidm - a_cah) / b))
     use_iidm = a_cah <= a_iidm
     a = np.where(use_iidm, a_iidm, blended)
     return a, np.where(use_iidm, -1, CAH_BLEND)

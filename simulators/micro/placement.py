@@ -45,7 +45,7 @@ def patterns(config: MicroConfig) -> list[str]:
 
 def _equipped_mask(config: MicroConfig, replicate: int) -> np.ndarray:
     n, share = config.n_vehicles, config.share
-    n_equipped = int(round(share * n))
+    n_equipped = round(share * n)
     if config.placement == "random":
         rng = np.random.default_rng([config.seed, replicate])
         return rng.random(n) < share

@@ -1,0 +1,112 @@
+"""The catalog's views and the metric SQL over them."""
+
+import itertools
+
+import pytest
+
+from pipeline.catalog import open_catalog
+from pipeline.errors import AcclabError
+from pipeline.queries import metric_header, metric_names, run_metric, run_sql
+from pipeline.runner import build_config, run_batch
+
+RUN_COLUMNS = [
+    "run_id",
+    "batch_id",
+    "sweep_id",
+    "simulator",
+    "scenario",
+    "experiment",
+    "model",
+    "a_max",
+    "kind",
+    "share",
+    "placement",
+    "pattern",
+    "seed",
+    "replicate",
+    "dt_s",
+    "duration_s",
+    "count_window_start_s",
+    "count_window_s",
+    "created_at",
+    "config_json",
+    "code_version",
+]
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("data")
+    for model in ("gipps", "iidm"):
+        run_batch(d, "micro", build_config("micro", {"model": model, "record_every": 0}))
+    run_batch(
+        d,
+        "micro",
+        build_config("micro", {"n_vehicles": 5, "duration_s": 2.0, "replicates": 3, "share": 0.4}),
+    )
+    return d
+
+
+def test_views_and_columns(data_dir):
+    con = open_catalog(data_dir)
+    cols = [r[0] for r in con.execute("describe runs").fetchall()]
+    assert cols == RUN_COLUMNS
+    assert con.execute("select count(*) from runs").fetchone()[0] == 5
+    assert con.execute("select count(*) from links").fetchone()[0] == 0  # no macro yet
+    # (run_id, veh_id, t) is unique in steps; vtype takes only the known values
+    dup = con.execute(
+        "select count(*) from "
+        "(select run_id, veh_id, t from steps group by all having count(*) > 1)"
+    ).fetchone()[0]
+    assert dup == 0
+    vtypes = {r[0] for r in con.execute("select distinct vtype from steps").fetchall()}
+    assert vtypes <= {"ordinary", "acc", "cacc"}
+
+
+def test_selection_restricts_every_view(data_dir):
+    con = open_catalog(data_dir, where="model = 'gipps'")
+    assert con.execute("select count(*) from runs").fetchone()[0] == 1
+    run_ids = {r[0] for r in con.execute("select distinct run_id from events").fetchall()}
+    assert len(run_ids) == 1
+    with pytest.raises(AcclabError, match="bad run selection"):
+        open_catalog(data_dir, where="no_such_column = 1")
+
+
+def test_throughput_counts_crossings_strictly_inside_the_window(data_dir):
+    con = open_catalog(data_dir, where="duration_s = 60 and model = 'iidm'")
+    t = run_metric(con, "throughput").to_pylist()
+    assert len(t) == 1 and t[0]["vehicles"] == 21 and t[0]["veh_per_min"] == 21.0
+    assert t[0]["last_in_window_s"] < 60.0
+    n_events = con.execute(
+        "select count(*) from events where kind = 'detector' and t < 60"
+    ).fetchone()[0]
+    assert n_events == 21
+
+
+def test_headways_are_differences_of_crossing_times(data_dir):
+    con = open_catalog(data_dir, where="model = 'iidm' and duration_s = 60")
+    rows = run_metric(con, "headways").to_pylist()
+    assert rows[0]["position"] == 1 and rows[0]["headway_s"] is None
+    for prev, row in itertools.pairwise(rows):
+        assert row["headway_s"] == pytest.approx(row["t"] - prev["t"])
+        assert row["flow_vph"] == pytest.approx(3600.0 / row["headway_s"])
+        assert row["leader_vtype"] == prev["vtype"]
+
+
+def test_every_metric_has_a_header():
+    for name in metric_names():
+        header = metric_header(name)
+        for key in ("inputs", "grain", "outputs"):
+            assert header.get(key), f"{name}.sql lacks '-- {key}:'"
+
+
+def test_malformed_sql_is_one_line_error(data_dir):
+    con = open_catalog(data_dir)
+    with pytest.raises(AcclabError) as exc:
+        run_sql(con, "select * from nowhere")
+    assert "\n" not in str(exc.value) and str(exc.value).startswith("SQL error")
+
+
+def test_missing_data_dir(tmp_path):
+    with pytest.raises(AcclabError, match="does not exist"):
+        open_catalog(tmp_path / "nope")

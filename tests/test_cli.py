@@ -1,0 +1,176 @@
+"""CliRunner tests of every command, including the error paths (one line, exit 2)."""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from cli import app
+
+runner = CliRunner()
+
+
+def invoke(data_dir, *args):
+    return runner.invoke(app, ["--data-dir", str(data_dir), *args])
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    r = invoke(
+        d,
+        "run",
+        "micro",
+        "--model",
+        "gipps",
+        "--experiment",
+        "red_light",
+        "--kind",
+        "cacc",
+        "--share",
+        "0.5",
+        "--replicates",
+        "3",
+        "--vehicles",
+        "40",
+    )
+    assert r.exit_code == 0, r.output
+    return d
+
+
+def test_run_micro_prints_summary(data_dir):
+    r = invoke(data_dir, "run", "micro", "--model", "iidm", "--steps", "none", "-f", "json")
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.stdout)
+    assert rows[0]["detector"] == "x0" and rows[0]["vehicles"] == 21
+
+
+def test_run_micro_table_output_names_the_batch(data_dir):
+    r = invoke(
+        data_dir,
+        "run",
+        "micro",
+        "--model",
+        "helly",
+        "--pattern",
+        "OAC",
+        "--placement",
+        "pattern",
+        "--detector",
+        "0",
+        "--detector",
+        "100",
+        "--steps",
+        "every=10",
+    )
+    assert r.exit_code == 0, r.output
+    assert "batch micro-" in r.stdout and "x100" in r.stdout
+    again = invoke(
+        data_dir,
+        "run",
+        "micro",
+        "--model",
+        "helly",
+        "--pattern",
+        "OAC",
+        "--placement",
+        "pattern",
+        "--detector",
+        "0",
+        "--detector",
+        "100",
+        "--steps",
+        "every=10",
+    )
+    assert "already in the store" in again.stdout
+
+
+def test_reproduce_throughput_json(tmp_path):
+    r = invoke(tmp_path, "reproduce", "throughput", "--format", "json")
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.stdout)
+    assert len(rows) == 18 and sum(row["match"] for row in rows) == 17
+    miss = [row for row in rows if not row["match"]]
+    assert (miss[0]["model"], miss[0]["experiment"], miss[0]["a_max"]) == (
+        "gipps",
+        "red_light",
+        1.5,
+    )
+    table = invoke(tmp_path, "reproduce", "throughput")
+    assert "17 of 18 cells" in table.stdout
+
+
+def test_runs_lists_the_catalog(data_dir):
+    r = invoke(data_dir, "runs", "--format", "csv")
+    assert r.exit_code == 0
+    assert r.stdout.splitlines()[0].startswith("run_id,simulator")
+
+
+def test_sql_query_and_file(data_dir, tmp_path):
+    r = invoke(
+        data_dir, "sql", "select count(*) as n from runs where model = 'gipps'", "-f", "json"
+    )
+    assert r.exit_code == 0 and json.loads(r.stdout) == [{"n": 3}]
+    q = tmp_path / "q.sql"
+    q.write_text("select kind, count(*) as n from events group by kind order by kind")
+    r = invoke(data_dir, "sql", "--file", str(q), "-f", "csv")
+    assert r.exit_code == 0 and r.stdout.startswith("kind,n\ndetector,")
+
+
+def test_analyze_throughput_and_headways(data_dir):
+    r = invoke(data_dir, "analyze", "throughput", "--where", "model = 'gipps'", "-f", "json")
+    assert r.exit_code == 0 and len(json.loads(r.stdout)) == 3
+    run_id = json.loads(r.stdout)[0]["run_id"]
+    r = invoke(data_dir, "analyze", "headways", "--run", run_id, "-f", "json")
+    rows = json.loads(r.stdout)
+    assert r.exit_code == 0 and {row["run_id"] for row in rows} == {run_id}
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "micro", "--model", "idm"], "model"),
+        (["run", "micro", "--a-max", "-1"], "greater than 0"),
+        (["run", "micro", "--experiment", "tunnel"], "experiment"),
+        (["run", "micro", "--placement", "sideways"], "placement"),
+        (["run", "micro", "--placement", "pattern", "--pattern", "OAX"], "pattern"),
+        (["run", "micro", "--share", "2"], "share"),
+        (["run", "micro", "--steps", "sometimes"], "--steps"),
+        (["run", "micro", "--config", "/no/such.toml"], "does not exist"),
+        (["sql", "selec 1"], "SQL error"),
+        (["sql"], "either a query or --file"),
+        (["sql", "select 1", "--format", "xml"], "unknown format"),
+        (["analyze", "throughput", "--run", "micro-nope-r000"], "no run"),
+        (["analyze", "throughput", "--where", "bogus = 1"], "bad run selection"),
+        (["runs", "--limit", "0"], "--limit"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(data_dir, args, message):
+    before = sorted(p.name for p in (data_dir / "store").iterdir())
+    r = invoke(data_dir, *args)
+    assert r.exit_code == 2, r.output
+    assert message in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in r.output
+    assert sorted(p.name for p in (data_dir / "store").iterdir()) == before
+
+
+def test_missing_data_dir_is_exit_2(tmp_path):
+    r = invoke(tmp_path / "absent", "runs")
+    assert r.exit_code == 2 and "does not exist" in r.stderr
+    assert not (tmp_path / "absent").exists()
+
+
+def test_toml_config_file(tmp_path):
+    cfg = tmp_path / "exp.toml"
+    cfg.write_text(
+        'model = "helly"\nexperiment = "free_road"\na_max_mps2 = 2.5\nrecord_every = 0\n'
+    )
+    r = invoke(tmp_path / "d", "run", "micro", "--config", str(cfg), "-f", "json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)[0]["vehicles"] == 23  # Table 3: Helly, free road, a_max 2.5
+
+
+def test_help_texts():
+    r = runner.invoke(app, ["run", "micro", "--help"])
+    assert r.exit_code == 0 and "--a-max" in r.stdout and "--placement" in r.stdout
