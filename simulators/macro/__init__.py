@@ -1,5 +1,6 @@
 """Macroscopic model derived from the car-following models (paper section 3)."""
 
+from simulators.macro import reference
 from simulators.macro.config import PAPER_LITERAL, MacroConfig
 from simulators.macro.kernel import Trajectory, initial_state, integrate
 from simulators.macro.simulate import DETECTOR_SOURCE, detector_crossings, simulate
@@ -12,5 +13,6 @@ __all__ = [
     "detector_crossings",
     "initial_state",
     "integrate",
+    "reference",
     "simulate",
 ]

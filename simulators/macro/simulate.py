@@ -113,7 +113,7 @@ def _links_table(config: MacroConfig, trajectory: Trajectory) -> pa.Table:
     x = (link - config.signal_link).astype(np.float64) * config.dx_m
     return pa.table(
         {
-            "run_id": pa.array([""] * (n_rec * n), pa.string()),
+            "run_id": pa.repeat(pa.scalar("", pa.string()), n_rec * n),
             "t": pa.array(np.repeat(trajectory.t_rec_s, n)),
             "link": pa.array(link),
             "x": pa.array(x),
@@ -165,6 +165,6 @@ def _per_run(table: pa.Table, run_ids: list[str], schema: pa.Schema) -> pa.Table
     """One copy of ``table`` per run id, run_id filled in, runs in order."""
     parts = []
     for run_id in run_ids:
-        column = pa.array([run_id] * table.num_rows, pa.string())
+        column = pa.repeat(pa.scalar(run_id, pa.string()), table.num_rows)
         parts.append(table.set_column(0, schema.field("run_id"), column))
     return pa.concat_tables(parts).cast(schema)

@@ -1,0 +1,74 @@
+"""Benchmark of the macro sweep: link-updates per second.
+
+The sweep is the paper's section 3 grid: 3 models x 3 a_max (0.8, 1.5, 2.5) x 2
+experiments (free road, red light) x 2 variants (default, paper-literal), 240 links,
+1200 steps each. Prints, per stage, the wall time and link-updates per second
+(links x steps / wall): the compiled loop alone (``integrate``), the whole
+``simulate`` (loop plus the Arrow tables, links logged every ``record_every`` steps),
+and the same step vectorized with plain numpy (``reference.run``, one pass) as the
+baseline that justifies the numba loop.
+
+Run: ``python benchmarks/macro.py [--repeat N] [--record-every K]``. The first
+(compiling) call is timed separately and left out of the rates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import time
+
+from simulators.macro import MacroConfig, integrate, reference, simulate
+
+
+def sweep(record_every: int) -> list[MacroConfig]:
+    configs = []
+    for model, a_max, experiment, literal in itertools.product(
+        ("gipps", "iidm", "helly"), (0.8, 1.5, 2.5), ("free_road", "red_light"), (False, True)
+    ):
+        kwargs = {
+            "model": model,
+            "a_max_mps2": a_max,
+            "experiment": experiment,
+            "record_every": record_every,
+        }
+        configs.append(MacroConfig.paper_literal(**kwargs) if literal else MacroConfig(**kwargs))
+    return configs
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5, help="passes over the sweep")
+    parser.add_argument("--record-every", type=int, default=10, help="links log period")
+    args = parser.parse_args()
+    configs = sweep(args.record_every)
+    updates = sum(c.n_links * c.n_steps for c in configs) * args.repeat
+
+    start = time.perf_counter()
+    integrate(configs[0])
+    first = time.perf_counter() - start
+
+    rows = []
+    for name, fn in (("integrate (loop)", integrate), ("simulate (loop+tables)", simulate)):
+        start = time.perf_counter()
+        for _ in range(args.repeat):
+            for config in configs:
+                fn(config)
+        wall = time.perf_counter() - start
+        rows.append((name, wall, updates / wall, args.repeat))
+    start = time.perf_counter()
+    for config in configs:
+        reference.run(config)
+    wall = time.perf_counter() - start
+    rows.append(("numpy reference", wall, updates / args.repeat / wall, 1))
+
+    print(f"macro sweep: {len(configs)} runs, 240 links x 1200 steps each")
+    print(f"first call (numba compile or cache load): {first:.2f} s")
+    print(f"{'stage':<24}{'passes':>7}{'wall s':>10}{'runs/s':>10}{'link-updates/s':>18}")
+    for name, wall, rate, passes in rows:
+        runs_per_s = len(configs) * passes / wall
+        print(f"{name:<24}{passes:>7}{wall:>10.3f}{runs_per_s:>10.1f}{rate:>18.3e}")
+
+
+if __name__ == "__main__":
+    main()
