@@ -1,23 +1,29 @@
 -- discharge_headways: headway of every queued vehicle crossing a stop-bar detector after green
--- inputs: events (kind 'detector'; kind 'signal' for SUMO), runs (counting window)
--- grain: one row per (run_id, detector, cycle, position): one vehicle of one cycle's discharging queue
+-- inputs: events (kind 'detector'; kind 'signal'), runs (counting window)
+-- grain: one row per (run_id, detector, cycle, position): one vehicle of one cycle's
+--   discharging queue
 -- units: seconds, metres, m/s; position 1 is the first vehicle to cross after the start of green
 -- outputs: run_id, config_id, detector, cycle (1-based), green_start_s (s), cycle_end_s (s),
 --   position (1-based), veh_id (text), vtype, leader_vtype (type of the vehicle crossing just
 --   before, 'none' for position 1), t_s (s), time_since_green_s (s), headway_s (s),
 --   v_m_per_s (m/s), gap_m (m)
 -- conventions (docs/analytics.md):
---   green onsets: 'signal' events whose source is the detector id, detail a green state ('G', 'g',
---     'green'); a run with no signal events at all (micro) has one green at count_window_start_s.
+--   green onsets: changes to a green state (detail 'G', 'g', 'green'; 'y'/'yellow' is yellow,
+--     anything else red) of the detector's signal: the 'signal' events whose source is the
+--     detector id if there are any, else those of the run's main signal (discharge_signal,
+--     'signal_1' = the micro model's first signal); a run without any signal event has one
+--     green at count_window_start_s; a detector of a signalled run with neither gets no rows.
 --   a cycle runs from its green onset to the first red after it, the next green or the end of
 --     the counting window (crossings with start <= t < end), whichever comes first.
 --   headway_s of position 1 is measured from the start of green; of position n > 1 from the
 --     crossing of position n - 1 of the same cycle.
 --   the queue's discharge ends at the first headway longer than discharge_max_headway_s.
--- tunables: discharge_max_headway_s (10)
+-- tunables: discharge_max_headway_s (10), discharge_signal ('signal_1')
 with
 params as (
-    select cast(coalesce(getvariable('discharge_max_headway_s'), 10) as double) as max_headway_s
+    select
+        cast(coalesce(getvariable('discharge_max_headway_s'), 10) as double) as max_headway_s,
+        cast(coalesce(getvariable('discharge_signal'), 'signal_1') as varchar) as main_signal
 ),
 
 run_windows as (
@@ -41,7 +47,7 @@ crossings as (
 signal_states as (
     select
         run_id,
-        source as detector,
+        source as signal_id,
         t,
         case
             when left(detail, 1) in ('G', 'g') then 'green'
@@ -55,27 +61,56 @@ signal_states as (
 signal_changes as (
     select
         *,
-        lag(state) over (partition by run_id, detector order by t) as previous_state
+        lag(state) over (partition by run_id, signal_id order by t) as previous_state
     from signal_states
 ),
 
+detectors as (
+    select distinct run_id, detector from crossings
+),
+
+signal_sources as (
+    select distinct run_id, signal_id from signal_states
+),
+
+detector_signals as (
+    -- the signal stream each detector follows: its own (source = detector id), else the
+    -- run's main signal (discharge_signal), else none; runs without any signal event get
+    -- their green from the counting window (unsignalled_onsets)
+    select
+        d.run_id,
+        d.detector,
+        coalesce(own.signal_id, main.signal_id) as signal_id
+    from detectors as d
+    left join signal_sources as own
+        on d.run_id = own.run_id and d.detector = own.signal_id
+    left join (
+        select s.run_id, s.signal_id
+        from signal_sources as s
+        inner join params as p on s.signal_id = p.main_signal
+    ) as main
+        on d.run_id = main.run_id
+),
+
 signalled_onsets as (
-    select run_id, detector, t as green_start_s
-    from signal_changes
-    where state = 'green' and previous_state is distinct from 'green'
+    select ds.run_id, ds.detector, c.t as green_start_s
+    from detector_signals as ds
+    inner join signal_changes as c on ds.run_id = c.run_id and ds.signal_id = c.signal_id
+    where c.state = 'green' and c.previous_state is distinct from 'green'
 ),
 
 red_onsets as (
-    select run_id, detector, t as red_start_s
-    from signal_changes
-    where state = 'red' and previous_state is distinct from 'red'
+    select ds.run_id, ds.detector, c.t as red_start_s
+    from detector_signals as ds
+    inner join signal_changes as c on ds.run_id = c.run_id and ds.signal_id = c.signal_id
+    where c.state = 'red' and c.previous_state is distinct from 'red'
 ),
 
 unsignalled_onsets as (
-    select distinct c.run_id, c.detector, w.window_start_s as green_start_s
-    from crossings as c
-    inner join run_windows as w on c.run_id = w.run_id
-    where c.run_id not in (select distinct run_id from events where kind = 'signal')
+    select d.run_id, d.detector, w.window_start_s as green_start_s
+    from detectors as d
+    inner join run_windows as w on d.run_id = w.run_id
+    where d.run_id not in (select distinct run_id from signal_states)
 ),
 
 onsets as (

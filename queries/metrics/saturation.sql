@@ -1,5 +1,5 @@
 -- saturation: saturation headway, saturation flow and start-up lost time per run and detector
--- inputs: events (kind 'detector'; kind 'signal' for SUMO), runs (counting window, descriptors)
+-- inputs: events (kind 'detector'; kind 'signal'), runs (counting window, descriptors)
 -- grain: one row per (run_id, detector); SUMO cycles of one run are pooled
 -- units: seconds, vehicles per hour per lane (a detector covers one lane)
 -- outputs: run_id, config_id, simulator, scenario, experiment, model, a_max (m/s2), kind,
@@ -13,10 +13,13 @@
 --   saturation flow is 3600 / saturation headway, and the start-up lost time is
 --   sum over positions 1..lost_time_positions (4) of (mean headway at that position - saturation
 --   headway); null when a position is missing. The mean over cycles is taken per position first.
--- tunables: discharge_max_headway_s (10), saturation_from_position (5), lost_time_positions (4)
+-- tunables: discharge_max_headway_s (10), discharge_signal ('signal_1'),
+--   saturation_from_position (5), lost_time_positions (4)
 with
 params as (
-    select cast(coalesce(getvariable('discharge_max_headway_s'), 10) as double) as max_headway_s
+    select
+        cast(coalesce(getvariable('discharge_max_headway_s'), 10) as double) as max_headway_s,
+        cast(coalesce(getvariable('discharge_signal'), 'signal_1') as varchar) as main_signal
 ),
 
 run_windows as (
@@ -40,7 +43,7 @@ crossings as (
 signal_states as (
     select
         run_id,
-        source as detector,
+        source as signal_id,
         t,
         case
             when left(detail, 1) in ('G', 'g') then 'green'
@@ -54,27 +57,56 @@ signal_states as (
 signal_changes as (
     select
         *,
-        lag(state) over (partition by run_id, detector order by t) as previous_state
+        lag(state) over (partition by run_id, signal_id order by t) as previous_state
     from signal_states
 ),
 
+detectors as (
+    select distinct run_id, detector from crossings
+),
+
+signal_sources as (
+    select distinct run_id, signal_id from signal_states
+),
+
+detector_signals as (
+    -- the signal stream each detector follows: its own (source = detector id), else the
+    -- run's main signal (discharge_signal), else none; runs without any signal event get
+    -- their green from the counting window (unsignalled_onsets)
+    select
+        d.run_id,
+        d.detector,
+        coalesce(own.signal_id, main.signal_id) as signal_id
+    from detectors as d
+    left join signal_sources as own
+        on d.run_id = own.run_id and d.detector = own.signal_id
+    left join (
+        select s.run_id, s.signal_id
+        from signal_sources as s
+        inner join params as p on s.signal_id = p.main_signal
+    ) as main
+        on d.run_id = main.run_id
+),
+
 signalled_onsets as (
-    select run_id, detector, t as green_start_s
-    from signal_changes
-    where state = 'green' and previous_state is distinct from 'green'
+    select ds.run_id, ds.detector, c.t as green_start_s
+    from detector_signals as ds
+    inner join signal_changes as c on ds.run_id = c.run_id and ds.signal_id = c.signal_id
+    where c.state = 'green' and c.previous_state is distinct from 'green'
 ),
 
 red_onsets as (
-    select run_id, detector, t as red_start_s
-    from signal_changes
-    where state = 'red' and previous_state is distinct from 'red'
+    select ds.run_id, ds.detector, c.t as red_start_s
+    from detector_signals as ds
+    inner join signal_changes as c on ds.run_id = c.run_id and ds.signal_id = c.signal_id
+    where c.state = 'red' and c.previous_state is distinct from 'red'
 ),
 
 unsignalled_onsets as (
-    select distinct c.run_id, c.detector, w.window_start_s as green_start_s
-    from crossings as c
-    inner join run_windows as w on c.run_id = w.run_id
-    where c.run_id not in (select distinct run_id from events where kind = 'signal')
+    select d.run_id, d.detector, w.window_start_s as green_start_s
+    from detectors as d
+    inner join run_windows as w on d.run_id = w.run_id
+    where d.run_id not in (select distinct run_id from signal_states)
 ),
 
 onsets as (
@@ -248,7 +280,8 @@ final as (
         t.max_position,
         coalesce(s.n_saturated_headways, 0) as n_saturated_headways,
         s.saturation_headway_s,
-        3600.0 / s.saturation_headway_s as saturation_flow_veh_per_h,
+        case when s.saturation_headway_s > 0 then 3600.0 / s.saturation_headway_s end
+            as saturation_flow_veh_per_h,
         case
             when u.n_start_up_positions = p.lost_time_positions
                 then u.start_up_headways_s - p.lost_time_positions * s.saturation_headway_s

@@ -1,0 +1,239 @@
+"""Traffic-engineering analytics of the event log (issue 7): discharge, fundamental diagram, safety.
+
+Every number comes from one SQL file in ``queries/metrics/`` run over the catalog views
+(``runs``, ``steps``, ``events``, ``links``); this module only loads the files, sets their
+tunables (DuckDB ``SET VARIABLE``) and returns Arrow tables. Python never recomputes a
+metric. The conventions (position 1 timed from green, HCM saturation from position 5, lost
+time over positions 1-4, the counting window, Edie's cells, TTC with a fixed obstacle, ...)
+are written in each file's header and in ``docs/analytics.md``.
+
+The lead's CLI calls:
+
+- ``acclab analyze discharge``  -> :func:`discharge` (tables ``saturation``, ``discharge``,
+  ``discharge_pairs``; ``discharge_headways`` too with ``include_headways=True``)
+- ``acclab analyze fundamental`` -> :func:`fundamental`
+- ``acclab analyze safety``     -> :func:`safety` (tables ``safety``, ``braking``;
+  ``safety_vehicles`` with ``include_vehicles=True``)
+- ``acclab compare``            -> :func:`pipeline.compare.compare_runs`
+- recording a run's config      -> :func:`step_length_warning`
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+
+import duckdb
+import pyarrow as pa
+
+from pipeline.errors import AcclabError
+from pipeline.queries import run_sql
+
+METRICS_DIR = Path(__file__).resolve().parent.parent / "queries" / "metrics"
+
+# The metric files of each ``acclab analyze`` topic, in the order they are shown.
+ANALYSES: dict[str, tuple[str, ...]] = {
+    "discharge": ("saturation", "discharge", "discharge_pairs"),
+    "fundamental": ("fundamental",),
+    "safety": ("safety", "braking"),
+}
+
+# Step length above which models designed for fine steps are flagged (s). ACC/CACC
+# controllers and the IDM family (IDM, IIDM, EIDM, the CACC blend built on IIDM) are
+# formulated in continuous time and are usually run at 0.1 s or finer; the paper uses 0.05 s.
+MAX_FINE_STEP_S = 0.1
+# Models that need the fine step even when no vehicle is equipped (lower-case names).
+FINE_STEP_MODELS = frozenset({"idm", "iidm", "eidm", "acc", "cacc", "cacc_blend"})
+
+VariableValue = bool | int | float | str | Sequence[str]
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def metric_path(name: str) -> Path:
+    """Path of ``queries/metrics/<name>.sql`` (which may not exist)."""
+    if not _NAME.match(name):
+        raise AcclabError(f"not a metric name: {name!r}")
+    return METRICS_DIR / f"{name}.sql"
+
+
+def metric_sql(name: str) -> str:
+    """The text of a metric query (one SELECT, header comment first); missing is an error."""
+    path = metric_path(name)
+    if not path.is_file():
+        raise AcclabError(f"no metric query {path}")
+    return path.read_text()
+
+
+def _check_value(value: VariableValue) -> VariableValue:
+    if isinstance(value, float) and math.isnan(value):
+        raise AcclabError("a tunable cannot be NaN")
+    if isinstance(value, bool | int | float | str):
+        return value
+    if isinstance(value, Sequence):
+        return [str(v) for v in value]
+    raise TypeError(f"unsupported tunable value {value!r}")
+
+
+@contextmanager
+def variables_set(
+    con: duckdb.DuckDBPyConnection, variables: Mapping[str, VariableValue] | None
+) -> Iterator[None]:
+    """Set DuckDB variables for the duration of the block, then restore the previous values."""
+    previous: dict[str, object] = {}
+    for name, value in (variables or {}).items():
+        if not _NAME.match(name):
+            raise AcclabError(f"not a variable name: {name!r}")
+        row = con.execute(f"select getvariable('{name}')").fetchone()
+        if row is not None and row[0] is not None:
+            previous[name] = row[0]
+        con.execute(f"set variable {name} = ?", [_check_value(value)])
+    try:
+        yield
+    finally:
+        for name in variables or {}:
+            if name in previous:
+                con.execute(f"set variable {name} = ?", [previous[name]])
+            else:
+                con.execute(f"reset variable {name}")
+
+
+def run_metric(
+    con: duckdb.DuckDBPyConnection,
+    name: str,
+    variables: Mapping[str, VariableValue] | None = None,
+) -> pa.Table:
+    """Run ``queries/metrics/<name>.sql`` over the catalog with the given tunables."""
+    sql = metric_sql(name)
+    with variables_set(con, variables):
+        return run_sql(con, sql)
+
+
+def analyze(
+    con: duckdb.DuckDBPyConnection,
+    topic: str,
+    variables: Mapping[str, VariableValue] | None = None,
+) -> dict[str, pa.Table]:
+    """Every table of one ``acclab analyze`` topic (see :data:`ANALYSES`), by metric name."""
+    if topic not in ANALYSES:
+        raise AcclabError(f"unknown analysis {topic!r}; choose from {sorted(ANALYSES)}")
+    return {name: run_metric(con, name, variables) for name in ANALYSES[topic]}
+
+
+def _discharge_variables(
+    max_headway_s: float, saturation_from_position: int, lost_time_positions: int
+) -> dict[str, VariableValue]:
+    if max_headway_s <= 0:
+        raise AcclabError("max_headway_s must be positive")
+    if saturation_from_position < 2 or lost_time_positions < 1:
+        raise AcclabError("saturation_from_position must be >= 2, lost_time_positions >= 1")
+    return {
+        "discharge_max_headway_s": float(max_headway_s),
+        "saturation_from_position": int(saturation_from_position),
+        "lost_time_positions": int(lost_time_positions),
+    }
+
+
+def discharge(
+    con: duckdb.DuckDBPyConnection,
+    *,
+    max_headway_s: float = 10.0,
+    saturation_from_position: int = 5,
+    lost_time_positions: int = 4,
+    include_headways: bool = False,
+) -> dict[str, pa.Table]:
+    """Queue discharge at the stop-bar detectors (``acclab analyze discharge``).
+
+    Returns ``saturation`` (per run and detector: saturation headway, saturation flow
+    veh/h/lane, start-up lost time), ``discharge`` (per config, detector and queue position:
+    mean headway across runs and cycles) and ``discharge_pairs`` (per config and detector:
+    headways by vehicle type and type of the vehicle in front); with ``include_headways``
+    also ``discharge_headways`` (one row per crossing). Defaults follow the HCM: saturation
+    from position 5, lost time over positions 1-4; position 1 is timed from green.
+    """
+    variables = _discharge_variables(max_headway_s, saturation_from_position, lost_time_positions)
+    names = [*ANALYSES["discharge"], *(["discharge_headways"] if include_headways else [])]
+    return {name: run_metric(con, name, variables) for name in names}
+
+
+def fundamental(
+    con: duckdb.DuckDBPyConnection,
+    *,
+    window_s: float = 10.0,
+    window_m: float = 50.0,
+    eq_points: int = 100,
+    eq_v_max_m_per_s: float = 20.0,
+    eq_length_m: float = 5.0,
+) -> pa.Table:
+    """Edie flow/density/speed cells of every run beside the equilibrium curves.
+
+    (``acclab analyze fundamental``). ``source`` is the run's simulator (micro, sumo, macro)
+    or ``equilibrium``; flows in veh/h, densities in veh/km.
+    """
+    if window_s <= 0 or window_m <= 0 or eq_points < 1:
+        raise AcclabError("window_s and window_m must be positive, eq_points >= 1")
+    variables: dict[str, VariableValue] = {
+        "fd_window_s": float(window_s),
+        "fd_window_m": float(window_m),
+        "eq_points": int(eq_points),
+        "eq_v_max_m_per_s": float(eq_v_max_m_per_s),
+        "eq_length_m": float(eq_length_m),
+    }
+    return run_metric(con, "fundamental", variables)
+
+
+def safety(
+    con: duckdb.DuckDBPyConnection,
+    *,
+    ttc_threshold_s: float = 1.5,
+    time_gap_threshold_s: float = 1.0,
+    braking_comfort_m_per_s2: float = 2.0,
+    include_vehicles: bool = False,
+) -> dict[str, pa.Table]:
+    """Safety surrogates (``acclab analyze safety``).
+
+    Returns ``safety`` (per run and vehicle type: minimum time gap and TTC, time shares
+    below the thresholds, maximum deceleration and jerk) and ``braking`` (per simulator,
+    experiment, model, a_max, kind and share: maximum deceleration and jerk, for the paper's
+    claim about Helly); with ``include_vehicles`` also ``safety_vehicles`` (per vehicle).
+    """
+    if ttc_threshold_s <= 0 or time_gap_threshold_s <= 0 or braking_comfort_m_per_s2 <= 0:
+        raise AcclabError("thresholds must be positive")
+    variables: dict[str, VariableValue] = {
+        "ttc_threshold_s": float(ttc_threshold_s),
+        "time_gap_threshold_s": float(time_gap_threshold_s),
+        "braking_comfort_m_per_s2": float(braking_comfort_m_per_s2),
+    }
+    names = [*ANALYSES["safety"], *(["safety_vehicles"] if include_vehicles else [])]
+    return {name: run_metric(con, name, variables) for name in names}
+
+
+def step_length_warning(model: str, dt_s: float, has_equipped: bool) -> str | None:
+    """A warning when the step is too coarse for the models of a run, else None.
+
+    ACC/CACC controllers and the IDM family (IDM, IIDM, EIDM and the CACC blend, which is
+    built on IIDM) are continuous-time models, designed and calibrated for steps of at most
+    about 0.1 s (Treiber & Kesting; SUMO's own ACC/CACC models warn above 0.1 s); the paper
+    runs the micro experiments at 0.05 s and SUMO at 0.1 s. Gipps and Helly without equipped
+    vehicles are discrete-time models whose step is part of the model, so they get no
+    warning. ``model`` is matched case-insensitively; a run with ACC/CACC vehicles is flagged
+    whatever its model.
+    """
+    if not math.isfinite(dt_s) or dt_s <= 0:
+        raise ValueError(f"dt_s must be a positive number of seconds, got {dt_s!r}")
+    fine_model = model.strip().lower() in FINE_STEP_MODELS
+    if dt_s <= MAX_FINE_STEP_S + 1e-9 or not (fine_model or has_equipped):
+        return None
+    why = []
+    if fine_model:
+        why.append(f"model {model!r} (IDM family / ACC-CACC)")
+    if has_equipped:
+        why.append("ACC/CACC vehicles")
+    verb = "are" if has_equipped or len(why) > 1 else "is"
+    return (
+        f"step length {dt_s:g} s is coarser than the {MAX_FINE_STEP_S:g} s that "
+        f"{' and '.join(why)} {verb} designed for; results may depend on the step"
+    )

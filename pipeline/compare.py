@@ -1,0 +1,257 @@
+"""Two selections of runs side by side: every per-run metric, the difference, a Welch 95 % CI.
+
+``compare_runs(con, selection_a, selection_b)`` runs the per-run metric queries
+(``saturation``, ``throughput``, ``safety`` and, when a travel-time query is present and the
+runs have trips, travel times) over the catalog, keeps the rows of the selected runs,
+stacks them into one long table ``run_metrics(side, run_id, source, metric, key, value)``
+(reshaping only) and runs ``queries/metrics/compare.sql`` on it, which computes the means,
+the difference ``b - a`` and, where both sides have at least two runs (replicates), Welch's
+95 % confidence interval. Each run is one sample: cycles and vehicles are averaged inside
+the metric queries first.
+
+A selection is an SQL predicate on the columns of ``runs`` (``"model = 'iidm' and share =
+0.5"``) or a list of run ids. A selection that matches no run is an error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import duckdb
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from pipeline.analytics import VariableValue, metric_path, metric_sql, variables_set
+from pipeline.errors import AcclabError
+from pipeline.queries import run_sql
+
+Selection = str | Sequence[str]
+
+_RUN_IDS_VARIABLE = "compare_run_ids"
+_RUN_METRICS_VIEW = "run_metrics"
+
+
+@dataclass(frozen=True)
+class MetricSource:
+    """A per-run metric query and the columns compared.
+
+    ``keys`` name a row inside one run (a detector, a vehicle type); ``values`` are the
+    compared columns, or None for every numeric column ending in ``_s`` (travel times,
+    whose query another module owns). ``where`` keeps some rows only (SQL on its columns).
+    """
+
+    name: str
+    keys: tuple[str, ...]
+    values: tuple[str, ...] | None
+    optional: bool = False
+    where: str | None = None
+
+
+COMPARED: tuple[MetricSource, ...] = (
+    MetricSource(
+        "saturation",
+        ("detector",),
+        (
+            "saturation_headway_s",
+            "saturation_flow_veh_per_h",
+            "start_up_lost_time_s",
+            "n_vehicles",
+        ),
+    ),
+    MetricSource("throughput", ("detector",), ("vehicles", "veh_per_min"), optional=True),
+    MetricSource(
+        "safety",
+        ("vtype",),
+        (
+            "min_time_gap_s",
+            "min_ttc_s",
+            "share_ttc_below",
+            "share_time_gap_below",
+            "max_decel_m_per_s2",
+            "max_abs_jerk_m_per_s3",
+        ),
+    ),
+    # travel times (SUMO): whichever of these files exists; skipped when absent or empty
+    MetricSource("travel_times", ("route", "vtype"), None, optional=True),
+    MetricSource("travel_time", ("route", "vtype"), None, optional=True),
+)
+
+# columns of per-run outputs that describe the run rather than measure it
+_DESCRIPTORS = frozenset(
+    {"a_max", "share", "seed", "replicate", "dt_s", "duration_s", "window_start_s", "window_s"}
+)
+
+
+def resolve_selection(con: duckdb.DuckDBPyConnection, selection: Selection) -> list[str]:
+    """The run ids of a selection (a predicate on ``runs`` or a list of ids), sorted."""
+    if isinstance(selection, str):
+        if not selection.strip():
+            raise AcclabError("an empty run selection")
+        table = run_sql(con, f"select run_id from runs where {selection} order by run_id")
+        run_ids = [str(r) for r in table.column("run_id").to_pylist()]
+        if not run_ids:
+            raise AcclabError(f"the selection {selection!r} matches no run")
+        return run_ids
+    wanted = [str(r) for r in selection]
+    if not wanted:
+        raise AcclabError("an empty list of run ids")
+    with variables_set(con, {_RUN_IDS_VARIABLE: wanted}):
+        table = run_sql(
+            con,
+            f"select run_id from runs where list_contains(getvariable('{_RUN_IDS_VARIABLE}'), "
+            "run_id)",
+        )
+    found = set(table.column("run_id").to_pylist())
+    missing = [r for r in wanted if r not in found]
+    if missing:
+        raise AcclabError(f"no run {missing[0]!r} in the catalog (see `acclab runs`)")
+    return sorted(set(wanted))
+
+
+def _selected_rows(
+    con: duckdb.DuckDBPyConnection,
+    source: MetricSource,
+    run_ids: list[str],
+    variables: Mapping[str, VariableValue] | None,
+) -> pa.Table | None:
+    path = metric_path(source.name)
+    if not path.is_file():
+        if source.optional:
+            return None
+        raise AcclabError(f"no metric query {path}")
+    sql = path.read_text()
+    where = f" and ({source.where})" if source.where else ""
+    wrapped = (
+        f"select * from (\n{sql}\n) as m\n"
+        f"where list_contains(getvariable('{_RUN_IDS_VARIABLE}'), m.run_id){where}"
+    )
+    with variables_set(con, {**(variables or {}), _RUN_IDS_VARIABLE: run_ids}):
+        try:
+            return run_sql(con, wrapped)
+        except AcclabError:
+            if source.optional:
+                return None
+            raise
+
+
+def _long_form(table: pa.Table, source: MetricSource) -> pa.Table | None:
+    """One row per (run, key, metric) of a per-run metric table (reshaping only)."""
+    columns = set(table.column_names)
+    if "run_id" not in columns or table.num_rows == 0:
+        return None
+    keys = [k for k in source.keys if k in columns]
+    if source.values is None:
+        values = [
+            c
+            for c in table.column_names
+            if c.endswith("_s")
+            and c not in _DESCRIPTORS
+            and c not in keys
+            and _is_numeric(table.schema.field(c).type)
+        ]
+    else:
+        values = [v for v in source.values if v in columns]
+    if not values:
+        return None
+    key: pa.Array | pa.ChunkedArray
+    if keys:
+        parts = [
+            pc.binary_join_element_wise(
+                f"{k}=", pc.fill_null(pc.cast(table[k], pa.string()), "null"), ""
+            )
+            for k in keys
+        ]
+        key = parts[0] if len(parts) == 1 else pc.binary_join_element_wise(*parts, ", ")
+    else:
+        key = pa.chunked_array([pa.array([""] * table.num_rows, pa.string())])
+    n = table.num_rows
+    pieces = [
+        pa.table(
+            {
+                "run_id": pc.cast(table["run_id"], pa.string()),
+                "source": pa.array([source.name] * n, pa.string()),
+                "metric": pa.array([value] * n, pa.string()),
+                "key": key,
+                "value": pc.cast(table[value], pa.float64()),
+            }
+        )
+        for value in values
+    ]
+    return pa.concat_tables(pieces)
+
+
+def _is_numeric(dtype: pa.DataType) -> bool:
+    return pa.types.is_floating(dtype) or pa.types.is_integer(dtype)
+
+
+def run_metrics_table(
+    con: duckdb.DuckDBPyConnection,
+    run_ids_a: Sequence[str],
+    run_ids_b: Sequence[str],
+    *,
+    variables: Mapping[str, VariableValue] | None = None,
+) -> pa.Table:
+    """The long table compare.sql reads: side ('a'/'b'), run_id, source, metric, key, value.
+
+    A run in both selections appears on both sides. Sources whose file is missing, or that
+    have no rows for the selected runs (e.g. safety without a steps log), are left out.
+    """
+    selected = sorted(set(run_ids_a) | set(run_ids_b))
+    sides = pa.table(
+        {
+            "run_id": pa.array([*run_ids_a, *run_ids_b], pa.string()),
+            "side": pa.array(["a"] * len(run_ids_a) + ["b"] * len(run_ids_b), pa.string()),
+        }
+    )
+    long_tables = []
+    done: set[str] = set()
+    for source in COMPARED:
+        if source.values is None and "travel" in done:
+            continue  # one travel-time query is enough
+        rows = _selected_rows(con, source, selected, variables)
+        if rows is None:
+            continue
+        long = _long_form(rows, source)
+        if long is not None:
+            long_tables.append(long)
+            if source.values is None:
+                done.add("travel")
+    schema = pa.schema(
+        [
+            ("side", pa.string()),
+            ("run_id", pa.string()),
+            ("source", pa.string()),
+            ("metric", pa.string()),
+            ("key", pa.string()),
+            ("value", pa.float64()),
+        ]
+    )
+    if not long_tables:
+        return schema.empty_table()
+    stacked = pa.concat_tables(long_tables).join(sides, "run_id", join_type="inner")
+    return stacked.select(schema.names).cast(schema)
+
+
+def compare_runs(
+    con: duckdb.DuckDBPyConnection,
+    selection_a: Selection,
+    selection_b: Selection,
+    *,
+    variables: Mapping[str, VariableValue] | None = None,
+) -> pa.Table:
+    """Side-by-side table of every per-run metric of two run selections (``acclab compare``).
+
+    Columns (from ``compare.sql``): source, metric, key, n_a, mean_a, sd_a, n_b, mean_b,
+    sd_b, diff (mean_b - mean_a), rel_diff, se_diff, welch_df, t_crit, ci95_low, ci95_high,
+    significant. ``variables`` are the metric tunables (e.g. ``ttc_threshold_s``).
+    """
+    run_ids_a = resolve_selection(con, selection_a)
+    run_ids_b = resolve_selection(con, selection_b)
+    long = run_metrics_table(con, run_ids_a, run_ids_b, variables=variables)
+    sql = metric_sql("compare")
+    con.register(_RUN_METRICS_VIEW, long)
+    try:
+        return run_sql(con, sql)
+    finally:
+        con.unregister(_RUN_METRICS_VIEW)

@@ -1,0 +1,294 @@
+-- discharge_pairs: discharge headways by vehicle type and type of the vehicle in front
+-- inputs: events (kind 'detector'; kind 'signal'), runs (counting window, descriptors)
+-- grain: one row per (config_id, detector, vtype, leader_vtype); 'all' in vtype and/or
+--   leader_vtype marks the rows that pool over that column (config_id as in discharge.sql)
+-- units: seconds, vehicles per hour per lane
+-- outputs: config_id, simulator, scenario, experiment, model, a_max (m/s2), kind, share,
+--   placement, detector, vtype, leader_vtype, n_headways, mean_headway_s (s),
+--   n_saturated_headways, saturation_headway_s (s), sd_saturated_headway_s (s),
+--   saturation_flow_veh_per_h (veh/h/lane)
+-- conventions (docs/analytics.md): positions and headways of discharge_headways.sql. Only
+--   positions >= 2 count (a vehicle-to-vehicle headway; position 1 is timed from green). The
+--   leader is the vehicle that crossed the same detector just before in the same cycle.
+--   n_headways / mean_headway_s: all positions >= 2; the saturated columns: positions >=
+--   saturation_from_position (5), as in saturation.sql.
+-- tunables: discharge_max_headway_s (10), discharge_signal ('signal_1'),
+--   saturation_from_position (5)
+with
+params as (
+    select
+        cast(coalesce(getvariable('discharge_max_headway_s'), 10) as double) as max_headway_s,
+        cast(coalesce(getvariable('discharge_signal'), 'signal_1') as varchar) as main_signal
+),
+
+run_windows as (
+    select
+        run_id,
+        regexp_replace(run_id, '-r[0-9]+$', '') as config_id,
+        cast(coalesce(count_window_start_s, 0) as double) as window_start_s,
+        cast(
+            coalesce(count_window_start_s, 0) + coalesce(count_window_s, 'infinity'::double)
+            as double
+        ) as window_end_s
+    from runs
+),
+
+crossings as (
+    select run_id, source as detector, t, cast(veh_id as varchar) as veh_id, vtype, v, gap
+    from events
+    where kind = 'detector'
+),
+
+signal_states as (
+    select
+        run_id,
+        source as signal_id,
+        t,
+        case
+            when left(detail, 1) in ('G', 'g') then 'green'
+            when left(detail, 1) in ('Y', 'y') then 'yellow'
+            else 'red'
+        end as state
+    from events
+    where kind = 'signal'
+),
+
+signal_changes as (
+    select
+        *,
+        lag(state) over (partition by run_id, signal_id order by t) as previous_state
+    from signal_states
+),
+
+detectors as (
+    select distinct run_id, detector from crossings
+),
+
+signal_sources as (
+    select distinct run_id, signal_id from signal_states
+),
+
+detector_signals as (
+    -- the signal stream each detector follows: its own (source = detector id), else the
+    -- run's main signal (discharge_signal), else none; runs without any signal event get
+    -- their green from the counting window (unsignalled_onsets)
+    select
+        d.run_id,
+        d.detector,
+        coalesce(own.signal_id, main.signal_id) as signal_id
+    from detectors as d
+    left join signal_sources as own
+        on d.run_id = own.run_id and d.detector = own.signal_id
+    left join (
+        select s.run_id, s.signal_id
+        from signal_sources as s
+        inner join params as p on s.signal_id = p.main_signal
+    ) as main
+        on d.run_id = main.run_id
+),
+
+signalled_onsets as (
+    select ds.run_id, ds.detector, c.t as green_start_s
+    from detector_signals as ds
+    inner join signal_changes as c on ds.run_id = c.run_id and ds.signal_id = c.signal_id
+    where c.state = 'green' and c.previous_state is distinct from 'green'
+),
+
+red_onsets as (
+    select ds.run_id, ds.detector, c.t as red_start_s
+    from detector_signals as ds
+    inner join signal_changes as c on ds.run_id = c.run_id and ds.signal_id = c.signal_id
+    where c.state = 'red' and c.previous_state is distinct from 'red'
+),
+
+unsignalled_onsets as (
+    select d.run_id, d.detector, w.window_start_s as green_start_s
+    from detectors as d
+    inner join run_windows as w on d.run_id = w.run_id
+    where d.run_id not in (select distinct run_id from signal_states)
+),
+
+onsets as (
+    select
+        o.run_id,
+        o.detector,
+        o.green_start_s,
+        lead(o.green_start_s) over (
+            partition by o.run_id, o.detector order by o.green_start_s
+        ) as next_green_s
+    from (
+        select * from signalled_onsets
+        union all
+        select * from unsignalled_onsets
+    ) as o
+),
+
+cycles as (
+    select
+        o.run_id,
+        w.config_id,
+        o.detector,
+        o.green_start_s,
+        least(
+            coalesce(o.next_green_s, 'infinity'::double),
+            coalesce(min(r.red_start_s), 'infinity'::double),
+            w.window_end_s
+        ) as cycle_end_s
+    from onsets as o
+    inner join run_windows as w on o.run_id = w.run_id
+    left join red_onsets as r
+        on o.run_id = r.run_id and o.detector = r.detector and r.red_start_s > o.green_start_s
+    where o.green_start_s >= w.window_start_s and o.green_start_s < w.window_end_s
+    group by o.run_id, w.config_id, o.detector, o.green_start_s, o.next_green_s, w.window_end_s
+),
+
+numbered_cycles as (
+    select
+        *,
+        row_number() over (partition by run_id, detector order by green_start_s) as cycle
+    from cycles
+),
+
+cycle_crossings as (
+    select
+        c.run_id,
+        c.config_id,
+        c.detector,
+        c.cycle,
+        c.green_start_s,
+        c.cycle_end_s,
+        x.veh_id,
+        x.vtype,
+        x.t,
+        x.v,
+        x.gap,
+        row_number() over (
+            partition by c.run_id, c.detector, c.cycle order by x.t, x.veh_id
+        ) as position
+    from numbered_cycles as c
+    inner join crossings as x
+        on
+            c.run_id = x.run_id
+            and c.detector = x.detector
+            and x.t >= c.green_start_s
+            and x.t < c.cycle_end_s
+),
+
+with_headways as (
+    select
+        *,
+        t - coalesce(
+            lag(t) over (partition by run_id, detector, cycle order by position), green_start_s
+        ) as headway_s,
+        lag(vtype) over (partition by run_id, detector, cycle order by position) as leader_vtype
+    from cycle_crossings
+),
+
+discharging as (
+    select
+        h.*,
+        sum(case when h.headway_s > p.max_headway_s then 1 else 0 end) over (
+            partition by h.run_id, h.detector, h.cycle
+            order by h.position
+            rows between unbounded preceding and current row
+        ) as n_long_headways
+    from with_headways as h
+    cross join params as p
+),
+
+headways as (
+    select
+        run_id,
+        config_id,
+        detector,
+        cycle,
+        green_start_s,
+        position,
+        veh_id,
+        vtype,
+        coalesce(leader_vtype, 'none') as leader_vtype,
+        t - green_start_s as time_since_green_s,
+        headway_s
+    from discharging
+    where n_long_headways = 0
+),
+
+metric_params as (
+    select
+        cast(coalesce(getvariable('saturation_from_position'), 5) as bigint)
+            as saturation_from_position
+),
+
+configs as (
+    select
+        regexp_replace(run_id, '-r[0-9]+$', '') as config_id,
+        any_value(simulator) as simulator,
+        any_value(scenario) as scenario,
+        any_value(experiment) as experiment,
+        any_value(model) as model,
+        any_value(a_max) as a_max,
+        any_value(kind) as kind,
+        any_value(share) as share,
+        any_value(placement) as placement
+    from runs
+    group by config_id
+),
+
+following as (
+    select
+        h.*,
+        h.position >= p.saturation_from_position as saturated
+    from headways as h
+    cross join metric_params as p
+    where h.position >= 2
+),
+
+by_pair as (
+    select
+        config_id,
+        detector,
+        case when grouping(vtype) = 1 then 'all' else vtype end as vtype,
+        case when grouping(leader_vtype) = 1 then 'all' else leader_vtype end as leader_vtype,
+        count(*) as n_headways,
+        avg(headway_s) as mean_headway_s,
+        count(*) filter (where saturated) as n_saturated_headways,
+        avg(headway_s) filter (where saturated) as saturation_headway_s,
+        stddev_samp(headway_s) filter (where saturated) as sd_saturated_headway_s
+    from following
+    group by grouping sets (
+        (config_id, detector, vtype, leader_vtype),
+        (config_id, detector, vtype),
+        (config_id, detector, leader_vtype),
+        (config_id, detector)
+    )
+),
+
+final as (
+    select
+        b.config_id,
+        c.simulator,
+        c.scenario,
+        c.experiment,
+        c.model,
+        c.a_max,
+        c.kind,
+        c.share,
+        c.placement,
+        b.detector,
+        b.vtype,
+        b.leader_vtype,
+        b.n_headways,
+        b.mean_headway_s,
+        b.n_saturated_headways,
+        b.saturation_headway_s,
+        b.sd_saturated_headway_s,
+        case when b.saturation_headway_s > 0 then 3600.0 / b.saturation_headway_s end
+            as saturation_flow_veh_per_h
+    from by_pair as b
+    inner join configs as c on b.config_id = c.config_id
+)
+
+select * from final
+order by
+    simulator, experiment, model, a_max, kind, share, placement, config_id, detector, vtype,
+    leader_vtype
