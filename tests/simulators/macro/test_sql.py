@@ -36,7 +36,8 @@ def _sql(name: str) -> str:
 
 def test_headers_name_inputs_grain_units_outputs() -> None:
     for name in ("macro_throughput", "macro_contours"):
-        head = _sql(name).splitlines()[:6]
+        lines = _sql(name).splitlines()
+        head = lines[: next(i for i, line in enumerate(lines) if not line.startswith("--"))]
         assert head[0].startswith(f"-- {name}: ")
         for key in ("-- inputs:", "-- grain:", "-- units:", "-- outputs:"):
             assert any(line.startswith(key) for line in head), (name, key)
@@ -94,3 +95,15 @@ def test_contours_rows_units_and_window(con) -> None:
     run = window["run_id"].to_pylist()
     keys = list(zip(run, t, window["link"].to_pylist(), strict=True))
     assert keys == sorted(keys)
+
+
+def test_contour_speed_is_null_only_where_the_link_is_empty(con) -> None:
+    d = con.sql(_sql("macro_contours")).fetchnumpy()
+    empty = d["density_vpkm"] < 0.01
+    speed = d["speed_mps"]
+    mask = np.ma.getmaskarray(speed)
+    assert empty.any() and (~empty).any()
+    np.testing.assert_array_equal(mask, empty)
+    np.testing.assert_array_equal(
+        np.ma.getdata(speed)[~empty], np.asarray(d["link_speed_mps"])[~empty]
+    )
