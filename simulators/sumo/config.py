@@ -1,0 +1,147 @@
+"""The validated, frozen configuration of one SUMO run (or a batch of replicates).
+
+Choices recorded here (each one is a field so that a user can take the other reading):
+
+- ``car_follow_model``: SUMO's ``IDM`` (delta 4) by default. The paper's authors ran a
+  patched SUMO 0.30 with their own IIDM, which SUMO 1.28 does not have. ``EIDM`` with its
+  extras (reaction time, estimation errors, jerk limit) switched off is SUMO's closest
+  Improved IDM; ``IDM`` is kept as the default because it has no hidden driver extras,
+  it is what the NOTES measurements on the authors' network used, and it is faster
+  (docs/sumo.md reports the measured difference).
+- Vehicle types follow the paper: accel 1.5 m/s^2, decel 2 m/s^2, length 5 m, sigma 0,
+  speedDev 0; tau/minGap 2.05 s/4 m (ordinary), 1.1 s/3 m (ACC, and CACC leaders and
+  standalone CACC), 0.8 s/3 m (CACC platoon followers).
+- Equipped vehicles: a per-vehicle uniform draw ``u`` from ``(seed, vehicle id)``; a vehicle
+  is equipped iff ``u < share``. The demand (ids, depart times, places, routes) depends on
+  ``seed`` only, so 25 % equipped is a subset of 50 % for the same seed (the paper: "the rates
+  and locations at which cars were generated were identical in all scenarios").
+- ``cache_dir`` (where built networks are cached) is excluded from the canonical JSON: it
+  does not change results, so it must not change the run id.
+- ``platoon_links``: ``"base"`` are the paper's "P" links (approach to and departure from
+  the bottleneck), ``"extra"`` adds the "(P)" links approaching the intersections after
+  the split, ``"none"`` disables platooning, or an explicit edge list.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from simulators.common import FrozenConfig
+
+DEFAULT_CACHE_DIR = Path("~/.cache/acclab/sumo")
+
+
+class VehicleTypeParams(FrozenConfig):
+    """Car-following parameters of one vehicle class (SUMO vType attributes)."""
+
+    tau_s: float = Field(gt=0)
+    min_gap_m: float = Field(ge=0)
+
+
+class ArterialConfig(FrozenConfig):
+    """Parameters of the generated 7-signal arterial (see ``simulators.sumo.arterial``).
+
+    Signal plans are fixed-time, all with the same cycle: main-road green, yellow, all-red,
+    cross-street green (the rest of the cycle), yellow, all-red. ``main_green_s`` lists the
+    main-road green of the 7 intersections in the order J1, J2, J3, J4A, J5A, J4B, J5B; J2 is
+    the bottleneck (short main green, heavy cross street).
+
+    ``jam_spacing_m`` sizes the bottleneck approach: its 2 lanes hold
+    ``bottleneck_storage_veh`` standing vehicles at this front-to-front spacing. 13.5 m is
+    what SUMO's IDM gives for ordinary vehicles waiting at a red light (measured; IDM
+    approaches the 4 m minGap only asymptotically, so the nominal 5 + 4 m is never reached
+    within a cycle).
+    """
+
+    cycle_s: float = Field(default=90.0, gt=0)
+    main_green_s: tuple[float, float, float, float, float, float, float] = (
+        50.0,
+        34.0,
+        55.0,
+        50.0,
+        50.0,
+        50.0,
+        50.0,
+    )
+    yellow_s: float = Field(default=3.0, ge=0)
+    all_red_s: float = Field(default=2.0, ge=0)
+    offsets_s: tuple[float, float, float, float, float, float, float] = (0.0,) * 7
+    main_demand_veh_h: float = Field(default=1000.0, ge=0)
+    route_a_fraction: float = Field(default=0.35, ge=0, le=1)
+    cross_demand_veh_h: float = Field(default=300.0, ge=0)
+    bottleneck_cross_demand_veh_h: float = Field(default=450.0, ge=0)
+    speed_limit_m_s: float = Field(default=13.89, gt=0)
+    bottleneck_storage_veh: int = Field(default=36, gt=1)
+    jam_spacing_m: float = Field(default=13.5, gt=0)
+
+    @model_validator(mode="after")
+    def _greens_fit(self) -> ArterialConfig:
+        lost_s = 2 * (self.yellow_s + self.all_red_s)
+        for g in self.main_green_s:
+            if g <= 0 or g + lost_s >= self.cycle_s:
+                raise ValueError(
+                    f"main green {g} s leaves no cross green in a {self.cycle_s} s cycle"
+                )
+        return self
+
+
+class SumoConfig(FrozenConfig):
+    """One SUMO experiment: scenario, vehicle mix, platoon manager and recording."""
+
+    scenario: Literal["arterial"] | Path = "arterial"
+    share: float = Field(default=0.0, ge=0, le=1)
+    kind: Literal["acc", "cacc"] = "acc"
+    platoon_links: Literal["base", "extra", "none"] | tuple[str, ...] = "base"
+    seed: int = 1
+    replicates: int = Field(default=1, ge=1)
+    duration_s: float = Field(default=3600.0, gt=0)
+    max_time_s: float = Field(default=10800.0, gt=0)
+    step_length_s: float = Field(default=0.1, gt=0)
+    record_every_s: float = Field(default=1.0, ge=0)
+    manager_period_steps: int = Field(default=10, ge=1)
+    join_range_m: float = Field(default=70.0, gt=0)
+    relay_braking_m_s2: float = Field(default=0.5, ge=0)
+    car_follow_model: Literal["IDM", "EIDM"] = "IDM"
+    idm_delta: float = Field(default=4.0, gt=0)
+    accel_m_s2: float = Field(default=1.5, gt=0)
+    decel_m_s2: float = Field(default=2.0, gt=0)
+    length_m: float = Field(default=5.0, gt=0)
+    ordinary: VehicleTypeParams = VehicleTypeParams(tau_s=2.05, min_gap_m=4.0)
+    acc: VehicleTypeParams = VehicleTypeParams(tau_s=1.1, min_gap_m=3.0)
+    follower: VehicleTypeParams = VehicleTypeParams(tau_s=0.8, min_gap_m=3.0)
+    demand_scale: float = Field(default=1.0, gt=0)
+    time_to_teleport_s: float = Field(default=300.0)
+    arterial: ArterialConfig = ArterialConfig()
+    cache_dir: Path = Field(default=DEFAULT_CACHE_DIR, exclude=True)
+
+    @field_validator("scenario", mode="before")
+    @classmethod
+    def _scenario(cls, v: object) -> object:
+        if isinstance(v, str) and v != "arterial":
+            return Path(v)
+        return v
+
+    @field_validator("platoon_links", mode="before")
+    @classmethod
+    def _links(cls, v: object) -> object:
+        if isinstance(v, list):
+            return tuple(v)
+        return v
+
+    @model_validator(mode="after")
+    def _times(self) -> SumoConfig:
+        if self.max_time_s < self.duration_s:
+            raise ValueError("max_time_s must be >= duration_s")
+        if self.record_every_s > 0:
+            ratio = self.record_every_s / self.step_length_s
+            if abs(ratio - round(ratio)) > 1e-6:
+                raise ValueError("record_every_s must be a multiple of step_length_s")
+        return self
+
+    @property
+    def scenario_name(self) -> str:
+        """ "arterial" or the scenario directory's name."""
+        return "arterial" if self.scenario == "arterial" else Path(self.scenario).name

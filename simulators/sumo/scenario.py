@@ -1,0 +1,231 @@
+"""Scenarios: the generated arterial or an external SUMO network with flows and turn ratios.
+
+A :class:`Scenario` is everything a run needs besides the vehicle types: the network file,
+the vehicles (:class:`~simulators.sumo.arterial.Trip`), the signalized junctions with their
+incoming lanes (where the stop-bar detectors go), and the platooning edge sets.
+
+External scenario directory (e.g. ``../shared/data/north_bethesda``):
+
+- exactly one ``*.net.xml``; flows ``*.flows.xml`` (``<flow from=... number=...>``) and
+  turn ratios ``*.turn.xml`` / ``*.turns.xml``; routes are generated with ``jtrrouter``
+  (``--accept-all-destinations --remove-loops true``, the authors' options, plus
+  ``--seed``) into a temporary directory; flows are scaled by ``demand_scale``.
+- optional ``acclab.json``: ``{"routes": {"A": [edges], ...}, "platoon_links":
+  {"base": [edges], "extra": [edges]}}``. Without it, the North Bethesda network
+  (``moco.net.xml``) gets the routes and platoon links of its SOURCE.md; any other network
+  has no labelled routes and platoon links only when listed explicitly.
+- A vehicle's route label is the first labelled route whose edges all lie in the vehicle's
+  route (SOURCE.md's rule), else ``other``.
+- The flows file sets the demand period; vehicles scheduled at or after ``duration_s`` are
+  dropped (so short test runs are possible).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from simulators.sumo import arterial
+from simulators.sumo.arterial import Trip
+from simulators.sumo.config import SumoConfig
+from simulators.sumo.errors import ScenarioError
+
+# Facts from /work/shared/data/north_bethesda/SOURCE.md (the authors' runner and route scripts).
+MOCO_ROUTES: dict[str, tuple[str, ...]] = {
+    "A": ("116069075#0", "-50846720#10", "-50846720#4", "-50846720#1.35", "-143009954"),
+    "B": ("116069075#0", "50846755#0", "50846755#2.0", "50846755#3.65"),
+}
+MOCO_BASE_LINKS = (
+    "116069075#0",
+    "116069075#0.376",
+    "116069075#1",
+    "116069075#1.264",
+    "116069075#1.338",
+    "5982169#1",
+    "5982169#0.394",
+    "5982169#0",
+    "26467810",
+    "116069186#1.128",
+    "116069186#1.112",
+)
+MOCO_EXTRA_LINKS = ("-50846720#6.20", "50846755#0.671", "50846755#2.0", "50846755#2.0.590")
+
+
+@dataclass(frozen=True)
+class SignalInfo:
+    """One signalized junction: its id and incoming (approach) lanes with their lengths."""
+
+    tls_id: str
+    in_lanes: tuple[tuple[str, float], ...]
+
+    @property
+    def in_edges(self) -> tuple[str, ...]:
+        return tuple(sorted({lane.rsplit("_", 1)[0] for lane, _ in self.in_lanes}))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A ready-to-run scenario (network, demand, signals, platooning edges)."""
+
+    name: str
+    net_file: Path
+    trips: tuple[Trip, ...]
+    signals: tuple[SignalInfo, ...]
+    edges: frozenset[str]
+    link_sets: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+    def platoon_edges(self, links: str | tuple[str, ...]) -> frozenset[str]:
+        """The enabled platooning edges for a ``platoon_links`` setting; unknown edges raise."""
+        if links == "none":
+            return frozenset()
+        if isinstance(links, str):
+            base = self.link_sets.get("base", ())
+            chosen = base if links == "base" else base + self.link_sets.get("extra", ())
+        else:
+            chosen = links
+        unknown = sorted(set(chosen) - self.edges)
+        if unknown:
+            raise ScenarioError(f"unknown edge in platoon links: {unknown[0]}")
+        return frozenset(chosen)
+
+
+def _read_net(net_file: Path) -> tuple[frozenset[str], tuple[SignalInfo, ...]]:
+    import sumolib
+
+    try:
+        net = sumolib.net.readNet(str(net_file), withInternal=False)
+    except Exception as exc:  # sumolib raises whatever its SAX parser raises
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ScenarioError(f"cannot read network {net_file}: {first}") from exc
+    edges = frozenset(e.getID() for e in net.getEdges())
+    if not edges:
+        raise ScenarioError(f"network {net_file} has no edges")
+    signals = []
+    for tls in sorted(net.getTrafficLights(), key=lambda x: x.getID()):
+        lanes = {}
+        for in_lane, _out, _idx in tls.getConnections():
+            lanes[in_lane.getID()] = in_lane.getLength()
+        signals.append(SignalInfo(tls.getID(), tuple(sorted(lanes.items()))))
+    return edges, tuple(signals)
+
+
+def _arterial(config: SumoConfig, seed: int) -> Scenario:
+    net_file = arterial.build_network(config.arterial, config.cache_dir)
+    edges, signals = _read_net(net_file)
+    seeded = config.model_copy(update={"seed": seed})
+    return Scenario(
+        name="arterial",
+        net_file=net_file,
+        trips=tuple(arterial.generate_demand(seeded)),
+        signals=signals,
+        edges=edges,
+        link_sets={"base": arterial.BASE_LINKS, "extra": arterial.EXTRA_LINKS},
+    )
+
+
+def _one(directory: Path, patterns: tuple[str, ...], what: str) -> Path:
+    found = sorted({p for pat in patterns for p in directory.glob(pat)})
+    if len(found) != 1:
+        names = ", ".join(p.name for p in found) or "none"
+        raise ScenarioError(f"scenario {directory} needs exactly one {what} file, found {names}")
+    return found[0]
+
+
+def _scaled_flows(flows_file: Path, scale: float, out: Path) -> None:
+    try:
+        tree = ET.parse(flows_file)
+    except ET.ParseError as exc:
+        raise ScenarioError(f"cannot read flows {flows_file}: {exc}") from exc
+    for flow in tree.getroot().iter("flow"):
+        if "number" in flow.attrib and scale != 1.0:
+            flow.set("number", str(round(float(flow.get("number", "0")) * scale)))
+    tree.write(out)
+
+
+def _parse_routes(route_file: Path, labels: dict[str, tuple[str, ...]]) -> list[Trip]:
+    trips = []
+    for veh in ET.parse(route_file).getroot().iter("vehicle"):
+        route = veh.find("route")
+        if route is None:
+            continue
+        edges = tuple(route.get("edges", "").split())
+        edge_set = set(edges)
+        label = next((k for k, r in labels.items() if edge_set.issuperset(r)), "other")
+        trips.append(Trip(veh.get("id", ""), float(veh.get("depart", "0")), label, edges))
+    trips.sort(key=lambda tr: (tr.depart_s, tr.veh_id))
+    return trips
+
+
+def _external(config: SumoConfig, seed: int) -> Scenario:
+    directory = Path(config.scenario).expanduser()
+    if not directory.is_dir():
+        raise ScenarioError(f"scenario directory not found: {directory}")
+    net_file = _one(directory, ("*.net.xml",), "*.net.xml")
+    flows_file = _one(directory, ("*.flows.xml",), "*.flows.xml")
+    turns_file = _one(directory, ("*.turn.xml", "*.turns.xml"), "*.turn.xml")
+    edges, signals = _read_net(net_file)
+    meta_file = directory / "acclab.json"
+    if meta_file.exists():
+        try:
+            meta = json.loads(meta_file.read_text())
+        except json.JSONDecodeError as exc:
+            raise ScenarioError(f"cannot read {meta_file}: {exc}") from exc
+        labels = {k: tuple(v) for k, v in meta.get("routes", {}).items()}
+        link_sets = {k: tuple(v) for k, v in meta.get("platoon_links", {}).items()}
+    elif net_file.name == "moco.net.xml":
+        labels, link_sets = dict(MOCO_ROUTES), {"base": MOCO_BASE_LINKS, "extra": MOCO_EXTRA_LINKS}
+    else:
+        labels, link_sets = {}, {}
+    for name, route in labels.items():
+        unknown = sorted(set(route) - edges)
+        if unknown:
+            raise ScenarioError(f"unknown edge in route {name}: {unknown[0]}")
+    with tempfile.TemporaryDirectory(prefix="acclab-jtr-") as tmp:
+        flows = Path(tmp) / "flows.xml"
+        _scaled_flows(flows_file, config.demand_scale, flows)
+        out = Path(tmp) / "routes.rou.xml"
+        cmd = [
+            arterial._binary("jtrrouter"),
+            "--flows",
+            str(flows),
+            "--net",
+            str(net_file),
+            "--turns",
+            str(turns_file),
+            "--output-file",
+            str(out),
+            "--accept-all-destinations",
+            "--remove-loops",
+            "true",
+            "--seed",
+            str(seed),
+            "--no-warnings",
+            "--no-step-log",
+        ]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if proc.returncode != 0 or not out.exists():
+            lines = (proc.stderr or proc.stdout).strip().splitlines()
+            raise ScenarioError(f"jtrrouter failed: {lines[-1] if lines else proc.returncode}")
+        trips = [tr for tr in _parse_routes(out, labels) if tr.depart_s < config.duration_s]
+    if not trips:
+        raise ScenarioError(f"scenario {directory} generated no vehicles")
+    return Scenario(
+        name=directory.name,
+        net_file=net_file,
+        trips=tuple(trips),
+        signals=signals,
+        edges=edges,
+        link_sets=link_sets,
+    )
+
+
+def build_scenario(config: SumoConfig, seed: int | None = None) -> Scenario:
+    """Build (or load from cache) the scenario of ``config`` for one seed."""
+    s = config.seed if seed is None else seed
+    if config.scenario == "arterial":
+        return _arterial(config, s)
+    return _external(config, s)
