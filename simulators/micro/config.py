@@ -102,6 +102,12 @@ class MicroConfig(FrozenConfig):
     cacc_coolness: float = Field(1.0, ge=0, le=1)
     cah_leader_accel: Literal["previous_step"] = "previous_step"
 
+    engine: Literal["numba", "numpy"] = Field(
+        "numba",
+        description="numba: compiled per-vehicle kernel (fast); numpy: (B x N) array "
+        "reference engine. Both give the same results to round-off.",
+    )
+
     # logging
     record_every: int = Field(
         1, ge=0, description="steps between recorded step rows; 0 = no steps log"

@@ -44,7 +44,7 @@ class Crossings:
 
 @dataclass
 class Trace:
-    """Recorded states, shape (n_records, B, N) each; empty when not recorded."""
+    """Recorded states, shape (B, n_records, N) each (run-major); empty when not recorded."""
 
     t: np.ndarray
     x: np.ndarray
@@ -78,38 +78,63 @@ def vehicle_arrays(config: MicroConfig, patterns: list[str]) -> VehicleArrays:
     return VehicleArrays(tau=tau, g_min=g_min, cacc_follow=cacc_follow, vtype_code=vtype)
 
 
-def run_batch(config: MicroConfig, patterns: list[str]) -> tuple[Crossings, Trace]:
-    """Advance every ordering of ``patterns`` through ``config.duration_s``."""
+@dataclass
+class InitialState:
+    veh: VehicleArrays
+    x: np.ndarray  # (B, N)
+    v: np.ndarray  # (B, N)
+    lead_x: np.ndarray  # (B,) position of the head's leader (inf: infinitely far)
+    lead_v: np.ndarray  # (B,)
+    lead_speed: float  # speed at which the head's leader moves (0: it stands)
+
+
+def initial_state(config: MicroConfig, patterns: list[str]) -> InitialState:
     veh = vehicle_arrays(config, patterns)
     n_batch, n_veh = veh.tau.shape
-    dt, length = config.dt_s, config.length_m
-    cacc = config.cacc
-
     # effective gap parameters: CACC followers keep the CACC minimal gap
-    g_min_eff = np.where(veh.cacc_follow, cacc.g_min_m, veh.g_min)
-    tau_eff = np.where(veh.cacc_follow, cacc.tau_s, veh.tau)
+    g_min_eff = np.where(veh.cacc_follow, config.cacc.g_min_m, veh.g_min)
+    tau_eff = np.where(veh.cacc_follow, config.cacc.tau_s, veh.tau)
     v = np.full((n_batch, n_veh), config.initial_speed_mps)
-    spacing = g_min_eff + v * tau_eff + length
+    spacing = g_min_eff + v * tau_eff + config.length_m
     x = -np.cumsum(spacing, axis=1) + spacing[:, :1]  # head at 0
-    a_prev = np.zeros_like(v)
-    any_cacc_follow = bool(veh.cacc_follow.any())
-
-    red_light = config.experiment == "red_light"
-    if red_light:
-        lead_x = config.signal_distance_m + length + veh.g_min[:, 0]
+    lead_speed = 0.0
+    if config.experiment == "red_light":
+        lead_x = config.signal_distance_m + config.length_m + veh.g_min[:, 0]
         lead_v = np.zeros(n_batch)
     elif config.head_leader_gap_m is not None:
-        lead_x = np.full(n_batch, config.head_leader_gap_m + length)
+        lead_x = np.full(n_batch, config.head_leader_gap_m + config.length_m)
         lead_v = np.full(n_batch, config.v_max_mps)
+        lead_speed = config.v_max_mps
     else:
         lead_x = np.full(n_batch, np.inf)
         lead_v = np.full(n_batch, config.v_max_mps)
+    return InitialState(veh, x, v, lead_x, lead_v, lead_speed)
+
+
+def run_batch(config: MicroConfig, patterns: list[str]) -> tuple[Crossings, Trace]:
+    """Advance every ordering of ``patterns`` through ``config.duration_s``."""
+    if config.engine == "numba":
+        from simulators.micro.kernel import run_batch_compiled
+
+        return run_batch_compiled(config, patterns)
+    return run_batch_numpy(config, patterns)
+
+
+def run_batch_numpy(config: MicroConfig, patterns: list[str]) -> tuple[Crossings, Trace]:
+    """The reference engine: (B x N) numpy arrays, one array operation per model term."""
+    init = initial_state(config, patterns)
+    veh, x, v = init.veh, init.x, init.v
+    lead_x, lead_v = init.lead_x, init.lead_v
+    n_batch, n_veh = x.shape
+    dt, length = config.dt_s, config.length_m
+    a_prev = np.zeros_like(v)
+    any_cacc_follow = bool(veh.cacc_follow.any())
 
     detectors = np.asarray(config.detectors_m, dtype=float)
     n_steps = config.n_steps
     every = config.record_every
     n_rec = (n_steps // every + 1) if every > 0 else 0
-    shape = (n_rec, n_batch, n_veh)
+    shape = (n_batch, n_rec, n_veh) if n_rec else (0, 0, 0)
     trace = Trace(
         t=np.arange(n_rec) * every * dt if n_rec else np.zeros(0),
         x=np.empty(shape),
@@ -144,17 +169,16 @@ def run_batch(config: MicroConfig, patterns: list[str]) -> tuple[Crossings, Trac
         v_new = np.maximum(v + a * dt, 0.0)
         a_applied = np.maximum(a, -v / dt)  # = (v_new - v) / dt, exact when not clipped
 
-        recording = every > 0 and k % every == 0
-        if recording:
+        if every > 0 and k % every == 0:
             r = k // every
-            trace.x[r], trace.v[r], trace.a[r], trace.mode[r] = x, v, a_applied, mode
-            trace.gap[r] = gap
+            trace.x[:, r], trace.v[:, r], trace.a[:, r] = x, v, a_applied
+            trace.mode[:, r] = mode
+            trace.gap[:, r] = np.where(np.isinf(gap), np.nan, gap)
         if k == n_steps:
             break
 
         x_new = x + 0.5 * (v + v_new) * dt
-        if not red_light and config.head_leader_gap_m is not None:
-            lead_x = lead_x + config.v_max_mps * dt
+        lead_x = lead_x + init.lead_speed * dt
         gap_new_lead = lead_x - x_new[:, 0] - length  # inf on the free road
         for j, d in enumerate(detectors):
             hit = (x <= d) & (x_new > d)
@@ -170,10 +194,7 @@ def run_batch(config: MicroConfig, patterns: list[str]) -> tuple[Crossings, Trac
         cols = [np.concatenate(c) for c in zip(*found, strict=True)]
     else:
         cols = [np.zeros(0, dtype=int)] * 3 + [np.zeros(0)] * 3
-    crossings = Crossings(*cols)
-    if n_rec:
-        trace.gap[np.isinf(trace.gap)] = np.nan
-    return crossings, trace
+    return Crossings(*cols), trace
 
 
 def _base_acceleration(

@@ -87,14 +87,14 @@ def _dict(indices: np.ndarray, values: list[str] | tuple[str, ...]) -> pa.Dictio
 def _steps_table(
     config: MicroConfig, run_ids: list[str], queue_patterns: list[str], trace: Trace
 ) -> pa.Table:
-    n_rec, n_batch, n_veh = trace.x.shape
+    n_batch, n_rec, n_veh = trace.x.shape
     if n_rec == 0:
         return STEPS_SCHEMA.empty_table()
     n = n_rec * n_batch * n_veh
 
     def flat(arr: np.ndarray) -> np.ndarray:
-        # (rec, B, N) -> rows ordered by run, then time, then vehicle
-        return np.ascontiguousarray(arr.transpose(1, 0, 2)).reshape(-1)
+        # (B, rec, N): rows ordered by run, then time, then vehicle
+        return arr.reshape(-1)
 
     run_index = np.repeat(np.arange(n_batch, dtype=np.int32), n_rec * n_veh)
     t = np.tile(np.repeat(trace.t, n_veh), n_batch)
