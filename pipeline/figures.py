@@ -3,7 +3,8 @@
 Every figure function takes a DuckDB connection with the catalog views (``runs``,
 ``steps``, ``events``, ``links``) and an output directory, writes one PNG and returns its
 path. A figure that shows a metric reads it through the metric's SQL file in
-``queries/metrics`` (throughput, headways, equilibrium_curve, queue_lengths, travel_times);
+``queries/metrics`` (throughput, headways, equilibrium_curve, macro_contours, queue_lengths,
+travel_times);
 raw data (trajectories, macro fields, the acceleration at a crossing) comes from small
 SELECTs over the views. A figure whose runs are missing raises :class:`FigureDataError`
 with a one-line message naming the runs it needs.
@@ -17,7 +18,7 @@ Choices (docs/figures.md has the list of figures):
 - Throughput against share is the median over the stored orderings of each
   (experiment, model, kind, share), computed in SQL over ``throughput.sql``; share 0 is
   drawn in both the ACC and the CACC panels (it has no equipped vehicle).
-- Macro speed contours leave links with zero density blank (their speed is no traffic's).
+- Macro speed contours leave empty links blank (``macro_contours.sql``: speed_mps is null).
 - Every figure is drawn at a fixed size (``FIG_SIZE_IN`` at ``DPI``) so its pixel size is
   known: 1500 x 1000 px.
 """
@@ -398,42 +399,43 @@ def throughput_share(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Pat
 def macro_contours(
     con: duckdb.DuckDBPyConnection, out_dir: Path | str, model: str = "iidm"
 ) -> Path:
-    """Paper fig. macro-contours: flow (top) and speed (bottom), red light, three a_max."""
-    runs = _sql(
+    """Paper fig. macro-contours: flow (top) and speed (bottom), red light, three a_max.
+
+    Reads ``macro_contours.sql`` (flow_vph, speed_mps: null where a link is empty).
+    """
+    tbl = run_sql(
         con,
-        "select a_max, min(run_id) as run_id from runs where simulator = 'macro' "
-        "and experiment = 'red_light' and model = ? group by a_max order by a_max",
-        [model],
-    ).to_pylist()
-    if not runs:
+        f"""with c as ({_metric("macro_contours", "macro contours")}),
+        chosen as (
+            select a_max, min(run_id) as run_id from c
+            where experiment = 'red_light' and model = '{model}' group by a_max
+        )
+        select c.a_max, c.run_id, c.t, c.x_m, c.flow_vph, c.speed_mps
+        from c join chosen using (run_id) order by c.a_max, c.x_m, c.t""",
+    )
+    if tbl.num_rows == 0:
         raise FigureDataError(
             f"no red_light {model} macro runs in the catalog: run `acclab reproduce macro` first"
         )
+    a_values = sorted(set(tbl.column("a_max").to_pylist()))
     fig = _new_figure()
-    axes = fig.subplots(2, len(runs), squeeze=False, sharex=True, sharey=True)
-    for j, run in enumerate(runs):
-        tbl = _sql(
-            con,
-            'select t, x, f, case when rho > 0 then "V" end as v from links '
-            "where run_id = ? order by x, t",
-            [run["run_id"]],
-        )
-        if tbl.num_rows == 0:
-            raise FigureDataError(f"macro run {run['run_id']} has no links rows")
-        t_s, x_m = _col(tbl, "t"), _col(tbl, "x")
+    axes = fig.subplots(2, len(a_values), squeeze=False, sharex=True, sharey=True)
+    for j, a_max in enumerate(a_values):
+        sel = tbl.filter(pc.equal(tbl["a_max"], a_max))
+        t_s, x_m = _col(sel, "t"), _col(sel, "x_m")
         tu, ti = np.unique(t_s, return_inverse=True)
         xu, xi = np.unique(x_m, return_inverse=True)
-        for i, (q, label, scale) in enumerate(
-            (("f", "flow (veh/h)", 3600.0), ("v", "speed (m/s)", 1.0))
+        for i, (q, label) in enumerate(
+            (("flow_vph", "flow (veh/h)"), ("speed_mps", "speed (m/s)"))
         ):
             grid = np.full((len(xu), len(tu)), np.nan)
-            grid[xi, ti] = _col(tbl, q) * scale
+            grid[xi, ti] = _col(sel, q)
             ax = axes[i][j]
             mesh = ax.pcolormesh(tu, xu, grid, shading="nearest", cmap="jet")
             fig.colorbar(mesh, ax=ax, label=label)
-            ax.set_title(f"{label.split(' ')[0]}, a_max {run['a_max']} m/s²")
+            ax.set_title(f"{label.split(' ')[0]}, a_max {a_max} m/s²")
             if j == 0:
-                ax.set_ylabel("x (m)")
+                ax.set_ylabel("x (m from the first signal)")
             if i == 1:
                 ax.set_xlabel("t (s)")
     return _save(fig, out_dir, "macro_contours")
@@ -441,8 +443,8 @@ def macro_contours(
 
 # --- SUMO: queues and travel times -------------------------------------------------------------
 
-QUEUE_COLUMNS = ("run_id", "t", "queue_veh")
-TRAVEL_TIME_COLUMNS = ("run_id", "route", "vclass", "mean_travel_time_s")
+QUEUE_COLUMNS = ("run_id", "approach", "cycle_start_s", "max_halting_veh", "min_halting_veh")
+TRAVEL_TIME_COLUMNS = ("share_pct", "class", "a_acc_s", "a_cacc_s", "b_acc_s", "b_cacc_s")
 
 
 def _run_label(kind: str | None, share: float | None) -> str:
@@ -451,13 +453,28 @@ def _run_label(kind: str | None, share: float | None) -> str:
     return f"{share:.0%} {(kind or '').upper()}"
 
 
-def queue_dynamics(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
-    """Paper fig. queues: queue length over time at the bottleneck approach, per scenario."""
+def queue_dynamics(
+    con: duckdb.DuckDBPyConnection, out_dir: Path | str, approach: str | None = None
+) -> Path:
+    """Paper fig. queues: halting vehicles per signal cycle at the bottleneck approach.
+
+    Reads ``queue_lengths.sql``. Without ``approach`` the bottleneck is the approach with the
+    longest run of cycles that do not clear (its ``uncleared_streak``), the paper's test.
+    """
     tbl = run_sql(
         con,
-        f"""with q as ({_metric("queue_lengths", "queue dynamics")})
-        select q.*, r.kind, r.share from q join runs r using (run_id)
-        order by r.kind, r.share, q.run_id, q.t""",
+        f"""with q as ({_metric("queue_lengths", "queue dynamics")}),
+        worst as (
+            select approach from q group by approach
+            order by max(uncleared_streak) desc, max(max_halting_veh) desc, approach limit 1
+        )
+        select q.run_id, q.approach, q.cycle_start_s, q.max_halting_veh, q.min_halting_veh,
+               r.kind, r.share
+        from q join runs r using (run_id)
+        where q.approach = coalesce({
+            "'" + approach.replace("'", "''") + "'" if approach else "null"
+        }, (select approach from worst))
+        order by r.kind, r.share, q.run_id, q.cycle_start_s""",
     )
     _require_columns(tbl, QUEUE_COLUMNS, "queue_lengths.sql")
     if tbl.num_rows == 0:
@@ -469,67 +486,61 @@ def queue_dynamics(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
 
 
 def draw_queue_dynamics(tbl: pa.Table, out_dir: Path | str) -> Path:
-    """Draw queue_lengths rows (run_id, t, queue_veh, kind, share[, location])."""
+    """Draw queue_lengths rows (run_id, approach, cycle_start_s, max/min_halting_veh, kind,
+    share): the most and fewest halting vehicles of each cycle, one line per run."""
     fig = _new_figure()
-    locations = (
-        sorted(set(tbl.column("location").to_pylist()))
-        if "location" in tbl.column_names
-        else [None]
-    )[:4]
-    axes = fig.subplots(len(locations), 1, squeeze=False, sharex=True)[:, 0]
+    ax_max, ax_min = fig.subplots(2, 1, sharex=True)
     rows = tbl.to_pylist()
-    for ax, loc in zip(axes, locations, strict=True):
-        seen: set[str] = set()
-        for run_id in dict.fromkeys(r["run_id"] for r in rows):
-            sel = [
-                r
-                for r in rows
-                if r["run_id"] == run_id and (loc is None or r.get("location") == loc)
-            ]
-            if not sel:
-                continue
-            label = _run_label(sel[0].get("kind"), sel[0].get("share"))
-            ax.step(
-                [r["t"] for r in sel],
-                [r["queue_veh"] for r in sel],
-                where="post",
-                lw=0.8,
-                label=None if label in seen else label,
-            )
-            seen.add(label)
-        ax.set_ylabel("queue (veh)")
-        ax.set_title(f"queue at {loc}" if loc else "queue at the bottleneck approach")
+    seen: set[str] = set()
+    for run_id in dict.fromkeys(r["run_id"] for r in rows):
+        sel = [r for r in rows if r["run_id"] == run_id]
+        label = _run_label(sel[0].get("kind"), sel[0].get("share"))
+        t_s = [r["cycle_start_s"] for r in sel]
+        lines = ax_max.step(
+            t_s,
+            [r["max_halting_veh"] for r in sel],
+            where="post",
+            lw=0.9,
+            label=None if label in seen else label,
+        )
+        ax_min.step(
+            t_s,
+            [r["min_halting_veh"] for r in sel],
+            where="post",
+            lw=0.9,
+            color=lines[0].get_color(),
+        )
+        seen.add(label)
+    approach = rows[0]["approach"] if rows else ""
+    ax_max.set_title(f"queue at approach {approach}: most halting vehicles per cycle")
+    ax_min.set_title("fewest halting vehicles per cycle (0 = the queue clears)")
+    for ax in (ax_max, ax_min):
+        ax.set_ylabel("halting vehicles")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    axes[-1].set_xlabel("t (s)")
+    ax_max.legend(fontsize=8)
+    ax_min.set_xlabel("cycle start t (s)")
     return _save(fig, out_dir, "queues")
 
 
-def travel_times_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
-    """Mean travel time over stored seeds per (route, vclass, kind, share), from SQL."""
-    tbl = run_sql(
-        con,
-        f"""with tt as ({_metric("travel_times", "travel-time bars")})
-        select * from tt limit 0""",
-    )
+def travel_times_table(
+    con: duckdb.DuckDBPyConnection, platoon_links: str | None = None
+) -> pa.Table:
+    """``travel_times.sql`` rows (paper Table 6 layout), optionally for other platoon links."""
+    sql = _metric("travel_times", "travel-time bars")
+    if platoon_links is None:
+        tbl = run_sql(con, sql)
+    else:
+        try:
+            tbl = run_sql(con, sql, variables={"platoon_links": platoon_links})
+        finally:
+            con.execute("reset variable platoon_links")
     _require_columns(tbl, TRAVEL_TIME_COLUMNS, "travel_times.sql")
-    return run_sql(
-        con,
-        f"""with tt as ({_metric("travel_times", "travel-time bars")}),
-        final as (
-            select tt.route, tt.vclass, coalesce(r.kind, 'acc') as kind,
-                   coalesce(r.share, 0) as share, avg(tt.mean_travel_time_s) as travel_time_s,
-                   count(distinct tt.run_id) as seeds
-            from tt join runs r using (run_id)
-            group by all
-        )
-        select * from final order by route, kind, share, vclass""",
-    )
+    return tbl
 
 
 def travel_times(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
     """Paper table travel-times as bars: mean travel time by route, class and share."""
-    tbl = travel_times_by_share(con)
+    tbl = travel_times_table(con)
     if tbl.num_rows == 0:
         raise FigureDataError(
             "no SUMO runs with travel times in the catalog: run `acclab reproduce travel-times` "
@@ -539,32 +550,41 @@ def travel_times(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
 
 
 def draw_travel_times(tbl: pa.Table, out_dir: Path | str) -> Path:
-    """Bars of (route, vclass, kind, share, travel_time_s) rows: one panel per route."""
+    """Bars of travel_times.sql rows: one panel per route, groups by share, bars per
+    (ACC/CACC, class). With several scenarios or models, the first is drawn."""
     rows = tbl.to_pylist()
-    routes = sorted({r["route"] for r in rows})
+    if "scenario" in tbl.column_names:
+        first = (rows[0].get("scenario"), rows[0].get("model"))
+        rows = [r for r in rows if (r.get("scenario"), r.get("model")) == first]
+    shares = sorted({r["share_pct"] for r in rows})
+    classes = [c for c in ("ordinary", "equipped", "all") if any(r["class"] == c for r in rows)]
     fig = _new_figure()
-    axes = fig.subplots(1, len(routes), squeeze=False, sharey=True)[0]
-    for ax, route in zip(axes, routes, strict=True):
-        sel = [r for r in rows if r["route"] == route]
-        groups = sorted({(r["kind"], r["share"]) for r in sel}, key=lambda k: (k[1], k[0]))
-        classes = sorted({r["vclass"] for r in sel})
-        width = 0.8 / max(len(classes), 1)
-        for c_idx, vclass in enumerate(classes):
+    axes = fig.subplots(1, 2, squeeze=False, sharey=True)[0]
+    bars = [(k, c) for k in ("acc", "cacc") for c in classes]
+    width = 0.8 / max(len(bars), 1)
+    for ax, route in zip(axes, ("a", "b"), strict=True):
+        for b_idx, (kind, vclass) in enumerate(bars):
             heights = [
                 next(
                     (
-                        r["travel_time_s"]
-                        for r in sel
-                        if (r["kind"], r["share"]) == g and r["vclass"] == vclass
+                        r[f"{route}_{kind}_s"]
+                        for r in rows
+                        if r["share_pct"] == s and r["class"] == vclass
                     ),
-                    np.nan,
+                    None,
                 )
-                for g in groups
+                for s in shares
             ]
-            ax.bar(np.arange(len(groups)) + c_idx * width, heights, width=width, label=vclass)
-        ax.set_xticks(np.arange(len(groups)) + 0.4 - width / 2)
-        ax.set_xticklabels([_run_label(k, s) for k, s in groups], rotation=30)
-        ax.set_title(f"route {route}")
+            ax.bar(
+                np.arange(len(shares)) + b_idx * width,
+                [np.nan if h is None else h for h in heights],
+                width=width,
+                label=f"{kind.upper()} {vclass}",
+            )
+        ax.set_xticks(np.arange(len(shares)) + 0.4 - width / 2)
+        ax.set_xticklabels([f"{s:.0f} %" for s in shares])
+        ax.set_title(f"route {route.upper()}")
+        ax.set_xlabel("[C]ACC share")
         ax.set_ylabel("mean travel time (s)")
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=8)

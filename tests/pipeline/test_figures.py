@@ -126,22 +126,32 @@ def test_equilibrium_curve_matches_the_paper() -> None:
 
 
 def test_queue_and_travel_time_drawings(tmp_path: Path) -> None:
-    t = np.arange(0.0, 600.0, 10.0)
+    t = np.arange(0.0, 3600.0, 90.0)
+    n = len(t)
     queues = pa.table(
         {
-            "run_id": ["a"] * len(t) + ["b"] * len(t),
-            "t": np.r_[t, t],
-            "queue_veh": np.r_[np.minimum(t / 10, 36), np.minimum(t / 20, 36)],
-            "kind": ["acc"] * (2 * len(t)),
-            "share": [0.0] * len(t) + [0.5] * len(t),
+            "run_id": ["a"] * n + ["b"] * n,
+            "approach": ["e1"] * (2 * n),
+            "cycle_start_s": np.r_[t, t],
+            "max_halting_veh": np.r_[np.minimum(t / 60, 36), np.minimum(t / 120, 36)],
+            "min_halting_veh": np.r_[np.minimum(t / 200, 10), np.zeros(n)],
+            "kind": ["acc"] * (2 * n),
+            "share": [0.0] * n + [0.5] * n,
         }
     )
     assert_png(figures.draw_queue_dynamics(queues, tmp_path))
     rows = [
-        dict(route=r, vclass=c, kind=k, share=s, travel_time_s=600.0 + 10 * s + len(c))
-        for r in ("A", "B")
-        for c in ("ordinary", "all")
-        for k in ("acc", "cacc")
-        for s in (0.0, 0.25, 0.5, 0.75)
+        dict(
+            scenario="nb",
+            model="idm",
+            share_pct=float(s),
+            **{"class": c},
+            a_acc_s=1900.0 - 3 * s,
+            a_cacc_s=1850.0 - 2 * s,
+            b_acc_s=760.0 - s,
+            b_cacc_s=740.0 - s,
+        )
+        for s in (0, 25, 50, 75)
+        for c in ("ordinary", "equipped", "all")
     ]
     assert_png(figures.draw_travel_times(pa.Table.from_pylist(rows), tmp_path))

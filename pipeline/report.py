@@ -1,0 +1,661 @@
+"""One self-contained HTML report of the whole reproduction (``acclab report --out f.html``).
+
+Reads the catalog only. The report holds every table of the paper with the paper's
+numbers beside ours (ours from the metric SQL, or from the stored run configs for the
+parameter tables), every figure of :mod:`pipeline.figures` embedded as a base64 PNG, the
+conventions recorded in the run configs, the errata (NOTES.md) and the runs and code
+version it came from. A table or figure whose runs are missing is shown as "not run"
+rather than failing.
+
+Choices:
+- Our Table 3 cell is the throughput of the first stored run (by run_id) of that
+  (a_max, experiment, model) with no equipped vehicle, at detector ``x0``.
+- Travel times come from ``travel_times.sql`` (already in the paper's Table 6 layout; its
+  class ``equipped`` is the paper's ``[C]ACC``); with several scenarios or models stored,
+  the first is shown. Table 7's "additional platooning" columns rerun it with the DuckDB
+  variable ``platoon_links = 'extra'``.
+- The paper's travel times were rescaled by the authors' script (NOTES.md): ours are raw
+  SUMO values and are not expected to match.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as dt
+import html
+import re
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import duckdb
+
+from pipeline import figures
+from pipeline.errors import AcclabError
+from pipeline.queries import metric_names, metric_sql, run_sql
+from pipeline.store import code_version
+
+NOT_RUN = "not run"
+MODELS = ("gipps", "iidm", "helly")
+A_MAX_VALUES = (0.8, 1.5, 2.5)
+EXPERIMENTS = ("free_road", "red_light")
+
+# paper Table 3, vehicles per minute: (a_max, experiment) -> (gipps, iidm, helly)
+PAPER_TABLE3: dict[tuple[float, str], tuple[int, int, int]] = {
+    (0.8, "free_road"): (23, 20, 20),
+    (0.8, "red_light"): (20, 19, 20),
+    (1.5, "free_road"): (26, 23, 22),
+    (1.5, "red_light"): (22, 21, 21),
+    (2.5, "free_road"): (27, 24, 23),
+    (2.5, "red_light"): (22, 22, 22),
+}
+
+# paper Table 6: (share %, class) -> (route A ACC, route A CACC, route B ACC, route B CACC)
+PAPER_TRAVEL_TIMES: dict[tuple[int, str], tuple[int, int, int, int]] = {
+    (0, "ordinary"): (711, 711, 622, 622),
+    (25, "ordinary"): (696, 696, 608, 607),
+    (25, "[C]ACC"): (691, 688, 604, 598),
+    (25, "all"): (695, 694, 607, 605),
+    (50, "ordinary"): (671, 670, 553, 547),
+    (50, "[C]ACC"): (665, 646, 539, 523),
+    (50, "all"): (671, 658, 546, 535),
+    (75, "ordinary"): (661, 646, 526, 516),
+    (75, "[C]ACC"): (660, 642, 526, 509),
+    (75, "all"): (660, 643, 526, 511),
+}
+
+# paper Table 7 (CACC): (share %, class) -> (A original, A additional, B original, B additional)
+PAPER_TRAVEL_TIMES_EXTRA: dict[tuple[int, str], tuple[int, int, int, int]] = {
+    (25, "ordinary"): (696, 695, 607, 607),
+    (25, "[C]ACC"): (688, 686, 598, 599),
+    (25, "all"): (694, 693, 605, 605),
+    (50, "ordinary"): (670, 672, 547, 548),
+    (50, "[C]ACC"): (646, 644, 523, 520),
+    (50, "all"): (658, 658, 535, 534),
+    (75, "ordinary"): (646, 646, 516, 515),
+    (75, "[C]ACC"): (642, 641, 509, 506),
+    (75, "all"): (643, 642, 511, 508),
+}
+
+# parameter tables: (label, paper value, JSON path in the run config, scale)
+PAPER_TABLE1 = (
+    ("vehicle length l (m)", 5.0, "$.length_m"),
+    ("time step Δt (s)", 0.05, "$.dt_s"),
+    ("maximal speed v_max (m/s)", 20.0, "$.v_max_mps"),
+    ("maximal acceleration a_max (m/s²)", 1.5, "$.a_max_mps2"),
+    ("desired deceleration b (m/s²)", 2.0, "$.b_mps2"),
+    ("minimal gap g_min (m)", 4.0, "$.ordinary.g_min_m"),
+    ("reaction time τ (s)", 2.05, "$.ordinary.tau_s"),
+)
+PAPER_TABLE2 = (
+    ("δ1", 8.0, "$.delta1"),
+    ("δ2", 4.0, "$.delta2"),
+    ("α1 (1/s)", 0.5, "$.alpha1_per_s"),
+    ("α2 (1/s²)", 0.25, "$.alpha2_per_s2"),
+)
+PAPER_TABLE4 = (
+    ("link length Δx (m)", 5.0, "$.dx_m"),
+    ("time step Δt (s)", 0.05, "$.dt_s"),
+    ("maximal speed v_max (m/s)", 20.0, "$.v_max_mps"),
+    ("links N", 240, "$.n_links"),
+    ("first signal at link", 50, "$.signal_link"),
+)
+PAPER_TABLE5 = (
+    ("ordinary τ (s)", 2.05, "$.ordinary.tau_s"),
+    ("ordinary g_min (m)", 4.0, "$.ordinary.g_min_m"),
+    ("ACC τ (s)", 1.1, "$.acc.tau_s"),
+    ("ACC g_min (m)", 3.0, "$.acc.g_min_m"),
+    ("CACC τ (s)", 0.8, "$.cacc.tau_s"),
+    ("CACC g_min (m)", 3.0, "$.cacc.g_min_m"),
+)
+# config keys that record a convention the paper leaves open (DESIGN.md)
+CONVENTION_KEYS = (
+    "iidm_free_exponent",
+    "head_leader_gap_m",
+    "no_creep",
+    "cah_enabled",
+    "cacc_coolness",
+    "cah_leader_accel",
+    "detectors_m",
+    "count_window_start_s",
+    "count_window_s",
+    "detector_convention",
+    "gap_average",
+    "upwind",
+    "iidm_too_close_exponent",
+    "rho_clip",
+    "supply_wave_speed_mps",
+)
+NOTES_CANDIDATES = (Path("NOTES.md"), Path("docs/NOTES.md"), Path("/work/shared/NOTES.md"))
+
+
+@dataclass
+class ReportTable:
+    """One table of the report: a title, column names, rows of cells (str/number/None)."""
+
+    key: str
+    title: str
+    columns: list[str]
+    rows: list[list[Any]] = field(default_factory=list)
+    note: str = ""
+    not_run: str | None = None  # set when the table has no data at all
+
+
+@dataclass
+class ReportFigure:
+    name: str
+    paper_label: str
+    caption: str
+    png: bytes | None
+    not_run: str | None = None
+
+
+@dataclass
+class Report:
+    generated_at: str
+    code_version: str
+    tables: list[ReportTable]
+    figures: list[ReportFigure]
+    runs: ReportTable
+    conventions: ReportTable
+    notes_markdown: str
+
+
+def _rows(con: duckdb.DuckDBPyConnection, sql: str, params: Sequence[Any] = ()) -> list[dict]:
+    if params:
+        return con.sql(sql, params=list(params)).to_arrow_table().to_pylist()
+    return run_sql(con, sql).to_pylist()
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return NOT_RUN
+    if isinstance(value, float):
+        return f"{value:.0f}" if value.is_integer() else f"{value:.4g}"
+    if isinstance(value, list):
+        return ", ".join(_fmt(v) for v in value)
+    return str(value)
+
+
+# --- tables ----------------------------------------------------------------------------------
+
+
+def table3(con: duckdb.DuckDBPyConnection) -> ReportTable:
+    """Paper Table 3 (veh/min through the first signal in 60 s) with ours from throughput.sql."""
+    rows = _rows(
+        con,
+        f"""with t as ({metric_sql("throughput")}),
+        r as (
+            select a_max, experiment, model, min(run_id) as run_id from runs
+            where simulator = 'micro' and coalesce(share, 0) = 0 group by all
+        )
+        select r.a_max, r.experiment, r.model, t.vehicles, t.last_in_window_s,
+               t.first_after_window_s
+        from r join t using (run_id) where t.detector = 'x0'
+        order by r.a_max, r.experiment, r.model""",
+    )
+    ours = {(r["a_max"], r["experiment"], r["model"]): r for r in rows}
+    out = ReportTable(
+        "table3",
+        "Table 3 — intersection throughput (vehicles per minute), paper vs ours",
+        ["a_max (m/s²)", "experiment"]
+        + [f"{m} {w}" for m in MODELS for w in ("paper", "ours")]
+        + ["matches"],
+        note="Ours: throughput.sql at detector x0, crossings with 0 <= t < 60 s. "
+        "NOTES.md: Gipps red light a_max 1.5 gives 21 by the method as described.",
+    )
+    for (a_max, exp), paper in PAPER_TABLE3.items():
+        cells: list[Any] = [a_max, exp]
+        matches = 0
+        for model, p in zip(MODELS, paper, strict=True):
+            cell = ours.get((a_max, exp, model))
+            value = None if cell is None else cell["vehicles"]
+            matches += int(value == p)
+            cells += [p, value]
+        cells.append(f"{matches}/3")
+        out.rows.append(cells)
+    if not rows:
+        out.not_run = "no micro runs without ACC/CACC: run `acclab reproduce throughput`"
+    return out
+
+
+def _config_values(
+    con: duckdb.DuckDBPyConnection, simulator: str, json_path: str
+) -> list[Any] | None:
+    rows = _rows(
+        con,
+        "select distinct json_extract(config_json, ?) as v from runs where simulator = ? "
+        "and json_extract(config_json, ?) is not null order by 1",
+        [json_path, simulator, json_path],
+    )
+    if not rows:
+        return None
+    values = []
+    for r in rows:
+        text = str(r["v"]).strip('"')
+        try:
+            values.append(float(text))
+        except ValueError:
+            values.append(text)
+    return values
+
+
+def parameter_table(
+    con: duckdb.DuckDBPyConnection,
+    key: str,
+    title: str,
+    simulator: str,
+    spec: Sequence[tuple[str, float, str]],
+) -> ReportTable:
+    """A parameter table: the paper's value beside every value our stored runs used."""
+    out = ReportTable(key, title, ["parameter", "paper", "ours (stored runs)", "config key"])
+    any_value = False
+    for label, paper, path in spec:
+        values = _config_values(con, simulator, path)
+        any_value |= values is not None
+        out.rows.append([label, paper, values, path.removeprefix("$.")])
+    if not any_value:
+        out.not_run = f"no {simulator} runs in the catalog"
+    return out
+
+
+def macro_jam_density(con: duckdb.DuckDBPyConnection) -> list[Any] | None:
+    rows = _rows(
+        con,
+        "select distinct 1.0 / (cast(json_extract(config_json, '$.g_min_m') as double) + "
+        "cast(json_extract(config_json, '$.length_m') as double)) as rho_j from runs "
+        "where simulator = 'macro' order by 1",
+    )
+    return [r["rho_j"] for r in rows if r["rho_j"] is not None] or None
+
+
+PAPER_CLASS = {"ordinary": "ordinary", "equipped": "[C]ACC", "all": "all"}
+
+
+def _travel_cells(
+    con: duckdb.DuckDBPyConnection, platoon_links: str | None = None
+) -> dict[tuple[int, str], dict[str, Any]] | str:
+    """{(share %, paper class): travel_times.sql row} of the first (scenario, model), or why not."""
+    try:
+        rows = figures.travel_times_table(con, platoon_links).to_pylist()
+    except AcclabError as exc:
+        return str(exc)
+    if not rows:
+        return "no SUMO runs with travel times"
+    first = (rows[0].get("scenario"), rows[0].get("model"))
+    return {
+        (round(float(r["share_pct"])), PAPER_CLASS.get(r["class"], r["class"])): r
+        for r in rows
+        if (r.get("scenario"), r.get("model")) == first
+    }
+
+
+def travel_time_tables(con: duckdb.DuckDBPyConnection) -> list[ReportTable]:
+    """Paper Tables 6 and 7 (mean travel time, s) with ours from travel_times.sql.
+
+    Table 7's "additional" columns rerun travel_times.sql with ``platoon_links = 'extra'``.
+    """
+    base = _travel_cells(con)
+    extra = _travel_cells(con, "extra")
+
+    def get(cells: dict | str, pct: int, vclass: str, column: str) -> Any:
+        if isinstance(cells, str) or (pct, vclass) not in cells:
+            return None
+        return cells[(pct, vclass)].get(column)
+
+    t6 = ReportTable(
+        "table6",
+        "Table 6 — mean travel time (s) by [C]ACC share, class and route, paper vs ours",
+        ["[C]ACC %", "class"]
+        + [f"{r} {k} {w}" for r in ("A", "B") for k in ("ACC", "CACC") for w in ("paper", "ours")],
+        note="The paper's numbers were rescaled by the authors' script (NOTES.md); ours are raw "
+        "SUMO travel times (travel_times.sql: arrive minus depart, mean over seeds).",
+    )
+    for (pct, vclass), paper in PAPER_TRAVEL_TIMES.items():
+        cells: list[Any] = [pct, vclass]
+        for column, p in zip(("a_acc_s", "a_cacc_s", "b_acc_s", "b_cacc_s"), paper, strict=True):
+            cells += [p, get(base, pct, vclass, column)]
+        t6.rows.append(cells)
+    t7 = ReportTable(
+        "table7",
+        "Table 7 — CACC travel time (s): original vs additional platooning links",
+        ["CACC %", "class"]
+        + [
+            f"{r} {v} {w}"
+            for r in ("A", "B")
+            for v in ("original", "additional")
+            for w in ("paper", "ours")
+        ],
+        note="Original: platoon_links = 'base' (the paper's P links); additional: 'extra'.",
+    )
+    for (pct, vclass), paper in PAPER_TRAVEL_TIMES_EXTRA.items():
+        cells = [pct, vclass]
+        for (cells_src, column), p in zip(
+            ((base, "a_cacc_s"), (extra, "a_cacc_s"), (base, "b_cacc_s"), (extra, "b_cacc_s")),
+            paper,
+            strict=True,
+        ):
+            cells += [p, get(cells_src, pct, vclass, column)]
+        t7.rows.append(cells)
+    if isinstance(base, str):
+        t6.not_run = t7.not_run = f"{base}: run `acclab reproduce travel-times`"
+    elif isinstance(extra, str) or not any(
+        get(extra, pct, c, "a_cacc_s") is not None for pct, c in PAPER_TRAVEL_TIMES_EXTRA
+    ):
+        t7.note += " No runs with the extra platoon links yet."
+    return [t6, t7]
+
+
+def share_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
+    """Median throughput over orderings against share (the data of fig. acc-cacc-per-model)."""
+    out = ReportTable(
+        "throughput_share",
+        "Throughput against ACC/CACC share (median veh/min over orderings) and the equilibrium",
+        [
+            "experiment",
+            "kind",
+            "share %",
+            "gipps",
+            "iidm",
+            "helly",
+            "orderings",
+            "equilibrium (veh/min)",
+        ],
+        note="Equilibrium: equilibrium_curve.sql, f = 60/θ(λ), capped for red light by "
+        "kΔ/(λg' + (1-λ)g_min + l), Δ = 300 m, k = 1.",
+    )
+    try:
+        data = figures.throughput_by_share(con).to_pylist()
+    except AcclabError as exc:
+        out.not_run = str(exc)
+        return out
+    eq = {
+        (r["experiment"], r["kind"], round(r["share"], 6)): r["veh_per_min"]
+        for r in figures.equilibrium_curve(con).to_pylist()
+    }
+    cells: dict[tuple[str, str, float], dict[str, Any]] = {}
+    for r in data:
+        key = (r["experiment"], r["kind"], round(r["share"], 6))
+        cells.setdefault(key, {"orderings": 0})[r["model"]] = r["median_veh_per_min"]
+        cells[key]["orderings"] = max(cells[key]["orderings"], r["orderings"])
+    for key in sorted(cells):
+        c = cells[key]
+        out.rows.append(
+            [
+                key[0],
+                key[1],
+                round(key[2] * 100, 4),
+                c.get("gipps"),
+                c.get("iidm"),
+                c.get("helly"),
+                c["orderings"],
+                eq.get(key),
+            ]
+        )
+    if not out.rows:
+        out.not_run = "no micro runs: run `acclab reproduce penetration`"
+    return out
+
+
+def equilibrium_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
+    """The equilibrium flows quoted in section 4 (1440, 2400, 3000 veh/h)."""
+    out = ReportTable(
+        "equilibrium",
+        "Equilibrium flows (section 4), paper vs equilibrium_curve.sql",
+        ["case", "paper (veh/h)", "ours (veh/h)"],
+    )
+    eq = {
+        (r["kind"], round(r["share"], 6)): r["veh_per_h"]
+        for r in figures.equilibrium_curve(con).to_pylist()
+        if r["experiment"] == "free_road"
+    }
+    for label, paper, key in (
+        ("0 % ACC/CACC", 1440, ("acc", 0.0)),
+        ("100 % ACC", 2400, ("acc", 1.0)),
+        ("100 % CACC", 3000, ("cacc", 1.0)),
+    ):
+        out.rows.append([label, paper, eq.get(key)])
+    return out
+
+
+def runs_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
+    rows = _rows(
+        con,
+        """select simulator, coalesce(experiment, '') as experiment, coalesce(model, '') as model,
+                  count(*) as runs, count(distinct batch_id) as batches,
+                  string_agg(distinct code_version, ', ') as code_versions,
+                  min(created_at) as first_created, max(created_at) as last_created
+           from runs group by all order by simulator, experiment, model""",
+    )
+    out = ReportTable(
+        "runs",
+        "Runs in the catalog",
+        [
+            "simulator",
+            "experiment",
+            "model",
+            "runs",
+            "batches",
+            "code versions",
+            "first created",
+            "last created",
+        ],
+        rows=[list(r.values()) for r in rows],
+    )
+    if not rows:
+        out.not_run = "the catalog is empty"
+    return out
+
+
+def conventions_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
+    out = ReportTable(
+        "conventions",
+        "Conventions recorded in the run configs (where the paper is ambiguous)",
+        ["simulator", "config key", "values used"],
+    )
+    for sim in ("micro", "macro", "sumo"):
+        for key in CONVENTION_KEYS:
+            values = _config_values(con, sim, f"$.{key}")
+            if values is not None:
+                out.rows.append([sim, key, values])
+    for name in ("throughput", "headways"):
+        if name in metric_names():
+            first = metric_sql(name).splitlines()[0].removeprefix("--").strip()
+            out.rows.append(["sql", f"{name}.sql", first])
+    return out
+
+
+# --- figures, notes, assembly ------------------------------------------------------------------
+
+
+def report_figures(con: duckdb.DuckDBPyConnection) -> list[ReportFigure]:
+    out = []
+    with tempfile.TemporaryDirectory(prefix="acclab-report-") as tmp:
+        for spec in figures.FIGURES.values():
+            try:
+                path = spec.draw(con, Path(tmp))
+                out.append(
+                    ReportFigure(spec.name, spec.paper_label, spec.caption, path.read_bytes())
+                )
+            except figures.FigureDataError as exc:
+                out.append(ReportFigure(spec.name, spec.paper_label, spec.caption, None, str(exc)))
+    return out
+
+
+def read_notes(notes_path: Path | None = None) -> str:
+    for cand in [notes_path] if notes_path else NOTES_CANDIDATES:
+        if cand is not None and cand.is_file():
+            return cand.read_text()
+    return "(NOTES.md not found)"
+
+
+def build_report(
+    con: duckdb.DuckDBPyConnection,
+    *,
+    notes_path: Path | None = None,
+    figure_source: Callable[[duckdb.DuckDBPyConnection], list[ReportFigure]] = report_figures,
+) -> Report:
+    """Everything the report shows, as data (tests compare it with the SQL)."""
+    tables = [
+        parameter_table(con, "table1", "Table 1 — car-following defaults", "micro", PAPER_TABLE1),
+        parameter_table(
+            con, "table2", "Table 2 — IIDM and Helly parameters", "micro", PAPER_TABLE2
+        ),
+        table3(con),
+        parameter_table(con, "table4", "Table 4 — macro-model defaults", "macro", PAPER_TABLE4),
+        parameter_table(
+            con, "table5", "Table 5 — τ and g_min per vehicle type", "micro", PAPER_TABLE5
+        ),
+        *travel_time_tables(con),
+        share_table(con),
+        equilibrium_table(con),
+    ]
+    t4 = tables[3]
+    t4.rows.append(["jam density ρ_J (veh/m)", 1 / 9, macro_jam_density(con), "1/(g_min+l)"])
+    return Report(
+        generated_at=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
+        code_version=code_version(),
+        tables=tables,
+        figures=figure_source(con),
+        runs=runs_table(con),
+        conventions=conventions_table(con),
+        notes_markdown=read_notes(notes_path),
+    )
+
+
+def _inline_md(text: str) -> str:
+    text = html.escape(text)
+    text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
+    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", text)
+
+
+def markdown_to_html(md: str) -> str:
+    """Headings, bullet lists (with continuation lines) and paragraphs: enough for NOTES.md."""
+    out: list[str] = []
+    items: list[str] = []
+    para: list[str] = []
+
+    def flush() -> None:
+        if items:
+            out.append("<ul>" + "".join(f"<li>{_inline_md(i)}</li>" for i in items) + "</ul>")
+            items.clear()
+        if para:
+            out.append(f"<p>{_inline_md(' '.join(para))}</p>")
+            para.clear()
+
+    for line in md.splitlines():
+        stripped = line.strip()
+        heading = re.match(r"^(#{1,6})\s+(.*)$", stripped)
+        if heading:
+            flush()
+            level = min(len(heading.group(1)) + 2, 6)
+            out.append(f"<h{level}>{_inline_md(heading.group(2))}</h{level}>")
+        elif stripped.startswith(("- ", "* ")):
+            if para:
+                flush()
+            items.append(stripped[2:])
+        elif not stripped:
+            flush()
+        elif items and line.startswith((" ", "\t")):
+            items[-1] += " " + stripped
+        else:
+            para.append(stripped)
+    flush()
+    return "\n".join(out)
+
+
+CSS = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1300px; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
+th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }
+th { background: #eee; } td.text { text-align: left; }
+td.notrun { color: #999; font-style: italic; } td.match { background: #e3f6e3; }
+td.mismatch { background: #fbe3e3; } .notrun { color: #999; font-style: italic; }
+figure { margin: 1em 0 2em; } figure img { max-width: 100%; border: 1px solid #ddd; }
+code { background: #f4f4f4; padding: 0 0.2em; } .note { color: #555; font-size: 0.9em; }
+"""
+
+
+def _table_html(t: ReportTable) -> str:
+    parts = [f'<h3 id="{t.key}">{html.escape(t.title)}</h3>']
+    if t.not_run:
+        parts.append(f'<p class="notrun">{NOT_RUN}: {html.escape(t.not_run)}</p>')
+    parts.append("<table><thead><tr>")
+    parts += [f"<th>{html.escape(c)}</th>" for c in t.columns]
+    parts.append("</tr></thead><tbody>")
+    for row in t.rows:
+        parts.append("<tr>")
+        for i, cell in enumerate(row):
+            col = t.columns[i] if i < len(t.columns) else ""
+            cls = "notrun" if cell is None else ("text" if isinstance(cell, str) else "")
+            if col.endswith(" ours") and cell is not None and i > 0:
+                paper = row[i - 1]
+                if isinstance(paper, (int, float)) and isinstance(cell, (int, float)):
+                    cls = "match" if cell == paper else "mismatch"
+            parts.append(f'<td class="{cls}">{html.escape(_fmt(cell))}</td>')
+        parts.append("</tr>")
+    parts.append("</tbody></table>")
+    if t.note:
+        parts.append(f'<p class="note">{html.escape(t.note)}</p>')
+    return "".join(parts)
+
+
+def _figure_html(f: ReportFigure) -> str:
+    title = f'<h3 id="fig-{f.name}">{html.escape(f.name)} ({html.escape(f.paper_label)})</h3>'
+    if f.png is None:
+        return f'{title}<p class="notrun">{NOT_RUN}: {html.escape(f.not_run or "")}</p>'
+    data = base64.b64encode(f.png).decode("ascii")
+    return (
+        f'{title}<figure><img alt="{html.escape(f.name)}" src="data:image/png;base64,{data}">'
+        f"<figcaption>{html.escape(f.caption)}</figcaption></figure>"
+    )
+
+
+def render_html(report: Report) -> str:
+    toc = "".join(f'<li><a href="#{t.key}">{html.escape(t.title)}</a></li>' for t in report.tables)
+    return "\n".join(
+        [
+            "<!DOCTYPE html>",
+            '<html lang="en"><head><meta charset="utf-8">',
+            "<title>acclab — reproduction report</title>",
+            f"<style>{CSS}</style></head><body>",
+            "<h1>acclab — reproduction report</h1>",
+            "<p>ACC/CACC throughput at signalized intersections: the paper's tables and "
+            "figures beside ours, from the run store.</p>",
+            f"<p>Generated {html.escape(report.generated_at)} by code version "
+            f"<code>{html.escape(report.code_version)}</code>.</p>",
+            f"<h2>Tables</h2><ul>{toc}</ul>",
+            *[_table_html(t) for t in report.tables],
+            "<h2>Figures</h2>",
+            *[_figure_html(f) for f in report.figures],
+            "<h2>Conventions</h2>",
+            _table_html(report.conventions),
+            "<h2>Errata and facts found while checking the paper (NOTES.md)</h2>",
+            markdown_to_html(report.notes_markdown),
+            "<h2>Runs and code version</h2>",
+            _table_html(report.runs),
+            "</body></html>",
+        ]
+    )
+
+
+def write_report(
+    con: duckdb.DuckDBPyConnection,
+    out_path: Path | str,
+    *,
+    notes_path: Path | None = None,
+    built: Report | None = None,
+) -> Path:
+    """``acclab report --out f.html``: write the self-contained HTML report; return its path.
+
+    ``built`` reuses a :func:`build_report` result instead of building it again.
+    """
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    text = render_html(built or build_report(con, notes_path=notes_path))
+    tmp = out.with_name(out.name + ".partial")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(out)
+    return out

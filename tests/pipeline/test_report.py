@@ -1,0 +1,166 @@
+"""The HTML report holds every table and figure, and its numbers are what the SQL returns."""
+
+from __future__ import annotations
+
+import base64
+import re
+from pathlib import Path
+
+import duckdb
+import pytest
+
+from pipeline import figures, report
+from pipeline.catalog import open_catalog
+from pipeline.queries import metric_sql, run_sql
+from pipeline.reproduce import table3_configs
+from pipeline.runner import build_config, run_batch
+
+
+@pytest.fixture(scope="module")
+def con(tmp_path_factory: pytest.TempPathFactory) -> duckdb.DuckDBPyConnection:
+    data_dir = tmp_path_factory.mktemp("store")
+    for overrides in table3_configs():
+        run_batch(data_dir, "micro", build_config("micro", overrides))
+    for kind in ("acc", "cacc"):
+        cfg = dict(
+            model="gipps",
+            experiment="red_light",
+            kind=kind,
+            share=0.5,
+            replicates=3,
+            seed=2,
+            record_every=0,
+        )
+        run_batch(data_dir, "micro", build_config("micro", cfg))
+    run_batch(data_dir, "macro", build_config("macro", dict(record_every=20)))
+    return open_catalog(data_dir)
+
+
+@pytest.fixture(scope="module")
+def built(con: duckdb.DuckDBPyConnection) -> report.Report:
+    return report.build_report(con)
+
+
+@pytest.fixture(scope="module")
+def page(built: report.Report) -> str:
+    return report.render_html(built)
+
+
+def _sql_table3(con: duckdb.DuckDBPyConnection) -> dict[tuple[float, str, str], int]:
+    rows = run_sql(
+        con,
+        f"with t as ({metric_sql('throughput')}) select r.a_max, r.experiment, r.model, "
+        "t.vehicles from t join runs r using (run_id) where r.simulator = 'micro' "
+        "and coalesce(r.share, 0) = 0 and t.detector = 'x0'",
+    ).to_pylist()
+    return {(r["a_max"], r["experiment"], r["model"]): r["vehicles"] for r in rows}
+
+
+def _table(built: report.Report, key: str) -> report.ReportTable:
+    return next(t for t in built.tables if t.key == key)
+
+
+def test_every_paper_table_is_in_the_report(built: report.Report, page: str) -> None:
+    keys = [t.key for t in built.tables]
+    for key in ("table1", "table2", "table3", "table4", "table5", "table6", "table7"):
+        assert key in keys
+        assert f'id="{key}"' in page
+    # no SUMO runs here: the travel-time tables are listed as not run, with the paper's values
+    for key in ("table6", "table7"):
+        assert _table(built, key).not_run
+    assert page.count("not run") >= 2
+    assert ">711<" in page and ">508<" in page
+
+
+def test_table3_numbers_equal_the_sql(
+    con: duckdb.DuckDBPyConnection, built: report.Report, page: str
+) -> None:
+    sql = _sql_table3(con)
+    t3 = _table(built, "table3")
+    assert t3.not_run is None and len(t3.rows) == 6
+    for row in t3.rows:
+        a_max, exp = row[0], row[1]
+        paper = report.PAPER_TABLE3[(a_max, exp)]
+        for k, model in enumerate(report.MODELS):
+            assert row[2 + 2 * k] == paper[k]
+            assert row[3 + 2 * k] == sql[(a_max, exp, model)]
+    # the HTML shows the same cells, in order
+    html3 = page[page.index('id="table3"') : page.index('id="table4"')]
+    cells = re.findall(r"<tr>(.*?)</tr>", html3)[1:]
+    for row, html_row in zip(t3.rows, cells, strict=True):
+        values = re.findall(r"<td[^>]*>([^<]*)</td>", html_row)
+        assert values[2:8] == [str(v) for v in row[2:8]]
+    # 17 of 18 cells match the paper (NOTES.md: Gipps red light a_max 1.5 gives 21, not 22)
+    assert sum(int(r[-1].split("/")[0]) for r in t3.rows) == 17
+
+
+def test_share_and_equilibrium_tables_equal_the_sql(
+    con: duckdb.DuckDBPyConnection, built: report.Report
+) -> None:
+    share = _table(built, "throughput_share")
+    medians = {
+        (r["experiment"], r["kind"], r["share"]): r
+        for r in figures.throughput_by_share(con).to_pylist()
+        if r["model"] == "gipps"
+    }
+    rows = {(r[0], r[1], r[2] / 100): r for r in share.rows}
+    for key, r in medians.items():
+        assert rows[key][3] == r["median_veh_per_min"]
+    assert rows[("red_light", "cacc", 0.5)][6] == 3
+    eq = _table(built, "equilibrium")
+    assert [r[2] for r in eq.rows] == pytest.approx([1440.0, 2400.0, 3000.0])
+
+
+def test_parameter_tables_read_the_run_configs(built: report.Report) -> None:
+    t5 = {r[0]: r for r in _table(built, "table5").rows}
+    assert t5["CACC τ (s)"][2] == [0.8]
+    t1 = {r[0]: r for r in _table(built, "table1").rows}
+    assert t1["maximal acceleration a_max (m/s²)"][2] == [0.8, 1.5, 2.5]
+    t4 = {r[0]: r for r in _table(built, "table4").rows}
+    assert t4["jam density ρ_J (veh/m)"][2] == [pytest.approx(1 / 9)]
+
+
+def test_every_figure_is_embedded_or_listed(built: report.Report, page: str) -> None:
+    assert [f.name for f in built.figures] == list(figures.FIGURES)
+    drawn = [f for f in built.figures if f.png is not None]
+    assert {f.name for f in drawn} >= {
+        "trajectories-free",
+        "detector-red",
+        "amax",
+        "throughput-share",
+        "macro-contours",
+    }
+    images = re.findall(r'src="data:image/png;base64,([^"]+)"', page)
+    assert len(images) == len(drawn)
+    for img, fig in zip(images, drawn, strict=True):
+        assert base64.b64decode(img) == fig.png
+    for f in built.figures:
+        assert f'id="fig-{f.name}"' in page
+        if f.png is None:
+            assert f.not_run and "\n" not in f.not_run
+
+
+def test_report_is_self_contained(
+    con: duckdb.DuckDBPyConnection, built: report.Report, tmp_path: Path
+) -> None:
+    path = report.write_report(con, tmp_path / "r" / "report.html", built=built)
+    text = path.read_text(encoding="utf-8")
+    assert text.startswith("<!DOCTYPE html>") and text.rstrip().endswith("</html>")
+    srcs = re.findall(r'(?:src|href)="([^"#][^"]*)"', text)
+    assert all(s.startswith("data:") for s in srcs)
+    assert "Runs in the catalog" in text and "code version" in text
+
+
+def test_empty_catalog_gives_a_report_of_not_run(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    built = report.build_report(open_catalog(tmp_path / "empty"))
+    assert _table(built, "table3").not_run
+    assert all(f.png is None for f in built.figures)
+    assert "not run" in report.render_html(built)
+
+
+def test_markdown_to_html() -> None:
+    out = report.markdown_to_html("# T\n## S\n- a `x`\n  more\n- **b**\n\npara")
+    assert "<h3>T</h3>" in out and "<h4>S</h4>" in out
+    assert "<li>a <code>x</code> more</li>" in out and "<strong>b</strong>" in out
+    assert "<p>para</p>" in out
