@@ -22,6 +22,7 @@ Choices:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -108,8 +109,21 @@ def _time(t_s: np.ndarray, t0_s: float) -> rr.TimeColumn:
     return rr.TimeColumn(TIMELINE, duration=np.asarray(t_s, dtype=np.float64) - t0_s)
 
 
+def signal_positions_m(row: dict[str, Any]) -> list[float]:
+    """Stop lines of a micro run: x = 0, and the red light's ``signal_distance_m`` if any."""
+    out = [0.0]
+    if row.get("experiment") == "red_light":
+        with contextlib.suppress(KeyError, TypeError, ValueError):
+            out.append(float(json.loads(row.get("config_json") or "{}")["signal_distance_m"]))
+    return out
+
+
 def log_micro_run(
-    rec: rr.RecordingStream, con: duckdb.DuckDBPyConnection, run_id: str, t0_s: float = 0.0
+    rec: rr.RecordingStream,
+    con: duckdb.DuckDBPyConnection,
+    run_id: str,
+    t0_s: float = 0.0,
+    signals_m: Sequence[float] = (0.0,),
 ) -> Any:
     """Log one micro run (trajectories, v, a per vehicle, detector crossings); return its view."""
     root = blueprint.run_root(run_id)
@@ -148,7 +162,11 @@ def log_micro_run(
     t_lo, t_hi = float(t_s.min() - t0_s), float(t_s.max() - t0_s)
     rec.log(
         f"{root}/time_space/signal",
-        rr.LineStrips2D([[[t_lo, 0.0], [t_hi, 0.0]]], colors=[(0, 0, 0)], labels=["signal x=0"]),
+        rr.LineStrips2D(
+            [[[t_lo, x], [t_hi, x]] for x in signals_m],
+            colors=[(255, 0, 0)],
+            labels=[f"signal x={x:g}" for x in signals_m],
+        ),
         static=True,
     )
     detectors = _log_detectors(rec, con, run_id, t0_s)
@@ -463,7 +481,7 @@ def _record(
             static=True,
         )
         if sim == "micro":
-            columns.append(log_micro_run(rec, con, run_id, t0_s))
+            columns.append(log_micro_run(rec, con, run_id, t0_s, signal_positions_m(row)))
         elif sim == "macro":
             columns.append(log_macro_run(rec, con, run_id, t0_s))
         elif sim == "sumo":

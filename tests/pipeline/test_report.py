@@ -164,3 +164,133 @@ def test_markdown_to_html() -> None:
     assert "<h3>T</h3>" in out and "<h4>S</h4>" in out
     assert "<li>a <code>x</code> more</li>" in out and "<strong>b</strong>" in out
     assert "<p>para</p>" in out
+
+
+def _sumo_con() -> duckdb.DuckDBPyConnection:
+    """A hand-made SUMO catalog: four runs, two vehicles per route each, one signal."""
+    import json
+
+    import pyarrow as pa
+
+    from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
+
+    runs, events, steps = [], [], []
+    cases = (
+        ("s0", "acc", 0.0, "base"),
+        ("a25", "acc", 0.25, "base"),
+        ("c25", "cacc", 0.25, "base"),
+        ("c25x", "cacc", 0.25, "extra"),
+    )
+    for n, (run_id, kind, share, links) in enumerate(cases):
+        row = {f.name: None for f in RUNS_SCHEMA}
+        row.update(
+            run_id=run_id,
+            batch_id=run_id,
+            simulator="sumo",
+            scenario="nb",
+            model="idm",
+            kind=kind,
+            share=share,
+            created_at="now",
+            code_version="test",
+            config_json=json.dumps({"platoon_links": links}),
+        )
+        runs.append(row)
+        for k, (route, vt) in enumerate(
+            (("A", "ordinary"), ("A", kind), ("B", "ordinary"), ("B", kind))
+        ):
+            vt = "ordinary" if share == 0 else vt
+            depart = 10.0 * k
+            events.append(
+                dict(
+                    run_id=run_id,
+                    t=depart,
+                    kind="depart",
+                    source=None,
+                    veh_id=f"v{k}",
+                    vtype=vt,
+                    v=None,
+                    gap=None,
+                    detail=f"route={route};class={vt};scheduled_s={depart - 1}",
+                )
+            )
+            travel = (700.0 if route == "A" else 600.0) - 10 * n - (5 if vt != "ordinary" else 0)
+            events.append(
+                dict(
+                    run_id=run_id,
+                    t=depart + travel,
+                    kind="arrive",
+                    source=None,
+                    veh_id=f"v{k}",
+                    vtype=vt,
+                    v=None,
+                    gap=None,
+                    detail=None,
+                )
+            )
+        events.append(
+            dict(
+                run_id=run_id,
+                t=0.0,
+                kind="signal",
+                source="tls1",
+                veh_id=None,
+                vtype=None,
+                v=None,
+                gap=None,
+                detail="phase=0;state=GGrr;in=e1",
+            )
+        )
+        for t in range(0, 60, 10):
+            steps.append(
+                dict(
+                    run_id=run_id,
+                    t=float(t),
+                    veh_id="v0",
+                    vtype="ordinary",
+                    edge="e1",
+                    lane="e1_0",
+                    x=1.0,
+                    v=0.0 if t < 30 else 5.0,
+                    a=0.0,
+                    gap=None,
+                    leader_id=None,
+                    cf_mode=None,
+                    platoon_id=None,
+                    platoon_role=None,
+                )
+            )
+    con = duckdb.connect()
+    con.register("runs", pa.Table.from_pylist(runs, schema=RUNS_SCHEMA))
+    con.register("events", pa.Table.from_pylist(events, schema=events_schema(pa.string())))
+    con.register("steps", pa.Table.from_pylist(steps, schema=steps_schema(pa.string())))
+    con.register("links", LINKS_SCHEMA.empty_table())
+    return con
+
+
+def test_travel_time_tables_equal_the_sql(tmp_path: Path) -> None:
+    con = _sumo_con()
+    t6, t7 = report.travel_time_tables(con)
+    assert t6.not_run is None and t7.not_run is None
+    sql = {
+        (r["share_pct"], r["class"]): r
+        for r in run_sql(con, metric_sql("travel_times")).to_pylist()
+    }
+    rows6 = {(r[0], r[1]): r for r in t6.rows}
+    assert rows6[(0, "ordinary")][3] == sql[(0.0, "ordinary")]["a_acc_s"] == 700.0
+    assert rows6[(25, "[C]ACC")][5] == sql[(25.0, "equipped")]["a_cacc_s"]
+    assert rows6[(25, "all")][9] == sql[(25.0, "all")]["b_cacc_s"]
+    assert rows6[(50, "all")][3] is None  # not run
+    rows7 = {(r[0], r[1]): r for r in t7.rows}
+    extra = {
+        (r["share_pct"], r["class"]): r
+        for r in run_sql(
+            con, metric_sql("travel_times"), variables={"platoon_links": "extra"}
+        ).to_pylist()
+    }
+    assert rows7[(25, "[C]ACC")][3] == sql[(25.0, "equipped")]["a_cacc_s"] == 675.0
+    assert rows7[(25, "[C]ACC")][5] == extra[(25.0, "equipped")]["a_cacc_s"] == 665.0
+    # the SUMO figures draw from the same SQL
+    for name in ("queues", "travel-times"):
+        (path,) = figures.plot(con, name, tmp_path)
+        assert path.is_file() and path.stat().st_size > 10_000

@@ -148,8 +148,16 @@ def test_micro_recording_round_trip(tmp_path: Path) -> None:
     np.testing.assert_allclose(
         np.asarray(marks[-1]), [[0.1, 0.0], [1.1, 0.0], [2.1, 0.0]], rtol=1e-6
     )
+    _, signal = _column(chunks["/run/m1/time_space/signal"], "LineStrips2D:strips")
+    assert [pt[1] for pt in signal[-1][0]] == [0.0, 0.0]
     assert "/run/m1/info" in chunks
     assert RrdReader(rec.path).blueprints(), "the blueprint is stored in the file"
+
+
+def test_red_light_signal_from_config() -> None:
+    row = {"experiment": "red_light", "config_json": '{"signal_distance_m": 300.0}'}
+    assert viewer.signal_positions_m(row) == [0.0, 300.0]
+    assert viewer.signal_positions_m({"experiment": "free_road"}) == [0.0]
 
 
 def test_two_runs_side_by_side(tmp_path: Path) -> None:
