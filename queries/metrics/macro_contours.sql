@@ -8,7 +8,7 @@
 --   x_mid_m (m, link centre), flow_vph (veh/h, flow out of the link), speed_mps (m/s, null
 --   where the link is empty), link_speed_mps (m/s, the model's V_i even where empty),
 --   density_vpkm (veh/km)
--- The speed of an empty link is a model variable (the leader speed of the link behind it),
+-- notes: the speed of an empty link is a model variable (the leader speed of the link behind it),
 -- not the speed of any vehicle: speed_mps leaves it out so that a contour shows vehicles only.
 with macro_runs as (
     select

@@ -6,7 +6,7 @@
 --   convection, red_light_leader, detector_convention, window_start_s (s), window_s (s),
 --   vehicles (veh, crossings with start <= t < start + window), flow_vph (veh/h, vehicles / window),
 --   first_t_s (s, first crossing in the window), last_t_s (s, last crossing in the window)
--- The count itself is the same query as for micro runs: count(*) of detector events at x0 with
+-- notes: the count itself is the same query as for micro runs: count(*) of detector events at x0 with
 -- t in the window. A run with no crossing has vehicles = 0 (left join), never a missing row.
 with macro_runs as (
     select
