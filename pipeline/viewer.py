@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import shutil
 import subprocess
 from collections.abc import Callable, Sequence
@@ -38,6 +39,7 @@ import pyarrow as pa
 import rerun as rr
 
 from pipeline import blueprint
+from pipeline.errors import AcclabError
 
 VTYPE_RGB: dict[str, tuple[int, int, int]] = {
     "ordinary": (40, 110, 255),
@@ -55,7 +57,7 @@ UNKNOWN_RGB = (200, 0, 200)
 TIMELINE = "sim_time"
 
 
-class ViewerDataError(ValueError):
+class ViewerDataError(AcclabError, ValueError):
     """The runs asked for are not in the catalog, or have nothing to show."""
 
 
@@ -276,26 +278,43 @@ def log_macro_run(
     return blueprint.macro_view(run_id)
 
 
-def net_file_for_run(config_json: str, base_dirs: Sequence[Path] = ()) -> Path:
-    """The SUMO network of a run, from its config: key ``net_file`` or ``scenario_dir``.
+SUMO_CACHE_DIR = Path("~/.cache/acclab/sumo")
+_EDGE_ID = re.compile(r'<edge id="([^"]+)"')
 
-    Keys are searched at any depth of the JSON. Relative paths are tried against each of
-    ``base_dirs`` and the current directory. The lead may replace this lookup.
+
+def _net_edges(path: Path) -> set[str]:
+    return set(_EDGE_ID.findall(path.read_text(encoding="utf-8", errors="replace")))
+
+
+def net_file_for_run(
+    config_json: str,
+    base_dirs: Sequence[Path] = (),
+    edges: set[str] | None = None,
+    cache_dir: Path = SUMO_CACHE_DIR,
+) -> Path:
+    """The SUMO network of a run, found from its config without importing the simulator.
+
+    Candidates, in order: a ``net_file`` or ``scenario_dir`` key at any depth of the JSON; a
+    ``scenario`` that is a directory (its ``*.net.xml``); the generated arterial networks in
+    ``cache_dir`` (newest first). Relative paths are tried against ``base_dirs`` and the
+    current directory. With ``edges`` (the run's edges), the first candidate holding all of
+    them wins; otherwise the first that exists. The lead may pass another lookup to
+    :func:`record_runs` (``net_file_lookup``).
     """
 
     def find(obj: Any, key: str) -> Any:
         if isinstance(obj, dict):
             if obj.get(key):
                 return obj[key]
-            for v in obj.values():
-                hit = find(v, key)
-                if hit is not None:
-                    return hit
+            children = list(obj.values())
         elif isinstance(obj, list):
-            for v in obj:
-                hit = find(v, key)
-                if hit is not None:
-                    return hit
+            children = obj
+        else:
+            return None
+        for v in children:
+            hit = find(v, key)
+            if hit is not None:
+                return hit
         return None
 
     cfg = json.loads(config_json)
@@ -304,13 +323,20 @@ def net_file_for_run(config_json: str, base_dirs: Sequence[Path] = ()) -> Path:
         net = find(cfg, "net_file")
         if net is not None:
             candidates.append(Path(base) / str(net))
-        scen = find(cfg, "scenario_dir")
-        if scen is not None:
-            candidates += sorted((Path(base) / str(scen)).glob("*.net.xml"))
+        for key in ("scenario_dir", "scenario"):
+            scen = find(cfg, key)
+            if isinstance(scen, str) and (Path(base) / scen).is_dir():
+                candidates += sorted((Path(base) / scen).glob("*.net.xml"))
+    cache = Path(cache_dir).expanduser()
+    if cache.is_dir():
+        candidates += sorted(cache.glob("*.net.xml"), key=lambda p: -p.stat().st_mtime)
     for cand in candidates:
-        if cand.is_file():
+        if cand.is_file() and (edges is None or edges <= _net_edges(cand)):
             return cand
-    raise ViewerDataError("no SUMO network found in the run config (keys net_file / scenario_dir)")
+    raise ViewerDataError(
+        "no SUMO network found for the run (config keys net_file / scenario_dir / scenario, "
+        f"or {cache_dir}/*.net.xml holding its edges)"
+    )
 
 
 def lane_positions_m(
@@ -356,15 +382,6 @@ def log_sumo_run(
     import sumolib
 
     root = blueprint.run_root(run_id)
-    net_path = net_file or net_file_for_run(config_json)
-    net = sumolib.net.readNet(str(net_path), withInternal=True)
-    lanes = {lane.getID(): lane for e in net.getEdges(withInternal=True) for lane in e.getLanes()}
-    rec.log(f"{root}/map", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-    rec.log(
-        f"{root}/map/lanes",
-        rr.LineStrips2D([ln.getShape() for ln in lanes.values()], colors=[LANE_RGB], radii=0.4),
-        static=True,
-    )
     steps = _arrow(
         con,
         "select t, cast(veh_id as varchar) as veh_id, cast(edge as varchar) as edge, "
@@ -375,8 +392,19 @@ def log_sumo_run(
     )
     if steps.num_rows == 0:
         raise ViewerDataError(f"run {run_id} has no steps in the catalog")
-    veh = np.asarray(steps.column("veh_id").to_pylist(), dtype=object)
     edge = np.asarray(steps.column("edge").to_pylist(), dtype=object)
+    if net_file is None:
+        run_edges = {str(e) for e in np.unique(edge.astype(str)) if not str(e).startswith(":")}
+        net_file = net_file_for_run(config_json, edges=run_edges)
+    net = sumolib.net.readNet(str(net_file), withInternal=True)
+    lanes = {lane.getID(): lane for e in net.getEdges(withInternal=True) for lane in e.getLanes()}
+    rec.log(f"{root}/map", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+    rec.log(
+        f"{root}/map/lanes",
+        rr.LineStrips2D([ln.getShape() for ln in lanes.values()], colors=[LANE_RGB], radii=0.4),
+        static=True,
+    )
+    veh = np.asarray(steps.column("veh_id").to_pylist(), dtype=object)
     lane = np.asarray(steps.column("lane").to_pylist(), dtype=object)
     t_s, x_m = _np(steps, "t"), _np(steps, "x")
     lane_len = np.array([lanes[ln].getLength() if ln in lanes else np.inf for ln in lane])
