@@ -161,6 +161,8 @@ def test_congested_equilibrium_stays_put_away_from_the_boundary(
     b=st.floats(0.3, 8.0),
     tau=st.floats(0.3, 4.0),
     g_min=st.floats(0.5, 12.0),
+    delta1=st.floats(1.0, 20.0),
+    delta2=st.floats(1.0, 10.0),
 )
 def test_no_nan_or_infinity_over_parameter_ranges(
     model: str,
@@ -170,6 +172,8 @@ def test_no_nan_or_infinity_over_parameter_ranges(
     b: float,
     tau: float,
     g_min: float,
+    delta1: float,
+    delta2: float,
 ) -> None:
     config = MacroConfig(
         model=model,
@@ -178,6 +182,8 @@ def test_no_nan_or_infinity_over_parameter_ranges(
         b_mps2=b,
         tau_s=tau,
         g_min_m=g_min,
+        delta1=delta1,
+        delta2=delta2,
         n_links=90,
         signal_link=30,
         red_light_link=70 if experiment == "red_light" else None,
