@@ -8,6 +8,7 @@ micro
     on the ``sim_time`` timeline (Scalars);
     ``{root}/time_space/veh/{veh}`` the vehicle's whole trajectory as one static line
     strip of points (t s, x m), coloured by vehicle type;
+    ``{root}/time_space/now`` every vehicle's (t, x) at the time cursor (Points2D);
     ``{root}/time_space/detector/{source}`` detector crossings as static points (t, x_det);
     ``{root}/time_space/signal`` the stop line x = 0;
     ``{root}/detector/{source}/v``, ``/gap`` speed and gap at each crossing (Scalars drawn

@@ -14,7 +14,8 @@ Choices (docs/figures.md has the list of figures):
   several stored runs match a panel, the first by run_id is drawn.
 - "First ten vehicles" are veh_id 0-9 (0 is the head of the queue).
 - The acceleration at a detector crossing is the vehicle's acceleration at the last
-  recorded step at or before the crossing time (an ASOF join on ``steps``).
+  recorded step at or before the crossing time (an ASOF join on ``steps``); runs stored
+  without a steps log (the penetration sweep's default) leave that panel empty, with a note.
 - Throughput against share is the median over the stored orderings of each
   (experiment, model, kind, share), computed in SQL over ``throughput.sql``; share 0 is
   drawn in both the ACC and the CACC panels (it has no equipped vehicle).
@@ -28,6 +29,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import duckdb
 import numpy as np
@@ -224,6 +226,18 @@ def _plot_points(axes: list, tbl: pa.Table, label: str, color: str | None, marke
         ax.plot(t_s, _col(tbl, q), marker=marker, ms=4, lw=0.6, color=color, label=label)
 
 
+def _note_missing_accel(ax: Any, tbl: pa.Table) -> None:
+    if tbl.num_rows and tbl.column("a").null_count == tbl.num_rows:
+        ax.text(
+            0.5,
+            0.5,
+            "no steps log: acceleration unknown",
+            ha="center",
+            transform=ax.transAxes,
+            color="gray",
+        )
+
+
 def detector_points(
     con: duckdb.DuckDBPyConnection, out_dir: Path | str, experiment: str = "free_road"
 ) -> Path:
@@ -236,6 +250,7 @@ def detector_points(
     for model in models:
         sel = data.filter(pc.equal(data["run_id"], runs[model]))
         _plot_points(axes, sel, model, MODEL_COLORS[model], "o")
+    _note_missing_accel(axes[3], data)
     f_eq = equilibrium_flow_vph(con)
     axes[0].axhline(f_eq, color="red", lw=1.5, label=f"equilibrium {f_eq:.0f} veh/h")
     axes[0].legend()
@@ -312,6 +327,7 @@ def acc_portion_points(
         sel = data.filter(pc.equal(data["run_id"], case["run_id"]))
         label = "0 %" if case["kind"] == "none" else f"{case['share']:.0%} {case['kind'].upper()}"
         _plot_points(axes, sel, label, None, markers.get(case["kind"], "o"))
+    _note_missing_accel(axes[3], data)
     for kind, share in (("acc", 0.0), ("acc", 1.0), ("cacc", 1.0)):
         axes[0].axhline(equilibrium_flow_vph(con, kind, share), color="red", lw=1.0)
     axes[0].legend()

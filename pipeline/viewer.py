@@ -161,6 +161,19 @@ def log_micro_run(
                 indexes=[_time(t_s[s:e], t0_s)],
                 columns=rr.Scalars.columns(scalars=values[s:e]),
             )
+    # every vehicle's current (t, x) at the time cursor: one row per step, all vehicles
+    order = np.lexsort((veh, t_s))
+    times, counts = np.unique(t_s[order], return_counts=True)
+    rec.send_columns(
+        f"{root}/time_space/now",
+        indexes=[_time(times, t0_s)],
+        columns=rr.Points2D.columns(
+            positions=np.c_[t_s[order] - t0_s, x_m[order]],
+            colors=np.array(
+                [VTYPE_RGB.get(str(v), UNKNOWN_RGB) for v in vtype[order]], dtype=np.uint8
+            ),
+        ).partition(counts),
+    )
     t_lo, t_hi = float(t_s.min() - t0_s), float(t_s.max() - t0_s)
     rec.log(
         f"{root}/time_space/signal",

@@ -139,6 +139,10 @@ def test_micro_recording_round_trip(tmp_path: Path) -> None:
         pts = np.asarray(strips[-1][0])
         np.testing.assert_allclose(pts[:, 0], ref["t"].to_numpy(), rtol=1e-6)
         np.testing.assert_allclose(pts[:, 1], ref["x"].to_numpy(), rtol=1e-6, atol=1e-5)
+    t_now, now = _column(chunks["/run/m1/time_space/now"], "Points2D:positions")
+    np.testing.assert_allclose(t_now, np.arange(41) * 0.05, atol=1e-9)
+    at_k = steps.filter(pc.equal(steps["t"], steps["t"][7])).sort_by("veh_id")
+    np.testing.assert_allclose(np.asarray(now[7])[:, 1], at_k["x"].to_numpy(), rtol=1e-6, atol=1e-5)
     t_s, vals = _column(chunks["/run/m1/detector/x0/v"], "Scalars:scalars")
     np.testing.assert_allclose(t_s, [0.1, 1.1, 2.1])
     assert [v[0] for v in vals] == [1.0, 2.0, 3.0]
