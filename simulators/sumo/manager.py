@@ -11,7 +11,8 @@ State machine, as implemented (choices recorded):
   (size >= 2) only.
 - Join: a standalone CACC vehicle or a platoon leader X on an enabled edge joins the
   platoon of its SUMO leader L (``vehicle.getLeader``: the vehicle ahead on X's lane
-  sequence) when L is a CACC vehicle, L is the tail of its platoon or standalone, the gap
+  sequence) when L is a CACC vehicle on an enabled edge (or inside a junction, heading to
+  one), L is the tail of its platoon or standalone, the gap
   is at most ``join_range_m`` and, when both are on the same edge, their next route edges
   agree. X's whole platoon follows it (platoons merge, the front platoon keeps its id).
   Candidates are processed in vehicle-id order so that runs are deterministic.
@@ -111,6 +112,12 @@ class PlatoonManager:
     def _on_enabled(self, s: VehState) -> bool:
         return s.edge in self.enabled or s.edge.startswith(":")
 
+    def _joinable(self, s: VehState) -> bool:
+        """A join target: on an enabled edge, or inside a junction towards an enabled edge."""
+        if s.edge.startswith(":"):
+            return s.next_edge in self.enabled
+        return s.edge in self.enabled
+
     def _new_id(self) -> int:
         pid = self._next_id
         self._next_id += 1
@@ -132,7 +139,7 @@ class PlatoonManager:
         old = self.platoons.pop(pid)
         old_leader = old[0]
         for m in old:
-            self.member_of.pop(m, None)
+            self._make_standalone(m)  # members not in any piece are out of the platoon
         kept = False
         for piece in pieces:
             if len(piece) == 1:
@@ -221,7 +228,7 @@ class PlatoonManager:
             if lead is None or lead not in states or lead not in self.role:
                 continue
             ls = states[lead]
-            if not self._on_enabled(ls) or not self._attached(s, lead, states):
+            if not self._joinable(ls) or not self._attached(s, lead, states):
                 continue
             pid_l = self.member_of.get(lead)
             if pid_l is not None and self.platoons[pid_l][-1] != lead:

@@ -201,7 +201,8 @@ def _table(cols: dict[str, list[Any]], schema: pa.Schema, run_id: str) -> pa.Tab
 def _run_one(config: SumoConfig, replicate: int) -> tuple[dict[str, Any], pa.Table, pa.Table]:
     seed = config.seed + replicate
     scenario = build_scenario(config, seed)
-    enabled = scenario.platoon_edges(config.platoon_links) if config.kind == "cacc" else None
+    links = scenario.platoon_edges(config.platoon_links)  # validated for every kind
+    enabled = links if config.kind == "cacc" else None
     trips = {tr.veh_id: tr for tr in scenario.trips}
     classes = vehicle_classes(scenario.trips, seed, config.share, config.kind)
     run_id = run_id_for("sumo", config.digest(), replicate)

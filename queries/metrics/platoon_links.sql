@@ -1,0 +1,99 @@
+-- platoon_links: mean travel time with platooning on the base ("P") versus the extra ("(P)") links, laid out as the paper's Table 7
+-- inputs: runs (simulator = 'sumo', kind = 'cacc', share > 0; config_json $.platoon_links), events (kind = 'depart', 'arrive')
+-- grain: one row per scenario x car-following model x CACC share x vehicle class (ordinary, cacc, all)
+-- units: seconds; share in percent; counts in runs
+-- outputs: scenario, model, share_pct (%), class, a_base_s (s), a_extra_s (s), b_base_s (s), b_extra_s (s), a_base_delay_s (s), a_extra_delay_s (s), b_base_delay_s (s), b_extra_delay_s (s), n_runs_base, n_runs_extra
+-- Travel time and insertion delay as in travel_times.sql (arrive minus insertion; insertion minus
+-- scheduled depart); per run the mean over arrived vehicles, then the mean over runs (seeds).
+-- Runs with an explicit edge list as platoon links are left out.
+with sumo_runs as (
+    select
+        run_id,
+        scenario,
+        model,
+        cast(round(share * 100) as integer) as share_pct,
+        json_extract_string(config_json, '$.platoon_links') as links
+    from runs
+    where simulator = 'sumo' and kind = 'cacc' and share > 0
+),
+
+departs as (
+    select
+        run_id,
+        veh_id,
+        t as depart_t,
+        vtype,
+        regexp_extract(detail, 'route=([^;]*)', 1) as route,
+        try_cast(regexp_extract(detail, 'scheduled_s=([^;]*)', 1) as double) as scheduled_s
+    from events
+    where kind = 'depart'
+),
+
+arrives as (
+    select run_id, veh_id, min(t) as arrive_t
+    from events
+    where kind = 'arrive'
+    group by run_id, veh_id
+),
+
+trips as (
+    select
+        d.run_id,
+        d.route,
+        case when d.vtype = 'ordinary' then 'ordinary' else 'cacc' end as class,
+        a.arrive_t - d.depart_t as travel_s,
+        d.depart_t - d.scheduled_s as delay_s
+    from departs as d
+    inner join arrives as a on a.run_id = d.run_id and a.veh_id = d.veh_id
+    where d.route in ('A', 'B')
+),
+
+classed as (
+    select run_id, route, class, travel_s, delay_s from trips
+    union all
+    select run_id, route, 'all' as class, travel_s, delay_s from trips
+),
+
+per_run as (
+    select
+        r.scenario,
+        r.model,
+        r.share_pct,
+        r.links,
+        r.run_id,
+        c.route,
+        c.class,
+        avg(c.travel_s) as travel_s,
+        avg(c.delay_s) as delay_s
+    from classed as c
+    inner join sumo_runs as r on r.run_id = c.run_id
+    where r.links in ('base', 'extra')
+    group by all
+),
+
+final as (
+    select
+        scenario,
+        model,
+        share_pct,
+        class,
+        round(avg(travel_s) filter (where route = 'A' and links = 'base'), 1) as a_base_s,
+        round(avg(travel_s) filter (where route = 'A' and links = 'extra'), 1) as a_extra_s,
+        round(avg(travel_s) filter (where route = 'B' and links = 'base'), 1) as b_base_s,
+        round(avg(travel_s) filter (where route = 'B' and links = 'extra'), 1) as b_extra_s,
+        round(avg(delay_s) filter (where route = 'A' and links = 'base'), 1) as a_base_delay_s,
+        round(avg(delay_s) filter (where route = 'A' and links = 'extra'), 1) as a_extra_delay_s,
+        round(avg(delay_s) filter (where route = 'B' and links = 'base'), 1) as b_base_delay_s,
+        round(avg(delay_s) filter (where route = 'B' and links = 'extra'), 1) as b_extra_delay_s,
+        count(distinct run_id) filter (where links = 'base') as n_runs_base,
+        count(distinct run_id) filter (where links = 'extra') as n_runs_extra
+    from per_run
+    group by scenario, model, share_pct, class
+)
+
+select * from final
+order by
+    scenario,
+    model,
+    share_pct,
+    case class when 'ordinary' then 0 when 'cacc' then 1 else 2 end

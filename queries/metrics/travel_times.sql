@@ -1,0 +1,118 @@
+-- travel_times: mean travel time per route (A, B) x vehicle class x ACC/CACC x equipped share, laid out as the paper's Table 6
+-- inputs: runs (simulator = 'sumo'), events (kind = 'depart', 'arrive'; depart detail 'route=A;class=acc;scheduled_s=12.30')
+-- grain: one row per scenario x car-following model x equipped share x vehicle class (ordinary, equipped, all)
+-- units: seconds; share in percent; counts in vehicles / runs
+-- outputs: scenario, model, share_pct (%), class, a_acc_s (s), a_cacc_s (s), b_acc_s (s), b_cacc_s (s), a_acc_delay_s (s), a_cacc_delay_s (s), b_acc_delay_s (s), b_cacc_delay_s (s), n_runs_acc, n_runs_cacc, n_vehicles_a, n_vehicles_b
+-- Travel time is arrive t minus depart t (insertion into the network), as SUMO's tripinfo duration;
+-- the wait to enter the network (insertion t minus the scheduled depart) is shown separately in the
+-- *_delay_s columns. Per run the mean over the route's arrived vehicles of the class, then the mean
+-- over runs (seeds). Vehicles that never arrive are left out (count them with the events table).
+-- A share-0 run has no equipped vehicle, so it fills both the ACC and the CACC columns.
+-- CACC runs count only with platoon links getvariable('platoon_links') (default 'base').
+with sumo_runs as (
+    select
+        run_id,
+        scenario,
+        model,
+        kind,
+        cast(round(share * 100) as integer) as share_pct,
+        coalesce(json_extract_string(config_json, '$.platoon_links'), 'base') as links
+    from runs
+    where simulator = 'sumo'
+),
+
+departs as (
+    select
+        run_id,
+        veh_id,
+        t as depart_t,
+        vtype,
+        regexp_extract(detail, 'route=([^;]*)', 1) as route,
+        try_cast(regexp_extract(detail, 'scheduled_s=([^;]*)', 1) as double) as scheduled_s
+    from events
+    where kind = 'depart'
+),
+
+arrives as (
+    select run_id, veh_id, min(t) as arrive_t
+    from events
+    where kind = 'arrive'
+    group by run_id, veh_id
+),
+
+trips as (
+    select
+        d.run_id,
+        d.route,
+        case when d.vtype = 'ordinary' then 'ordinary' else 'equipped' end as class,
+        a.arrive_t - d.depart_t as travel_s,
+        d.depart_t - d.scheduled_s as delay_s
+    from departs as d
+    inner join arrives as a on a.run_id = d.run_id and a.veh_id = d.veh_id
+    where d.route in ('A', 'B')
+),
+
+classed as (
+    select run_id, route, class, travel_s, delay_s from trips
+    union all
+    select run_id, route, 'all' as class, travel_s, delay_s from trips
+),
+
+columns_ as (
+    select r.*, k.kind_col
+    from sumo_runs as r
+    cross join (values ('acc'), ('cacc')) as k (kind_col)
+    where
+        (r.share_pct = 0 or r.kind = k.kind_col)
+        and (
+            k.kind_col = 'acc'
+            or r.share_pct = 0
+            or r.links = coalesce(getvariable('platoon_links'), 'base')
+        )
+),
+
+per_run as (
+    select
+        r.scenario,
+        r.model,
+        r.share_pct,
+        r.kind_col,
+        r.run_id,
+        c.route,
+        c.class,
+        avg(c.travel_s) as travel_s,
+        avg(c.delay_s) as delay_s,
+        count(*) as n_vehicles
+    from classed as c
+    inner join columns_ as r on r.run_id = c.run_id
+    group by all
+),
+
+final as (
+    select
+        scenario,
+        model,
+        share_pct,
+        class,
+        round(avg(travel_s) filter (where route = 'A' and kind_col = 'acc'), 1) as a_acc_s,
+        round(avg(travel_s) filter (where route = 'A' and kind_col = 'cacc'), 1) as a_cacc_s,
+        round(avg(travel_s) filter (where route = 'B' and kind_col = 'acc'), 1) as b_acc_s,
+        round(avg(travel_s) filter (where route = 'B' and kind_col = 'cacc'), 1) as b_cacc_s,
+        round(avg(delay_s) filter (where route = 'A' and kind_col = 'acc'), 1) as a_acc_delay_s,
+        round(avg(delay_s) filter (where route = 'A' and kind_col = 'cacc'), 1) as a_cacc_delay_s,
+        round(avg(delay_s) filter (where route = 'B' and kind_col = 'acc'), 1) as b_acc_delay_s,
+        round(avg(delay_s) filter (where route = 'B' and kind_col = 'cacc'), 1) as b_cacc_delay_s,
+        count(distinct run_id) filter (where kind_col = 'acc') as n_runs_acc,
+        count(distinct run_id) filter (where kind_col = 'cacc') as n_runs_cacc,
+        cast(sum(n_vehicles) filter (where route = 'A') as bigint) as n_vehicles_a,
+        cast(sum(n_vehicles) filter (where route = 'B') as bigint) as n_vehicles_b
+    from per_run
+    group by scenario, model, share_pct, class
+)
+
+select * from final
+order by
+    scenario,
+    model,
+    share_pct,
+    case class when 'ordinary' then 0 when 'equipped' then 1 else 2 end

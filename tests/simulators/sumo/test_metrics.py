@@ -1,0 +1,254 @@
+"""The SUMO metric queries on hand-made event logs (exact values) and on a real short run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import duckdb
+import pyarrow as pa
+import pytest
+
+from simulators.schema import SIM_RUNS_SCHEMA, events_schema, steps_schema
+
+METRICS = Path(__file__).resolve().parents[3] / "queries" / "metrics"
+
+
+def sql(name: str) -> str:
+    return (METRICS / f"{name}.sql").read_text()
+
+
+def runs_table(rows: list[dict]) -> pa.Table:
+    full = []
+    for r in rows:
+        base = {f.name: None for f in SIM_RUNS_SCHEMA}
+        base.update(simulator="sumo", scenario="arterial", model="IDM", experiment="arterial")
+        base.update(r)
+        base["config_json"] = json.dumps({"platoon_links": r.pop("links", "base")})
+        full.append(base)
+    return pa.Table.from_pylist(full, schema=SIM_RUNS_SCHEMA)
+
+
+def events_table(rows: list[dict]) -> pa.Table:
+    schema = events_schema(pa.string())
+    full = [{f.name: r.get(f.name) for f in schema} for r in rows]
+    return pa.Table.from_pylist(full, schema=schema)
+
+
+def trip(run: str, veh: str, cls: str, route: str, sched: float, dep: float, arr: float) -> list:
+    return [
+        {
+            "run_id": run,
+            "t": dep,
+            "kind": "depart",
+            "veh_id": veh,
+            "vtype": cls,
+            "detail": f"route={route};class={cls};scheduled_s={sched:.2f}",
+        },
+        {
+            "run_id": run,
+            "t": arr,
+            "kind": "arrive",
+            "veh_id": veh,
+            "vtype": cls,
+            "detail": f"route={route};class={cls}",
+        },
+    ]
+
+
+def con_with(**tables: pa.Table) -> duckdb.DuckDBPyConnection:
+    con = duckdb.connect()
+    for name, t in tables.items():
+        con.register(name, t)
+    return con
+
+
+@pytest.fixture
+def travel_con() -> duckdb.DuckDBPyConnection:
+    runs = runs_table(
+        [
+            {"run_id": "r0", "kind": "acc", "share": 0.0, "seed": 1, "links": "base"},
+            {"run_id": "ra", "kind": "acc", "share": 0.5, "seed": 1, "links": "base"},
+            {"run_id": "rc", "kind": "cacc", "share": 0.5, "seed": 1, "links": "base"},
+            {"run_id": "rx", "kind": "cacc", "share": 0.5, "seed": 1, "links": "extra"},
+        ]
+    )
+    ev = []
+    ev += trip("r0", "v1", "ordinary", "A", 0.0, 10.0, 110.0)  # 100 s, 10 s delay
+    ev += trip("r0", "v2", "ordinary", "B", 5.0, 5.0, 205.0)  # 200 s
+    ev += trip("ra", "v1", "acc", "A", 0.0, 0.0, 80.0)
+    ev += trip("ra", "v2", "ordinary", "A", 5.0, 9.0, 99.0)  # 90 s, 4 s delay
+    ev += trip("rc", "v1", "cacc", "A", 0.0, 0.0, 70.0)
+    ev += trip("rc", "v2", "ordinary", "A", 5.0, 5.0, 95.0)
+    ev += trip("rx", "v1", "cacc", "A", 0.0, 0.0, 60.0)
+    ev += trip("rx", "v2", "ordinary", "A", 5.0, 5.0, 85.0)
+    ev += trip("rc", "v3", "cacc", "J2_ns", 0.0, 0.0, 50.0)  # not on route A/B: ignored
+    ev.append(
+        {
+            "run_id": "rc",
+            "t": 3.0,
+            "kind": "depart",
+            "veh_id": "v4",
+            "vtype": "cacc",
+            "detail": "route=B;class=cacc;scheduled_s=1.00",
+        }
+    )  # never arrives: left out
+    return con_with(runs=runs, events=events_table(ev))
+
+
+def test_travel_times_table6_layout(travel_con: duckdb.DuckDBPyConnection) -> None:
+    rows = travel_con.execute(sql("travel_times")).fetchall()
+    cols = [d[0] for d in travel_con.description]
+    got = {
+        (r[cols.index("share_pct")], r[cols.index("class")]): dict(zip(cols, r, strict=True))
+        for r in rows
+    }
+    assert list(got) == [
+        (0, "ordinary"),
+        (0, "all"),
+        (50, "ordinary"),
+        (50, "equipped"),
+        (50, "all"),
+    ]
+    zero = got[(0, "ordinary")]
+    # share 0 fills both kinds
+    assert (zero["a_acc_s"], zero["a_cacc_s"], zero["b_acc_s"], zero["b_cacc_s"]) == (
+        100.0,
+        100.0,
+        200.0,
+        200.0,
+    )
+    assert (zero["a_acc_delay_s"], zero["b_acc_delay_s"]) == (10.0, 0.0)
+    half = got[(50, "ordinary")]
+    assert (half["a_acc_s"], half["a_cacc_s"], half["a_acc_delay_s"]) == (90.0, 90.0, 4.0)
+    assert half["b_cacc_s"] is None
+    assert got[(50, "equipped")]["a_cacc_s"] == 70.0  # base links only (default)
+    assert got[(50, "all")]["a_acc_s"] == 85.0
+    assert got[(50, "all")]["n_runs_cacc"] == 1
+
+
+def test_travel_times_platoon_links_variable(travel_con: duckdb.DuckDBPyConnection) -> None:
+    travel_con.execute("set variable platoon_links = 'extra'")
+    rows = travel_con.execute(
+        f"select share_pct, class, a_cacc_s from ({sql('travel_times')}) where share_pct = 50"
+    ).fetchall()
+    assert rows == [(50, "ordinary", 80.0), (50, "equipped", 60.0), (50, "all", 70.0)]
+
+
+def test_platoon_links_table7_layout(travel_con: duckdb.DuckDBPyConnection) -> None:
+    rows = travel_con.execute(
+        f"select share_pct, class, a_base_s, a_extra_s, b_base_s, n_runs_base, n_runs_extra "
+        f"from ({sql('platoon_links')})"
+    ).fetchall()
+    assert rows == [
+        (50, "ordinary", 90.0, 80.0, None, 1, 1),
+        (50, "cacc", 70.0, 60.0, None, 1, 1),
+        (50, "all", 80.0, 70.0, None, 1, 1),
+    ]
+
+
+def steps_table(rows: list[dict]) -> pa.Table:
+    schema = steps_schema(pa.string())
+    full = []
+    for r in rows:
+        row = {f.name: None for f in schema}
+        row.update(run_id="q", vtype="ordinary")
+        row.update(r)
+        full.append(row)
+    plain = pa.schema(
+        [
+            pa.field(f.name, pa.string() if pa.types.is_dictionary(f.type) else f.type)
+            for f in schema
+        ]
+    )
+    return pa.Table.from_pylist(full, schema=plain)
+
+
+def test_queue_lengths_cycles_and_streaks() -> None:
+    sig = [
+        {
+            "run_id": "q",
+            "t": t,
+            "kind": "signal",
+            "source": "J2",
+            "detail": f"phase={p};state=x;in=m1,c2",
+        }
+        for t, p in ((0.0, 0), (5.0, 1), (10.0, 0), (15.0, 1), (20.0, 0), (25.0, 1))
+    ]
+    steps = []
+    # halting counts on m1 per second: cycle 1 (0-10) clears, cycles 2 and 3 do not
+    halting = {0: 2, 3: 0, 10: 3, 12: 1, 20: 5, 29: 4}
+    for t in range(30):
+        n = halting.get(t, 1 if t >= 10 else 0)
+        steps += [{"t": float(t), "veh_id": f"h{t}_{i}", "edge": "m1", "v": 0.0} for i in range(n)]
+        steps.append({"t": float(t), "veh_id": f"mov{t}", "edge": "m1", "v": 5.0})
+    con = con_with(events=events_table(sig), steps=steps_table(steps))
+    rows = con.execute(
+        f"select approach, cycle, cycle_start_s, cycle_end_s, max_halting_veh, min_halting_veh, "
+        f"clears, uncleared_streak, n_samples from ({sql('queue_lengths')})"
+    ).fetchall()
+    m1 = [r for r in rows if r[0] == "m1"]
+    assert m1 == [
+        ("m1", 1, 0.0, 10.0, 2, 0, True, 0, 10),
+        ("m1", 2, 10.0, 20.0, 3, 1, False, 1, 10),
+        ("m1", 3, 20.0, 29.0, 5, 1, False, 2, 10),
+    ]
+    # the cross street saw no vehicle: zero halting, every cycle clears
+    c2 = [r for r in rows if r[0] == "c2"]
+    assert [(r[4], r[6]) for r in c2] == [(0, True)] * 3
+
+
+def test_platoons_sizes_and_lifetimes() -> None:
+    runs = runs_table([{"run_id": "q", "kind": "cacc", "share": 0.5, "seed": 1}])
+    rows = []
+    for t in range(5):  # platoon 1: 3 members on m1 for t = 0..4
+        for i, role in enumerate(("leader", "follower", "follower")):
+            rows.append(
+                {
+                    "t": float(t),
+                    "veh_id": f"p{i}",
+                    "vtype": "cacc",
+                    "edge": "m1",
+                    "platoon_id": 1,
+                    "platoon_role": role,
+                }
+            )
+    for t in range(2):  # platoon 2: 2 members on m2 for t = 0..1
+        for i, role in enumerate(("leader", "follower")):
+            rows.append(
+                {
+                    "t": float(t),
+                    "veh_id": f"q{i}",
+                    "vtype": "cacc",
+                    "edge": "m2",
+                    "platoon_id": 2,
+                    "platoon_role": role,
+                }
+            )
+    rows.append(
+        {"t": 0.0, "veh_id": "s", "vtype": "cacc", "edge": "m2", "platoon_role": "standalone"}
+    )
+    con = con_with(runs=runs, steps=steps_table(rows))
+    got = con.execute(
+        f"select edge, n_platoons, n_followers, mean_size_veh, max_size_veh, mean_lifetime_s, "
+        f"follower_share, share_pct, links from ({sql('platoons')})"
+    ).fetchall()
+    assert got == [
+        ("m1", 1, 2, 3.0, 3, 4.0, round(2 / 3, 3), 50, "base"),
+        ("m2", 1, 1, 2.0, 2, 1.0, 0.4, 50, "base"),
+    ]
+
+
+def test_queries_on_a_real_run(cacc_run, connect) -> None:
+    con = connect(cacc_run)
+    q = con.execute(
+        f"select max(max_halting_veh) from ({sql('queue_lengths')}) where approach = 'm1'"
+    ).fetchone()
+    assert 5 <= q[0] <= 40
+    tt = con.execute(f"select * from ({sql('travel_times')})").fetchall()
+    assert [r[3] for r in tt] == ["ordinary", "equipped", "all"]
+    # travel times on the ~2 km routes: more than free flow (~150 s), less than 20 minutes
+    assert all(150.0 < r[5] < 1200.0 for r in tt)  # a_cacc_s
+    p = con.execute(f"select edge, n_platoons from ({sql('platoons')})").fetchall()
+    assert {e for e, _ in p} <= {"m1", "m2", "a3", "b3"}
+    assert sum(n for _, n in p) > 5

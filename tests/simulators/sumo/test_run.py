@@ -1,0 +1,214 @@
+"""Short arterial runs (3 minutes of demand): the properties the issue asks to show."""
+
+from __future__ import annotations
+
+import itertools
+
+import pyarrow as pa
+
+from simulators.schema import SIM_RUNS_SCHEMA
+from simulators.schema import SimulationResult as Result
+from simulators.sumo import SumoConfig, build_scenario, simulate, vehicle_classes
+
+ENABLED = ("m1", "m2")
+
+
+def test_runs_row(cacc_run: Result, cacc_config: SumoConfig) -> None:
+    assert cacc_run.runs.schema == SIM_RUNS_SCHEMA
+    row = cacc_run.runs.to_pylist()[0]
+    assert row["run_id"] == f"sumo-{cacc_config.digest()}-r000"
+    assert row["simulator"] == "sumo"
+    assert row["scenario"] == "arterial"
+    assert row["experiment"] == "arterial"
+    assert row["model"] == "IDM"
+    assert (row["kind"], row["share"], row["seed"]) == ("cacc", 0.5, 3)
+    assert row["config_json"] == cacc_config.canonical_json()
+
+
+def test_every_vehicle_departs_and_arrives_without_collision(cacc_run: Result, connect) -> None:
+    con = connect(cacc_run)
+    counts = dict(con.execute("select kind, count(*) from events group by kind").fetchall())
+    assert "collision" not in counts
+    assert "teleport" not in counts
+    n_trips = len(build_scenario(SumoConfig(seed=3, duration_s=180.0)).trips)
+    assert counts["depart"] == counts["arrive"] == n_trips
+    missing = con.execute(
+        "select count(*) from events d where kind = 'depart' and not exists "
+        "(select 1 from events a where a.kind = 'arrive' and a.veh_id = d.veh_id)"
+    ).fetchone()
+    assert missing == (0,)
+
+
+def test_classes_follow_the_seeded_draw(cacc_run: Result, cacc_config: SumoConfig) -> None:
+    trips = build_scenario(cacc_config).trips
+    expected = vehicle_classes(trips, 3, 0.5, "cacc")
+    got = {
+        r["veh_id"]: r["vtype"]
+        for r in cacc_run.events.filter(pa.compute.equal(cacc_run.events["kind"], "depart"))
+        .select(["veh_id", "vtype"])
+        .to_pylist()
+    }
+    assert got == expected
+    detail = cacc_run.events.filter(pa.compute.equal(cacc_run.events["kind"], "depart"))["detail"][
+        0
+    ].as_py()
+    assert detail.startswith("route=") and ";class=" in detail and ";scheduled_s=" in detail
+
+
+def test_platoons_form_only_on_enabled_edges(cacc_run: Result, connect) -> None:
+    con = connect(cacc_run)
+    joins = con.execute(
+        "select regexp_extract(detail, 'edge=([^;]*)', 1) as edge, count(*) from events "
+        "where kind = 'platoon_join' group by 1"
+    ).fetchall()
+    assert sum(n for _, n in joins) > 20
+    # leaders may be inside J2, between the two enabled edges
+    assert {e for e, _ in joins if not e.startswith(":J2_")} <= set(ENABLED)
+    # A member may be logged at most one manager period (1 s = one record) after leaving.
+    late = con.execute(
+        """
+        with s as (
+            select veh_id, t, cast(edge as varchar) as edge, platoon_id,
+                lag(cast(edge as varchar)) over (partition by veh_id order by t) as prev_edge
+            from steps
+        )
+        select count(*) from s
+        where platoon_id is not null and edge not in ('m1', 'm2') and edge not like ':%'
+          and (prev_edge is null or (prev_edge not in ('m1', 'm2') and prev_edge not like ':%'))
+        """
+    ).fetchone()
+    assert late == (0,)
+    roles = dict(
+        con.execute(
+            "select cast(platoon_role as varchar), count(*) from steps where vtype = 'cacc' "
+            "group by 1"
+        ).fetchall()
+    )
+    assert roles["follower"] > 0 and roles["leader"] > 0 and roles["standalone"] > 0
+    assert con.execute(
+        "select count(*) from steps where vtype <> 'cacc' and platoon_role is not null"
+    ).fetchone() == (0,)
+
+
+def test_follower_parameters_are_restored(cacc_run: Result, connect) -> None:
+    con = connect(cacc_run)
+    # cf_mode is the SUMO vType driving the vehicle at that step.
+    mismatch = con.execute(
+        """
+        select count(*) from steps
+        where vtype = 'cacc'
+          and ((platoon_role = 'follower') <> (cf_mode = 'cacc_follower'))
+        """
+    ).fetchone()
+    assert mismatch == (0,)
+    restored = con.execute(
+        """
+        with s as (
+            select veh_id, t, cast(platoon_role as varchar) as role, cast(cf_mode as varchar) as cf,
+                lag(cast(platoon_role as varchar)) over (partition by veh_id order by t) as prev
+            from steps where vtype = 'cacc'
+        )
+        select count(*), count(*) filter (where cf = 'cacc') from s
+        where prev = 'follower' and role <> 'follower'
+        """
+    ).fetchone()
+    assert restored[0] > 0
+    assert restored[0] == restored[1]
+    leaves = con.execute("select count(*) from events where kind = 'platoon_leave'").fetchone()
+    assert leaves[0] > 0
+    # A follower is always in a platoon, and the follower vType is never used away from the
+    # enabled edges (beyond one manager period = one recorded step after leaving them).
+    orphans = con.execute(
+        "select count(*) from steps where platoon_role = 'follower' and platoon_id is null"
+    ).fetchone()
+    assert orphans == (0,)
+    away = con.execute(
+        """
+        with s as (
+            select cast(edge as varchar) as edge, cast(cf_mode as varchar) as cf,
+                lag(cast(edge as varchar)) over (partition by veh_id order by t) as prev_edge
+            from steps
+        )
+        select count(*) from s
+        where cf = 'cacc_follower' and edge not in ('m1', 'm2') and edge not like ':%'
+          and (prev_edge is null or (prev_edge not in ('m1', 'm2') and prev_edge not like ':%'))
+        """
+    ).fetchone()
+    assert away == (0,)
+
+
+def test_followers_drive_closer_than_standalone(cacc_run: Result, connect) -> None:
+    con = connect(cacc_run)
+    # 10th percentile of the time headway (gap - minGap) / v at speed: close to the vType's
+    # tau (0.8 s for followers, 1.1 s for standalone CACC with the ACC parameters).
+    rows = dict(
+        con.execute(
+            """
+            select cast(platoon_role as varchar), quantile_cont((gap - 3) / v, 0.1)
+            from steps where vtype = 'cacc' and v > 10 and gap is not null
+              and cast(edge as varchar) in ('m1', 'm2')
+            group by 1
+            """
+        ).fetchall()
+    )
+    assert 0.8 <= rows["follower"] <= 1.05
+    assert 1.1 <= rows["standalone"] <= 1.4
+    assert rows["follower"] < 0.85 * rows["standalone"]
+
+
+def test_acc_run_has_no_platoons(acc_run: Result, connect) -> None:
+    con = connect(acc_run)
+    assert con.execute("select count(*) from events where kind like 'platoon%'").fetchone() == (0,)
+    assert con.execute("select count(*) from steps where platoon_id is not null").fetchone() == (0,)
+    types = {
+        r[0] for r in con.execute("select distinct cast(cf_mode as varchar) from steps").fetchall()
+    }
+    assert types == {"ordinary", "acc"}
+
+
+def test_signals_and_detectors(cacc_run: Result, connect) -> None:
+    con = connect(cacc_run)
+    starts = [
+        t
+        for (t,) in con.execute(
+            "select t from events where kind = 'signal' and source = 'J2' "
+            "and detail like 'phase=0;%' order by t"
+        ).fetchall()
+    ]
+    assert len(starts) >= 5
+    assert all(abs(b - a - 90.0) < 0.15 for a, b in itertools.pairwise(starts))
+    first = con.execute(
+        "select detail from events where kind = 'signal' and source = 'J2' order by t limit 1"
+    ).fetchone()[0]
+    assert first == "phase=0;state=GGrr;in=cJ2n_in,cJ2s_in,m1"
+    lanes = {
+        r[0]
+        for r in con.execute(
+            "select regexp_extract(detail, 'lane=([^;]*)', 1) from events where kind = 'detector'"
+        ).fetchall()
+    }
+    assert {"m1_0", "m1_1", "cJ2n_in_0", "cJ2s_in_0", "a3_0", "b4_1"} <= lanes
+    # every main-road vehicle crosses the J2 stop bar exactly once
+    n = con.execute(
+        """
+        select count(*), count(distinct veh_id) from events
+        where kind = 'detector' and detail like 'tls=J2;edge=m1;%'
+        """
+    ).fetchone()
+    n_main = con.execute(
+        "select count(*) from events where kind = 'depart' and veh_id like 'main.%'"
+    ).fetchone()[0]
+    assert n[0] == n[1] == n_main
+
+
+def test_same_seed_same_tables(cacc_run: Result, cacc_config: SumoConfig) -> None:
+    again = simulate(cacc_config)
+    assert again.runs.equals(cacc_run.runs)
+    assert again.events.equals(cacc_run.events)
+    assert again.steps.equals(cacc_run.steps)
+
+
+def test_no_recording_gives_no_steps(cache_dir, short) -> None:
+    r = simulate(short(cache_dir, duration_s=60.0, record_every_s=0.0))
+    assert r.steps.num_rows == 0
+    assert r.events.filter(pa.compute.equal(r.events["kind"], "arrive")).num_rows > 0
