@@ -8,14 +8,16 @@
 --   max_decel_t_s (s) (where the maximum deceleration happened; null without braking),
 --   max_abs_jerk_m_per_s3 (m/s3), p99_abs_jerk_m_per_s3 (m/s3, over rows),
 --   time_decel_above_b_s (s, summed over vehicles, deceleration > braking_comfort_m_per_s2)
--- conventions (docs/analytics.md): time gap = gap / v (moving vehicles only); TTC = gap /
+-- notes: see docs/analytics.md.
+--   time gap = gap / v (moving vehicles only); TTC = gap /
 --   (v - v_leader) while closing in (v > v_leader), else none; the leader's speed comes from its
 --   own steps row at the same t; a gap with no leader_id is a fixed obstacle (v_leader = 0,
 --   e.g. the blocking vehicle at the red light). Shares are time-weighted: a steps row stands
 --   for the interval to its vehicle's next row (the last row repeats the previous interval),
 --   over the time the vehicle has a leader or obstacle. Deceleration = -a; jerk = forward
 --   difference (a_next - a) / (t_next - t) of consecutive rows of a vehicle.
--- tunables: braking_comfort_m_per_s2 (2.0, the paper's b); the TTC tunables are unused here
+-- tunables: braking_comfort_m_per_s2 (2.0, the paper's b); ttc_threshold_s and
+--   time_gap_threshold_s are read by the shared CTEs but do not change this table
 with
 params as (
     select

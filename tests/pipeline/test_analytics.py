@@ -1,0 +1,135 @@
+"""pipeline.analytics: the analyze entry points, tunables, the step-length guard, the SQL files."""
+
+import re
+
+import pytest
+
+from pipeline import analytics
+from pipeline.catalog import open_catalog
+from pipeline.errors import AcclabError
+from pipeline.runner import run_batch
+from simulators.micro.config import MicroConfig
+
+MY_METRICS = (
+    "discharge_headways",
+    "saturation",
+    "discharge",
+    "discharge_pairs",
+    "fundamental",
+    "safety",
+    "safety_vehicles",
+    "braking",
+    "compare",
+)
+
+
+@pytest.fixture(scope="module")
+def con(tmp_path_factory):
+    d = tmp_path_factory.mktemp("analytics")
+    for model in ("iidm", "helly"):
+        run_batch(d, "micro", MicroConfig(model=model, experiment="red_light", n_vehicles=30))
+    return open_catalog(d)
+
+
+@pytest.mark.parametrize(
+    ("model", "dt_s", "equipped", "warns"),
+    [
+        ("iidm", 0.05, False, False),
+        ("iidm", 0.1, True, False),
+        ("IIDM", 0.2, False, True),
+        ("idm", 0.5, False, True),
+        ("eidm", 1.0, False, True),
+        ("gipps", 0.5, False, False),
+        ("helly", 1.0, False, False),
+        ("gipps", 0.2, True, True),
+        ("helly", 0.1000000001, True, False),
+    ],
+)
+def test_step_length_warning(model, dt_s, equipped, warns):
+    message = analytics.step_length_warning(model, dt_s, equipped)
+    assert (message is not None) == warns
+    if message:
+        assert f"{dt_s:g} s" in message and "0.1 s" in message
+
+
+def test_step_length_warning_rejects_nonsense():
+    for dt_s in (0.0, -0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError):
+            analytics.step_length_warning("iidm", dt_s, False)
+
+
+def test_discharge_tables(con):
+    tables = analytics.discharge(con)
+    assert list(tables) == ["saturation", "discharge", "discharge_pairs"]
+    sat = tables["saturation"].to_pylist()
+    assert {r["model"] for r in sat} == {"iidm", "helly"}
+    assert all(r["detector"] == "x0" and r["n_cycles"] == 1 for r in sat)
+    with_rows = analytics.discharge(con, include_headways=True, lost_time_positions=3)
+    assert with_rows["discharge_headways"].num_rows == sum(r["n_vehicles"] for r in sat)
+    for a, b in zip(sat, with_rows["saturation"].to_pylist(), strict=True):
+        assert len(b["mean_first_headways_s"]) == 3
+        assert b["start_up_lost_time_s"] != a["start_up_lost_time_s"]
+    with pytest.raises(AcclabError):
+        analytics.discharge(con, saturation_from_position=1)
+
+
+def test_fundamental_and_safety_tables(con):
+    fd = analytics.fundamental(con, window_s=5.0, window_m=25.0).to_pylist()
+    assert {r["source"] for r in fd} == {"micro", "equilibrium"}
+    assert {r["x_end_m"] - r["x_start_m"] for r in fd if r["source"] == "micro"} == {25.0}
+    with pytest.raises(AcclabError):
+        analytics.fundamental(con, window_s=0.0)
+    tables = analytics.safety(con, include_vehicles=True)
+    assert list(tables) == ["safety", "braking", "safety_vehicles"]
+    braking = {r["model"]: r for r in tables["braking"].to_pylist() if r["vtype"] == "all"}
+    assert braking["helly"]["max_decel_m_per_s2"] > braking["iidm"]["max_decel_m_per_s2"]
+    assert tables["safety_vehicles"].num_rows == 60
+    assert set(analytics.analyze(con, "safety")) == {"safety", "braking"}
+    with pytest.raises(AcclabError):
+        analytics.analyze(con, "nonsense")
+
+
+def test_variables_are_restored(con):
+    con.execute("set variable lost_time_positions = 2")
+    analytics.discharge(con, lost_time_positions=4)
+    assert con.execute("select getvariable('lost_time_positions')").fetchone()[0] == 2
+    assert con.execute("select getvariable('saturation_from_position')").fetchone()[0] is None
+    con.execute("reset variable lost_time_positions")
+    with pytest.raises(AcclabError):
+        analytics.run_metric(con, "saturation", {"bad name": 1})
+    with pytest.raises(AcclabError):
+        analytics.run_metric(con, "no_such_metric")
+
+
+def test_metric_files_follow_the_contract():
+    for name in MY_METRICS:
+        text = analytics.metric_sql(name)
+        lines = text.splitlines()
+        assert lines[0].startswith(f"-- {name}: "), name
+        header = "\n".join(line for line in lines if line.startswith("--"))
+        for field in ("inputs", "grain", "units", "outputs"):
+            assert re.search(rf"^-- {field}: ", header, re.M), (name, field)
+        assert re.search(r"\nfinal as \(\n", text), name
+        assert re.search(r"\nselect \* from final\norder by", text), name
+        assert max(len(line) for line in lines) <= 100, name
+        for variable in re.findall(r"getvariable\('([a-z_0-9]+)'\)", text):
+            if name != "compare" and variable != "compare_run_ids":
+                assert variable in header, (name, variable)  # every tunable is documented
+
+
+def _between(text: str, start: str, end: str) -> str:
+    return text[text.index(start) : text.index(end)]
+
+
+def test_shared_ctes_do_not_drift():
+    # the four discharge files share one chain of CTEs up to the discharging queue, the three
+    # safety files one chain up to the flagged rows: a change to one must go to all
+    chain = _between(analytics.metric_sql("discharge_headways"), "with\n", "final as (")
+    for name in ("saturation", "discharge", "discharge_pairs"):
+        text = analytics.metric_sql(name)
+        assert _between(text, "with\n", "\nheadways as (").strip() == chain.strip(), name
+    safety = _between(analytics.metric_sql("safety"), "with\n", "by_type as (")
+    for name in ("safety_vehicles", "braking"):
+        text = analytics.metric_sql(name)
+        end = "final as (" if name == "safety_vehicles" else "braking_params as ("
+        assert _between(text, "with\n", end) == safety, name

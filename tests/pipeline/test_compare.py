@@ -1,0 +1,94 @@
+"""pipeline.compare: two run selections side by side, through the real store and catalog."""
+
+import pytest
+
+from pipeline.catalog import open_catalog
+from pipeline.compare import compare_runs, resolve_selection, run_metrics_table
+from pipeline.errors import AcclabError
+from pipeline.queries import run_metric
+from pipeline.runner import run_batch
+from simulators.micro.config import MicroConfig
+
+BASE = {"model": "iidm", "experiment": "free_road", "share": 0.5, "n_vehicles": 40}
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("compare")
+    run_batch(d, "micro", MicroConfig(kind="acc", replicates=4, **BASE))
+    run_batch(d, "micro", MicroConfig(kind="cacc", replicates=4, **BASE))
+    return d
+
+
+@pytest.fixture
+def con(data_dir):
+    return open_catalog(data_dir)
+
+
+def test_side_by_side_with_welch_interval(con):
+    table = compare_runs(con, "kind = 'acc'", "kind = 'cacc'")
+    rows = {(r["source"], r["metric"], r["key"]): r for r in table.to_pylist()}
+    assert {s for s, _, _ in rows} == {"saturation", "throughput", "safety"}
+    thr = rows[("throughput", "veh_per_min", "detector=x0")]
+    assert (thr["n_a"], thr["n_b"]) == (4, 4)
+    # cross-check against the throughput query itself
+    per_run = run_metric(con, "throughput").to_pylist()
+    kinds = dict(con.execute("select run_id, kind from runs").fetchall())
+    mean = {
+        k: sum(r["veh_per_min"] for r in per_run if kinds[r["run_id"]] == k) / 4
+        for k in ("acc", "cacc")
+    }
+    assert thr["mean_a"] == pytest.approx(mean["acc"])
+    assert thr["diff"] == pytest.approx(mean["cacc"] - mean["acc"])
+    assert thr["ci95_low"] < thr["diff"] < thr["ci95_high"]
+    sat = rows[("saturation", "saturation_headway_s", "detector=x0")]
+    assert sat["ci95_low"] is not None and sat["welch_df"] > 1
+    # CACC vehicles keep shorter time gaps than ACC ones (tau 0.8 s vs 1.1 s)
+    gap = rows[("safety", "min_time_gap_s", "vtype=all")]
+    assert gap["diff"] < 0 and gap["significant"] is True
+    assert ("safety", "min_time_gap_s", "vtype=cacc") in rows
+    # sorted in SQL by source, metric, key
+    keys = [(r["source"], r["metric"], r["key"]) for r in table.to_pylist()]
+    assert keys == sorted(keys)
+
+
+def test_selections_by_run_ids(con):
+    acc = resolve_selection(con, "kind = 'acc'")
+    cacc = resolve_selection(con, "kind = 'cacc'")
+    assert len(acc) == len(cacc) == 4
+    by_ids = compare_runs(con, acc, cacc).to_pylist()
+    by_predicate = compare_runs(con, "kind = 'acc'", "kind = 'cacc'").to_pylist()
+    assert len(by_ids) == len(by_predicate)
+    for x, y in zip(by_ids, by_predicate, strict=True):
+        assert (x["source"], x["metric"], x["key"]) == (y["source"], y["metric"], y["key"])
+        assert x["diff"] == pytest.approx(y["diff"], rel=1e-9, abs=1e-12)  # summation order
+    long = run_metrics_table(con, acc[:1], acc[:2])
+    assert set(long.column("side").to_pylist()) == {"a", "b"}
+    # a run in both selections is on both sides
+    both = [r for r in long.to_pylist() if r["run_id"] == acc[0] and r["metric"] == "vehicles"]
+    assert sorted(r["side"] for r in both) == ["a", "b"]
+
+
+def test_tunables_reach_the_metrics(con):
+    strict = compare_runs(
+        con, "kind = 'acc'", "kind = 'cacc'", variables={"time_gap_threshold_s": 3.0}
+    )
+    loose = compare_runs(con, "kind = 'acc'", "kind = 'cacc'")
+
+    def pick(table):
+        wanted = ("share_time_gap_below", "vtype=all")
+        return next(r for r in table.to_pylist() if (r["metric"], r["key"]) == wanted)
+
+    assert pick(strict)["mean_a"] > pick(loose)["mean_a"]
+    assert con.execute("select getvariable('time_gap_threshold_s')").fetchone()[0] is None
+
+
+def test_bad_selections_are_one_line_errors(con):
+    with pytest.raises(AcclabError, match="matches no run"):
+        compare_runs(con, "model = 'gipps'", "kind = 'acc'")
+    with pytest.raises(AcclabError, match="no run 'nope'"):
+        compare_runs(con, ["nope"], "kind = 'acc'")
+    with pytest.raises(AcclabError, match="SQL error"):
+        compare_runs(con, "no_such_column = 1", "kind = 'acc'")
+    with pytest.raises(AcclabError):
+        compare_runs(con, [], "kind = 'acc'")
