@@ -79,6 +79,14 @@ WhereOpt = Annotated[
     str | None,
     typer.Option("--where", help="SQL predicate on the runs view, e.g. \"model = 'iidm'\"."),
 ]
+OrderingsOpt = Annotated[int, typer.Option(help="Random orderings per case.")]
+SeedOpt = Annotated[int, typer.Option(help="Seed of the orderings.")]
+WorkersOpt = Annotated[
+    int | None, typer.Option(help="Local worker processes (default: all cores).")
+]
+SchedulerOpt = Annotated[
+    str | None, typer.Option(help="Dask scheduler address, e.g. tcp://HOST:8786.")
+]
 RunIdsOpt = Annotated[
     list[str] | None, typer.Option("--run", help="Restrict to these run ids (repeatable).")
 ]
@@ -250,6 +258,67 @@ def runs(
 ) -> None:
     """List the runs in the catalog."""
     commands.list_runs(data_dir(ctx), where, limit, fmt, out)
+
+
+@reproduce_app.command("penetration")
+@guarded
+def reproduce_penetration(
+    ctx: typer.Context,
+    orderings: OrderingsOpt = 100,
+    seed: SeedOpt = 0,
+    steps: Annotated[
+        str | None, typer.Option(help="Steps log: none (default), all, every=N.")
+    ] = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    fmt: FormatOpt = "table",
+) -> None:
+    """The paper's 72 ACC/CACC cases (section 4) beside the equilibrium curve f(lambda)."""
+    commands.reproduce_penetration(
+        data_dir(ctx), orderings, seed, steps, workers, scheduler, fmt, out, err
+    )
+
+
+@reproduce_app.command("ordering")
+@guarded
+def reproduce_ordering(
+    ctx: typer.Context,
+    orderings: OrderingsOpt = 100,
+    seed: SeedOpt = 0,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    fmt: FormatOpt = "table",
+) -> None:
+    """Equipped vehicles at the head, the tail, interleaved or random (section 4)."""
+    commands.reproduce_ordering(data_dir(ctx), orderings, seed, workers, scheduler, fmt, out, err)
+
+
+@app.command("sweep")
+@guarded
+def sweep(
+    ctx: typer.Context,
+    simulator: Annotated[str, typer.Argument(help="micro, macro or sumo.")] = "micro",
+    assign: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set", help="FIELD=V1,V2,... : a grid axis (repeatable; one value fixes it)."
+        ),
+    ] = None,
+    config: Annotated[
+        Path | None, typer.Option(help="TOML with simulator, replicates, [base], [grid].")
+    ] = None,
+    replicates: Annotated[int | None, typer.Option(help="Orderings per grid point.")] = None,
+    steps: Annotated[str | None, typer.Option(help="Steps log: all, none or every=N.")] = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    name: Annotated[str | None, typer.Option(help="A name kept with the sweep.")] = None,
+    fmt: FormatOpt = "table",
+) -> None:
+    """Run a grid over any config fields as one resumable sweep (local cores or Dask)."""
+    commands.sweep(
+        data_dir(ctx), simulator, assign or [], config, replicates, steps, workers, scheduler,
+        name, fmt, out, err,
+    )  # fmt: skip
 
 
 def main() -> None:

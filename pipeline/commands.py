@@ -186,3 +186,192 @@ def list_runs(data_dir: Path, where: str | None, limit: int, fmt: str, out: Cons
     )
     total = run_sql(con, "select count(*) as n from runs").column("n")[0].as_py()
     render(table, fmt, title=f"runs ({total} in the catalog)", console=out)
+
+
+# ---------------------------------------------------------------- sweeps and section 4
+
+
+def _sweep_progress(bar: Progress, task: Any) -> Any:
+    def update(done: int, total: int, label: str) -> None:
+        bar.update(task, completed=done, total=total, label=label)
+
+    return update
+
+
+def sweep_bar(console: Console) -> Progress:
+    from rich.progress import TaskProgressColumn, TimeElapsedColumn
+
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TaskProgressColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        TextColumn("{task.fields[label]}"),
+        console=console,
+        transient=True,
+    )
+
+
+def sweep(
+    data_dir: Path,
+    simulator: str,
+    assignments: list[str],
+    toml_file: Path | None,
+    replicates: int | None,
+    steps: str | None,
+    workers: int | None,
+    scheduler: str | None,
+    name: str | None,
+    fmt: str,
+    out: Console,
+    err: Console,
+) -> None:
+    from pipeline.sweep import run_sweep, spec_from
+
+    check_format(fmt)
+    if workers is not None and workers < 1:
+        raise AcclabError("--workers must be at least 1")
+    base: dict[str, Any] = {}
+    record_every = parse_steps(steps)
+    if record_every is not None:
+        base["record_every"] = record_every
+    spec = spec_from(
+        simulator,
+        toml_file=toml_file,
+        assignments=assignments,
+        base=base,
+        replicates=replicates,
+        name=name,
+    )
+    with sweep_bar(err) as bar:
+        task = bar.add_task(spec.sweep_id, total=None, label="")
+        result = run_sweep(
+            data_dir, spec, workers=workers, scheduler=scheduler,
+            progress=_sweep_progress(bar, task),
+        )  # fmt: skip
+    table = pa.table(
+        {
+            "sweep_id": [result.sweep_id],
+            "batches": [len(result.batch_ids)],
+            "ran": [result.ran],
+            "already_stored": [result.cached],
+            "runs": [len(result.run_ids)],
+            "wall_s": [round(result.wall_s, 3)],
+        }
+    )
+    render(table, fmt, title="sweep", console=out)
+    if fmt == "table":
+        out.print(
+            f"select its runs with --where \"sweep_id = '{result.sweep_id}'\" "
+            f"or: batch_id in (select batch_id from sweep_batches where sweep_id = "
+            f"'{result.sweep_id}')"
+        )
+
+
+def reproduce_penetration(
+    data_dir: Path,
+    orderings: int,
+    seed: int,
+    steps: str | None,
+    workers: int | None,
+    scheduler: str | None,
+    fmt: str,
+    out: Console,
+    err: Console,
+) -> None:
+    check_format(fmt)
+    if orderings < 1:
+        raise AcclabError("--orderings must be at least 1")
+    record_every = parse_steps(steps) or 0
+    with sweep_bar(err) as bar:
+        task = bar.add_task("penetration", total=None, label="")
+        table = reproduce.reproduce_penetration(
+            data_dir, orderings=orderings, seed=seed, record_every=record_every,
+            workers=workers, scheduler=scheduler, progress=_sweep_progress(bar, task),
+        )  # fmt: skip
+    if fmt != "table":
+        render(table, fmt, console=out)
+        return
+    show_penetration(table, out)
+
+
+def show_penetration(table: pa.Table, out: Console) -> None:
+    """One rich table per (experiment, kind): median [q1-q3] per model beside f(lambda)."""
+    from rich.table import Table
+
+    rows = table.to_pylist()
+    groups: dict[tuple[str, str], dict[float, dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["experiment"], r["kind"]), {}).setdefault(r["share"], {})[
+            r["model"]
+        ] = r
+    for (experiment, kind), by_share in groups.items():
+        t = Table(
+            title=f"{experiment.replace('_', ' ')}, {kind.upper()}: vehicles through the first "
+            "signal in 60 s, median [q1-q3] over orderings",
+            header_style="bold",
+        )
+        t.add_column("share", justify="right")
+        for model in reproduce.MODELS:
+            t.add_column(model, justify="right")
+        t.add_column("orderings", justify="right")
+        t.add_column("equilibrium 60/theta", justify="right")
+        if experiment == "red_light":
+            t.add_column("link cap", justify="right")
+        for share in sorted(by_share):
+            cells = by_share[share]
+            any_row = next(iter(cells.values()))
+            line = [f"{share:.0%}"]
+            for model in reproduce.MODELS:
+                c = cells.get(model)
+                line.append(f"{c['median']:g} [{c['q1']:g}-{c['q3']:g}]" if c else "-")
+            line.append(str(any_row["orderings"]))
+            line.append(f"{any_row['equilibrium_vpm']:.1f}")
+            if experiment == "red_light":
+                line.append(f"{any_row['link_capacity_vpm']:.1f}")
+            t.add_row(*line)
+        out.print(t)
+    seeds = sorted({s for r in rows for s in (r["seeds"] or "").split(",") if s})
+    out.print(
+        f"seed(s) {', '.join(seeds)}; orderings drawn independently with probability = share "
+        "(the authors' method). The equilibrium curve is an upper bound: it gives every CACC "
+        "vehicle CACC parameters (NOTES.md)."
+    )
+
+
+def reproduce_ordering(
+    data_dir: Path,
+    orderings: int,
+    seed: int,
+    workers: int | None,
+    scheduler: str | None,
+    fmt: str,
+    out: Console,
+    err: Console,
+) -> None:
+    check_format(fmt)
+    if orderings < 1:
+        raise AcclabError("--orderings must be at least 1")
+    with sweep_bar(err) as bar:
+        task = bar.add_task("ordering", total=None, label="")
+        table = reproduce.reproduce_ordering(
+            data_dir, orderings=orderings, seed=seed, workers=workers, scheduler=scheduler,
+            progress=_sweep_progress(bar, task),
+        )  # fmt: skip
+    render(
+        table, fmt,
+        title="Ordering: vehicles through the first signal in 60 s by placement of equipped "
+        "vehicles (random: median of orderings)",
+        console=out,
+    )  # fmt: skip
+    if fmt == "table":
+        rows = table.to_pylist()
+        beats = [r["head25_beats_tail50"] for r in rows]
+        cacc_gain = [r["interleave_gain_over_acc"] for r in rows if r["kind"] == "cacc"]
+        out.print(
+            f"25 % at the head beats 50 % at the tail in {sum(beats)} of {len(beats)} rows; "
+            f"interleaved CACC gains {max(cacc_gain, default=0):g} vehicles at most over "
+            "interleaved ACC (a CACC vehicle behind an ordinary one drives as ACC)."
+        )

@@ -3,8 +3,8 @@
 Every figure function takes a DuckDB connection with the catalog views (``runs``,
 ``steps``, ``events``, ``links``) and an output directory, writes one PNG and returns its
 path. A figure that shows a metric reads it through the metric's SQL file in
-``queries/metrics`` (throughput, headways, equilibrium_curve, macro_contours, queue_lengths,
-travel_times);
+``queries/metrics`` (throughput, headways, penetration, equilibrium, macro_contours,
+queue_lengths, travel_times);
 raw data (trajectories, macro fields, the acceleration at a crossing) comes from small
 SELECTs over the views. A figure whose runs are missing raises :class:`FigureDataError`
 with a one-line message naming the runs it needs.
@@ -16,9 +16,10 @@ Choices (docs/figures.md has the list of figures):
 - The acceleration at a detector crossing is the vehicle's acceleration at the last
   recorded step at or before the crossing time (an ASOF join on ``steps``); runs stored
   without a steps log (the penetration sweep's default) leave that panel empty, with a note.
-- Throughput against share is the median over the stored orderings of each
-  (experiment, model, kind, share), computed in SQL over ``throughput.sql``; share 0 is
-  drawn in both the ACC and the CACC panels (it has no equipped vehicle).
+- Throughput against share is ``penetration.sql``'s median over the stored orderings of
+  each (experiment, model, kind, share) at a_max 1.5 (random placements); share 0 is drawn
+  in both the ACC and the CACC panels (it has no equipped vehicle). The equilibrium curve
+  is ``equilibrium.sql`` (the parameter set of the paper's defaults when stored).
 - Macro speed contours leave empty links blank (``macro_contours.sql``: speed_mps is null).
 - Every figure is drawn at a fixed size (``FIG_SIZE_IN`` at ``DPI``) so its pixel size is
   known: 1500 x 1000 px.
@@ -49,7 +50,7 @@ EXPERIMENT_TITLES = {"free_road": "free road ahead", "red_light": "red light ahe
 A_MAX_VALUES = (0.8, 1.5, 2.5)
 DEFAULT_A_MAX = 1.5
 FIRST_VEHICLES = 10
-EQUILIBRIUM_SQL = "equilibrium_curve"
+EQUILIBRIUM_SQL = "equilibrium"
 
 
 class FigureDataError(AcclabError, ValueError):
@@ -189,21 +190,44 @@ def _crossings(
 
 
 def equilibrium_curve(con: duckdb.DuckDBPyConnection) -> pa.Table:
-    """The equilibrium flow against share (queries/metrics/equilibrium_curve.sql)."""
-    return run_sql(con, _metric(EQUILIBRIUM_SQL, "equilibrium curve"))
+    """The equilibrium flow against share, from the lead's ``equilibrium.sql``.
+
+    That query has one curve per parameter set found in the stored micro configs; the one
+    with the paper's defaults (tau 2.05 s, g_min 4 m, v_max 20 m/s, l 5 m, Delta 300 m) is
+    taken when present, else the first. Output: experiment, kind, share, headway_s,
+    free_flow_veh_per_min, storage_veh, veh_per_min, veh_per_h.
+    """
+    return run_sql(
+        con,
+        f"""with e as ({_metric(EQUILIBRIUM_SQL, "equilibrium curve")}),
+        ranked as (
+            select *, dense_rank() over (
+                partition by experiment, kind
+                order by (tau_s = 2.05 and g_min_m = 4 and v_max_mps = 20 and length_m = 5
+                          and link_m = 300) desc,
+                         tau_s, g_min_m, tau_equipped_s, g_min_equipped_m, v_max_mps,
+                         length_m, link_m
+            ) as param_rank
+            from e
+        ),
+        final as (
+            select experiment, kind, share, theta_s as headway_s,
+                   flow_free_vpm as free_flow_veh_per_min, capacity_vpm as storage_veh,
+                   flow_vpm as veh_per_min, 60.0 * flow_vpm as veh_per_h
+            from ranked where param_rank = 1
+        )
+        select * from final order by experiment, kind, share""",
+    )
 
 
 def equilibrium_flow_vph(
     con: duckdb.DuckDBPyConnection, kind: str = "acc", share: float = 0.0
-) -> float:
+) -> float | None:
     """Free-road equilibrium flow (veh/h) at one share, from the equilibrium SQL."""
-    tbl = _sql(
-        con,
-        f"with e as ({_metric(EQUILIBRIUM_SQL, 'equilibrium flow')}) select veh_per_h from e "
-        "where experiment = 'free_road' and kind = ? and abs(share - ?) < 1e-9",
-        [kind, share],
-    )
-    return float(tbl.column("veh_per_h")[0].as_py())
+    for r in equilibrium_curve(con).to_pylist():
+        if r["experiment"] == "free_road" and r["kind"] == kind and abs(r["share"] - share) < 1e-9:
+            return float(r["veh_per_h"])
+    return None
 
 
 def _point_panels(fig: Figure) -> list:
@@ -252,7 +276,8 @@ def detector_points(
         _plot_points(axes, sel, model, MODEL_COLORS[model], "o")
     _note_missing_accel(axes[3], data)
     f_eq = equilibrium_flow_vph(con)
-    axes[0].axhline(f_eq, color="red", lw=1.5, label=f"equilibrium {f_eq:.0f} veh/h")
+    if f_eq is not None:
+        axes[0].axhline(f_eq, color="red", lw=1.5, label=f"equilibrium {f_eq:.0f} veh/h")
     axes[0].legend()
     fig.suptitle(f"Detector at the first signal — {EXPERIMENT_TITLES.get(experiment)}")
     return _save(fig, out_dir, f"detector_{experiment}")
@@ -287,7 +312,8 @@ def amax_comparison(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path
                     lw=0.6,
                     label=f"a_max {a_max} m/s²",
                 )
-            ax.axhline(f_eq, color="red", lw=1.2)
+            if f_eq is not None:
+                ax.axhline(f_eq, color="red", lw=1.2)
             ax.set_title(f"{model} — {EXPERIMENT_TITLES[exp]}")
             ax.grid(alpha=0.3)
             if j == 0:
@@ -329,7 +355,9 @@ def acc_portion_points(
         _plot_points(axes, sel, label, None, markers.get(case["kind"], "o"))
     _note_missing_accel(axes[3], data)
     for kind, share in (("acc", 0.0), ("acc", 1.0), ("cacc", 1.0)):
-        axes[0].axhline(equilibrium_flow_vph(con, kind, share), color="red", lw=1.0)
+        f_eq = equilibrium_flow_vph(con, kind, share)
+        if f_eq is not None:
+            axes[0].axhline(f_eq, color="red", lw=1.0)
     axes[0].legend()
     fig.suptitle(f"{model}, {EXPERIMENT_TITLES.get(experiment)}: detector at the first signal")
     return _save(fig, out_dir, f"acc_portion_{experiment}")
@@ -339,30 +367,29 @@ def acc_portion_points(
 
 
 def throughput_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
-    """Median vehicles per minute over orderings, per (experiment, model, kind, share)."""
+    """Median veh/min over orderings per (experiment, model, kind, share), a_max 1.5.
+
+    From ``penetration.sql`` (which reads ``throughput``; a CTE of that name is given so the
+    query also runs on a bare connection). Random placements and the share-0 baseline are
+    kept; when one case has several groups (n_vehicles), the one with most orderings wins.
+    """
     return run_sql(
         con,
-        f"""
-        with t as ({_metric("throughput", "throughput against share")}),
-        r as (
-            select run_id, experiment, model, kind, coalesce(share, 0) as share
-            from runs
-            where simulator = 'micro' and abs(a_max - {DEFAULT_A_MAX}) < 1e-9
-        ),
-        kinds as (select unnest(['acc', 'cacc']) as kind),
-        joined as (
-            select r.experiment, r.model, k.kind, r.share, t.veh_per_min
-            from t join r using (run_id)
-            join kinds as k on (k.kind = r.kind or r.share = 0)
-            where t.detector = 'x0'
+        f"""with throughput as ({_metric("throughput", "throughput against share")}),
+        p as ({_metric("penetration", "throughput against share")}),
+        chosen as (
+            select * from p
+            where abs(a_max - {DEFAULT_A_MAX}) < 1e-9 and (placement = 'random' or share = 0)
+            qualify row_number() over (
+                partition by experiment, model, kind, share order by orderings desc
+            ) = 1
         ),
         final as (
-            select experiment, model, kind, share, median(veh_per_min) as median_veh_per_min,
-                   count(*) as orderings
-            from joined group by all
+            select experiment, model, kind, share, median * 60.0 / window_s as median_veh_per_min,
+                   orderings
+            from chosen
         )
-        select * from final order by experiment, model, kind, share
-        """,
+        select * from final order by experiment, model, kind, share""",
     )
 
 
@@ -397,8 +424,9 @@ def throughput_share(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Pat
                 for r in eq_rows
                 if r["experiment"] == exp and r["kind"] == kind
             ]
-            s, v = zip(*curve, strict=True)
-            ax.plot(np.array(s) * 100, v, color="red", lw=1.5, ls="--", label="equilibrium")
+            if curve:
+                s, v = zip(*curve, strict=True)
+                ax.plot(np.array(s) * 100, v, color="red", lw=1.5, ls="--", label="equilibrium")
             ax.set_title(f"{kind.upper()} — {EXPERIMENT_TITLES[exp]}")
             ax.grid(alpha=0.3)
             if j == 0:

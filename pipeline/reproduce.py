@@ -13,9 +13,11 @@ from pathlib import Path
 
 import pyarrow as pa
 
-from pipeline.catalog import open_catalog
+from pipeline.catalog import create_metric_views, open_catalog
 from pipeline.queries import metric_sql, run_sql
 from pipeline.runner import build_config, run_batch
+from pipeline.sweep import Progress as SweepProgress
+from pipeline.sweep import SweepSpec, run_sweep
 
 MODELS = ("gipps", "iidm", "helly")
 EXPERIMENTS = ("free_road", "red_light")
@@ -89,3 +91,185 @@ def reproduce_throughput(data_dir: Path, progress: Progress | None = None) -> pa
         order by r.a_max, r.experiment, list_position(['gipps', 'iidm', 'helly'], r.model)
     """
     return run_sql(con, sql)
+
+
+# ---------------------------------------------------------------- penetration (section 4)
+
+SHARES = (0.1, 0.25, 0.5, 0.75, 0.9)
+KINDS = ("acc", "cacc")
+
+
+def penetration_specs(
+    orderings: int = 100, seed: int = 0, record_every: int = 0, a_max: float = 1.5
+) -> list[SweepSpec]:
+    """The paper's 72 cases (random orderings below 100 %, one run at 100 %) + 0 % baseline."""
+    base = {"record_every": record_every, "seed": seed, "a_max_mps2": a_max}
+    common = {"model": list(MODELS), "experiment": list(EXPERIMENTS)}
+    return [
+        SweepSpec(
+            name="penetration",
+            base={**base, "placement": "random"},
+            grid={**common, "kind": list(KINDS), "share": list(SHARES)},
+            replicates=orderings,
+        ),
+        SweepSpec(
+            name="penetration-100",
+            base={**base, "placement": "random", "share": 1.0},
+            grid={**common, "kind": list(KINDS)},
+            replicates=1,
+        ),
+        SweepSpec(name="penetration-0", base={**base, "share": 0.0}, grid=common, replicates=1),
+    ]
+
+
+def run_specs(
+    data_dir: Path,
+    specs: list[SweepSpec],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: SweepProgress | None = None,
+) -> list[str]:
+    """Run several sweeps as one job; the progress callback sees one running total."""
+    total = sum(len(s.points()) for s in specs)
+    offset = 0
+    run_ids: list[str] = []
+    for spec in specs:
+        n = len(spec.points())
+
+        def shifted(done: int, _total: int, label: str, offset: int = offset) -> None:
+            if progress:
+                progress(offset + done, total, label)
+
+        result = run_sweep(data_dir, spec, workers=workers, scheduler=scheduler, progress=shifted)
+        run_ids.extend(result.run_ids)
+        offset += n
+    return run_ids
+
+
+def reproduce_penetration(
+    data_dir: Path,
+    *,
+    orderings: int = 100,
+    seed: int = 0,
+    record_every: int = 0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: SweepProgress | None = None,
+) -> pa.Table:
+    """Median and quartiles per case beside the equilibrium curve f(lambda)."""
+    specs = penetration_specs(orderings, seed, record_every)
+    run_ids = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
+    con = _catalog_of(data_dir, run_ids)
+    return run_sql(
+        con,
+        """
+        select p.experiment, p.kind, p.share, p.model, p.orderings, p.median, p.q1, p.q3,
+               p.min, p.max, e.flow_free_vpm as equilibrium_vpm,
+               e.capacity_vpm as link_capacity_vpm, e.flow_vpm as bound_vpm, p.seeds
+        from penetration p
+        left join equilibrium e
+          on e.experiment = p.experiment and e.kind = p.kind
+         and round(e.share * 100) = round(p.share * 100)
+        order by p.experiment, p.kind, p.share,
+                 list_position(['gipps', 'iidm', 'helly'], p.model)
+        """,
+    )
+
+
+def _catalog_of(data_dir: Path, run_ids: list[str]):
+    con = open_catalog(data_dir, metric_views=False)
+    con.register("_selected_runs", pa.table({"run_id": run_ids}))
+    # rebuild the public views over just these runs, then the metric views on top
+    con.execute(
+        "create or replace view runs as select * from _all_runs "
+        "where run_id in (select run_id from _selected_runs)"
+    )
+    for table in ("steps", "events", "links"):
+        con.execute(
+            f"create or replace view {table} as select * from _all_{table} "
+            "where run_id in (select run_id from runs)"
+        )
+    create_metric_views(con)
+    return con
+
+
+# ---------------------------------------------------------------- ordering (section 4)
+
+ORDERING_SHARES = (0.25, 0.5)
+PLACEMENTS = ("head", "tail", "interleave", "random")
+
+
+def ordering_specs(orderings: int = 100, seed: int = 0) -> list[SweepSpec]:
+    base = {"record_every": 0, "seed": seed}
+    common = {
+        "model": list(MODELS),
+        "experiment": list(EXPERIMENTS),
+        "kind": list(KINDS),
+        "share": list(ORDERING_SHARES),
+    }
+    return [
+        SweepSpec(
+            name="ordering",
+            base=base,
+            grid={**common, "placement": ["head", "tail", "interleave"]},
+            replicates=1,
+        ),
+        SweepSpec(
+            name="ordering-random",
+            base={**base, "placement": "random"},
+            grid=common,
+            replicates=orderings,
+        ),
+        SweepSpec(name="penetration-0", base={**base, "share": 0.0, "a_max_mps2": 1.5},
+                  grid={"model": list(MODELS), "experiment": list(EXPERIMENTS)}, replicates=1),
+    ]  # fmt: skip
+
+
+def reproduce_ordering(
+    data_dir: Path,
+    *,
+    orderings: int = 100,
+    seed: int = 0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: SweepProgress | None = None,
+) -> pa.Table:
+    """Vehicles through the first signal by placement of the equipped vehicles."""
+    specs = ordering_specs(orderings, seed)
+    run_ids = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
+    con = _catalog_of(data_dir, run_ids)
+    return run_sql(
+        con,
+        """
+        with p as (select * from penetration where share > 0),
+        base as (select experiment, model, median as baseline from penetration
+                 where share = 0 and kind = 'acc'),
+        wide as (
+            select experiment, model, kind, share,
+                max(median) filter (where placement = 'head') as head,
+                max(median) filter (where placement = 'tail') as tail,
+                max(median) filter (where placement = 'interleave') as interleave,
+                max(median) filter (where placement = 'random') as random_median,
+                max(q1) filter (where placement = 'random') as random_q1,
+                max(q3) filter (where placement = 'random') as random_q3
+            from p group by all
+        ),
+        checks as (
+            select w.*, b.baseline,
+                -- the paper: 25 % at the head beats 50 % at the tail
+                (select h.head from wide h where h.experiment = w.experiment
+                   and h.model = w.model and h.kind = w.kind and h.share = 0.25)
+                > (select t.tail from wide t where t.experiment = w.experiment
+                   and t.model = w.model and t.kind = w.kind and t.share = 0.5)
+                    as head25_beats_tail50,
+                -- the paper: interleaved CACC gains nothing over interleaved ACC
+                w.interleave - (select a.interleave from wide a where a.experiment = w.experiment
+                   and a.model = w.model and a.kind = 'acc' and a.share = w.share)
+                    as interleave_gain_over_acc
+            from wide w join base b using (experiment, model)
+        )
+        select * from checks
+        order by experiment, list_position(['gipps', 'iidm', 'helly'], model), kind, share
+        """,
+    )

@@ -31,6 +31,7 @@ from pipeline.errors import AcclabError
 from simulators.schema import RUNS_SCHEMA, SimulationResult
 
 MANIFEST = "manifest.json"
+SWEEPS_DIR = "sweeps"
 TABLES = ("runs", "steps", "events", "links")
 _FLOAT_TYPES = (pa.float64(), pa.float32())
 _tmp_counter = itertools.count()
@@ -232,3 +233,15 @@ def _alive(pid: int) -> bool:
 def require_data_dir(data_dir: Path) -> None:
     if not Path(data_dir).is_dir():
         raise AcclabError(f"data directory {data_dir} does not exist (run a simulation first)")
+
+
+def sweep_batches(data_dir: Path) -> list[tuple[str, str]]:
+    """(sweep_id, batch_id) for every sweep manifest in the store."""
+    folder = store_root(data_dir) / SWEEPS_DIR
+    if not folder.is_dir():
+        return []
+    pairs = []
+    for path in sorted(folder.glob("sweep-*.json")):
+        body = json.loads(path.read_text())
+        pairs.extend((body["sweep_id"], b) for b in body["batch_ids"])
+    return pairs

@@ -1,0 +1,289 @@
+"""Sweeps: a grid over any config fields, run as many batches, resumable, local or on Dask.
+
+A sweep is a frozen :class:`SweepSpec` (simulator, base values, grid, replicates). Its id
+is a digest of the spec, so the same sweep asked again is the same sweep: every grid
+point is one batch with a deterministic id, and a batch already complete in the store is
+not run again. Killing a sweep (kill -9 included) loses at most the batches in flight,
+which were being written to temporary directories that the catalog never reads; rerunning
+it runs only what is missing.
+
+Execution: a local process pool over all cores by default; with ``scheduler`` set to a
+Dask address (``tcp://HOST:PORT``) the same tasks run on a ``distributed`` cluster, whose
+workers must see the same data directory (a shared filesystem). A task simulates and
+writes its own batch, so results are byte-identical whichever way they ran.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import itertools
+import json
+import multiprocessing
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from pipeline import store
+from pipeline.errors import AcclabError, one_line
+from pipeline.runner import SIMULATORS, batch_id_for, build_config, read_toml, run_batch
+from simulators.common import FrozenConfig
+
+SWEEPS_DIR = store.SWEEPS_DIR
+
+
+class SweepSpec(BaseModel):
+    """What to run: every combination of ``grid`` values on top of ``base``."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    simulator: str = "micro"
+    base: dict[str, Any] = Field(default_factory=dict)
+    grid: dict[str, list[Any]] = Field(default_factory=dict)
+    replicates: int | None = Field(None, ge=1, description="orderings per grid point")
+    name: str | None = None
+
+    def canonical_json(self) -> str:
+        return json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+
+    @property
+    def sweep_id(self) -> str:
+        digest = hashlib.sha256(self.canonical_json().encode()).hexdigest()[:12]
+        return f"sweep-{digest}"
+
+    def points(self) -> list[dict[str, Any]]:
+        keys = list(self.grid)
+        for key in keys:
+            if not self.grid[key]:
+                raise AcclabError(f"grid field {key!r} has no values")
+        combos = itertools.product(*(self.grid[k] for k in keys)) if keys else [()]
+        points = []
+        for combo in combos:
+            values = dict(self.base)
+            values.update(zip(keys, combo, strict=True))
+            if self.replicates is not None:
+                values["replicates"] = self.replicates
+            points.append(values)
+        return points
+
+    def configs(self) -> list[FrozenConfig]:
+        """Every grid point validated up front: one bad value stops the sweep before it runs."""
+        if self.simulator not in SIMULATORS:
+            raise AcclabError(f"unknown simulator {self.simulator!r}")
+        configs = []
+        for values in self.points():
+            try:
+                configs.append(build_config(self.simulator, values))
+            except AcclabError as exc:
+                shown = {k: values[k] for k in self.grid}
+                raise AcclabError(f"grid point {shown}: {exc}") from None
+        return configs
+
+
+def parse_assignments(assignments: list[str]) -> dict[str, list[Any]]:
+    """``["model=gipps,iidm", "share=0.1,0.5"]`` -> {"model": ["gipps", "iidm"], ...}.
+
+    Each value is read as JSON when it parses (numbers, true/false, [lists]), else as text.
+    """
+    grid: dict[str, list[Any]] = {}
+    for item in assignments:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key or not raw.strip():
+            raise AcclabError(f"--set takes FIELD=V1,V2,..., not {item!r}")
+        grid[key] = [_value(tok) for tok in _split(raw)]
+    return grid
+
+
+def _split(raw: str) -> list[str]:
+    # commas inside [...] belong to a list value
+    out, depth, cur = [], 0, ""
+    for ch in raw:
+        if ch == "," and depth == 0:
+            out.append(cur)
+            cur = ""
+            continue
+        depth += ch == "["
+        depth -= ch == "]"
+        cur += ch
+    out.append(cur)
+    return [t.strip() for t in out if t.strip()]
+
+
+def _value(token: str) -> Any:
+    try:
+        return json.loads(token)
+    except json.JSONDecodeError:
+        return token
+
+
+def spec_from(
+    simulator: str,
+    *,
+    toml_file: Path | None = None,
+    assignments: list[str] | None = None,
+    base: dict[str, Any] | None = None,
+    replicates: int | None = None,
+    name: str | None = None,
+) -> SweepSpec:
+    """A spec from a TOML file (keys simulator, name, replicates, [base], [grid]) and flags."""
+    data = read_toml(toml_file)
+    merged_base = dict(data.get("base", {}))
+    merged_base.update(base or {})
+    grid = dict(data.get("grid", {}))
+    grid.update(parse_assignments(assignments or []))
+    unknown = set(data) - {"simulator", "name", "replicates", "base", "grid"}
+    if unknown:
+        raise AcclabError(f"unknown sweep keys {sorted(unknown)} in {toml_file}")
+    try:
+        return SweepSpec(
+            simulator=data.get("simulator", simulator),
+            base=merged_base,
+            grid=grid,
+            replicates=replicates if replicates is not None else data.get("replicates"),
+            name=name if name is not None else data.get("name"),
+        )
+    except ValidationError as exc:
+        raise AcclabError(one_line(exc)) from None
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    sweep_id: str
+    batch_ids: tuple[str, ...]
+    ran: int
+    cached: int
+    wall_s: float
+    run_ids: tuple[str, ...]
+
+
+Progress = Callable[[int, int, str], None]  # (done, total, label)
+
+
+def _task(data_dir: str, simulator: str, config: FrozenConfig, sweep_id: str) -> tuple[str, ...]:
+    info = run_batch(Path(data_dir), simulator, config, sweep_id=sweep_id)
+    return info.run_ids
+
+
+def run_sweep(
+    data_dir: Path,
+    spec: SweepSpec,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Progress | None = None,
+) -> SweepResult:
+    """Run every missing batch of ``spec``; return what the sweep holds when all are done."""
+    started = time.perf_counter()
+    configs = spec.configs()
+    batch_ids = [batch_id_for(spec.simulator, c) for c in configs]
+    if len(set(batch_ids)) != len(batch_ids):
+        raise AcclabError("the grid has repeated points (two grid values give the same config)")
+    _write_sweep_manifest(data_dir, spec, batch_ids)
+    existing = {b: store.existing_batch(data_dir, b) for b in batch_ids}
+    todo = [(b, c) for b, c in zip(batch_ids, configs, strict=True) if existing[b] is None]
+    total, done = len(configs), len(configs) - len(todo)
+    run_ids: dict[str, tuple[str, ...]] = {b: i.run_ids for b, i in existing.items() if i}
+    if progress:
+        progress(done, total, "resumed" if done else "")
+    if todo:
+        if scheduler:
+            results = _run_dask(data_dir, spec, todo, scheduler)
+        else:
+            results = _run_local(data_dir, spec, todo, workers)
+        for batch_id, ids in results:
+            run_ids[batch_id] = ids
+            done += 1
+            if progress:
+                progress(done, total, batch_id)
+    return SweepResult(
+        sweep_id=spec.sweep_id,
+        batch_ids=tuple(batch_ids),
+        ran=len(todo),
+        cached=total - len(todo),
+        wall_s=time.perf_counter() - started,
+        run_ids=tuple(r for b in batch_ids for r in run_ids[b]),
+    )
+
+
+def _run_local(data_dir: Path, spec: SweepSpec, todo: list, workers: int | None):
+    n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    if n_workers == 1:
+        for batch_id, config in todo:
+            yield batch_id, _task(str(data_dir), spec.simulator, config, spec.sweep_id)
+        return
+    # fork: workers start in milliseconds and inherit the loaded (compiled) kernel
+    _warm_up(spec.simulator, todo[0][1])
+    context = multiprocessing.get_context("fork")
+    with cf.ProcessPoolExecutor(max_workers=n_workers, mp_context=context) as pool:
+        futures = {
+            pool.submit(_task, str(data_dir), spec.simulator, config, spec.sweep_id): batch_id
+            for batch_id, config in todo
+        }
+        try:
+            for future in cf.as_completed(futures):
+                yield futures[future], _result(future)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def _warm_up(simulator: str, config: FrozenConfig) -> None:
+    """Load compiled code once in the parent so that forked workers share it."""
+    if simulator == "micro":
+        from simulators.micro import simulate
+
+        simulate(config.model_copy(update={"replicates": 1, "duration_s": 0.1, "record_every": 0}))
+
+
+def _run_dask(data_dir: Path, spec: SweepSpec, todo: list, scheduler: str):
+    try:
+        from distributed import Client, as_completed
+    except ImportError:  # pragma: no cover - distributed is a dependency
+        raise AcclabError("--scheduler needs the 'distributed' package") from None
+    try:
+        client = Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise AcclabError(f"cannot reach Dask scheduler {scheduler}: {one_line(exc)}") from None
+    with client:
+        futures = {}
+        for batch_id, config in todo:
+            future = client.submit(
+                _task, str(Path(data_dir).resolve()), spec.simulator, config, spec.sweep_id,
+                key=f"{spec.sweep_id}-{batch_id}", pure=False,
+            )  # fmt: skip
+            futures[future] = batch_id
+        for future in as_completed(list(futures)):
+            yield futures[future], _result(future)
+
+
+def _result(future) -> tuple[str, ...]:
+    try:
+        return future.result()
+    except AcclabError:
+        raise
+    except Exception as exc:
+        raise AcclabError(f"a sweep task failed: {type(exc).__name__}: {one_line(exc)}") from None
+
+
+def _write_sweep_manifest(data_dir: Path, spec: SweepSpec, batch_ids: list[str]) -> None:
+    folder = store.store_root(data_dir) / SWEEPS_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{spec.sweep_id}.json"
+    if path.is_file():
+        return
+    tmp = folder / f".tmp-{spec.sweep_id}-{os.getpid()}.json"
+    body = {
+        "sweep_id": spec.sweep_id,
+        "spec": json.loads(spec.canonical_json()),
+        "batch_ids": batch_ids,
+        "code_version": store.code_version(),
+    }
+    tmp.write_text(json.dumps(body, indent=2, sort_keys=True))
+    os.replace(tmp, path)

@@ -1,0 +1,119 @@
+"""Sweeps: grids, resumability after kill -9, and Dask runs equal to local runs."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pyarrow.parquet as pq
+import pytest
+
+from pipeline.catalog import open_catalog
+from pipeline.errors import AcclabError
+from pipeline.store import complete_batches, read_manifest
+from pipeline.sweep import SweepSpec, parse_assignments, run_sweep, spec_from
+
+SMALL = {"n_vehicles": 12, "duration_s": 8.0, "record_every": 5}
+
+
+def test_parse_assignments():
+    grid = parse_assignments(["model=gipps,iidm", "share=0.1,0.5", "detectors_m=[0,50],[0]"])
+    assert grid == {"model": ["gipps", "iidm"], "share": [0.1, 0.5],
+                    "detectors_m": [[0, 50], [0]]}  # fmt: skip
+    with pytest.raises(AcclabError, match="--set"):
+        parse_assignments(["model"])
+
+
+def test_grid_points_and_validation():
+    spec = SweepSpec(base=SMALL, grid={"model": ["gipps", "iidm"], "share": [0.1, 0.5, 0.9]},
+                     replicates=4)  # fmt: skip
+    assert len(spec.configs()) == 6
+    assert all(c.replicates == 4 for c in spec.configs())
+    assert spec.sweep_id == SweepSpec(**spec.model_dump()).sweep_id
+    with pytest.raises(AcclabError, match="grid point"):
+        SweepSpec(grid={"a_max_mps2": [1.0, -2.0]}).configs()
+    with pytest.raises(AcclabError, match="no values"):
+        SweepSpec(grid={"model": []}).configs()
+
+
+def test_toml_spec(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text('replicates = 3\n[base]\nexperiment = "free_road"\n[grid]\nmodel = ["helly"]\n')
+    spec = spec_from("micro", toml_file=f, assignments=["share=0.5"])
+    assert spec.replicates == 3 and spec.grid == {"model": ["helly"], "share": [0.5]}
+    assert spec.base == {"experiment": "free_road"}
+
+
+def test_sweep_runs_once_and_records_its_id(tmp_path):
+    spec = SweepSpec(base=SMALL, grid={"share": [0.25, 0.75]}, replicates=3)
+    first = run_sweep(tmp_path, spec, workers=2)
+    assert (first.ran, first.cached, len(first.run_ids)) == (2, 0, 6)
+    again = run_sweep(tmp_path, spec, workers=2)
+    assert (again.ran, again.cached) == (0, 2) and again.run_ids == first.run_ids
+    con = open_catalog(tmp_path)
+    assert con.execute(
+        "select count(*) from runs where sweep_id = ?", [spec.sweep_id]
+    ).fetchone()[0] == 6  # fmt: skip
+    assert con.execute("select count(*) from sweep_batches").fetchone()[0] == 2
+
+
+def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
+    n_points, reps = 8, 40
+    args = ["sweep", "micro", "--set", f"seed={','.join(str(i) for i in range(n_points))}",
+            "--set", "share=0.5", "--replicates", str(reps), "--steps", "all", "--workers", "2"]
+    cmd = [sys.executable, "-c", "from cli import main; main()", "--data-dir", str(tmp_path)]
+    proc = subprocess.Popen(cmd + args, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.time() + 120
+    while time.time() < deadline and len(complete_batches(tmp_path)) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done_before = len(complete_batches(tmp_path))
+    assert 2 <= done_before < n_points, "the sweep should have been killed mid-way"
+    # what the catalog sees is complete: every batch holds all its rows
+    for batch in complete_batches(tmp_path):
+        manifest = read_manifest(batch)
+        for table, rows in manifest["rows"].items():
+            assert pq.read_metadata(batch / f"{table}.parquet").num_rows == rows
+    resumed = subprocess.run(cmd + [*args, "-f", "json"], capture_output=True, text=True,
+                             timeout=300)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    summary = json.loads(resumed.stdout)[0]
+    assert summary["ran"] == n_points - done_before
+    assert summary["already_stored"] == done_before
+    con = open_catalog(tmp_path)
+    n_runs, n_distinct = con.execute("select count(*), count(distinct run_id) from runs").fetchone()
+    assert n_runs == n_distinct == n_points * reps
+    per_run = con.execute(
+        "select min(n), max(n) from (select run_id, count(*) as n from steps group by run_id)"
+    ).fetchone()
+    assert per_run == (60 * 1201, 60 * 1201)
+    assert not [p for p in (tmp_path / "store").iterdir() if p.name.startswith(".tmp")]
+
+
+def test_dask_cluster_sweep_equals_local(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    spec = SweepSpec(base=SMALL, grid={"model": ["gipps", "iidm", "helly"], "share": [0.5]},
+                     replicates=3)  # fmt: skip
+    local = run_sweep(tmp_path / "local", spec, workers=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:  # fmt: skip
+        remote = run_sweep(tmp_path / "dask", spec, scheduler=cluster.scheduler_address)
+    assert remote.batch_ids == local.batch_ids and remote.run_ids == local.run_ids
+    for batch_id in local.batch_ids:
+        a = read_manifest(tmp_path / "local" / "store" / batch_id)
+        b = read_manifest(tmp_path / "dask" / "store" / batch_id)
+        assert a["sha256"]["steps.parquet"] == b["sha256"]["steps.parquet"]
+        assert a["sha256"]["events.parquet"] == b["sha256"]["events.parquet"]
+        ra = pq.read_table(tmp_path / "local" / "store" / batch_id / "runs.parquet")
+        rb = pq.read_table(tmp_path / "dask" / "store" / batch_id / "runs.parquet")
+        assert ra.drop_columns(["created_at"]).equals(rb.drop_columns(["created_at"]))
+
+
+def test_unreachable_scheduler_is_one_line(tmp_path):
+    spec = SweepSpec(base=SMALL, grid={"share": [0.5]})
+    with pytest.raises(AcclabError, match="cannot reach Dask scheduler"):
+        run_sweep(tmp_path, spec, scheduler="tcp://127.0.0.1:1")
