@@ -363,7 +363,7 @@ def share_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
             "orderings",
             "equilibrium (veh/min)",
         ],
-        note="Equilibrium: equilibrium_curve.sql, f = 60/θ(λ), capped for red light by "
+        note="Equilibrium: equilibrium.sql, f = 60/θ(λ), capped for red light by "
         "kΔ/(λg' + (1-λ)g_min + l), Δ = 300 m, k = 1.",
     )
     try:
@@ -403,7 +403,7 @@ def equilibrium_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
     """The equilibrium flows quoted in section 4 (1440, 2400, 3000 veh/h)."""
     out = ReportTable(
         "equilibrium",
-        "Equilibrium flows (section 4), paper vs equilibrium_curve.sql",
+        "Equilibrium flows (section 4), paper vs equilibrium.sql",
         ["case", "paper (veh/h)", "ours (veh/h)"],
     )
     eq = {

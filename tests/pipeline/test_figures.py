@@ -115,8 +115,8 @@ def test_throughput_by_share_is_the_sql_median(con: duckdb.DuckDBPyConnection) -
     assert cell[("free_road", "iidm", "acc", 0.0)]["median_veh_per_min"] == 23.0  # paper: 23
 
 
-def test_equilibrium_curve_matches_the_paper() -> None:
-    eq = figures.equilibrium_curve(duckdb.connect()).to_pylist()
+def test_equilibrium_curve_matches_the_paper(con: duckdb.DuckDBPyConnection) -> None:
+    eq = figures.equilibrium_curve(con).to_pylist()
     at = {(r["experiment"], r["kind"], r["share"]): r["veh_per_h"] for r in eq}
     assert at[("free_road", "acc", 0.0)] == pytest.approx(1440.0)
     assert at[("free_road", "acc", 1.0)] == pytest.approx(2400.0)
