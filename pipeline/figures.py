@@ -13,6 +13,8 @@ Choices (docs/figures.md has the list of figures):
 - The paper's default case is a_max = 1.5 m/s² and no equipped vehicle (share 0); when
   several stored runs match a panel, the first by run_id is drawn.
 - "First ten vehicles" are veh_id 0-9 (0 is the head of the queue).
+- Point-measurement gap panels leave out the first vehicle across the detector: its leader
+  is the virtual blocking vehicle 304 m ahead (red light) or none (free road).
 - The acceleration at a detector crossing is the vehicle's acceleration at the last
   recorded step at or before the crossing time (an ASOF join on ``steps``); runs stored
   without a steps log (the penetration sweep's default) leave that panel empty, with a note.
@@ -246,8 +248,12 @@ def _point_panels(fig: Figure) -> list:
 
 def _plot_points(axes: list, tbl: pa.Table, label: str, color: str | None, marker: str) -> None:
     t_s = _col(tbl, "t")
+    head = _col(tbl, "position") == 1
     for ax, q in zip(axes, ("flow_vph", "gap", "v", "a"), strict=True):
-        ax.plot(t_s, _col(tbl, q), marker=marker, ms=4, lw=0.6, color=color, label=label)
+        values = _col(tbl, q)
+        if q == "gap":  # the head's leader is the virtual blocking vehicle (or none)
+            values = np.where(head, np.nan, values)
+        ax.plot(t_s, values, marker=marker, ms=4, lw=0.6, color=color, label=label)
 
 
 def _note_missing_accel(ax: Any, tbl: pa.Table) -> None:
