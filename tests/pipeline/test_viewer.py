@@ -280,3 +280,37 @@ def test_sumo_colors() -> None:
     assert viewer.sumo_color("acc", None) == (0, 200, 0)
     assert viewer.sumo_color("cacc", "leader") == (0, 255, 255)
     assert viewer.sumo_color("cacc", "follower") == (255, 255, 255)
+
+
+def test_recording_of_stored_runs_equals_their_parquet(tmp_path: Path) -> None:
+    """Micro and macro runs through the real store and catalog, side by side."""
+    import pyarrow.parquet as pq
+
+    from pipeline.catalog import open_catalog
+    from pipeline.runner import build_config, run_batch
+
+    micro = run_batch(tmp_path, "micro", build_config("micro", dict(n_vehicles=4, duration_s=8.0)))
+    macro = run_batch(
+        tmp_path,
+        "macro",
+        build_config("macro", dict(n_links=60, signal_link=20, red_light_link=40, duration_s=4.0)),
+    )
+    con = open_catalog(tmp_path)
+    (m_id,), (M_id,) = micro.run_ids, macro.run_ids
+    rec = viewer.record_runs(con, [m_id, M_id], tmp_path / "both.rrd")
+    chunks = _chunks(rec.path)
+    steps = pq.read_table(micro.path / "steps.parquet")
+    for veh in range(4):
+        ref = steps.filter(pc.equal(steps["veh_id"], veh)).sort_by("t")
+        for comp in ("v", "a"):
+            t_s, vals = _column(chunks[f"/run/{m_id}/veh/{veh}/{comp}"], "Scalars:scalars")
+            np.testing.assert_allclose(t_s, ref["t"].to_numpy(), atol=1e-9)
+            assert [v[0] for v in vals] == ref[comp].to_pylist()
+    links = pq.read_table(macro.path / "links.parquet").sort_by(
+        [("link", "ascending"), ("t", "ascending")]
+    )
+    n_t = len(set(links["t"].to_pylist()))
+    _, tensors = _column(chunks[f"/run/{M_id}/macro/rho"], "Tensor:data")
+    arr = _tensor(tensors[-1])
+    assert arr.shape == (60, n_t)
+    np.testing.assert_array_equal(arr.ravel(), links["rho"].to_numpy())
