@@ -7,12 +7,16 @@
 --   position (1-based), veh_id (text), vtype, leader_vtype (type of the vehicle crossing just
 --   before, 'none' for position 1), t_s (s), time_since_green_s (s), headway_s (s),
 --   v_m_per_s (m/s), gap_m (m)
--- conventions (docs/analytics.md):
---   green onsets: changes to a green state (detail 'G', 'g', 'green'; 'y'/'yellow' is yellow,
---     anything else red) of the detector's signal: the 'signal' events whose source is the
---     detector id if there are any, else those of the run's main signal (discharge_signal,
---     'signal_1' = the micro model's first signal); a run without any signal event has one
---     green at count_window_start_s; a detector of a signalled run with neither gets no rows.
+-- notes: conventions in docs/analytics.md.
+--   green onsets: changes to green of the detector's signal. A signal's state is its event's
+--     detail, or the 'state=' field of it (SUMO: 'phase=0;state=GGrr;in=..'): green if it has
+--     a 'G' or 'g' (so 'green'), else yellow if it has a 'y' or 'Y', else red. The detector's
+--     signal, first found first used: (1) its own letters of a SUMO signal, when its detector
+--     events' detail names 'tls=<signal>' and 'links=<i,j>' (the signal's link indices of the
+--     detector's lane), or (2) 'signal' events whose source is the detector id; else (3) the run's
+--     main signal (discharge_signal, 'signal_1' = the micro model's first signal). A run
+--     without any signal event has one green at count_window_start_s; a detector of a
+--     signalled run with none of (1)-(3) gets no rows.
 --   a cycle runs from its green onset to the first red after it, the next green or the end of
 --     the counting window (crossings with start <= t < end), whichever comes first.
 --   headway_s of position 1 is measured from the start of green; of position n > 1 from the
@@ -44,18 +48,64 @@ crossings as (
     where kind = 'detector'
 ),
 
-signal_states as (
+signal_texts as (
+    -- SUMO signal events carry 'phase=..;state=GGrr;in=..': the state is the letters
     select
         run_id,
         source as signal_id,
         t,
-        case
-            when left(detail, 1) in ('G', 'g') then 'green'
-            when left(detail, 1) in ('Y', 'y') then 'yellow'
-            else 'red'
-        end as state
+        coalesce(nullif(regexp_extract(detail, '(^|;)state=([^;]+)', 2), ''), detail) as state_text
     from events
     where kind = 'signal'
+),
+
+detector_links as (
+    -- a detector whose detail names its signal and the signal's link indices of its lane
+    -- ('tls=J2;...;links=3,4') follows its own letters of that signal's state
+    select distinct
+        run_id,
+        detector,
+        signal_id,
+        cast(unnest(string_split(links, ',')) as integer) as link_index
+    from (
+        select
+            run_id,
+            source as detector,
+            regexp_extract(detail, '(^|;)tls=([^;]+)', 2) as signal_id,
+            regexp_extract(detail, '(^|;)links=([0-9,]*[0-9])', 2) as links
+        from events
+        where kind = 'detector' and detail like '%tls=%' and detail like '%links=%'
+    )
+    where signal_id <> '' and links <> ''
+),
+
+lane_texts as (
+    select
+        l.run_id,
+        l.detector as signal_id,
+        s.t,
+        string_agg(substr(s.state_text, l.link_index + 1, 1), '' order by l.link_index)
+            as state_text
+    from detector_links as l
+    inner join signal_texts as s on l.run_id = s.run_id and l.signal_id = s.signal_id
+    group by l.run_id, l.detector, s.t
+),
+
+signal_states as (
+    select
+        run_id,
+        signal_id,
+        t,
+        case
+            when regexp_matches(state_text, '[Gg]') then 'green'
+            when regexp_matches(state_text, '[Yy]') then 'yellow'
+            else 'red'
+        end as state
+    from (
+        select * from signal_texts
+        union all
+        select * from lane_texts
+    )
 ),
 
 signal_changes as (
@@ -74,9 +124,9 @@ signal_sources as (
 ),
 
 detector_signals as (
-    -- the signal stream each detector follows: its own (source = detector id), else the
-    -- run's main signal (discharge_signal), else none; runs without any signal event get
-    -- their green from the counting window (unsignalled_onsets)
+    -- the signal stream each detector follows: its own (lane letters or source = detector
+    -- id), else the run's main signal (discharge_signal), else none; runs without any signal
+    -- event get their green from the counting window (unsignalled_onsets)
     select
         d.run_id,
         d.detector,

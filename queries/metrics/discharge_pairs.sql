@@ -7,7 +7,8 @@
 --   placement, detector, vtype, leader_vtype, n_headways, mean_headway_s (s),
 --   n_saturated_headways, saturation_headway_s (s), sd_saturated_headway_s (s),
 --   saturation_flow_veh_per_h (veh/h/lane)
--- conventions (docs/analytics.md): positions and headways of discharge_headways.sql. Only
+-- notes: see docs/analytics.md.
+--   positions and headways of discharge_headways.sql. Only
 --   positions >= 2 count (a vehicle-to-vehicle headway; position 1 is timed from green). The
 --   leader is the vehicle that crossed the same detector just before in the same cycle.
 --   n_headways / mean_headway_s: all positions >= 2; the saturated columns: positions >=
@@ -39,18 +40,64 @@ crossings as (
     where kind = 'detector'
 ),
 
-signal_states as (
+signal_texts as (
+    -- SUMO signal events carry 'phase=..;state=GGrr;in=..': the state is the letters
     select
         run_id,
         source as signal_id,
         t,
-        case
-            when left(detail, 1) in ('G', 'g') then 'green'
-            when left(detail, 1) in ('Y', 'y') then 'yellow'
-            else 'red'
-        end as state
+        coalesce(nullif(regexp_extract(detail, '(^|;)state=([^;]+)', 2), ''), detail) as state_text
     from events
     where kind = 'signal'
+),
+
+detector_links as (
+    -- a detector whose detail names its signal and the signal's link indices of its lane
+    -- ('tls=J2;...;links=3,4') follows its own letters of that signal's state
+    select distinct
+        run_id,
+        detector,
+        signal_id,
+        cast(unnest(string_split(links, ',')) as integer) as link_index
+    from (
+        select
+            run_id,
+            source as detector,
+            regexp_extract(detail, '(^|;)tls=([^;]+)', 2) as signal_id,
+            regexp_extract(detail, '(^|;)links=([0-9,]*[0-9])', 2) as links
+        from events
+        where kind = 'detector' and detail like '%tls=%' and detail like '%links=%'
+    )
+    where signal_id <> '' and links <> ''
+),
+
+lane_texts as (
+    select
+        l.run_id,
+        l.detector as signal_id,
+        s.t,
+        string_agg(substr(s.state_text, l.link_index + 1, 1), '' order by l.link_index)
+            as state_text
+    from detector_links as l
+    inner join signal_texts as s on l.run_id = s.run_id and l.signal_id = s.signal_id
+    group by l.run_id, l.detector, s.t
+),
+
+signal_states as (
+    select
+        run_id,
+        signal_id,
+        t,
+        case
+            when regexp_matches(state_text, '[Gg]') then 'green'
+            when regexp_matches(state_text, '[Yy]') then 'yellow'
+            else 'red'
+        end as state
+    from (
+        select * from signal_texts
+        union all
+        select * from lane_texts
+    )
 ),
 
 signal_changes as (
@@ -69,9 +116,9 @@ signal_sources as (
 ),
 
 detector_signals as (
-    -- the signal stream each detector follows: its own (source = detector id), else the
-    -- run's main signal (discharge_signal), else none; runs without any signal event get
-    -- their green from the counting window (unsignalled_onsets)
+    -- the signal stream each detector follows: its own (lane letters or source = detector
+    -- id), else the run's main signal (discharge_signal), else none; runs without any signal
+    -- event get their green from the counting window (unsignalled_onsets)
     select
         d.run_id,
         d.detector,

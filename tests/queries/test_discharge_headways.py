@@ -111,3 +111,44 @@ def test_main_signal_fallback_and_unsignalled_detectors(log):
     assert [r["headway_s"] for r in x150] == pytest.approx([7.0, 3.0])
     other = log.query(log.connect(runs, events), "discharge_headways", discharge_signal="tls_A")
     assert {r["detector"] for r in other} == {"advance_7"}
+
+
+def test_sumo_lane_letters_of_the_signal_state(log):
+    # signal J2 controls links 0-1 (main road lanes) and 2-3 (cross street); each detector's
+    # detail names its signal and its lane's link index, so it follows its own letter
+    runs = log.runs_table([{"run_id": "s1", "simulator": "sumo", "count_window_s": None}])
+    states = [(0.0, "GGrr"), (30.0, "yyrr"), (33.0, "rrGG"), (60.0, "rryy"), (63.0, "GGrr")]
+    events = [
+        log.signal_event("s1", t, "J2", f"phase={i};state={state};in=m1,c1")
+        for i, (t, state) in enumerate(states)
+    ]
+    main_times = [2.0 + 2.5 * k for k in range(12)] + [31.0, 35.0, 66.0, 68.0]
+    main = log.detector_events("s1", main_times, source="e1_m1_0")
+    cross_times = [36.0 + 2.0 * k for k in range(13)] + [61.0, 65.0]
+    cross = log.detector_events("s1", cross_times, source="e1_c1_0", first_veh_id=100)
+    for e in main:
+        e["detail"] = "tls=J2;edge=m1;lane=m1_0;links=0"
+    for e in cross:
+        e["detail"] = "tls=J2;edge=c1;lane=c1_0;links=2"
+    rows = log.query(log.connect(runs, [*events, *main, *cross]), "discharge_headways")
+
+    def cycles(detector):
+        mine = [r for r in rows if r["detector"] == detector]
+        return [
+            (
+                c,
+                mine[0]["green_start_s"] if c == 1 else None,
+                [r["t_s"] for r in mine if r["cycle"] == c],
+            )
+            for c in sorted({r["cycle"] for r in mine})
+        ]
+
+    # main road: green 0-30, yellow 30-33 (31.0 counts), red from 33 (35.0 does not)
+    main_cycles = cycles("e1_m1_0")
+    assert [c for c, _, _ in main_cycles] == [1, 2]
+    assert main_cycles[0][2] == main_times[:13]
+    assert main_cycles[1][2] == [66.0, 68.0]
+    # cross street: green 33-60, yellow 60-63 (61.0 counts), red from 63
+    cross_cycles = cycles("e1_c1_0")
+    assert cross_cycles == [(1, 33.0, cross_times[:14])]
+    assert {r["cycle_end_s"] for r in rows if r["detector"] == "e1_c1_0"} == {63.0}
