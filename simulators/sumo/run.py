@@ -54,6 +54,10 @@ from simulators.sumo.manager import PlatoonManager, VehState
 from simulators.sumo.scenario import Scenario, build_scenario
 
 LEADER_RANGE_M = 100.0
+# How vehicle state is read: "getters" (libsumo getters, only at record / manager steps) or
+# "subscriptions" (libsumo vehicle subscriptions, computed by SUMO at every step). See
+# docs/sumo.md for the measurement that chose the default.
+READER = "getters"
 DETECTOR_SETBACK_M = 0.5
 _LOCK = threading.Lock()
 _COLORS = {
@@ -198,11 +202,15 @@ def _table(cols: dict[str, list[Any]], schema: pa.Schema, run_id: str) -> pa.Tab
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
 
-def _run_one(config: SumoConfig, replicate: int) -> tuple[dict[str, Any], pa.Table, pa.Table]:
+def _run_one(
+    config: SumoConfig, replicate: int, extra_args: tuple[str, ...] = ()
+) -> tuple[dict[str, Any], pa.Table, pa.Table]:
+    """One run; ``extra_args`` (extra SUMO options) is for the benchmark only."""
     seed = config.seed + replicate
     scenario = build_scenario(config, seed)
     links = scenario.platoon_edges(config.platoon_links)  # validated for every kind
-    enabled = links if config.kind == "cacc" else None
+    # No manager at all for ACC runs and for platoon_links "none" (the bare run).
+    enabled = links if config.kind == "cacc" and links else None
     trips = {tr.veh_id: tr for tr in scenario.trips}
     classes = vehicle_classes(scenario.trips, seed, config.share, config.kind)
     run_id = run_id_for("sumo", config.digest(), replicate)
@@ -268,6 +276,7 @@ def _run_one(config: SumoConfig, replicate: int) -> tuple[dict[str, Any], pa.Tab
             "true",
             "--error-log",
             str(tmp_dir / "errors.log"),
+            *extra_args,
         ]
         full = record_every > 0
         watch = full or enabled is not None
@@ -304,6 +313,7 @@ def _run_one(config: SumoConfig, replicate: int) -> tuple[dict[str, Any], pa.Tab
                     _signal_event(L, log, 0.0, tls, tls_in[tls], tls_state)
                     tls_next[tls] = L.trafficlight.getNextSwitch(tls)
                 next_switch = min(tls_next.values(), default=float("inf"))
+                watched: dict[str, None] = {}  # insertion-ordered set (getters reader)
                 step = 0
                 end_demand = max((tr.depart_s for tr in scenario.trips), default=0.0)
                 while True:
@@ -324,10 +334,14 @@ def _run_one(config: SumoConfig, replicate: int) -> tuple[dict[str, Any], pa.Tab
                             f"route={tr.route};class={cls};scheduled_s={tr.depart_s:.2f}",
                         )
                         if full or (watch and cls == "cacc"):
-                            L.vehicle.subscribe(v, var_ids, 0, 2**31 - 1, leader_param)
+                            if READER == "subscriptions":
+                                L.vehicle.subscribe(v, var_ids, 0, 2**31 - 1, leader_param)
+                            else:
+                                watched[v] = None
                         if manager is not None and cls == "cacc":
                             manager.add(v)
                     for v in L.simulation.getArrivedIDList():
+                        watched.pop(v, None)
                         tr = trips[v]
                         log.add(
                             t,
@@ -365,7 +379,10 @@ def _run_one(config: SumoConfig, replicate: int) -> tuple[dict[str, Any], pa.Tab
                     tick = manager is not None and step % period == 0
                     rec = record_every > 0 and step % record_every == 0
                     if tick or rec:
-                        res = L.vehicle.getAllSubscriptionResults()
+                        if READER == "subscriptions":
+                            res = L.vehicle.getAllSubscriptionResults()
+                        else:
+                            res = _fetch(L, tc, watched, full)
                         if rec:  # before the tick: roles as in force during this step
                             _record(steps, t, res, classes, manager, tc)
                         if tick:
@@ -402,6 +419,28 @@ def _run_one(config: SumoConfig, replicate: int) -> tuple[dict[str, Any], pa.Tab
     order = sorted(range(len(log.cols["t"])), key=lambda i: (log.cols["t"][i], i))
     ev_cols = {k: [v[i] for i in order] for k, v in log.cols.items()}
     return run, _table(steps, steps_schema(pa.string()), run_id), _table(ev_cols, ev_schema, run_id)
+
+
+def _fetch(L: Any, tc: Any, watched: dict[str, None], full: bool) -> dict[str, dict[int, Any]]:
+    """The getters reader: the same values as the subscriptions, read only when needed."""
+    V = L.vehicle
+    out: dict[str, dict[int, Any]] = {}
+    for v in watched:
+        if V.getRoadID(v) == "":
+            continue  # teleporting: not on a lane, no state this step
+        r = {
+            tc.VAR_ROAD_ID: V.getRoadID(v),
+            tc.VAR_LANE_ID: V.getLaneID(v),
+            tc.VAR_SPEED: V.getSpeed(v),
+            tc.VAR_ACCELERATION: V.getAcceleration(v),
+            tc.VAR_LEADER: V.getLeader(v, LEADER_RANGE_M) or ("", -1.0),
+            tc.VAR_ROUTE_INDEX: V.getRouteIndex(v),
+        }
+        if full:
+            r[tc.VAR_DISTANCE] = V.getDistance(v)
+            r[tc.VAR_TYPE] = V.getTypeID(v)
+        out[v] = r
+    return out
 
 
 def _signal_event(

@@ -1,0 +1,143 @@
+"""SUMO benchmark: simulated vehicle-steps per second of wall time, 1 simulated hour.
+
+Runs the generated arterial (1 h of demand, run until empty) at 50 % CACC with the same
+vehicles in every mode:
+
+- ``bare``: no steps log, no platoon manager (platoon_links "none");
+- ``manager``: no steps log, the platoon manager on the base links (every 10 steps);
+- ``subscriptions``: steps log every 1 s through libsumo subscriptions, no manager;
+- ``fcd_parquet``: SUMO's native FCD output as Parquet every 1 s (read back with pyarrow),
+  no manager. SUMO 1.28 aborts the process when the FCD Parquet output includes the
+  leader (``--fcd-output.max-leader-distance``: "Cannot append scalar of type float to
+  builder for type int32"), so this mode writes no leader/gap and no platoon columns.
+
+Vehicle-steps = sum over vehicles of (arrive - depart) / step length, from the events.
+
+``--table DIR`` instead runs the Table 6/7 sweep (0/25/50/75 % ACC and CACC, base and
+extra links, ``--seeds`` seeds, no steps log), writes each run's Parquet to DIR (reusing
+runs already there) and prints the travel_times and platoon_links tables.
+
+Usage: ``python benchmarks/sumo.py [--duration-s 3600] [--modes bare,manager,...]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import duckdb
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from simulators.sumo import SumoConfig, simulate
+from simulators.sumo.run import _run_one
+
+METRICS = Path(__file__).resolve().parents[1] / "queries" / "metrics"
+MODES = ("bare", "manager", "subscriptions", "fcd_parquet")
+
+
+def vehicle_steps(events: pa.Table, dt_s: float) -> float:
+    """Sum over vehicles of time in the network / step length."""
+    dep = events.filter(pc.equal(events["kind"], "depart")).select(["veh_id", "t"])
+    arr = events.filter(pc.equal(events["kind"], "arrive")).select(["veh_id", "t"])
+    joined = dep.join(arr, "veh_id", right_suffix="_arr")
+    t_end = pc.max(events["t"]).as_py()
+    arr_t = pc.fill_null(joined["t_arr"], t_end)
+    return float(pc.sum(pc.subtract(arr_t, joined["t"])).as_py()) / dt_s
+
+
+def run_mode(mode: str, duration_s: float, seed: int, share: float) -> tuple[float, float, int]:
+    """(wall s, vehicle-steps, steps rows) of one mode."""
+    base = SumoConfig(
+        duration_s=duration_s,
+        seed=seed,
+        share=share,
+        kind="cacc",
+        platoon_links="base" if mode == "manager" else "none",
+        record_every_s=1.0 if mode == "subscriptions" else 0.0,
+    )
+    t0 = time.perf_counter()
+    if mode == "fcd_parquet":
+        with tempfile.TemporaryDirectory(prefix="acclab-fcd-") as tmp:
+            fcd = f"{tmp}/fcd.parquet"
+            args = (
+                "--fcd-output", fcd,
+                "--device.fcd.period", "1",
+                "--fcd-output.attributes", "id,type,lane,pos,speed,acceleration,distance",
+            )  # fmt: skip
+            _, _, events = _run_one(base, 0, extra_args=args)
+            steps = pq.read_table(fcd)
+            steps = steps.filter(pc.is_valid(steps["vehicle_id"]))
+            n_rows = steps.num_rows
+    else:
+        result = simulate(base)
+        events = result.events
+        n_rows = result.steps.num_rows
+    wall = time.perf_counter() - t0
+    return wall, vehicle_steps(events, base.step_length_s), n_rows
+
+
+def sweep(out: Path, seeds: list[int]) -> None:
+    """The Table 6/7 runs (no steps log), one Parquet triple per run in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    grid = [("acc", 0.0, "base")]
+    grid += [(k, s, "base") for s in (0.25, 0.5, 0.75) for k in ("acc", "cacc")]
+    grid += [("cacc", s, "extra") for s in (0.25, 0.5, 0.75)]
+    for seed in seeds:
+        for kind, share, links in grid:
+            tag = f"{kind}-{round(share * 100)}-{links}-s{seed}"
+            if (out / f"{tag}.runs.parquet").exists():
+                continue
+            cfg = SumoConfig(
+                kind=kind, share=share, platoon_links=links, seed=seed, record_every_s=0.0
+            )
+            t0 = time.perf_counter()
+            r = simulate(cfg)
+            for name, tbl in r.tables().items():
+                pq.write_table(tbl, out / f"{tag}.{name}.parquet")
+            print(f"{tag}: {time.perf_counter() - t0:.1f} s wall", flush=True)
+
+
+def print_tables(out: Path) -> None:
+    con = duckdb.connect()
+    for name in ("runs", "events"):
+        con.execute(
+            f"create view {name} as select * from read_parquet('{out}/*.{name}.parquet', "
+            "union_by_name = true)"
+        )
+    for metric in ("travel_times", "platoon_links"):
+        rel = con.execute((METRICS / f"{metric}.sql").read_text())
+        cols = [d[0] for d in rel.description]
+        print(f"\n{metric}")
+        print(" | ".join(cols))
+        for row in rel.fetchall():
+            print(" | ".join("" if v is None else str(v) for v in row))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration-s", type=float, default=3600.0)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--share", type=float, default=0.5)
+    ap.add_argument("--modes", default=",".join(MODES))
+    ap.add_argument("--table", type=Path, default=None)
+    ap.add_argument("--seeds", default="1,2,3")
+    args = ap.parse_args()
+    if args.table is not None:
+        sweep(args.table, [int(s) for s in args.seeds.split(",")])
+        print_tables(args.table)
+        return
+    print("mode | wall_s | vehicle_steps | vehicle_steps_per_s | steps_rows")
+    bare_wall = None
+    for mode in args.modes.split(","):
+        wall, vs, rows = run_mode(mode, args.duration_s, args.seed, args.share)
+        bare_wall = wall if mode == "bare" else bare_wall
+        extra = f" | +{100 * (wall / bare_wall - 1):.1f} % vs bare" if bare_wall else ""
+        print(f"{mode} | {wall:.1f} | {vs:.0f} | {vs / wall:.0f} | {rows}{extra}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
