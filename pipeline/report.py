@@ -575,6 +575,7 @@ td.notrun { color: #999; font-style: italic; } td.match { background: #e3f6e3; }
 td.mismatch { background: #fbe3e3; } .notrun { color: #999; font-style: italic; }
 figure { margin: 1em 0 2em; } figure img { max-width: 100%; border: 1px solid #ddd; }
 code { background: #f4f4f4; padding: 0 0.2em; } .note { color: #555; font-size: 0.9em; }
+pre { background: #f8f8f8; padding: 0.5em; }
 """
 
 
@@ -613,6 +614,15 @@ def _figure_html(f: ReportFigure) -> str:
     )
 
 
+def _choices() -> list[str]:
+    """The "Choices" paragraphs of the figures' and the report's module docstrings."""
+    out = []
+    for doc in (figures.__doc__ or "", __doc__ or ""):
+        if "Choices" in doc:
+            out.append(doc[doc.index("Choices") :].strip())
+    return out
+
+
 def render_html(report: Report) -> str:
     toc = "".join(f'<li><a href="#{t.key}">{html.escape(t.title)}</a></li>' for t in report.tables)
     return "\n".join(
@@ -632,6 +642,8 @@ def render_html(report: Report) -> str:
             *[_figure_html(f) for f in report.figures],
             "<h2>Conventions</h2>",
             _table_html(report.conventions),
+            "<h3>Choices of the figures and of this report</h3>",
+            *[f"<pre>{html.escape(text)}</pre>" for text in _choices()],
             "<h2>Errata and facts found while checking the paper (NOTES.md)</h2>",
             markdown_to_html(report.notes_markdown),
             "<h2>Runs and code version</h2>",

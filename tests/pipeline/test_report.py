@@ -149,6 +149,7 @@ def test_report_is_self_contained(
     srcs = re.findall(r'(?:src|href)="([^"#][^"]*)"', text)
     assert all(s.startswith("data:") for s in srcs)
     assert "Runs in the catalog" in text and "code version" in text
+    assert "Choices of the figures" in text and "first ten vehicles" in text.lower()
 
 
 def test_empty_catalog_gives_a_report_of_not_run(tmp_path: Path) -> None:
