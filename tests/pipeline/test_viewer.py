@@ -102,6 +102,20 @@ def _column(chunks: list, name: str) -> tuple[np.ndarray, list]:
     return np.asarray(times)[order] if times else np.asarray([]), [values[i] for i in order]
 
 
+def _verify(path: Path) -> None:
+    """``rerun rrd verify``: the file (recording and blueprint) loads in rerun."""
+    import shutil
+    import subprocess
+
+    exe = shutil.which("rerun")
+    if exe is None:
+        return
+    proc = subprocess.run(
+        [exe, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
 def _tensor(cell: list) -> np.ndarray:
     data = cell[0]
     return np.asarray(data["buffer"], dtype=np.float64).reshape(data["shape"])
@@ -156,6 +170,7 @@ def test_micro_recording_round_trip(tmp_path: Path) -> None:
     assert [pt[1] for pt in signal[-1][0]] == [0.0, 0.0]
     assert "/run/m1/info" in chunks
     assert RrdReader(rec.path).blueprints(), "the blueprint is stored in the file"
+    _verify(rec.path)
 
 
 def test_red_light_signal_from_config() -> None:
@@ -273,6 +288,7 @@ def test_sumo_recording(tmp_path: Path) -> None:
     _, colors = _column(chunks["/run/S/map/vehicles"], "Points2D:colors")
     white = 0xFFFFFFFF
     assert colors[0][1] == white  # the CACC follower
+    _verify(rec.path)
 
 
 def test_sumo_colors() -> None:
@@ -314,3 +330,4 @@ def test_recording_of_stored_runs_equals_their_parquet(tmp_path: Path) -> None:
     arr = _tensor(tensors[-1])
     assert arr.shape == (60, n_t)
     np.testing.assert_array_equal(arr.ravel(), links["rho"].to_numpy())
+    _verify(rec.path)
