@@ -1,8 +1,9 @@
 """Two selections of runs side by side: every per-run metric, the difference, a Welch 95 % CI.
 
 ``compare_runs(con, selection_a, selection_b)`` runs the per-run metric queries
-(``saturation``, ``throughput``, ``safety`` and, when a travel-time query is present and the
-runs have trips, travel times) over the catalog, keeps the rows of the selected runs,
+(``saturation``, ``throughput``, ``safety`` and ``run_travel_times``; a source without rows
+for the selected runs, e.g. safety without a steps log or travel times of micro runs, is
+left out) over the catalog, keeps the rows of the selected runs,
 stacks them into one long table ``run_metrics(side, run_id, source, metric, key, value)``
 (reshaping only) and runs ``queries/metrics/compare.sql`` on it, which computes the means,
 the difference ``b - a`` and, where both sides have at least two runs (replicates), Welch's
@@ -36,16 +37,14 @@ _RUN_METRICS_VIEW = "run_metrics"
 class MetricSource:
     """A per-run metric query and the columns compared.
 
-    ``keys`` name a row inside one run (a detector, a vehicle type); ``values`` are the
-    compared columns, or None for every numeric column ending in ``_s`` (travel times,
-    whose query another module owns). ``where`` keeps some rows only (SQL on its columns).
+    ``keys`` name a row inside one run (a detector, a vehicle type, a route); ``values`` are
+    the compared columns. ``optional`` sources are skipped when their file is missing.
     """
 
     name: str
     keys: tuple[str, ...]
-    values: tuple[str, ...] | None
+    values: tuple[str, ...]
     optional: bool = False
-    where: str | None = None
 
 
 COMPARED: tuple[MetricSource, ...] = (
@@ -72,14 +71,12 @@ COMPARED: tuple[MetricSource, ...] = (
             "max_abs_jerk_m_per_s3",
         ),
     ),
-    # travel times (SUMO): whichever of these files exists; skipped when absent or empty
-    MetricSource("travel_times", ("route", "vtype"), None, optional=True),
-    MetricSource("travel_time", ("route", "vtype"), None, optional=True),
-)
-
-# columns of per-run outputs that describe the run rather than measure it
-_DESCRIPTORS = frozenset(
-    {"a_max", "share", "seed", "replicate", "dt_s", "duration_s", "window_start_s", "window_s"}
+    # travel times (SUMO): skipped when the runs have no depart/arrive events
+    MetricSource(
+        "run_travel_times",
+        ("route", "vtype"),
+        ("mean_travel_time_s", "mean_insertion_delay_s", "n_arrived"),
+    ),
 )
 
 
@@ -121,10 +118,9 @@ def _selected_rows(
             return None
         raise AcclabError(f"no metric query {path}")
     sql = path.read_text()
-    where = f" and ({source.where})" if source.where else ""
     wrapped = (
         f"select * from (\n{sql}\n) as m\n"
-        f"where list_contains(getvariable('{_RUN_IDS_VARIABLE}'), m.run_id){where}"
+        f"where list_contains(getvariable('{_RUN_IDS_VARIABLE}'), m.run_id)"
     )
     with variables_set(con, {**(variables or {}), _RUN_IDS_VARIABLE: run_ids}):
         try:
@@ -141,17 +137,7 @@ def _long_form(table: pa.Table, source: MetricSource) -> pa.Table | None:
     if "run_id" not in columns or table.num_rows == 0:
         return None
     keys = [k for k in source.keys if k in columns]
-    if source.values is None:
-        values = [
-            c
-            for c in table.column_names
-            if c.endswith("_s")
-            and c not in _DESCRIPTORS
-            and c not in keys
-            and _is_numeric(table.schema.field(c).type)
-        ]
-    else:
-        values = [v for v in source.values if v in columns]
+    values = [v for v in source.values if v in columns]
     if not values:
         return None
     key: pa.Array | pa.ChunkedArray
@@ -181,10 +167,6 @@ def _long_form(table: pa.Table, source: MetricSource) -> pa.Table | None:
     return pa.concat_tables(pieces)
 
 
-def _is_numeric(dtype: pa.DataType) -> bool:
-    return pa.types.is_floating(dtype) or pa.types.is_integer(dtype)
-
-
 def run_metrics_table(
     con: duckdb.DuckDBPyConnection,
     run_ids_a: Sequence[str],
@@ -205,18 +187,13 @@ def run_metrics_table(
         }
     )
     long_tables = []
-    done: set[str] = set()
     for source in COMPARED:
-        if source.values is None and "travel" in done:
-            continue  # one travel-time query is enough
         rows = _selected_rows(con, source, selected, variables)
         if rows is None:
             continue
         long = _long_form(rows, source)
         if long is not None:
             long_tables.append(long)
-            if source.values is None:
-                done.add("travel")
     schema = pa.schema(
         [
             ("side", pa.string()),

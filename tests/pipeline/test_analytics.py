@@ -19,6 +19,7 @@ MY_METRICS = (
     "safety",
     "safety_vehicles",
     "braking",
+    "run_travel_times",
     "compare",
 )
 

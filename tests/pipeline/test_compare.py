@@ -92,3 +92,54 @@ def test_bad_selections_are_one_line_errors(con):
         compare_runs(con, "no_such_column = 1", "kind = 'acc'")
     with pytest.raises(AcclabError):
         compare_runs(con, [], "kind = 'acc'")
+
+
+def test_travel_times_of_sumo_like_runs():
+    # two SUMO-like runs per side with known travel times; no steps (safety left out), no
+    # detector events (saturation, throughput left out)
+    import duckdb
+    import pyarrow as pa
+
+    from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
+
+    travel = {"a-r000": 100.0, "a-r001": 110.0, "b-r000": 80.0, "b-r001": 84.0}
+    runs = pa.Table.from_pylist(
+        [
+            {
+                "run_id": r,
+                "batch_id": r[0],
+                "simulator": "sumo",
+                "share": 0.0 if r[0] == "a" else 0.5,
+                "config_json": "{}",
+                "created_at": "now",
+                "code_version": "test",
+            }
+            for r in travel
+        ],
+        schema=RUNS_SCHEMA,
+    )
+    events = []
+    for r, tt in travel.items():
+        for veh, (depart, extra) in enumerate([(0.0, 0.0), (10.0, 20.0)]):
+            common = {"run_id": r, "veh_id": f"v{veh}", "vtype": "ordinary", "source": "e"}
+            events.append(
+                {**common, "t": depart, "kind": "depart", "detail": f"route=A;scheduled_s={depart}"}
+            )
+            events.append({**common, "t": depart + tt + extra, "kind": "arrive", "detail": None})
+    con = duckdb.connect()
+    con.register("runs", runs)
+    con.register("events", pa.Table.from_pylist(events, schema=events_schema(pa.string())))
+    con.register("steps", steps_schema(pa.string()).empty_table())
+    con.register("links", LINKS_SCHEMA.empty_table())
+    rows = {
+        (r["metric"], r["key"]): r for r in compare_runs(con, "share = 0", "share > 0").to_pylist()
+    }
+    assert {r["source"] for r in rows.values()} == {"run_travel_times"}
+    tt = rows[("mean_travel_time_s", "route=A, vtype=all")]
+    # per run the mean of (tt, tt + 20): a = 110, 120; b = 90, 94
+    assert (tt["mean_a"], tt["mean_b"]) == (pytest.approx(115.0), pytest.approx(92.0))
+    assert tt["diff"] == pytest.approx(-23.0)
+    # two runs a side and unequal spreads: Welch df 1.3, the interval is wide
+    assert tt["welch_df"] == pytest.approx(841 / 641)
+    assert tt["significant"] is False and tt["ci95_low"] < -23.0 < tt["ci95_high"]
+    assert rows[("n_arrived", "route=all, vtype=all")]["diff"] == 0.0
