@@ -53,6 +53,8 @@ A_MAX_VALUES = (0.8, 1.5, 2.5)
 DEFAULT_A_MAX = 1.5
 FIRST_VEHICLES = 10
 EQUILIBRIUM_SQL = "equilibrium"
+MACRO_HINT = "`acclab sweep macro --set a_max_mps2=0.8,1.5,2.5 --set experiment=red_light`"
+SUMO_HINT = "`acclab sweep sumo --set share=0,0.25,0.5,0.75 --set kind=acc,cacc`"
 
 
 class FigureDataError(AcclabError, ValueError):
@@ -465,7 +467,7 @@ def macro_contours(
     )
     if tbl.num_rows == 0:
         raise FigureDataError(
-            f"no red_light {model} macro runs in the catalog: run `acclab reproduce macro` first"
+            f"no red_light {model} macro runs in the catalog: run {MACRO_HINT} first"
         )
     a_values = sorted(set(tbl.column("a_max").to_pylist()))
     fig = _new_figure()
@@ -529,8 +531,7 @@ def queue_dynamics(
     _require_columns(tbl, QUEUE_COLUMNS, "queue_lengths.sql")
     if tbl.num_rows == 0:
         raise FigureDataError(
-            "no SUMO runs with queue lengths in the catalog: run `acclab reproduce travel-times` "
-            "first"
+            f"no SUMO runs with queue lengths in the catalog: run {SUMO_HINT} first"
         )
     return draw_queue_dynamics(tbl, out_dir)
 
@@ -593,8 +594,7 @@ def travel_times(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
     tbl = travel_times_table(con)
     if tbl.num_rows == 0:
         raise FigureDataError(
-            "no SUMO runs with travel times in the catalog: run `acclab reproduce travel-times` "
-            "first"
+            f"no SUMO runs with travel times in the catalog: run {SUMO_HINT} first"
         )
     return draw_travel_times(tbl, out_dir)
 

@@ -340,7 +340,7 @@ def travel_time_tables(con: duckdb.DuckDBPyConnection) -> list[ReportTable]:
             cells += [p, get(cells_src, pct, vclass, column)]
         t7.rows.append(cells)
     if isinstance(base, str):
-        t6.not_run = t7.not_run = f"{base}: run `acclab reproduce travel-times`"
+        t6.not_run = t7.not_run = f"{base}: run {figures.SUMO_HINT}"
     elif isinstance(extra, str) or not any(
         get(extra, pct, c, "a_cacc_s") is not None for pct, c in PAPER_TRAVEL_TIMES_EXTRA
     ):
