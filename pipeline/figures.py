@@ -495,7 +495,7 @@ def macro_contours(
 
 # --- SUMO: queues and travel times -------------------------------------------------------------
 
-QUEUE_COLUMNS = ("run_id", "approach", "cycle_start_s", "max_halting_veh", "min_halting_veh")
+QUEUE_COLUMNS = ("run_id", "approach", "cycle_start_s", "max_halting_veh", "residual_veh")
 TRAVEL_TIME_COLUMNS = ("share_pct", "class", "a_acc_s", "a_cacc_s", "b_acc_s", "b_cacc_s")
 
 
@@ -511,7 +511,8 @@ def queue_dynamics(
     """Paper fig. queues: halting vehicles per signal cycle at the bottleneck approach.
 
     Reads ``queue_lengths.sql``. Without ``approach`` the bottleneck is the approach with the
-    longest run of cycles that do not clear (its ``uncleared_streak``), the paper's test.
+    longest run of cycles whose green does not serve the queue (``uncleared_streak``), the
+    paper's test.
     """
     tbl = run_sql(
         con,
@@ -520,8 +521,7 @@ def queue_dynamics(
             select approach from q group by approach
             order by max(uncleared_streak) desc, max(max_halting_veh) desc, approach limit 1
         )
-        select q.run_id, q.approach, q.cycle_start_s, q.max_halting_veh, q.min_halting_veh,
-               r.kind, r.share
+        select q.*, r.kind, r.share
         from q join runs r using (run_id)
         where q.approach = coalesce({
             "'" + approach.replace("'", "''") + "'" if approach else "null"
@@ -537,8 +537,9 @@ def queue_dynamics(
 
 
 def draw_queue_dynamics(tbl: pa.Table, out_dir: Path | str) -> Path:
-    """Draw queue_lengths rows (run_id, approach, cycle_start_s, max/min_halting_veh, kind,
-    share): the most and fewest halting vehicles of each cycle, one line per run."""
+    """Draw queue_lengths rows (run_id, approach, cycle_start_s, max_halting_veh,
+    residual_veh, kind, share): per cycle the most halting vehicles and those still halting
+    when the green ends (not served), one line per run."""
     fig = _new_figure()
     ax_max, ax_min = fig.subplots(2, 1, sharex=True)
     rows = tbl.to_pylist()
@@ -556,7 +557,7 @@ def draw_queue_dynamics(tbl: pa.Table, out_dir: Path | str) -> Path:
         )
         ax_min.step(
             t_s,
-            [r["min_halting_veh"] for r in sel],
+            [r["residual_veh"] for r in sel],
             where="post",
             lw=0.9,
             color=lines[0].get_color(),
@@ -564,7 +565,7 @@ def draw_queue_dynamics(tbl: pa.Table, out_dir: Path | str) -> Path:
         seen.add(label)
     approach = rows[0]["approach"] if rows else ""
     ax_max.set_title(f"queue at approach {approach}: most halting vehicles per cycle")
-    ax_min.set_title("fewest halting vehicles per cycle (0 = the queue clears)")
+    ax_min.set_title("halting vehicles when the green ends (> 0: the queue is not served)")
     for ax in (ax_max, ax_min):
         ax.set_ylabel("halting vehicles")
         ax.grid(alpha=0.3)

@@ -134,7 +134,7 @@ def test_queue_and_travel_time_drawings(tmp_path: Path) -> None:
             "approach": ["e1"] * (2 * n),
             "cycle_start_s": np.r_[t, t],
             "max_halting_veh": np.r_[np.minimum(t / 60, 36), np.minimum(t / 120, 36)],
-            "min_halting_veh": np.r_[np.minimum(t / 200, 10), np.zeros(n)],
+            "residual_veh": np.r_[np.minimum(t / 200, 10), np.zeros(n)],
             "kind": ["acc"] * (2 * n),
             "share": [0.0] * n + [0.5] * n,
         }

@@ -239,7 +239,7 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
                 vtype=None,
                 v=None,
                 gap=None,
-                detail="phase=0;state=GGrr;in=e1",
+                detail="phase=0;state=GGrr;in=e1;links=e1,e1,c2,c3",
             )
         )
         for t in range(0, 60, 10):
