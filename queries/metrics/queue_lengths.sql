@@ -1,41 +1,85 @@
--- queue_lengths: halting vehicles per signalized approach per signal cycle, and whether each cycle clears the queue (the bottleneck test of the paper's section 6)
--- inputs: steps (edge, v; needs record_every_s > 0), events (kind = 'signal': source = signal id, detail 'phase=0;state=...;in=edge1,edge2')
--- grain: one row per run x signal x approach edge x signal cycle (a cycle starts when the signal enters phase 0)
+-- queue_lengths: halting vehicles per signalized approach per signal cycle, and whether each cycle's green serves the queue (the bottleneck test of the paper's section 6)
+-- inputs: steps (edge, v, t; needs record_every_s > 0), events (kind = 'signal': source = signal id, detail 'phase=0;state=GGrr;in=...;links=m1,m1,c2,c3')
+-- grain: one row per run x signal x approach edge x cycle of that approach (green start to the next green start)
 -- units: vehicles; seconds
--- outputs: run_id, tls, approach, cycle, cycle_start_s (s), cycle_end_s (s), max_halting_veh (veh), mean_halting_veh (veh), min_halting_veh (veh), clears (bool), uncleared_streak (cycles), n_samples
+-- outputs: run_id, tls, approach, cycle, cycle_start_s (s), green_end_s (s), cycle_end_s (s), max_halting_veh (veh), mean_halting_veh (veh), min_halting_veh (veh), residual_veh (veh), clears (bool), uncleared_streak (cycles), n_samples
 -- Halting = speed below getvariable('halting_speed_m_s') (default 0.1 m/s, SUMO's own halting
--- threshold), counted over all lanes of the approach edge at every recorded step (so a queue longer
--- than the edge shows as the edge's storage, as in the paper's figure). Derived from the steps log
--- rather than from detector events: every recorded step is a sample, and an empty edge counts 0.
--- A cycle clears when some sample in it has 0 halting vehicles; uncleared_streak counts the cycles
--- in a row, up to this one, that did not clear: an approach whose streak keeps growing is a
--- bottleneck. Runs without a steps log give no rows (never zeros).
+-- threshold), counted over all lanes of the approach edge at every recorded step (a queue longer
+-- than the edge shows as the edge's storage, as in the paper's figure). Derived from the steps log,
+-- not from detectors: every recorded step is a sample and an empty edge counts 0.
+-- An approach is green while any state character of its links (the 'links' list gives the
+-- approach edge of each character) is G or g. residual_veh = halting vehicles at the last sample
+-- at or before the end of the green: vehicles still standing when their green ends were not
+-- served. A cycle clears when residual_veh <= getvariable('residual_queue_veh') (default 0).
+-- (The minimum over the cycle is no test: a discharging queue moves as a whole, so it reaches 0
+-- halting even when the green cannot serve it.) uncleared_streak counts the cycles in a row, up
+-- to this one, that did not clear: an approach whose streak keeps growing is a bottleneck.
+-- Runs without a steps log give no rows (never zeros).
 with signal_events as (
     select
         run_id,
         source as tls,
         t,
-        try_cast(regexp_extract(detail, 'phase=([0-9]+)', 1) as integer) as phase,
-        regexp_extract(detail, 'in=([^;]*)', 1) as in_edges
+        regexp_extract(detail, 'state=([^;]*)', 1) as state,
+        string_split(regexp_extract(detail, 'links=([^;]*)', 1), ',') as links
     from events
-    where kind = 'signal'
+    where kind = 'signal' and detail like '%links=%'
 ),
 
-approaches as (
-    select distinct run_id, tls, unnest(string_split(in_edges, ',')) as approach
-    from signal_events
-    where in_edges <> ''
-),
-
-cycle_starts as (
+link_states as (
     select
         run_id,
         tls,
-        t as cycle_start_s,
-        lead(t) over (partition by run_id, tls order by t) as next_start_s,
-        row_number() over (partition by run_id, tls order by t) as cycle
+        t,
+        state,
+        unnest(links) as approach,
+        generate_subscripts(links, 1) as idx
     from signal_events
-    where phase = 0
+),
+
+approach_states as (
+    select run_id, tls, approach, t, bool_or(substring(state, idx, 1) in ('G', 'g')) as green
+    from link_states
+    where approach <> ''
+    group by all
+),
+
+changes as (
+    select
+        *,
+        lag(green) over (partition by run_id, tls, approach order by t) as prev_green
+    from approach_states
+),
+
+switches as (
+    select run_id, tls, approach, t, green
+    from changes
+    where prev_green is null or green <> prev_green
+),
+
+cycles as (
+    select
+        run_id,
+        tls,
+        approach,
+        t as cycle_start_s,
+        lead(t) over w as green_end_s,
+        lead(t, 2) over w as next_start_s,
+        green
+    from switches
+    window w as (partition by run_id, tls, approach order by t)
+    qualify green
+),
+
+numbered as (
+    select
+        *,
+        row_number() over (partition by run_id, tls, approach order by cycle_start_s) as cycle
+    from cycles
+),
+
+approaches as (
+    select distinct run_id, tls, approach from numbered
 ),
 
 sample_times as (
@@ -61,10 +105,16 @@ samples as (
 ),
 
 in_cycle as (
-    select s.*, c.cycle, c.cycle_start_s, coalesce(c.next_start_s, l.last_t) as cycle_end_s
+    select
+        s.*,
+        c.cycle,
+        c.cycle_start_s,
+        coalesce(c.next_start_s, l.last_t) as cycle_end_s,
+        coalesce(c.green_end_s, l.last_t) as green_end_s
     from samples as s
-    asof inner join cycle_starts as c
-        on c.run_id = s.run_id and c.tls = s.tls and s.t >= c.cycle_start_s
+    asof inner join numbered as c
+        on c.run_id = s.run_id and c.tls = s.tls and c.approach = s.approach
+        and s.t >= c.cycle_start_s
     inner join last_sample as l on l.run_id = s.run_id
 ),
 
@@ -75,11 +125,12 @@ per_cycle as (
         approach,
         cycle,
         cycle_start_s,
+        green_end_s,
         cycle_end_s,
         max(halting_veh) as max_halting_veh,
         round(avg(halting_veh), 2) as mean_halting_veh,
         min(halting_veh) as min_halting_veh,
-        min(halting_veh) = 0 as clears,
+        arg_max(halting_veh, t) filter (where t <= green_end_s) as residual_veh,
         count(*) as n_samples
     from in_cycle
     group by all
@@ -88,11 +139,18 @@ per_cycle as (
 grouped as (
     select
         *,
+        coalesce(residual_veh, 0) <= coalesce(getvariable('residual_queue_veh'), 0) as clears
+    from per_cycle
+),
+
+streaks as (
+    select
+        *,
         sum(case when clears then 1 else 0 end) over (
             partition by run_id, tls, approach order by cycle
             rows between unbounded preceding and current row
         ) as clear_group
-    from per_cycle
+    from grouped
 ),
 
 final as (
@@ -102,10 +160,12 @@ final as (
         approach,
         cycle,
         cycle_start_s,
+        green_end_s,
         cycle_end_s,
         max_halting_veh,
         mean_halting_veh,
         min_halting_veh,
+        residual_veh,
         clears,
         case
             when clears then 0
@@ -115,7 +175,7 @@ final as (
                 ) - case when clear_group > 0 then 1 else 0 end
         end as uncleared_streak,
         n_samples
-    from grouped
+    from streaks
 )
 
 select * from final

@@ -27,7 +27,9 @@ Choices recorded:
   ``route=A;class=acc``), ``detector`` (an instant induction loop 0.5 m before the stop
   line of every lane entering a signal; t is SUMO's entry time, source the detector id,
   detail ``tls=J2;edge=m1;lane=m1_0``), ``signal`` (each phase change, source = tls,
-  detail ``phase=0;state=GGrr;in=m1,cJ2n_in``; the phase in force at t=0 is logged at 0),
+  detail ``phase=0;state=GGrr;in=cJ2n_in,cJ2s_in,m1;links=m1,m1,cJ2n_in,cJ2s_in``: ``in``
+  lists the approach edges, ``links`` the approach edge of each character of the state;
+  the phase in force at t=0 is logged at 0),
   ``teleport`` (start of a teleport), ``collision`` (source = lane, veh = collider, detail
   ``victim=...;type=...``) and the platoon events of :mod:`simulators.sumo.manager`.
 """
@@ -308,7 +310,10 @@ def _run_one(
                     )
                 tls_next: dict[str, float] = {}
                 tls_state: dict[str, tuple[int, str]] = {}
-                tls_in = {sig.tls_id: ",".join(sig.in_edges) for sig in scenario.signals}
+                tls_in = {
+                    sig.tls_id: f"in={','.join(sig.in_edges)};links={','.join(sig.link_edges)}"
+                    for sig in scenario.signals
+                }
                 for tls in sorted(tls_in):
                     _signal_event(L, log, 0.0, tls, tls_in[tls], tls_state)
                     tls_next[tls] = L.trafficlight.getNextSwitch(tls)
@@ -453,7 +458,7 @@ def _signal_event(
     if last.get(tls) == (phase, state):
         return
     last[tls] = (phase, state)
-    log.add(t, "signal", tls, None, None, None, None, f"phase={phase};state={state};in={in_edges}")
+    log.add(t, "signal", tls, None, None, None, None, f"phase={phase};state={state};{in_edges}")
 
 
 def _states(

@@ -57,10 +57,12 @@ MOCO_EXTRA_LINKS = ("-50846720#6.20", "50846755#0.671", "50846755#2.0", "5084675
 
 @dataclass(frozen=True)
 class SignalInfo:
-    """One signalized junction: its id and incoming (approach) lanes with their lengths."""
+    """One signalized junction: its id, incoming (approach) lanes with their lengths, and the
+    incoming edge of each link index (the positions of the signal's state string)."""
 
     tls_id: str
     in_lanes: tuple[tuple[str, float], ...]
+    link_edges: tuple[str, ...] = ()
 
     @property
     def in_edges(self) -> tuple[str, ...]:
@@ -107,9 +109,13 @@ def _read_net(net_file: Path) -> tuple[frozenset[str], tuple[SignalInfo, ...]]:
     signals = []
     for tls in sorted(net.getTrafficLights(), key=lambda x: x.getID()):
         lanes = {}
-        for in_lane, _out, _idx in tls.getConnections():
+        by_index: dict[int, str] = {}
+        for in_lane, _out, idx in tls.getConnections():
             lanes[in_lane.getID()] = in_lane.getLength()
-        signals.append(SignalInfo(tls.getID(), tuple(sorted(lanes.items()))))
+            by_index[idx] = in_lane.getEdge().getID()
+        n_links = max(by_index, default=-1) + 1
+        link_edges = tuple(by_index.get(i, "") for i in range(n_links))
+        signals.append(SignalInfo(tls.getID(), tuple(sorted(lanes.items())), link_edges))
     return edges, tuple(signals)
 
 

@@ -165,37 +165,68 @@ def steps_table(rows: list[dict]) -> pa.Table:
 
 
 def test_queue_lengths_cycles_and_streaks() -> None:
+    # link 0 belongs to m1, link 1 to c2; m1 green 0-5, 10-15, 20-25; c2 green in between
     sig = [
         {
             "run_id": "q",
             "t": t,
             "kind": "signal",
             "source": "J2",
-            "detail": f"phase={p};state=x;in=m1,c2",
+            "detail": f"phase={p};state={state};in=c2,m1;links=m1,c2",
         }
-        for t, p in ((0.0, 0), (5.0, 1), (10.0, 0), (15.0, 1), (20.0, 0), (25.0, 1))
+        for t, p, state in (
+            (0.0, 0, "Gr"),
+            (5.0, 1, "rG"),
+            (10.0, 0, "Gr"),
+            (15.0, 1, "rG"),
+            (20.0, 0, "Gr"),
+            (25.0, 1, "rG"),
+        )
     ]
+    halting = {
+        0: 2,
+        1: 1,
+        2: 1,
+        3: 1,
+        4: 1,
+        10: 3,
+        11: 1,
+        12: 1,
+        13: 1,
+        14: 1,
+        15: 1,
+        20: 5,
+        21: 1,
+        22: 1,
+        23: 1,
+        24: 1,
+        25: 2,
+        26: 4,
+        27: 4,
+        28: 4,
+        29: 4,
+    }
     steps = []
-    # halting counts on m1 per second: cycle 1 (0-10) clears, cycles 2 and 3 do not
-    halting = {0: 2, 3: 0, 10: 3, 12: 1, 20: 5, 29: 4}
     for t in range(30):
-        n = halting.get(t, 1 if t >= 10 else 0)
+        n = halting.get(t, 0)
         steps += [{"t": float(t), "veh_id": f"h{t}_{i}", "edge": "m1", "v": 0.0} for i in range(n)]
         steps.append({"t": float(t), "veh_id": f"mov{t}", "edge": "m1", "v": 5.0})
     con = con_with(events=events_table(sig), steps=steps_table(steps))
     rows = con.execute(
-        f"select approach, cycle, cycle_start_s, cycle_end_s, max_halting_veh, min_halting_veh, "
-        f"clears, uncleared_streak, n_samples from ({sql('queue_lengths')})"
+        f"select approach, cycle, cycle_start_s, green_end_s, cycle_end_s, max_halting_veh, "
+        f"min_halting_veh, residual_veh, clears, uncleared_streak, n_samples "
+        f"from ({sql('queue_lengths')})"
     ).fetchall()
     m1 = [r for r in rows if r[0] == "m1"]
     assert m1 == [
-        ("m1", 1, 0.0, 10.0, 2, 0, True, 0, 10),
-        ("m1", 2, 10.0, 20.0, 3, 1, False, 1, 10),
-        ("m1", 3, 20.0, 29.0, 5, 1, False, 2, 10),
+        ("m1", 1, 0.0, 5.0, 10.0, 2, 0, 0, True, 0, 10),
+        # the halting count touches 0 (t = 16..19) but 1 vehicle still stands at green end
+        ("m1", 2, 10.0, 15.0, 20.0, 3, 0, 1, False, 1, 10),
+        ("m1", 3, 20.0, 25.0, 29.0, 5, 1, 2, False, 2, 10),
     ]
     # the cross street saw no vehicle: zero halting, every cycle clears
     c2 = [r for r in rows if r[0] == "c2"]
-    assert [(r[4], r[6]) for r in c2] == [(0, True)] * 3
+    assert [(r[2], r[5], r[8]) for r in c2] == [(5.0, 0, True), (15.0, 0, True), (25.0, 0, True)]
 
 
 def test_platoons_sizes_and_lifetimes() -> None:
@@ -242,9 +273,10 @@ def test_platoons_sizes_and_lifetimes() -> None:
 def test_queries_on_a_real_run(cacc_run, connect) -> None:
     con = connect(cacc_run)
     q = con.execute(
-        f"select max(max_halting_veh) from ({sql('queue_lengths')}) where approach = 'm1'"
+        f"select max(max_halting_veh), count(*) from ({sql('queue_lengths')}) where approach = 'm1'"
     ).fetchone()
     assert 5 <= q[0] <= 40
+    assert q[1] >= 5  # one row per J2 cycle
     tt = con.execute(f"select * from ({sql('travel_times')})").fetchall()
     assert [r[3] for r in tt] == ["ordinary", "equipped", "all"]
     # travel times on the ~2 km routes: more than free flow (~150 s), less than 20 minutes

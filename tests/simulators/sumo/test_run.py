@@ -180,7 +180,7 @@ def test_signals_and_detectors(cacc_run: Result, connect) -> None:
     first = con.execute(
         "select detail from events where kind = 'signal' and source = 'J2' order by t limit 1"
     ).fetchone()[0]
-    assert first == "phase=0;state=GGrr;in=cJ2n_in,cJ2s_in,m1"
+    assert first == "phase=0;state=GGrr;in=cJ2n_in,cJ2s_in,m1;links=m1,m1,cJ2n_in,cJ2s_in"
     lanes = {
         r[0]
         for r in con.execute(
