@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import pyarrow as pa
 
@@ -212,3 +213,31 @@ def test_no_recording_gives_no_steps(cache_dir, short) -> None:
     r = simulate(short(cache_dir, duration_s=60.0, record_every_s=0.0))
     assert r.steps.num_rows == 0
     assert r.events.filter(pa.compute.equal(r.events["kind"], "arrive")).num_rows > 0
+
+
+def test_simulate_prints_nothing_and_leaves_no_files(tmp_path: Path) -> None:
+    """A fresh process (libsumo prints a banner at import, netconvert and SUMO log): silent."""
+    import os
+    import subprocess
+    import sys
+
+    cache, tmp = tmp_path / "cache", tmp_path / "tmp"
+    tmp.mkdir()
+    code = (
+        "from simulators.sumo import SumoConfig, simulate\n"
+        f"simulate(SumoConfig(duration_s=30.0, max_time_s=300.0, cache_dir={str(cache)!r},"
+        " share=0.5, kind='cacc'))\n"
+    )
+    env = {**os.environ, "TMPDIR": str(tmp)}
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+        env=env,
+    )
+    assert (proc.stdout, proc.stderr) == ("", "")
+    # only the network cache is written; the temporary directories are gone
+    assert [p.name.split("-")[0] for p in cache.iterdir()] == ["arterial"]
+    assert list(tmp.iterdir()) == []
