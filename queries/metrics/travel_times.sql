@@ -1,8 +1,8 @@
 -- travel_times: mean travel time per route (A, B) x vehicle class x ACC/CACC x equipped share, laid out as the paper's Table 6
 -- inputs: runs (simulator = 'sumo'), events (kind = 'depart', 'arrive'; depart detail 'route=A;class=acc;scheduled_s=12.30')
 -- grain: one row per scenario x car-following model x equipped share x vehicle class (ordinary, equipped, all)
--- units: seconds; share in percent; counts in vehicles / runs
--- outputs: scenario, model, share_pct (%), class, a_acc_s (s), a_cacc_s (s), b_acc_s (s), b_cacc_s (s), a_acc_delay_s (s), a_cacc_delay_s (s), b_acc_delay_s (s), b_cacc_delay_s (s), n_runs_acc, n_runs_cacc, n_vehicles_a, n_vehicles_b
+-- units: seconds; share in percent; runs; vehicles per run (arrived, of the class)
+-- outputs: scenario, model, share_pct (%), class, a_acc_s (s), a_cacc_s (s), b_acc_s (s), b_cacc_s (s), a_acc_delay_s (s), a_cacc_delay_s (s), b_acc_delay_s (s), b_cacc_delay_s (s), n_runs_acc, n_runs_cacc, vehicles_per_run_a (veh), vehicles_per_run_b (veh)
 -- Travel time is arrive t minus depart t (insertion into the network), as SUMO's tripinfo duration;
 -- the wait to enter the network (insertion t minus the scheduled depart) is shown separately in the
 -- *_delay_s columns. Per run the mean over the route's arrived vehicles of the class, then the mean
@@ -104,8 +104,8 @@ final as (
         round(avg(delay_s) filter (where route = 'B' and kind_col = 'cacc'), 1) as b_cacc_delay_s,
         count(distinct run_id) filter (where kind_col = 'acc') as n_runs_acc,
         count(distinct run_id) filter (where kind_col = 'cacc') as n_runs_cacc,
-        cast(sum(n_vehicles) filter (where route = 'A') as bigint) as n_vehicles_a,
-        cast(sum(n_vehicles) filter (where route = 'B') as bigint) as n_vehicles_b
+        round(avg(n_vehicles) filter (where route = 'A'), 1) as vehicles_per_run_a,
+        round(avg(n_vehicles) filter (where route = 'B'), 1) as vehicles_per_run_b
     from per_run
     group by scenario, model, share_pct, class
 )

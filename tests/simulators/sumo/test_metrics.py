@@ -119,6 +119,7 @@ def test_travel_times_table6_layout(travel_con: duckdb.DuckDBPyConnection) -> No
         200.0,
     )
     assert (zero["a_acc_delay_s"], zero["b_acc_delay_s"]) == (10.0, 0.0)
+    assert (zero["vehicles_per_run_a"], zero["n_runs_acc"], zero["n_runs_cacc"]) == (1.0, 1, 1)
     half = got[(50, "ordinary")]
     assert (half["a_acc_s"], half["a_cacc_s"], half["a_acc_delay_s"]) == (90.0, 90.0, 4.0)
     assert half["b_cacc_s"] is None
