@@ -7,7 +7,7 @@
 --   model, experiment, vtype ('all' for measured cells), edge, x_start_m (m), x_end_m (m),
 --   t_start_s (s), t_end_s (s), n_vehicles, total_distance_m (m), total_time_s (s),
 --   flow_veh_per_h (veh/h), density_veh_per_km (veh/km), speed_m_per_s (m/s)
--- conventions (docs/analytics.md):
+-- notes: conventions in docs/analytics.md.
 --   Edie's generalized definitions over a cell of length L and duration T:
 --   q = total distance travelled / (L T), k = total time spent / (L T), v = q / k.
 --   A steps row stands for its vehicle's interval up to the vehicle's next row (distance =
@@ -21,7 +21,7 @@
 --   (the CACC blend adds nothing at equilibrium: a_CAH = 0 = a_IIDM), so every model has
 --   the same curve q(k) = min(v_max k, (1 - k (g_min + l)) / tau), for k from 0 to the jam
 --   density 1 / (g_min + l), plus the capacity point k_c = 1 / (g_min + l + v_max tau).
---   Parameters: the paper's Tables 1 and 4 (ordinary tau 2.05 s, g_min 4 m; acc 1.1 s, 3 m;
+--   Parameters: the paper's Tables 1 and 5 (ordinary tau 2.05 s, g_min 4 m; acc 1.1 s, 3 m;
 --   cacc 0.8 s, 3 m; l = 5 m, v_max = 20 m/s).
 -- tunables: fd_window_s (10), fd_window_m (50), eq_points (100), eq_v_max_m_per_s (20),
 --   eq_length_m (5)
