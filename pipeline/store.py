@@ -176,16 +176,29 @@ def write_batch(
     return BatchInfo(batch_id, final, tuple(run_ids), rows, simulate_s, cached=False)
 
 
+# columns whose min/max statistics help DuckDB skip row groups; the rest cost time only
+_STATISTICS = ["run_id", "t", "veh_id", "kind", "source", "link"]
+# floats with few distinct values (times; link starts in the macro links table) go to
+# dictionaries, the other floats to byte-stream-split
+
+
 def write_parquet(table: pa.Table, path: Path) -> None:
-    """Parquet tuned for event logs: zstd, dictionary strings, byte-stream-split floats."""
-    floats = [f.name for f in table.schema if f.type in _FLOAT_TYPES]
+    """Parquet tuned for event logs: zstd, dictionary strings and times, byte-stream-split
+    floats (steps at about 5 bytes per row with the micro model's quantized values)."""
+    names = table.column_names
+    split = [
+        f.name
+        for f in table.schema
+        if f.type in _FLOAT_TYPES and not (f.name == "t" or (f.name == "x" and "link" in names))
+    ]
     pq.write_table(
         table,
         path,
         compression="zstd",
-        compression_level=3,
-        use_byte_stream_split=floats or False,
-        use_dictionary=[f.name for f in table.schema if f.name not in floats],
+        compression_level=1,
+        use_byte_stream_split=split or False,
+        use_dictionary=[n for n in names if n not in split],
+        write_statistics=[n for n in _STATISTICS if n in names] or False,
         row_group_size=1 << 20,
     )
 

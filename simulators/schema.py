@@ -42,10 +42,14 @@ _DICT_STR = pa.dictionary(pa.int8(), pa.string())
 
 
 def steps_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
-    """One row per vehicle per recorded step."""
+    """One row per vehicle per recorded step.
+
+    ``run_id`` is dictionary-encoded here (it repeats for every row of a run: building it as
+    plain strings costs more than simulating); Parquet and the catalog see a string.
+    """
     return pa.schema(
         [
-            pa.field("run_id", pa.string(), nullable=False),
+            pa.field("run_id", pa.dictionary(pa.int32(), pa.string()), nullable=False),
             pa.field("t", pa.float64(), nullable=False),
             pa.field("veh_id", veh_id_type, nullable=False),
             pa.field("vtype", _DICT_STR, nullable=False),

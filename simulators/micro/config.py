@@ -22,6 +22,7 @@ field here, recorded in each run's ``config_json``:
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Literal
 
@@ -112,6 +113,18 @@ class MicroConfig(FrozenConfig):
     record_every: int = Field(
         1, ge=0, description="steps between recorded step rows; 0 = no steps log"
     )
+    record_quantum: float | None = Field(
+        2.0**-20,
+        description="recorded x, v, a, gap rounded to multiples of this power of two "
+        "(SI units); null keeps every bit. Events are never rounded.",
+    )
+
+    @field_validator("record_quantum")
+    @classmethod
+    def _power_of_two(cls, value: float | None) -> float | None:
+        if value is not None and (value <= 0 or math.frexp(value)[0] != 0.5):
+            raise ValueError("record_quantum must be a power of two (e.g. 2**-20) or null")
+        return value
 
     @field_validator("pattern")
     @classmethod

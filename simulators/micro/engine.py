@@ -44,7 +44,7 @@ class Crossings:
 
 @dataclass
 class Trace:
-    """Recorded states, shape (B, n_records, N) each (run-major); empty when not recorded."""
+    """Recorded states, shape (B, N, n_records) each: run, vehicle, time; empty if not recorded."""
 
     t: np.ndarray
     x: np.ndarray
@@ -134,7 +134,7 @@ def run_batch_numpy(config: MicroConfig, patterns: list[str]) -> tuple[Crossings
     n_steps = config.n_steps
     every = config.record_every
     n_rec = (n_steps // every + 1) if every > 0 else 0
-    shape = (n_batch, n_rec, n_veh) if n_rec else (0, 0, 0)
+    shape = (n_batch, n_veh, n_rec) if n_rec else (0, 0, 0)
     trace = Trace(
         t=np.arange(n_rec) * every * dt if n_rec else np.zeros(0),
         x=np.empty(shape),
@@ -171,9 +171,9 @@ def run_batch_numpy(config: MicroConfig, patterns: list[str]) -> tuple[Crossings
 
         if every > 0 and k % every == 0:
             r = k // every
-            trace.x[:, r], trace.v[:, r], trace.a[:, r] = x, v, a_applied
-            trace.mode[:, r] = mode
-            trace.gap[:, r] = np.where(np.isinf(gap), np.nan, gap)
+            trace.x[:, :, r], trace.v[:, :, r], trace.a[:, :, r] = x, v, a_applied
+            trace.mode[:, :, r] = mode
+            trace.gap[:, :, r] = np.where(np.isinf(gap), np.nan, gap)
         if k == n_steps:
             break
 

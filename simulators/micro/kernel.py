@@ -93,7 +93,7 @@ def run_kernel(
     detectors,  # (D,)
     n_steps,
     every,
-    rec_x,  # (B, R, N) or (0, 0, 0)
+    rec_x,  # (B, N, R) or (0, 0, 0)
     rec_v,
     rec_a,
     rec_gap,
@@ -167,11 +167,11 @@ def run_kernel(
                 v_new = max(vi + a * dt, 0.0)
                 a_app = max(a, -vi / dt)
                 if recording:
-                    rec_x[r, rec, i] = xi
-                    rec_v[r, rec, i] = vi
-                    rec_a[r, rec, i] = a_app
-                    rec_gap[r, rec, i] = gap if not math.isinf(gap) else np.nan
-                    rec_mode[r, rec, i] = mode
+                    rec_x[r, i, rec] = xi
+                    rec_v[r, i, rec] = vi
+                    rec_a[r, i, rec] = a_app
+                    rec_gap[r, i, rec] = gap if not math.isinf(gap) else np.nan
+                    rec_mode[r, i, rec] = mode
                 if k == n_steps:
                     xl_old, vl_old, al_old = xi, vi, a_prev[i]
                     continue
@@ -215,7 +215,7 @@ def run_batch_compiled(config, patterns):
     detectors = np.asarray(config.detectors_m, dtype=float)
     every = config.record_every
     n_rec = (config.n_steps // every + 1) if every > 0 else 0
-    shape = (n_batch, n_rec, n_veh) if n_rec else (0, 0, 0)
+    shape = (n_batch, n_veh, n_rec) if n_rec else (0, 0, 0)
     rec = [np.empty(shape) for _ in range(4)]
     rec_mode = np.empty(shape, dtype=np.int8)
     capacity = n_batch * n_veh * len(detectors)

@@ -1,7 +1,10 @@
 """``simulate(config) -> SimulationResult``: the micro model as Arrow tables.
 
 Pure: no files, no printing, no metrics. Same config (seed included), same tables.
-Rows are ordered run, then time, then vehicle (steps) and run, then time (events).
+Rows are ordered run, then vehicle, then time (steps) and run, then time (events).
+Recorded step values (x, v, a, gap) are rounded to ``config.record_quantum`` (2^-20, about
+1e-6 in SI units, by default): far below the model's resolution, and it shrinks the
+steps log on disk about fourfold. Detector events are never rounded.
 The head's leader in the red-light experiment is the blocking vehicle, not a vehicle of
 the run: its ``leader_id`` is null while its ``gap`` is the distance to it.
 """
@@ -84,39 +87,46 @@ def _dict(indices: np.ndarray, values: list[str] | tuple[str, ...]) -> pa.Dictio
     return pa.DictionaryArray.from_arrays(pa.array(indices, pa.int8()), pa.array(values))
 
 
+def quantize(values: np.ndarray, quantum: float | None) -> np.ndarray:
+    """Round to the nearest multiple of ``quantum`` (a power of two), NaN kept.
+
+    Adding and removing 1.5 * 2^52 * quantum rounds exactly in float64 for |value| below
+    2^51 * quantum (2.1e9 m for 2^-20): the low mantissa bits become zeros, which is what
+    lets Parquet compress trajectories to a few bytes per value.
+    """
+    if quantum is None:
+        return values
+    magic = 1.5 * 2.0**52 * quantum
+    return (values + magic) - magic
+
+
 def _steps_table(
     config: MicroConfig, run_ids: list[str], queue_patterns: list[str], trace: Trace
 ) -> pa.Table:
-    n_batch, n_rec, n_veh = trace.x.shape
+    n_batch, n_veh, n_rec = trace.x.shape
     if n_rec == 0:
         return STEPS_SCHEMA.empty_table()
     n = n_rec * n_batch * n_veh
+    q = config.record_quantum
 
-    def flat(arr: np.ndarray) -> np.ndarray:
-        # (B, rec, N): rows ordered by run, then time, then vehicle
-        return arr.reshape(-1)
-
-    run_index = np.repeat(np.arange(n_batch, dtype=np.int32), n_rec * n_veh)
-    t = np.tile(np.repeat(trace.t, n_veh), n_batch)
-    veh_id = np.tile(np.arange(n_veh, dtype=np.int32), n_batch * n_rec)
-    vtype = np.tile(_vtype_codes(queue_patterns), (1, n_rec))
+    # (B, N, rec): rows ordered by run, then vehicle, then time
+    run_index = np.repeat(np.arange(n_batch, dtype=np.int32), n_veh * n_rec)
+    veh_id = np.tile(np.repeat(np.arange(n_veh, dtype=np.int32), n_rec), n_batch)
     leader = veh_id - 1
-    gap = flat(trace.gap)
+    gap = quantize(trace.gap.reshape(-1), q)
     columns = {
-        "run_id": pa.DictionaryArray.from_arrays(
-            pa.array(run_index, pa.int32()), pa.array(run_ids)
-        ).cast(pa.string()),
-        "t": pa.array(t),
+        "run_id": pa.DictionaryArray.from_arrays(pa.array(run_index), pa.array(run_ids)),
+        "t": pa.array(np.tile(trace.t, n_batch * n_veh)),
         "veh_id": pa.array(veh_id),
-        "vtype": _dict(vtype.reshape(-1), VTYPES),
+        "vtype": _dict(np.repeat(_vtype_codes(queue_patterns).reshape(-1), n_rec), VTYPES),
         "edge": _dict(np.zeros(n, np.int8), ["main"]),
         "lane": _dict(np.zeros(n, np.int8), ["main"]),
-        "x": pa.array(flat(trace.x)),
-        "v": pa.array(flat(trace.v)),
-        "a": pa.array(flat(trace.a)),
+        "x": pa.array(quantize(trace.x.reshape(-1), q)),
+        "v": pa.array(quantize(trace.v.reshape(-1), q)),
+        "a": pa.array(quantize(trace.a.reshape(-1), q)),
         "gap": pa.array(gap, mask=np.isnan(gap)),
         "leader_id": pa.array(leader, mask=leader < 0),
-        "cf_mode": _dict(flat(trace.mode), models.MODE_NAMES),
+        "cf_mode": _dict(trace.mode.reshape(-1), models.MODE_NAMES),
         "platoon_id": pa.nulls(n, pa.int32()),
         "platoon_role": pa.nulls(n, STEPS_SCHEMA.field("platoon_role").type),
     }

@@ -11,7 +11,8 @@ MODELS = ["gipps", "iidm", "helly"]
 
 
 def steps(**kw) -> pl.DataFrame:
-    return pl.from_arrow(simulate(MicroConfig(**kw)).steps)
+    # exact recording: these tests compare values to closed forms
+    return pl.from_arrow(simulate(MicroConfig(record_quantum=None, **kw)).steps)
 
 
 def crossings(source: str = "x0", **kw) -> pl.DataFrame:

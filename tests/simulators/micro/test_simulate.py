@@ -2,6 +2,7 @@
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pytest
 
 from simulators.micro import MicroConfig, simulate
@@ -44,14 +45,14 @@ def test_batch_equals_separate_single_runs():
             )
         )
         run_id = batch.runs.column("run_id")[r].as_py()
-        mask = pa.compute.equal(batch.steps.column("run_id"), run_id)
+        mask = pc.equal(batch.steps.column("run_id"), run_id)
         mine = batch.steps.filter(mask)
         for col in ("x", "v", "a", "gap"):
             np.testing.assert_array_equal(
                 mine.column(col).to_numpy(zero_copy_only=False),
                 single.steps.column(col).to_numpy(zero_copy_only=False),
             )
-        ev_mask = pa.compute.equal(batch.events.column("run_id"), run_id)
+        ev_mask = pc.equal(batch.events.column("run_id"), run_id)
         assert batch.events.filter(ev_mask).column("t").equals(single.events.column("t"))
 
 
@@ -96,3 +97,17 @@ def test_runs_record_the_mix(placement):
     ).runs.to_pylist()[0]
     assert runs["placement"] == placement and runs["share"] == 0.5 and runs["kind"] == "acc"
     assert len(runs["pattern"]) == 10 and set(runs["pattern"]) <= {"O", "A"}
+
+
+def test_recorded_values_are_quantized_to_the_configured_power_of_two():
+    kw = dict(kind="cacc", share=0.5, n_vehicles=20, duration_s=20, seed=2)
+    exact = simulate(MicroConfig(record_quantum=None, **kw)).steps
+    rounded = simulate(MicroConfig(**kw)).steps
+    for col in ("x", "v", "a", "gap"):
+        a = exact.column(col).to_numpy(zero_copy_only=False)
+        b = rounded.column(col).to_numpy(zero_copy_only=False)
+        np.testing.assert_allclose(a, b, rtol=0, atol=2.0**-21)
+        finite = b[~np.isnan(b)]
+        np.testing.assert_array_equal(finite * 2**20, np.round(finite * 2**20))
+    with pytest.raises(ValueError, match="power of two"):
+        MicroConfig(record_quantum=0.001)
