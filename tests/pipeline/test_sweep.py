@@ -61,8 +61,20 @@ def test_sweep_runs_once_and_records_its_id(tmp_path):
 
 def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
     n_points, reps = 8, 40
-    args = ["sweep", "micro", "--set", f"seed={','.join(str(i) for i in range(n_points))}",
-            "--set", "share=0.5", "--replicates", str(reps), "--steps", "all", "--workers", "2"]
+    args = [
+        "sweep",
+        "micro",
+        "--set",
+        f"seed={','.join(str(i) for i in range(n_points))}",
+        "--set",
+        "share=0.5",
+        "--replicates",
+        str(reps),
+        "--steps",
+        "all",
+        "--workers",
+        "2",
+    ]
     cmd = [sys.executable, "-c", "from cli import main; main()", "--data-dir", str(tmp_path)]
     proc = subprocess.Popen(cmd + args, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)  # fmt: skip
@@ -78,7 +90,7 @@ def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
         manifest = read_manifest(batch)
         for table, rows in manifest["rows"].items():
             assert pq.read_metadata(batch / f"{table}.parquet").num_rows == rows
-    resumed = subprocess.run(cmd + [*args, "-f", "json"], capture_output=True, text=True,
+    resumed = subprocess.run([*cmd, *args, "-f", "json"], capture_output=True, text=True,
                              timeout=300)  # fmt: skip
     assert resumed.returncode == 0, resumed.stderr
     summary = json.loads(resumed.stdout)[0]

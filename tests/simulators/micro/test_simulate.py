@@ -1,7 +1,6 @@
 """The simulator's contract: schemas, determinism, batch = separate runs, Table 3."""
 
 import numpy as np
-import pyarrow as pa
 import pyarrow.compute as pc
 import pytest
 
