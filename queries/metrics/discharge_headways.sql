@@ -7,14 +7,16 @@
 --   position (1-based), veh_id (text), vtype, leader_vtype (type of the vehicle crossing just
 --   before, 'none' for position 1), t_s (s), time_since_green_s (s), headway_s (s),
 --   v_m_per_s (m/s), gap_m (m)
--- notes: conventions in docs/analytics.md.
+-- notes: see docs/analytics.md.
 --   green onsets: changes to green of the detector's signal. A signal's state is its event's
 --     detail, or the 'state=' field of it (SUMO: 'phase=0;state=GGrr;in=..'): green if it has
 --     a 'G' or 'g' (so 'green'), else yellow if it has a 'y' or 'Y', else red. The detector's
 --     signal, first found first used: (1) its own letters of a SUMO signal, when its detector
---     events' detail names 'tls=<signal>' and 'links=<i,j>' (the signal's link indices of the
---     detector's lane), or (2) 'signal' events whose source is the detector id; else (3) the run's
---     main signal (discharge_signal, 'signal_1' = the micro model's first signal). A run
+--     events' detail names 'tls=<signal>' and either 'links=<i,j>' (the signal's link indices
+--     of its lane) or 'edge=<approach>' matched against the signal events' 'links=' (the
+--     approach edge of each letter), or (2) 'signal' events whose source is the detector
+--     id; else (3) the run's main signal (discharge_signal, 'signal_1' = the micro model's
+--     first signal). A run
 --     without any signal event has one green at count_window_start_s; a detector of a
 --     signalled run with none of (1)-(3) gets no rows.
 --   a cycle runs from its green onset to the first red after it, the next green or the end of
@@ -59,24 +61,59 @@ signal_texts as (
     where kind = 'signal'
 ),
 
+signal_link_edges as (
+    -- SUMO signal events list the approach edge of each letter of the state:
+    -- 'phase=0;state=GGrr;in=..;links=m1,m1,c1,c2' (link index 0-based)
+    select distinct
+        run_id,
+        signal_id,
+        link_index,
+        link_edges[link_index + 1] as in_edge
+    from (
+        select
+            run_id,
+            signal_id,
+            link_edges,
+            unnest(range(len(link_edges))) as link_index
+        from (
+            select distinct
+                run_id,
+                source as signal_id,
+                string_split(regexp_extract(detail, '(^|;)links=([^;]+)', 2), ',') as link_edges
+            from events
+            where kind = 'signal' and detail like '%links=%'
+        )
+    )
+),
+
+detector_details as (
+    select distinct
+        run_id,
+        source as detector,
+        regexp_extract(detail, '(^|;)tls=([^;]+)', 2) as signal_id,
+        regexp_extract(detail, '(^|;)edge=([^;]+)', 2) as edge,
+        regexp_extract(detail, '(^|;)links=([0-9,]*[0-9])', 2) as links
+    from events
+    where kind = 'detector' and detail like '%tls=%'
+),
+
 detector_links as (
-    -- a detector whose detail names its signal and the signal's link indices of its lane
-    -- ('tls=J2;...;links=3,4') follows its own letters of that signal's state
+    -- a detector whose detail names its signal ('tls=J2') follows its own letters of that
+    -- signal's state: those of the link indices in its detail ('links=3,4'), else those
+    -- whose approach edge (the signal's 'links=') is the detector's 'edge='
     select distinct
         run_id,
         detector,
         signal_id,
         cast(unnest(string_split(links, ',')) as integer) as link_index
-    from (
-        select
-            run_id,
-            source as detector,
-            regexp_extract(detail, '(^|;)tls=([^;]+)', 2) as signal_id,
-            regexp_extract(detail, '(^|;)links=([0-9,]*[0-9])', 2) as links
-        from events
-        where kind = 'detector' and detail like '%tls=%' and detail like '%links=%'
-    )
+    from detector_details
     where signal_id <> '' and links <> ''
+    union
+    select d.run_id, d.detector, d.signal_id, e.link_index
+    from detector_details as d
+    inner join signal_link_edges as e
+        on d.run_id = e.run_id and d.signal_id = e.signal_id and d.edge = e.in_edge
+    where d.signal_id <> '' and d.links = '' and d.edge <> ''
 ),
 
 lane_texts as (

@@ -52,24 +52,59 @@ signal_texts as (
     where kind = 'signal'
 ),
 
+signal_link_edges as (
+    -- SUMO signal events list the approach edge of each letter of the state:
+    -- 'phase=0;state=GGrr;in=..;links=m1,m1,c1,c2' (link index 0-based)
+    select distinct
+        run_id,
+        signal_id,
+        link_index,
+        link_edges[link_index + 1] as in_edge
+    from (
+        select
+            run_id,
+            signal_id,
+            link_edges,
+            unnest(range(len(link_edges))) as link_index
+        from (
+            select distinct
+                run_id,
+                source as signal_id,
+                string_split(regexp_extract(detail, '(^|;)links=([^;]+)', 2), ',') as link_edges
+            from events
+            where kind = 'signal' and detail like '%links=%'
+        )
+    )
+),
+
+detector_details as (
+    select distinct
+        run_id,
+        source as detector,
+        regexp_extract(detail, '(^|;)tls=([^;]+)', 2) as signal_id,
+        regexp_extract(detail, '(^|;)edge=([^;]+)', 2) as edge,
+        regexp_extract(detail, '(^|;)links=([0-9,]*[0-9])', 2) as links
+    from events
+    where kind = 'detector' and detail like '%tls=%'
+),
+
 detector_links as (
-    -- a detector whose detail names its signal and the signal's link indices of its lane
-    -- ('tls=J2;...;links=3,4') follows its own letters of that signal's state
+    -- a detector whose detail names its signal ('tls=J2') follows its own letters of that
+    -- signal's state: those of the link indices in its detail ('links=3,4'), else those
+    -- whose approach edge (the signal's 'links=') is the detector's 'edge='
     select distinct
         run_id,
         detector,
         signal_id,
         cast(unnest(string_split(links, ',')) as integer) as link_index
-    from (
-        select
-            run_id,
-            source as detector,
-            regexp_extract(detail, '(^|;)tls=([^;]+)', 2) as signal_id,
-            regexp_extract(detail, '(^|;)links=([0-9,]*[0-9])', 2) as links
-        from events
-        where kind = 'detector' and detail like '%tls=%' and detail like '%links=%'
-    )
+    from detector_details
     where signal_id <> '' and links <> ''
+    union
+    select d.run_id, d.detector, d.signal_id, e.link_index
+    from detector_details as d
+    inner join signal_link_edges as e
+        on d.run_id = e.run_id and d.signal_id = e.signal_id and d.edge = e.in_edge
+    where d.signal_id <> '' and d.links = '' and d.edge <> ''
 ),
 
 lane_texts as (

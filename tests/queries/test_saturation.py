@@ -1,5 +1,7 @@
 """saturation.sql: HCM saturation headway, saturation flow and start-up lost time."""
 
+import itertools
+
 import pytest
 
 from simulators.micro.config import MicroConfig
@@ -115,3 +117,42 @@ def test_real_ordinary_queue_tends_to_the_equilibrium_headway(log, micro_con):
         # the HCM mean over positions 5+ includes the early, faster or slower headways
         assert 2.2 < r["saturation_headway_s"] < 2.6, model
         assert r["saturation_flow_veh_per_h"] == pytest.approx(3600 / r["saturation_headway_s"])
+
+
+@pytest.fixture(scope="module")
+def sumo_con():
+    duckdb = pytest.importorskip("duckdb")
+    try:
+        from simulators.sumo.config import SumoConfig
+        from simulators.sumo.run import simulate
+    except ImportError as exc:  # pragma: no cover - SUMO missing
+        pytest.skip(f"SUMO simulator not importable: {exc}")
+    result = simulate(SumoConfig(duration_s=600.0, max_time_s=900.0, record_every_s=0.0))
+    con = duckdb.connect()
+    for name, table in result.tables().items():
+        con.register(name, table)
+    return con
+
+
+def test_real_sumo_cycles_follow_each_lanes_signal(log, sumo_con):
+    # the arterial's fixed-time plans (90 s cycle): each stop-bar loop follows the letters of
+    # its approach edge in its signal's state (signal events' 'links=')
+    rows = sumo_con.sql(log.sql("discharge_headways")).to_arrow_table().to_pylist()
+    detectors = {r["detector"] for r in rows}
+    assert len(detectors) >= 20
+    for detector in detectors:
+        mine = [r for r in rows if r["detector"] == detector]
+        greens = sorted({r["green_start_s"] for r in mine})
+        assert len(greens) >= 4, detector
+        for a, b in itertools.pairwise(greens):
+            assert (b - a) % 90.0 == pytest.approx(0.0, abs=0.2), detector
+        for r in mine:
+            assert r["green_start_s"] <= r["t_s"] < r["cycle_end_s"]
+            assert r["cycle_end_s"] - r["green_start_s"] < 90.0  # the red ends the cycle
+            assert r["headway_s"] <= 10.0
+    sat = sumo_con.sql(log.sql("saturation")).to_arrow_table().to_pylist()
+    measured = [r["saturation_headway_s"] for r in sat if r["saturation_headway_s"] is not None]
+    assert len(measured) >= 20
+    # SUMO's IDM with the ordinary type (tau 2.05 s, minGap 4 m) at the 13.9 m/s limit:
+    # equilibrium 2.05 + 9 / 13.9 = 2.7 s, longer while the queue is still accelerating
+    assert all(2.7 < h < 5.0 for h in measured)
