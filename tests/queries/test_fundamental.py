@@ -130,3 +130,34 @@ def test_real_queue_discharge_stays_under_capacity(log, micro_con):
     # every cell's speed is within [0, v_max] and its flow below the discharge's peak
     assert all(0 <= r["speed_m_per_s"] <= 20.0 + 1e-9 for r in cells)
     assert max(r["flow_veh_per_h"] for r in cells) < 2600.0
+
+
+def test_real_macro_and_micro_on_one_table(log):
+    import duckdb
+    import pyarrow as pa
+
+    from simulators.macro import MacroConfig
+    from simulators.macro import simulate as macro_simulate
+    from simulators.micro import simulate as micro_simulate
+
+    macro = macro_simulate(MacroConfig(model="iidm", experiment="free_road"))
+    micro = micro_simulate(MicroConfig(model="iidm", experiment="free_road", n_vehicles=60))
+    con = duckdb.connect()
+    con.register("runs", pa.concat_tables([macro.runs, micro.runs]))
+    con.register("steps", micro.steps)
+    con.register("links", macro.links)
+    rows = con.sql(log.sql("fundamental")).to_arrow_table().to_pylist()
+    assert {r["source"] for r in rows} == {"macro", "micro", "equilibrium"}
+    macro_cells = [r for r in rows if r["source"] == "macro"]
+    # the macro queue starts at the jam density 1 / (g_min + l); nothing exceeds it or v_max
+    assert max(r["density_veh_per_km"] for r in macro_cells) == pytest.approx(1000 / 9)
+    assert all(r["speed_m_per_s"] <= 20.0 + 1e-9 for r in macro_cells if r["speed_m_per_s"])
+    # just past the signal the macro flow stays below the equilibrium capacity 1440 veh/h,
+    # while the micro IIDM queue's discharge pulse exceeds it (about 1460-1520 veh/h)
+    at_signal = {
+        (r["source"], r["t_start_s"]): r["flow_veh_per_h"]
+        for r in rows
+        if r["source"] != "equilibrium" and r["x_start_m"] == 0.0
+    }
+    assert all(at_signal[("macro", t)] < 1440.0 for t in (0.0, 10.0, 20.0, 30.0, 40.0, 50.0))
+    assert max(at_signal[("micro", t)] for t in (10.0, 20.0)) > 1440.0
