@@ -202,6 +202,51 @@ def run_micro(
     commands.show_run_summary(summary, fmt, out)
 
 
+SetOpt = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="FIELD=VALUE for any config field (repeatable)."),
+]
+
+
+@run_app.command("macro")
+@guarded
+def run_macro(
+    ctx: typer.Context,
+    model: Annotated[str | None, typer.Option(help="gipps, iidm or helly.")] = None,
+    experiment: Annotated[str | None, typer.Option(help="free_road or red_light.")] = None,
+    a_max: Annotated[float | None, typer.Option(help="Maximal acceleration, m/s^2.")] = None,
+    duration: Annotated[float | None, typer.Option(help="Simulated seconds.")] = None,
+    flux: Annotated[
+        str | None, typer.Option(help="supply_limited (default) or paper (f = rho V).")
+    ] = None,
+    gap_mode: Annotated[
+        str | None, typer.Option(help="mean_next (default, authors' code) or own (printed).")
+    ] = None,
+    convection: Annotated[
+        str | None, typer.Option(help="upwind (printed), downwind (authors' code) or none.")
+    ] = None,
+    paper_literal: Annotated[
+        bool, typer.Option(help="The equations exactly as printed (every choice).")
+    ] = False,
+    sets: SetOpt = None,
+    steps: Annotated[str | None, typer.Option(help="Links log: all, none or every=N.")] = None,
+    config: Annotated[Path | None, typer.Option(help="TOML file of config values.")] = None,
+    fmt: FormatOpt = "table",
+) -> None:
+    """Run the macroscopic model (paper section 3) and store it (docs/macro.md)."""
+    flags = {
+        "model": model,
+        "experiment": experiment,
+        "a_max_mps2": a_max,
+        "duration_s": duration,
+        "flux": flux,
+        "gap_mode": gap_mode,
+        "convection": convection,
+    }
+    summary = commands.run_macro(data_dir(ctx), flags, sets, paper_literal, steps, config)
+    commands.show_run_summary(summary, fmt, out)
+
+
 # ---------------------------------------------------------------- reproduce
 
 
@@ -258,6 +303,13 @@ def runs(
 ) -> None:
     """List the runs in the catalog."""
     commands.list_runs(data_dir(ctx), where, limit, fmt, out)
+
+
+@reproduce_app.command("macro")
+@guarded
+def reproduce_macro(ctx: typer.Context, fmt: FormatOpt = "table") -> None:
+    """Micro vs macro: flow through the first signal in 60 s, red light, 3 models x 3 a_max."""
+    commands.reproduce_macro(data_dir(ctx), fmt, out, err)
 
 
 @reproduce_app.command("penetration")
@@ -319,6 +371,46 @@ def sweep(
         data_dir(ctx), simulator, assign or [], config, replicates, steps, workers, scheduler,
         name, fmt, out, err,
     )  # fmt: skip
+
+
+@app.command("view")
+@guarded
+def view(
+    ctx: typer.Context,
+    run_ids: Annotated[list[str], typer.Argument(help="One run id, or two side by side.")],
+    out_file: Annotated[
+        Path | None, typer.Option("--out", help="The .rrd to write (default DATA_DIR/views/).")
+    ] = None,
+    spawn: Annotated[bool, typer.Option(help="Open the rerun viewer if one is available.")] = False,
+    align_start: Annotated[bool, typer.Option(help="Start every run's clock at 0.")] = False,
+) -> None:
+    """Write an offline rerun recording (.rrd) of stored runs."""
+    commands.view(data_dir(ctx), run_ids, out_file, spawn, align_start, out)
+
+
+@app.command("plot")
+@guarded
+def plot(
+    ctx: typer.Context,
+    name: Annotated[str, typer.Argument(help="A figure name (docs/figures.md) or 'all'.")],
+    out_dir: Annotated[Path, typer.Option("--out", help="Directory of the PNGs.")] = Path(
+        "figures"
+    ),
+    where: WhereOpt = None,
+) -> None:
+    """PNG figures of the paper's plots from the stored runs."""
+    commands.plot(data_dir(ctx), name, out_dir, where, out)
+
+
+@app.command("report")
+@guarded
+def report(
+    ctx: typer.Context,
+    out_file: Annotated[Path, typer.Option("--out", help="The HTML file.")] = Path("report.html"),
+    where: WhereOpt = None,
+) -> None:
+    """One self-contained HTML report: the paper's tables and figures beside ours."""
+    commands.report(data_dir(ctx), out_file, where, out)
 
 
 def main() -> None:

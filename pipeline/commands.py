@@ -375,3 +375,99 @@ def reproduce_ordering(
             f"interleaved CACC gains {max(cacc_gain, default=0):g} vehicles at most over "
             "interleaved ACC (a CACC vehicle behind an ordinary one drives as ACC)."
         )
+
+
+# ---------------------------------------------------------------- macro
+
+
+def parse_sets(assignments: list[str] | None) -> dict[str, Any]:
+    """``--set FIELD=VALUE`` pairs (VALUE read as JSON when it parses, else as text)."""
+    from pipeline.sweep import _value
+
+    values: dict[str, Any] = {}
+    for item in assignments or []:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise AcclabError(f"--set takes FIELD=VALUE, not {item!r}")
+        values[key.strip()] = _value(raw.strip())
+    return values
+
+
+def run_macro(
+    data_dir: Path,
+    flags: dict[str, Any],
+    sets: list[str] | None,
+    paper_literal: bool,
+    steps: str | None,
+    config_file: Path | None,
+) -> RunSummary:
+    overrides: dict[str, Any] = {}
+    if paper_literal:
+        from simulators.macro.config import PAPER_LITERAL
+
+        overrides.update(PAPER_LITERAL)
+    overrides.update({k: v for k, v in flags.items() if v is not None})
+    overrides.update(parse_sets(sets))
+    record_every = parse_steps(steps)
+    if record_every is not None:
+        overrides["record_every"] = record_every
+    config = build_config("macro", overrides, config_file)
+    return _stored(data_dir, run_batch(data_dir, "macro", config))
+
+
+def reproduce_macro(data_dir: Path, fmt: str, out: Console, err: Console) -> None:
+    check_format(fmt)
+    n = len(reproduce.macro_configs()) + 9
+    with progress_bar(err) as bar:
+        task = bar.add_task("macro vs micro", total=n, label="")
+        table = reproduce.reproduce_macro(
+            data_dir, progress=lambda label: bar.update(task, advance=1, label=label)
+        )
+    render(
+        table, fmt,
+        title="Red light: vehicles through the first signal in 60 s, micro vs macro",
+        console=out,
+    )  # fmt: skip
+    if fmt == "table":
+        out.print(
+            "macro_default: supply-limited flux, gap averaged with the next link's (the "
+            "authors' code), upwind convection as printed; macro_paper_literal: the equations "
+            "as printed (IIDM never leaves the jam). See docs/macro.md."
+        )
+
+
+# ---------------------------------------------------------------- view, plot, report
+
+
+def view(
+    data_dir: Path,
+    run_ids: list[str],
+    out_file: Path | None,
+    spawn: bool,
+    align_start: bool,
+    out: Console,
+) -> None:
+    from pipeline.viewer import record_runs
+
+    if not 1 <= len(run_ids) <= 2:
+        raise AcclabError("give one run id, or two to see them side by side")
+    con = open_catalog(data_dir)
+    _check_runs_exist(con, run_ids)
+    path = out_file or Path(data_dir) / "views" / f"{'_'.join(run_ids)}.rrd"
+    recording = record_runs(con, run_ids, path, spawn=spawn, align_start=align_start)
+    out.print(f"wrote {recording.path}")
+    if spawn and not recording.spawned:
+        out.print(f"no rerun viewer or display here: open it with `rerun {recording.path}`")
+
+
+def plot(data_dir: Path, name: str, out_dir: Path, where: str | None, out: Console) -> None:
+    from pipeline.figures import plot as draw
+
+    for path in draw(open_catalog(data_dir, where=where), name, out_dir):
+        out.print(f"wrote {path}")
+
+
+def report(data_dir: Path, out_file: Path, where: str | None, out: Console) -> None:
+    from pipeline.report import write_report
+
+    out.print(f"wrote {write_report(open_catalog(data_dir, where=where), out_file)}")

@@ -273,3 +273,68 @@ def reproduce_ordering(
         order by experiment, list_position(['gipps', 'iidm', 'helly'], model), kind, share
         """,
     )
+
+
+# ---------------------------------------------------------------- macro vs micro (section 3)
+
+
+def macro_configs() -> list[tuple[str, dict]]:
+    """(variant, overrides) of every macro run of the comparison."""
+    from simulators.macro.config import PAPER_LITERAL
+
+    out = []
+    for a_max in A_MAX_VALUES:
+        for model in MODELS:
+            base = {"model": model, "a_max_mps2": a_max, "experiment": "red_light"}
+            out.append(("default", {**base, "record_every": 20}))
+            out.append(("paper_literal", {**base, **PAPER_LITERAL, "record_every": 20}))
+    return out
+
+
+def reproduce_macro(data_dir: Path, progress: Progress | None = None) -> pa.Table:
+    """Flow through the first signal in 60 s: macro (default and as printed) beside micro."""
+    run_ids: list[str] = []
+    for variant, overrides in macro_configs():
+        info = run_batch(data_dir, "macro", build_config("macro", overrides))
+        run_ids.extend(info.run_ids)
+        if progress:
+            progress(f"macro {variant} {overrides['model']} a_max {overrides['a_max_mps2']}")
+    for overrides in table3_configs():
+        if overrides["experiment"] == "red_light":
+            run_ids.extend(run_batch(data_dir, "micro", build_config("micro", overrides)).run_ids)
+    con = _catalog_of(data_dir, run_ids)
+    con.register(
+        "_paper_table3",
+        pa.table(
+            {
+                "a_max": [k[0] for k in PAPER_TABLE3],
+                "experiment": [k[1] for k in PAPER_TABLE3],
+                "model": [k[2] for k in PAPER_TABLE3],
+                "paper": list(PAPER_TABLE3.values()),
+            }
+        ),
+    )
+    return run_sql(
+        con,
+        """
+        with micro as (
+            select r.model, r.a_max, t.vehicles
+            from throughput t join runs r using (run_id)
+            where r.simulator = 'micro' and t.detector = 'x0'
+        ),
+        macro as (
+            select model, a_max,
+                max(vehicles) filter (where flux = 'supply_limited') as macro_default,
+                max(vehicles) filter (where flux = 'paper') as macro_paper_literal
+            from macro_throughput group by all
+        )
+        select m.model, m.a_max, p.paper as paper_micro, m.vehicles as micro,
+               c.macro_default, c.macro_paper_literal,
+               c.macro_default - m.vehicles as default_minus_micro
+        from micro m
+        join macro c using (model, a_max)
+        join _paper_table3 p on p.model = m.model and p.a_max = m.a_max
+         and p.experiment = 'red_light'
+        order by m.a_max, list_position(['gipps', 'iidm', 'helly'], m.model)
+        """,
+    )

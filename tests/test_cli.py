@@ -174,3 +174,53 @@ def test_toml_config_file(tmp_path):
 def test_help_texts():
     r = runner.invoke(app, ["run", "micro", "--help"])
     assert r.exit_code == 0 and "--a-max" in r.stdout and "--placement" in r.stdout
+
+
+def test_run_macro_and_paper_literal(tmp_path):
+    r = invoke(tmp_path, "run", "macro", "--model", "iidm", "-f", "json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)[0]["vehicles"] == 19  # docs/macro.md, default variant
+    r = invoke(tmp_path, "run", "macro", "--model", "iidm", "--paper-literal", "-f", "json")
+    assert json.loads(r.stdout)[0]["vehicles"] == 0  # as printed, IIDM never leaves the jam
+    r = invoke(tmp_path, "run", "macro", "--set", "flux=bogus")
+    assert r.exit_code == 2 and "flux" in r.stderr
+
+
+def test_reproduce_macro_json(tmp_path):
+    r = invoke(tmp_path, "reproduce", "macro", "-f", "json")
+    assert r.exit_code == 0, r.output
+    rows = {(row["model"], row["a_max"]): row for row in json.loads(r.stdout)}
+    assert len(rows) == 9
+    assert rows[("gipps", 1.5)]["micro"] == 21 and rows[("gipps", 1.5)]["macro_default"] == 22
+    assert rows[("iidm", 1.5)]["macro_paper_literal"] == 0
+
+
+@pytest.fixture(scope="module")
+def table3_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("table3")
+    assert invoke(d, "reproduce", "throughput", "-f", "json").exit_code == 0
+    return d
+
+
+def test_view_writes_a_recording(table3_dir, tmp_path):
+    run_ids = json.loads(invoke(table3_dir, "analyze", "throughput", "-f", "json").stdout)
+    a, b = run_ids[0]["run_id"], run_ids[1]["run_id"]
+    out_file = tmp_path / "two.rrd"
+    r = invoke(table3_dir, "view", a, b, "--out", str(out_file))
+    assert r.exit_code == 0, r.output
+    assert out_file.stat().st_size > 10_000
+    r = invoke(table3_dir, "view", "micro-nope-r000")
+    assert r.exit_code == 2 and "no run" in r.stderr
+
+
+def test_plot_and_report(table3_dir, tmp_path):
+    r = invoke(table3_dir, "plot", "trajectories-red", "--out", str(tmp_path))
+    assert r.exit_code == 0, r.output
+    png = next(tmp_path.glob("*.png"))
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    r = invoke(table3_dir, "plot", "queues", "--out", str(tmp_path))
+    assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1
+    html = tmp_path / "report.html"
+    r = invoke(table3_dir, "report", "--out", str(html))
+    assert r.exit_code == 0, r.output
+    assert "Table 3" in html.read_text()

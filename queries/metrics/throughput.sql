@@ -7,11 +7,18 @@
 --   veh_per_min (veh/min), last_in_window_s (s, last counted crossing),
 --   first_after_window_s (s, first crossing not counted; null if none was simulated)
 -- notes: a crossing counts when window_start_s <= t < window_start_s + window_s (strictly
---   before the end: the paper's "vehicles per minute" from green, NOTES.md).
+--   before the end: the paper's "vehicles per minute" from green, NOTES.md). Micro and macro
+--   runs always have a row for the first signal's detector 'x0', with 0 when nothing crossed.
 with crossings as (
     select run_id, source as detector, t
     from events
     where kind = 'detector'
+),
+
+detectors as (
+    select distinct run_id, detector from crossings
+    union
+    select run_id, 'x0' as detector from runs where simulator in ('micro', 'macro')
 ),
 
 windows as (
@@ -24,8 +31,8 @@ windows as (
 
 counted as (
     select
-        c.run_id,
-        c.detector,
+        d.run_id,
+        d.detector,
         w.window_start_s,
         w.window_s,
         count(*) filter (
@@ -35,9 +42,10 @@ counted as (
             where c.t >= w.window_start_s and c.t < w.window_start_s + w.window_s
         ) as last_in_window_s,
         min(c.t) filter (where c.t >= w.window_start_s + w.window_s) as first_after_window_s
-    from crossings as c
+    from detectors as d
     inner join windows as w using (run_id)
-    group by c.run_id, c.detector, w.window_start_s, w.window_s
+    left join crossings as c on c.run_id = d.run_id and c.detector = d.detector
+    group by d.run_id, d.detector, w.window_start_s, w.window_s
 ),
 
 final as (
