@@ -24,6 +24,7 @@ import math
 import re
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from importlib import resources
 from pathlib import Path
 
 import duckdb
@@ -32,7 +33,7 @@ import pyarrow as pa
 from pipeline.errors import AcclabError
 from pipeline.queries import run_sql
 
-METRICS_DIR = Path(__file__).resolve().parent.parent / "queries" / "metrics"
+METRICS_DIR = Path(str(resources.files("queries"))) / "metrics"
 
 # The metric files of each ``acclab analyze`` topic, in the order they are shown.
 ANALYSES: dict[str, tuple[str, ...]] = {
@@ -124,8 +125,13 @@ def analyze(
 
 
 def _discharge_variables(
-    max_headway_s: float, saturation_from_position: int, lost_time_positions: int
+    max_headway_s: float,
+    saturation_from_position: int,
+    lost_time_positions: int,
+    main_signal: str,
 ) -> dict[str, VariableValue]:
+    if not main_signal:
+        raise AcclabError("main_signal must name a signal")
     if max_headway_s <= 0:
         raise AcclabError("max_headway_s must be positive")
     if saturation_from_position < 2 or lost_time_positions < 1:
@@ -134,6 +140,7 @@ def _discharge_variables(
         "discharge_max_headway_s": float(max_headway_s),
         "saturation_from_position": int(saturation_from_position),
         "lost_time_positions": int(lost_time_positions),
+        "discharge_signal": main_signal,
     }
 
 
@@ -143,6 +150,7 @@ def discharge(
     max_headway_s: float = 10.0,
     saturation_from_position: int = 5,
     lost_time_positions: int = 4,
+    main_signal: str = "signal_1",
     include_headways: bool = False,
 ) -> dict[str, pa.Table]:
     """Queue discharge at the stop-bar detectors (``acclab analyze discharge``).
@@ -152,9 +160,14 @@ def discharge(
     mean headway across runs and cycles) and ``discharge_pairs`` (per config and detector:
     headways by vehicle type and type of the vehicle in front); with ``include_headways``
     also ``discharge_headways`` (one row per crossing). Defaults follow the HCM: saturation
-    from position 5, lost time over positions 1-4; position 1 is timed from green.
+    from position 5, lost time over positions 1-4; position 1 is timed from green. The queue
+    has gone at the first headway over ``max_headway_s``. ``main_signal`` is the signal a
+    detector follows when neither its SUMO lane letters nor a signal of its own name exist
+    (the micro model's first signal is ``signal_1``).
     """
-    variables = _discharge_variables(max_headway_s, saturation_from_position, lost_time_positions)
+    variables = _discharge_variables(
+        max_headway_s, saturation_from_position, lost_time_positions, main_signal
+    )
     names = [*ANALYSES["discharge"], *(["discharge_headways"] if include_headways else [])]
     return {name: run_metric(con, name, variables) for name in names}
 

@@ -3,15 +3,16 @@
 ``compare_runs(con, selection_a, selection_b)`` runs the per-run metric queries
 (``saturation``, ``throughput``, ``safety`` and ``run_travel_times``; a source without rows
 for the selected runs, e.g. safety without a steps log or travel times of micro runs, is
-left out) over the catalog, keeps the rows of the selected runs,
-stacks them into one long table ``run_metrics(side, run_id, source, metric, key, value)``
-(reshaping only) and runs ``queries/metrics/compare.sql`` on it, which computes the means,
-the difference ``b - a`` and, where both sides have at least two runs (replicates), Welch's
-95 % confidence interval. Each run is one sample: cycles and vehicles are averaged inside
-the metric queries first.
+left out) over the catalog, keeps the rows of the selected runs, stacks them into one long
+table ``run_metrics(side, run_id, source, metric, key, value)`` (reshaping only) and runs
+``queries/metrics/compare.sql`` on it, which computes the means, the difference ``b - a``
+and, where both sides have at least two runs (replicates), Welch's 95 % confidence
+interval. Each run is one sample: cycles and vehicles are averaged inside the metric
+queries first.
 
 A selection is an SQL predicate on the columns of ``runs`` (``"model = 'iidm' and share =
-0.5"``) or a list of run ids. A selection that matches no run is an error.
+0.5"``) or a list of run ids (a single id must be a one-element list: a string is always a
+predicate). A selection that matches no run, or an id not in the catalog, is an error.
 """
 
 from __future__ import annotations
