@@ -177,6 +177,7 @@ def run_sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: Progress | None = None,
+    connect_timeout_s: float = 10.0,
 ) -> SweepResult:
     """Run every missing batch of ``spec``; return what the sweep holds when all are done."""
     started = time.perf_counter()
@@ -193,7 +194,7 @@ def run_sweep(
         progress(done, total, "resumed" if done else "")
     if todo:
         if scheduler:
-            results = _run_dask(data_dir, spec, todo, scheduler)
+            results = _run_dask(data_dir, spec, todo, scheduler, connect_timeout_s)
         else:
             results = _run_local(data_dir, spec, todo, workers)
         for batch_id, ids in results:
@@ -242,13 +243,13 @@ def _warm_up(simulator: str, config: FrozenConfig) -> None:
         simulate(config.model_copy(update={"replicates": 1, "duration_s": 0.1, "record_every": 0}))
 
 
-def _run_dask(data_dir: Path, spec: SweepSpec, todo: list, scheduler: str):
+def _run_dask(data_dir: Path, spec: SweepSpec, todo: list, scheduler: str, timeout_s: float):
     try:
         from distributed import Client, as_completed
     except ImportError:  # pragma: no cover - distributed is a dependency
         raise AcclabError("--scheduler needs the 'distributed' package") from None
     try:
-        client = Client(scheduler, timeout="10s")
+        client = Client(scheduler, timeout=f"{timeout_s}s")
     except (OSError, TimeoutError) as exc:
         raise AcclabError(f"cannot reach Dask scheduler {scheduler}: {one_line(exc)}") from None
     with client:
