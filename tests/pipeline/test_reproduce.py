@@ -1,0 +1,41 @@
+"""The section 4 reproductions on few orderings: structure, bounds and the paper's claims."""
+
+import pytest
+
+from pipeline.reproduce import reproduce_ordering, reproduce_penetration
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("repro")
+
+
+def test_penetration_table(data_dir):
+    rows = reproduce_penetration(data_dir, orderings=3, seed=1).to_pylist()
+    # 2 experiments x 2 kinds x 7 shares (0 and 100 % included) x 3 models
+    assert len(rows) == 84
+    by = {(r["experiment"], r["kind"], r["share"], r["model"]): r for r in rows}
+    assert by[("free_road", "acc", 0.0, "gipps")]["median"] == 26  # Table 3
+    assert by[("red_light", "cacc", 0.5, "iidm")]["orderings"] == 3
+    assert by[("red_light", "cacc", 1.0, "iidm")]["orderings"] == 1
+    for r in rows:
+        assert r["q1"] <= r["median"] <= r["q3"]
+        assert r["seeds"] == "1"  # every case records the seed of its orderings
+    # equilibrium: 1440, 2400 and 3000 veh/h at 0 %, 100 % ACC, 100 % CACC
+    assert by[("free_road", "acc", 0.0, "iidm")]["equilibrium_vpm"] == pytest.approx(24.0)
+    assert by[("free_road", "acc", 1.0, "iidm")]["equilibrium_vpm"] == pytest.approx(40.0)
+    assert by[("free_road", "cacc", 1.0, "iidm")]["equilibrium_vpm"] == pytest.approx(50.0)
+    # red light: the 300 m link holds 300 / 8 = 37.5 equipped vehicles
+    assert by[("red_light", "cacc", 1.0, "iidm")]["bound_vpm"] == pytest.approx(37.5)
+    for r in rows:
+        if r["experiment"] == "red_light":
+            assert r["max"] <= r["link_capacity_vpm"]
+
+
+def test_ordering_claims(data_dir):
+    rows = reproduce_ordering(data_dir, orderings=5).to_pylist()
+    assert len(rows) == 24
+    assert all(r["head25_beats_tail50"] for r in rows)
+    assert all(r["interleave_gain_over_acc"] == 0 for r in rows)
+    # at the tail, the first minute's vehicles are all ordinary: the 0 % count
+    assert all(r["tail"] == r["baseline"] for r in rows)
