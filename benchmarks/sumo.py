@@ -5,13 +5,18 @@ vehicles in every mode:
 
 - ``bare``: no steps log, no platoon manager (platoon_links "none");
 - ``manager``: no steps log, the platoon manager on the base links (every 10 steps);
-- ``subscriptions``: steps log every 1 s through libsumo subscriptions, no manager;
+- ``steps_getters``: steps log every 1 s read with libsumo getters at the record steps (the
+  default reader), no manager;
+- ``steps_subscriptions``: the same steps log through libsumo vehicle subscriptions (SUMO
+  computes them at every step), no manager;
 - ``fcd_parquet``: SUMO's native FCD output as Parquet every 1 s (read back with pyarrow),
   no manager. SUMO 1.28 aborts the process when the FCD Parquet output includes the
   leader (``--fcd-output.max-leader-distance``: "Cannot append scalar of type float to
   builder for type int32"), so this mode writes no leader/gap and no platoon columns.
 
-Vehicle-steps = sum over vehicles of (arrive - depart) / step length, from the events.
+Vehicle-steps = sum over vehicles of (arrive - depart) / step length, from the events. The
+machine is shared, so each mode runs ``--repeat`` times, interleaved, and the fastest run
+counts; the overhead is per vehicle-step (platooning changes the number of vehicle-steps).
 
 ``--table DIR`` instead runs the Table 6/7 sweep (0/25/50/75 % ACC and CACC, base and
 extra links, ``--seeds`` seeds, no steps log), writes each run's Parquet to DIR (reusing
@@ -33,10 +38,11 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from simulators.sumo import SumoConfig, simulate
+from simulators.sumo import run as sumo_run
 from simulators.sumo.run import _run_one
 
 METRICS = Path(__file__).resolve().parents[1] / "queries" / "metrics"
-MODES = ("bare", "manager", "subscriptions", "fcd_parquet")
+MODES = ("bare", "manager", "steps_getters", "steps_subscriptions", "fcd_parquet")
 
 
 def vehicle_steps(events: pa.Table, dt_s: float) -> float:
@@ -57,8 +63,9 @@ def run_mode(mode: str, duration_s: float, seed: int, share: float) -> tuple[flo
         share=share,
         kind="cacc",
         platoon_links="base" if mode == "manager" else "none",
-        record_every_s=1.0 if mode == "subscriptions" else 0.0,
+        record_every_s=1.0 if mode.startswith("steps_") else 0.0,
     )
+    sumo_run.READER = "subscriptions" if mode == "steps_subscriptions" else "getters"
     t0 = time.perf_counter()
     if mode == "fcd_parquet":
         with tempfile.TemporaryDirectory(prefix="acclab-fcd-") as tmp:
@@ -77,6 +84,7 @@ def run_mode(mode: str, duration_s: float, seed: int, share: float) -> tuple[flo
         events = result.events
         n_rows = result.steps.num_rows
     wall = time.perf_counter() - t0
+    sumo_run.READER = "getters"
     return wall, vehicle_steps(events, base.step_length_s), n_rows
 
 
@@ -125,18 +133,28 @@ def main() -> None:
     ap.add_argument("--modes", default=",".join(MODES))
     ap.add_argument("--table", type=Path, default=None)
     ap.add_argument("--seeds", default="1,2,3")
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     if args.table is not None:
         sweep(args.table, [int(s) for s in args.seeds.split(",")])
         print_tables(args.table)
         return
-    print("mode | wall_s | vehicle_steps | vehicle_steps_per_s | steps_rows")
-    bare_wall = None
-    for mode in args.modes.split(","):
-        wall, vs, rows = run_mode(mode, args.duration_s, args.seed, args.share)
-        bare_wall = wall if mode == "bare" else bare_wall
-        extra = f" | +{100 * (wall / bare_wall - 1):.1f} % vs bare" if bare_wall else ""
-        print(f"{mode} | {wall:.1f} | {vs:.0f} | {vs / wall:.0f} | {rows}{extra}", flush=True)
+    modes = args.modes.split(",")
+    best: dict[str, tuple[float, float, int]] = {}
+    for _ in range(args.repeat):  # interleaved repeats; the minimum wall time counts
+        for mode in modes:
+            wall, vs, rows = run_mode(mode, args.duration_s, args.seed, args.share)
+            if mode not in best or wall < best[mode][0]:
+                best[mode] = (wall, vs, rows)
+    print(f"best of {args.repeat} (interleaved)")
+    print("mode | wall_s | vehicle_steps | vehicle_steps_per_s | steps_rows | per veh-step vs bare")
+    for mode in modes:
+        wall, vs, rows = best[mode]
+        rel = ""
+        if "bare" in best:
+            bare_rate = best["bare"][1] / best["bare"][0]
+            rel = f"{100 * (bare_rate / (vs / wall) - 1):+.1f} %"
+        print(f"{mode} | {wall:.1f} | {vs:.0f} | {vs / wall:.0f} | {rows} | {rel}", flush=True)
 
 
 if __name__ == "__main__":

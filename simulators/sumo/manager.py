@@ -91,6 +91,7 @@ class PlatoonManager:
         self.member_of: dict[str, int] = {}
         self.role: dict[str, str] = {}
         self._applied: dict[str, str] = {}
+        self._dirty: set[str] = set()  # vehicles whose role may have changed since _apply
         self._next_id = 1
 
     # --- bookkeeping -------------------------------------------------------------------
@@ -128,11 +129,13 @@ class PlatoonManager:
         for i, m in enumerate(members):
             self.member_of[m] = pid
             self.role[m] = "leader" if i == 0 else "follower"
+            self._dirty.add(m)
 
     def _make_standalone(self, veh: str) -> None:
         self.member_of.pop(veh, None)
         if veh in self.role:
             self.role[veh] = "standalone"
+            self._dirty.add(veh)
 
     def _reform(self, t: float, pid: int, pieces: list[list[str]]) -> None:
         """Replace platoon ``pid`` by ``pieces`` (in order), emitting the events."""
@@ -279,8 +282,9 @@ class PlatoonManager:
 
     def _apply(self) -> None:
         veh = self.traci.vehicle
-        for v, role in self.role.items():
-            if self._applied.get(v) == role:
+        for v in sorted(self._dirty):
+            role = self.role.get(v)
+            if role is None or self._applied.get(v) == role:
                 continue
             was = self._applied.get(v)
             if role == "follower":
@@ -291,6 +295,7 @@ class PlatoonManager:
                     veh.setType(v, "cacc")
                 veh.setColor(v, CYAN if role == "leader" else GREEN)
             self._applied[v] = role
+        self._dirty.clear()
 
     def _relay(self, states: Mapping[str, VehState]) -> None:
         if self.relay_braking_m_s2 <= 0:

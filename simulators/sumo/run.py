@@ -319,6 +319,7 @@ def _run_one(
                     tls_next[tls] = L.trafficlight.getNextSwitch(tls)
                 next_switch = min(tls_next.values(), default=float("inf"))
                 watched: dict[str, None] = {}  # insertion-ordered set (getters reader)
+                enabled_edges = sorted(enabled) if enabled is not None else []
                 step = 0
                 end_demand = max((tr.depart_s for tr in scenario.trips), default=0.0)
                 while True:
@@ -338,11 +339,10 @@ def _run_one(
                             None,
                             f"route={tr.route};class={cls};scheduled_s={tr.depart_s:.2f}",
                         )
-                        if full or (watch and cls == "cacc"):
-                            if READER == "subscriptions":
-                                L.vehicle.subscribe(v, var_ids, 0, 2**31 - 1, leader_param)
-                            else:
-                                watched[v] = None
+                        if READER == "subscriptions" and (full or (watch and cls == "cacc")):
+                            L.vehicle.subscribe(v, var_ids, 0, 2**31 - 1, leader_param)
+                        elif full:
+                            watched[v] = None
                         if manager is not None and cls == "cacc":
                             manager.add(v)
                     for v in L.simulation.getArrivedIDList():
@@ -386,8 +386,11 @@ def _run_one(
                     if tick or rec:
                         if READER == "subscriptions":
                             res = L.vehicle.getAllSubscriptionResults()
-                        else:
+                        elif rec:
                             res = _fetch(L, tc, watched, full)
+                        else:  # manager only: CACC vehicles on the enabled edges and members
+                            assert manager is not None
+                            res = _fetch_for_manager(L, tc, manager, enabled_edges, classes)
                         if rec:  # before the tick: roles as in force during this step
                             _record(steps, t, res, classes, manager, tc)
                         if tick:
@@ -446,6 +449,33 @@ def _fetch(L: Any, tc: Any, watched: dict[str, None], full: bool) -> dict[str, d
             r[tc.VAR_TYPE] = V.getTypeID(v)
         out[v] = r
     return out
+
+
+def _fetch_for_manager(
+    L: Any, tc: Any, manager: PlatoonManager, edges: list[str], classes: dict[str, str]
+) -> dict[str, dict[int, Any]]:
+    """State of the vehicles the manager can act on, and no others: CACC vehicles on the
+    enabled edges, current platoon members (wherever they are), and the CACC leaders of
+    those (e.g. inside a junction). Reading every CACC vehicle in the network instead cost
+    ~3x more manager time (docs/sumo.md)."""
+    ids: dict[str, None] = {}
+    for e in edges:
+        for v in L.edge.getLastStepVehicleIDs(e):
+            if classes[v] == "cacc":
+                ids[v] = None
+    for v in manager.member_of:
+        ids[v] = None
+    res = _fetch(L, tc, ids, False)
+    extra = {
+        r[tc.VAR_LEADER][0]: None
+        for r in res.values()
+        if r[tc.VAR_LEADER][0]
+        and classes.get(r[tc.VAR_LEADER][0]) == "cacc"
+        and r[tc.VAR_LEADER][0] not in res
+    }
+    if extra:
+        res.update(_fetch(L, tc, extra, False))
+    return res
 
 
 def _signal_event(
