@@ -7,7 +7,8 @@
 -- units: those of each metric (named in the metric); ci95 in the same unit
 -- outputs: source, metric, key, n_a, mean_a, sd_a, n_b, mean_b, sd_b, diff (mean_b - mean_a),
 --   rel_diff (diff / |mean_a|), se_diff, welch_df, t_crit, ci95_low, ci95_high, significant
--- conventions (docs/analytics.md): each run counts once per metric and key (replicates are the
+-- notes: see docs/analytics.md.
+--   each run counts once per metric and key (replicates are the
 --   sample); null and non-finite values are left out. Welch's t: se = sqrt(sd_a^2/n_a +
 --   sd_b^2/n_b), Welch-Satterthwaite degrees of freedom; the 97.5 % t quantile is interpolated
 --   linearly in 1/df in the table below (within 0.7 % of the exact value for df >= 1). The CI

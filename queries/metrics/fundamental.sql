@@ -7,7 +7,7 @@
 --   model, experiment, vtype ('all' for measured cells), edge, x_start_m (m), x_end_m (m),
 --   t_start_s (s), t_end_s (s), n_vehicles, total_distance_m (m), total_time_s (s),
 --   flow_veh_per_h (veh/h), density_veh_per_km (veh/km), speed_m_per_s (m/s)
--- notes: conventions in docs/analytics.md.
+-- notes: see docs/analytics.md.
 --   Edie's generalized definitions over a cell of length L and duration T:
 --   q = total distance travelled / (L T), k = total time spent / (L T), v = q / k.
 --   A steps row stands for its vehicle's interval up to the vehicle's next row (distance =

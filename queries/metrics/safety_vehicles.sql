@@ -6,7 +6,8 @@
 --   min_gap_m (m), min_time_gap_s (s), min_ttc_s (s), time_ttc_below_s (s),
 --   share_ttc_below, time_time_gap_below_s (s), share_time_gap_below,
 --   max_decel_m_per_s2 (m/s2, >= 0), max_abs_jerk_m_per_s3 (m/s3)
--- conventions (docs/analytics.md): time gap = gap / v (moving vehicles only); TTC = gap /
+-- notes: see docs/analytics.md.
+--   time gap = gap / v (moving vehicles only); TTC = gap /
 --   (v - v_leader) while closing in (v > v_leader), else none; the leader's speed comes from its
 --   own steps row at the same t; a gap with no leader_id is a fixed obstacle (v_leader = 0,
 --   e.g. the blocking vehicle at the red light). Shares are time-weighted: a steps row stands
