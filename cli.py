@@ -278,6 +278,103 @@ def analyze_headways(
     commands.analyze(data_dir(ctx), "headways", where, run, fmt, out)
 
 
+@analyze_app.command("discharge")
+@guarded
+def analyze_discharge(
+    ctx: typer.Context,
+    where: WhereOpt = None,
+    run: RunIdsOpt = None,
+    fmt: FormatOpt = "table",
+    max_headway_s: Annotated[
+        float, typer.Option(help="The queue has gone at the first longer headway, s.")
+    ] = 10.0,
+    saturation_from: Annotated[
+        int, typer.Option(help="First queue position of the saturation headway (HCM: 5).")
+    ] = 5,
+    lost_time_positions: Annotated[
+        int, typer.Option(help="Positions summed in the start-up lost time (HCM: 4).")
+    ] = 4,
+    headways: Annotated[bool, typer.Option(help="Also list every crossing.")] = False,
+) -> None:
+    """Queue discharge: saturation headway and flow, lost time, headway by position and leader."""
+    commands.analyze_topic(
+        data_dir(ctx),
+        "discharge",
+        where,
+        run,
+        fmt,
+        out,
+        {
+            "max_headway_s": max_headway_s,
+            "saturation_from_position": saturation_from,
+            "lost_time_positions": lost_time_positions,
+            "include_headways": headways,
+        },
+    )
+
+
+@analyze_app.command("fundamental")
+@guarded
+def analyze_fundamental(
+    ctx: typer.Context,
+    where: WhereOpt = None,
+    run: RunIdsOpt = None,
+    fmt: FormatOpt = "table",
+    window_s: Annotated[float, typer.Option(help="Time window of a cell, s.")] = 10.0,
+    window_m: Annotated[float, typer.Option(help="Space window of a cell, m.")] = 50.0,
+) -> None:
+    """Edie flow, density and speed per space-time cell, beside the equilibrium curves."""
+    commands.analyze_topic(
+        data_dir(ctx),
+        "fundamental",
+        where,
+        run,
+        fmt,
+        out,
+        {"window_s": window_s, "window_m": window_m},
+    )
+
+
+@analyze_app.command("safety")
+@guarded
+def analyze_safety(
+    ctx: typer.Context,
+    where: WhereOpt = None,
+    run: RunIdsOpt = None,
+    fmt: FormatOpt = "table",
+    ttc_s: Annotated[float, typer.Option(help="TTC threshold, s.")] = 1.5,
+    time_gap_s: Annotated[float, typer.Option(help="Time-gap threshold, s.")] = 1.0,
+) -> None:
+    """Time gap, TTC, deceleration and jerk per run and vehicle type; braking per model."""
+    commands.analyze_topic(
+        data_dir(ctx),
+        "safety",
+        where,
+        run,
+        fmt,
+        out,
+        {"ttc_threshold_s": ttc_s, "time_gap_threshold_s": time_gap_s},
+    )
+
+
+@app.command("compare")
+@guarded
+def compare(
+    ctx: typer.Context,
+    a: Annotated[str | None, typer.Option("--a", help="Selection A: predicate on runs.")] = None,
+    b: Annotated[str | None, typer.Option("--b", help="Selection B: predicate on runs.")] = None,
+    run_a: Annotated[
+        list[str] | None, typer.Option("--run-a", help="Selection A as run ids (repeatable).")
+    ] = None,
+    run_b: Annotated[
+        list[str] | None, typer.Option("--run-b", help="Selection B as run ids (repeatable).")
+    ] = None,
+    fmt: FormatOpt = "table",
+) -> None:
+    """Two selections of runs side by side: every metric, the difference, a Welch 95 % CI."""
+    commands.compare(data_dir(ctx), a, b, run_a, run_b, fmt, out)
+
+
 @app.command("sql")
 @guarded
 def sql(

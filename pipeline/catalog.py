@@ -44,6 +44,7 @@ def open_catalog(
     """A fresh in-memory DuckDB connection with the four views over ``data_dir``'s store."""
     require_data_dir(data_dir)
     con = duckdb.connect(":memory:")
+    con.execute("set enable_progress_bar = false")  # it would write into our tables
     if threads:
         con.execute(f"set threads = {int(threads)}")
     batches = complete_batches(data_dir)

@@ -471,3 +471,65 @@ def report(data_dir: Path, out_file: Path, where: str | None, out: Console) -> N
     from pipeline.report import write_report
 
     out.print(f"wrote {write_report(open_catalog(data_dir, where=where), out_file)}")
+
+
+def analyze_topic(
+    data_dir: Path,
+    topic: str,
+    where: str | None,
+    run_ids: list[str] | None,
+    fmt: str,
+    out: Console,
+    options: dict[str, Any] | None = None,
+) -> None:
+    """``acclab analyze discharge|fundamental|safety``: the topic's tables, one after another."""
+    from pipeline import analytics
+
+    check_format(fmt)
+    functions = {
+        "discharge": analytics.discharge,
+        "fundamental": analytics.fundamental,
+        "safety": analytics.safety,
+    }
+    con = open_catalog(data_dir, where=_selection(where, run_ids))
+    _check_runs_exist(con, run_ids)
+    result = functions[topic](con, **(options or {}))
+    tables = result if isinstance(result, dict) else {topic: result}
+    if fmt == "json" and len(tables) > 1:
+        # one JSON document: {table name: rows}
+        import json
+
+        from pipeline.present import _jsonable
+
+        body = {
+            name: [{k: _jsonable(v) for k, v in row.items()} for row in table.to_pylist()]
+            for name, table in tables.items()
+        }
+        out.file.write(json.dumps(body, indent=1, default=str) + "\n")
+        return
+    for name, table in tables.items():
+        if fmt == "csv" and len(tables) > 1:
+            out.file.write(f"# {name}\n")
+        render(table, fmt, title=name, console=out)
+
+
+def compare(
+    data_dir: Path,
+    a: str | None,
+    b: str | None,
+    run_a: list[str] | None,
+    run_b: list[str] | None,
+    fmt: str,
+    out: Console,
+) -> None:
+    """``acclab compare``: two run selections side by side, difference b - a, Welch 95 % CI."""
+    from pipeline.compare import compare_runs
+
+    check_format(fmt)
+    selection_a = run_a or a
+    selection_b = run_b or b
+    if not selection_a or not selection_b:
+        raise AcclabError("give selection A (--a or --run-a) and selection B (--b or --run-b)")
+    con = open_catalog(data_dir)
+    table = compare_runs(con, selection_a, selection_b)
+    render(table, fmt, title="compare: b - a, Welch 95 % CI", console=out)

@@ -224,3 +224,32 @@ def test_plot_and_report(table3_dir, tmp_path):
     r = invoke(table3_dir, "report", "--out", str(html))
     assert r.exit_code == 0, r.output
     assert "Table 3" in html.read_text()
+
+
+def test_analyze_discharge_fundamental_safety_compare(table3_dir):
+    r = invoke(table3_dir, "analyze", "discharge", "--where", "experiment = 'free_road'", "-f",
+               "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    body = json.loads(r.stdout)
+    assert set(body) == {"saturation", "discharge", "discharge_pairs"}
+    sat = {row["run_id"]: row for row in body["saturation"]}
+    assert len(sat) == 9
+    r = invoke(table3_dir, "analyze", "safety", "--where", "experiment = 'red_light'", "-f",
+               "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    braking = {
+        (b["model"], b["a_max"]): b["max_decel_m_per_s2"]
+        for b in json.loads(r.stdout)["braking"]
+        if b["vtype"] == "all"
+    }
+    # the paper's complaint: Helly brakes far harder than Gipps and IIDM (3.7 vs 1.5 m/s^2)
+    assert braking[("helly", 1.5)] > braking[("iidm", 1.5)] + 1.5
+    assert braking[("helly", 1.5)] > braking[("gipps", 1.5)] + 1.5
+    r = invoke(table3_dir, "analyze", "fundamental", "--where", "model = 'iidm'", "-f", "csv")
+    assert r.exit_code == 0 and r.stdout.count("\n") > 10
+    r = invoke(table3_dir, "compare", "--a", "model = 'gipps'", "--b", "model = 'iidm'", "-f",
+               "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert any(row["metric"].startswith("throughput") for row in json.loads(r.stdout))
+    r = invoke(table3_dir, "compare", "--a", "model = 'gipps'")
+    assert r.exit_code == 2 and "selection B" in r.stderr
