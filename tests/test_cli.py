@@ -250,6 +250,8 @@ def test_analyze_discharge_fundamental_safety_compare(table3_dir):
     r = invoke(table3_dir, "compare", "--a", "model = 'gipps'", "--b", "model = 'iidm'", "-f",
                "json")  # fmt: skip
     assert r.exit_code == 0, r.output
-    assert any(row["metric"].startswith("throughput") for row in json.loads(r.stdout))
+    rows = json.loads(r.stdout)
+    through = [r for r in rows if r["metric"] == "vehicles" and r["key"] == "detector=x0"]
+    assert through and through[0]["n_a"] == 6 and through[0]["n_b"] == 6
     r = invoke(table3_dir, "compare", "--a", "model = 'gipps'")
     assert r.exit_code == 2 and "selection B" in r.stderr
