@@ -84,6 +84,8 @@ def _stored(data_dir: Path, info: BatchInfo) -> RunSummary:
 def show_run_summary(summary: RunSummary, fmt: str, out: Console) -> None:
     check_format(fmt)
     info = summary.batch
+    for warning in info.warnings:  # on stderr: stdout may be JSON or CSV
+        Console(stderr=True).print(f"[yellow]warning:[/yellow] {warning}", highlight=False)
     if fmt == "table":
         state = "already in the store" if info.cached else f"simulated in {info.wall_s:.2f} s"
         out.print(

@@ -73,6 +73,22 @@ def build_config(
         raise AcclabError(one_line(exc)) from None
 
 
+def step_warnings(simulator: str, config: FrozenConfig) -> list[str]:
+    """Issue 7's guard: a step too coarse for the models of the run (recorded, not fatal)."""
+    from pipeline.analytics import step_length_warning
+
+    if simulator == "micro":
+        equipped = config.share > 0 or bool(config.pattern and set(config.pattern) - {"O"})
+        found = step_length_warning(config.model, config.dt_s, equipped)
+    elif simulator == "macro":
+        found = step_length_warning(config.model, config.dt_s, False)
+    elif simulator == "sumo":
+        found = step_length_warning(config.car_follow_model, config.step_length_s, config.share > 0)
+    else:
+        found = None
+    return [found] if found else []
+
+
 def batch_id_for(simulator: str, config: FrozenConfig) -> str:
     return f"{simulator}-{config.digest()}"
 
@@ -101,4 +117,5 @@ def run_batch(
         seed=int(getattr(config, "seed", 0)),
         sweep_id=sweep_id,
         simulate_s=simulate_s,
+        warnings=step_warnings(simulator, config),
     )

@@ -45,6 +45,7 @@ class BatchInfo:
     rows: dict[str, int]
     wall_s: float
     cached: bool
+    warnings: tuple[str, ...] = ()
 
 
 def store_root(data_dir: Path) -> Path:
@@ -111,6 +112,7 @@ def existing_batch(data_dir: Path, batch_id: str) -> BatchInfo | None:
         rows=manifest["rows"],
         wall_s=manifest["timings_s"]["simulate"],
         cached=True,
+        warnings=tuple(manifest.get("warnings", ())),
     )
 
 
@@ -124,8 +126,13 @@ def write_batch(
     seed: int,
     sweep_id: str | None,
     simulate_s: float,
+    warnings: list[str] | None = None,
 ) -> BatchInfo:
-    """Write ``result`` as batch ``batch_id``; a no-op if that batch is already complete."""
+    """Write ``result`` as batch ``batch_id``; a no-op if that batch is already complete.
+
+    ``warnings`` (e.g. a step too coarse for the models) go into the manifest and into each
+    run's ``config_json`` under the key ``warnings``.
+    """
     found = existing_batch(data_dir, batch_id)
     if found is not None:
         return found
@@ -138,7 +145,9 @@ def write_batch(
     try:
         created_at = started.isoformat(timespec="seconds")
         tables = dict(result.tables())
-        tables["runs"] = _stored_runs(tables["runs"], batch_id, sweep_id, created_at)
+        tables["runs"] = _stored_runs(
+            tables["runs"], batch_id, sweep_id, created_at, warnings or []
+        )
         checksums, rows = {}, {}
         for name, table in tables.items():
             file = tmp / f"{name}.parquet"
@@ -159,6 +168,7 @@ def write_batch(
             "rows": rows,
             "sha256": checksums,
             "timings_s": {"simulate": round(simulate_s, 6), "write": round(write_s, 6)},
+            "warnings": warnings or [],
         }
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True))
         final = root / batch_id
@@ -173,7 +183,10 @@ def write_batch(
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return BatchInfo(batch_id, final, tuple(run_ids), rows, simulate_s, cached=False)
+    return BatchInfo(
+        batch_id, final, tuple(run_ids), rows, simulate_s, cached=False,
+        warnings=tuple(warnings or ()),
+    )  # fmt: skip
 
 
 # columns whose min/max statistics help DuckDB skip row groups; the rest cost time only
@@ -203,9 +216,18 @@ def write_parquet(table: pa.Table, path: Path) -> None:
     )
 
 
-def _stored_runs(runs: pa.Table, batch_id: str, sweep_id: str | None, created_at: str) -> pa.Table:
+def _stored_runs(
+    runs: pa.Table, batch_id: str, sweep_id: str | None, created_at: str, warnings: list[str]
+) -> pa.Table:
     n = runs.num_rows
     columns = {name: runs.column(name) for name in runs.column_names}
+    if warnings:
+        configs = []
+        for text in runs.column("config_json").to_pylist():
+            body = json.loads(text)
+            body["warnings"] = warnings
+            configs.append(json.dumps(body, sort_keys=True, separators=(",", ":")))
+        columns["config_json"] = pa.array(configs, pa.string())
     columns["batch_id"] = pa.array([batch_id] * n, pa.string())
     columns["sweep_id"] = pa.array([sweep_id] * n, pa.string())
     columns["created_at"] = pa.array([created_at] * n, pa.string())

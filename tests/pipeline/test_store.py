@@ -77,3 +77,16 @@ def test_stale_temporary_directory_is_ignored_then_removed(tmp_path):
     run_batch(tmp_path, "micro", config)
     assert not stale.exists()
     assert os.listdir(tmp_path / "store") == [batch_id]
+
+
+def test_coarse_step_warning_is_recorded_in_manifest_and_config(tmp_path):
+    config = build_config("micro", {**SMALL, "dt_s": 0.25, "duration_s": 5.0})
+    info = run_batch(tmp_path, "micro", config)
+    assert info.warnings and "0.25 s" in info.warnings[0]
+    manifest = json.loads((info.path / "manifest.json").read_text())
+    assert manifest["warnings"] == list(info.warnings)
+    con = open_catalog(tmp_path)
+    stored = con.execute("select config_json from runs limit 1").fetchone()[0]
+    assert json.loads(stored)["warnings"] == list(info.warnings)
+    fine = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    assert fine.warnings == ()
