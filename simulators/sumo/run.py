@@ -430,23 +430,44 @@ def _run_one(
 
 
 def _fetch(L: Any, tc: Any, watched: dict[str, None], full: bool) -> dict[str, dict[int, Any]]:
-    """The getters reader: the same values as the subscriptions, read only when needed."""
-    V = L.vehicle
+    """The getters reader: the same values as the subscriptions, read only when needed.
+
+    Calls libsumo's compiled functions directly (``libsumo._libsumo``), skipping the Python
+    wrapper layer, which is about 40 % of the reading time."""
+    S = L._libsumo
+    road_of, lane_of, speed_of = S.vehicle_getRoadID, S.vehicle_getLaneID, S.vehicle_getSpeed
+    accel_of, leader_of, index_of = (
+        S.vehicle_getAcceleration,
+        S.vehicle_getLeader,
+        S.vehicle_getRouteIndex,
+    )
+    dist_of, type_of = S.vehicle_getDistance, S.vehicle_getTypeID
+    k_road, k_lane, k_speed, k_acc, k_lead, k_idx, k_dist, k_type = (
+        tc.VAR_ROAD_ID,
+        tc.VAR_LANE_ID,
+        tc.VAR_SPEED,
+        tc.VAR_ACCELERATION,
+        tc.VAR_LEADER,
+        tc.VAR_ROUTE_INDEX,
+        tc.VAR_DISTANCE,
+        tc.VAR_TYPE,
+    )
     out: dict[str, dict[int, Any]] = {}
     for v in watched:
-        if V.getRoadID(v) == "":
+        road = road_of(v)
+        if road == "":
             continue  # teleporting: not on a lane, no state this step
         r = {
-            tc.VAR_ROAD_ID: V.getRoadID(v),
-            tc.VAR_LANE_ID: V.getLaneID(v),
-            tc.VAR_SPEED: V.getSpeed(v),
-            tc.VAR_ACCELERATION: V.getAcceleration(v),
-            tc.VAR_LEADER: V.getLeader(v, LEADER_RANGE_M) or ("", -1.0),
-            tc.VAR_ROUTE_INDEX: V.getRouteIndex(v),
+            k_road: road,
+            k_lane: lane_of(v),
+            k_speed: speed_of(v),
+            k_acc: accel_of(v),
+            k_lead: leader_of(v, LEADER_RANGE_M),
+            k_idx: index_of(v),
         }
         if full:
-            r[tc.VAR_DISTANCE] = V.getDistance(v)
-            r[tc.VAR_TYPE] = V.getTypeID(v)
+            r[k_dist] = dist_of(v)
+            r[k_type] = type_of(v)
         out[v] = r
     return out
 
@@ -521,23 +542,30 @@ def _record(
     manager: PlatoonManager | None,
     tc: Any,
 ) -> None:
-    for v in sorted(res):
-        r = res[v]
-        lead, gap = r[tc.VAR_LEADER]
-        pid, role = manager.platoon_of(v) if manager is not None else (None, None)
-        steps["t"].append(t)
-        steps["veh_id"].append(v)
-        steps["vtype"].append(classes[v])
-        steps["edge"].append(r[tc.VAR_ROAD_ID])
-        steps["lane"].append(r[tc.VAR_LANE_ID])
-        steps["x"].append(r[tc.VAR_DISTANCE])
-        steps["v"].append(r[tc.VAR_SPEED])
-        steps["a"].append(r[tc.VAR_ACCELERATION])
-        steps["gap"].append(gap if lead else None)
-        steps["leader_id"].append(lead or None)
-        steps["cf_mode"].append(r[tc.VAR_TYPE])
-        steps["platoon_id"].append(pid)
-        steps["platoon_role"].append(role)
+    ids = sorted(res)
+    rows = [res[v] for v in ids]
+    leaders = [r[tc.VAR_LEADER] for r in rows]
+    steps["t"].extend([t] * len(ids))
+    steps["veh_id"].extend(ids)
+    steps["vtype"].extend([classes[v] for v in ids])
+    for col, key in (
+        ("edge", tc.VAR_ROAD_ID),
+        ("lane", tc.VAR_LANE_ID),
+        ("x", tc.VAR_DISTANCE),
+        ("v", tc.VAR_SPEED),
+        ("a", tc.VAR_ACCELERATION),
+        ("cf_mode", tc.VAR_TYPE),
+    ):
+        steps[col].extend([r[key] for r in rows])
+    steps["gap"].extend([g if lead else None for lead, g in leaders])
+    steps["leader_id"].extend([lead or None for lead, _ in leaders])
+    if manager is None:
+        steps["platoon_id"].extend([None] * len(ids))
+        steps["platoon_role"].extend([None] * len(ids))
+    else:
+        pr = [manager.platoon_of(v) for v in ids]
+        steps["platoon_id"].extend([p for p, _ in pr])
+        steps["platoon_role"].extend([r for _, r in pr])
 
 
 def _detector_events(

@@ -241,3 +241,16 @@ def test_simulate_prints_nothing_and_leaves_no_files(tmp_path: Path) -> None:
     # only the network cache is written; the temporary directories are gone
     assert [p.name.split("-")[0] for p in cache.iterdir()] == ["arterial"]
     assert list(tmp.iterdir()) == []
+
+
+def test_getters_and_subscriptions_readers_agree(cache_dir, short, monkeypatch) -> None:
+    from simulators.sumo import run as sumo_run
+
+    config = short(cache_dir, duration_s=60.0, share=0.5, kind="cacc")
+    assert sumo_run.READER == "getters"
+    a = simulate(config)
+    monkeypatch.setattr(sumo_run, "READER", "subscriptions")
+    b = simulate(config)
+    assert a.steps.num_rows > 1000
+    assert a.steps.equals(b.steps)
+    assert a.events.equals(b.events)
