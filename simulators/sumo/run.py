@@ -103,10 +103,13 @@ def _vtype_xml(config: SumoConfig) -> str:
     )
     if cf == "IDM":
         common += f' delta="{config.idm_delta}"'
-    else:  # EIDM with its driver extras off (reaction time, errors, persistence)
+    else:
+        # EIDM with its driver extras off: no reaction time, no estimation errors, no jerk
+        # limit. tPersDrive/tPersEstimate keep their defaults: they only pace the (now zero)
+        # errors, and 0 gridlocks SUMO 1.28 (measured: 236 teleports in 10 minutes).
         common += (
             f' delta="{config.idm_delta}" treaction="0" sigmaleader="0" sigmagap="0"'
-            ' sigmaerror="0" tPersDrive="0" tPersEstimate="0" jerkmax="1000" epsilonacc="0"'
+            ' sigmaerror="0" jerkmax="1000" epsilonacc="0"'
         )
     params = {
         "ordinary": config.ordinary,

@@ -254,3 +254,11 @@ def test_getters_and_subscriptions_readers_agree(cache_dir, short, monkeypatch) 
     assert a.steps.num_rows > 1000
     assert a.steps.equals(b.steps)
     assert a.events.equals(b.events)
+
+
+def test_eidm_runs_without_gridlock(cache_dir, short, connect) -> None:
+    r = simulate(short(cache_dir, duration_s=60.0, car_follow_model="EIDM", record_every_s=0.0))
+    counts = dict(connect(r).execute("select kind, count(*) from events group by 1").fetchall())
+    assert counts["depart"] == counts["arrive"] > 50
+    assert "teleport" not in counts
+    assert r.runs["model"].to_pylist() == ["EIDM"]
