@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from simulators.sumo.config import ArterialConfig, SumoConfig
-from simulators.sumo.errors import ScenarioError
+from simulators.sumo.errors import ScenarioError, tool_error
 
 JUNCTIONS = ("J1", "J2", "J3", "J4A", "J5A", "J4B", "J5B")
 ROUTE_A = ("m0", "m1", "m2", "a3", "a4", "a5")
@@ -250,8 +250,7 @@ def build_network(art: ArterialConfig, cache_dir: Path) -> Path:
         ]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if proc.returncode != 0 or not tmp_out.exists():
-            msg = (proc.stderr or proc.stdout).strip().splitlines()
-            raise ScenarioError(f"netconvert failed: {msg[-1] if msg else proc.returncode}")
+            raise ScenarioError(f"netconvert failed: {tool_error(proc.stderr or proc.stdout)}")
         fd, part = tempfile.mkstemp(dir=cache_dir, prefix=".arterial-", suffix=".part")
         os.close(fd)
         Path(part).write_bytes(tmp_out.read_bytes())

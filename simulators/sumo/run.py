@@ -52,6 +52,7 @@ from simulators.common import run_id_for
 from simulators.schema import SIM_RUNS_SCHEMA, SimulationResult, events_schema, steps_schema
 from simulators.sumo.arterial import Trip
 from simulators.sumo.config import SumoConfig
+from simulators.sumo.errors import ScenarioError
 from simulators.sumo.manager import PlatoonManager, VehState
 from simulators.sumo.scenario import Scenario, build_scenario
 
@@ -297,7 +298,15 @@ def _run_one(
             var_ids += [tc.VAR_DISTANCE, tc.VAR_TYPE]
         leader_param = {tc.VAR_LEADER: LEADER_RANGE_M}
         with _LOCK:
-            L.start(cmd)
+            try:
+                L.start(cmd)
+            except Exception as exc:  # libsumo raises TraCIException / FatalTraCIError
+                errors = tmp_dir / "errors.log"
+                lines = errors.read_text().strip().splitlines() if errors.exists() else []
+                first = lines[0] if lines else (str(exc).splitlines() or [type(exc).__name__])[0]
+                with contextlib.suppress(Exception):
+                    L.close()
+                raise ScenarioError(f"SUMO cannot load the scenario: {first}") from exc
             try:
                 manager = None
                 if enabled is not None:

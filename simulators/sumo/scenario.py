@@ -32,7 +32,7 @@ from pathlib import Path
 from simulators.sumo import arterial
 from simulators.sumo.arterial import Trip
 from simulators.sumo.config import SumoConfig
-from simulators.sumo.errors import ScenarioError
+from simulators.sumo.errors import ScenarioError, tool_error
 
 # Facts from /work/shared/data/north_bethesda/SOURCE.md (the authors' runner and route scripts).
 MOCO_ROUTES: dict[str, tuple[str, ...]] = {
@@ -214,8 +214,7 @@ def _external(config: SumoConfig, seed: int) -> Scenario:
         ]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if proc.returncode != 0 or not out.exists():
-            lines = (proc.stderr or proc.stdout).strip().splitlines()
-            raise ScenarioError(f"jtrrouter failed: {lines[-1] if lines else proc.returncode}")
+            raise ScenarioError(f"jtrrouter failed: {tool_error(proc.stderr or proc.stdout)}")
         trips = [tr for tr in _parse_routes(out, labels) if tr.depart_s < config.duration_s]
     if not trips:
         raise ScenarioError(f"scenario {directory} generated no vehicles")

@@ -93,3 +93,18 @@ def test_north_bethesda_short_run(cache_dir: Path, connect) -> None:
         ).fetchall()
     }
     assert {e for e in join_edges if not e.startswith(":")} <= enabled
+
+
+def test_network_the_tools_reject(tmp_path: Path) -> None:
+    """A file sumolib parses but SUMO's tools reject: their first error line, one line."""
+    (tmp_path / "x.net.xml").write_text(
+        '<net version="1.20"><edge id="a" from="n1" to="n2">'
+        '<lane id="a_0" index="0" speed="10" length="100" shape="0,0 100,0"/></edge></net>'
+    )
+    (tmp_path / "x.flows.xml").write_text(
+        '<routes><flow id="f" from="a" begin="0" end="10" number="2"/></routes>'
+    )
+    (tmp_path / "x.turn.xml").write_text("<turns/>")
+    with pytest.raises(ScenarioError, match="jtrrouter failed: Error: .*priority") as err:
+        simulate(SumoConfig(scenario=tmp_path, cache_dir=tmp_path, duration_s=10.0))
+    assert "\n" not in str(err.value)
