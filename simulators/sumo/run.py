@@ -9,11 +9,15 @@ Choices recorded:
   directory that is deleted after the run; the only persistent file is the network cache.
 - Replicate ``r`` runs with seed ``seed + r`` (demand and equipped draws both follow it).
 - The run lasts until the demand period is over and the network is empty, or
-  ``max_time_s``; vehicles still in the network or waiting to enter then are simply
-  without an ``arrive`` event.
-- steps are read with libsumo vehicle subscriptions (road, lane, distance, speed,
-  acceleration, vType, leader within ``LEADER_RANGE_M``): measured faster than SUMO's native
-  Parquet FCD output, which also lacks the platoon columns (docs/sumo.md).
+  ``max_time_s`` (``runs.duration_s`` is that simulated end time; the demand period is
+  ``duration_s`` in ``config_json``); vehicles still in the network or waiting to enter
+  then are simply without an ``arrive`` event.
+- Vehicle state (road, lane, distance, speed, acceleration, vType, leader within
+  ``LEADER_RANGE_M``, route index) is read with libsumo getters at the recorded and
+  manager steps only (``READER = "getters"``). Measured against libsumo subscriptions
+  (identical tables, but SUMO evaluates them at every step: 5x the recording cost) and
+  SUMO's native FCD Parquet output (cheaper for the kinematic columns, but SUMO 1.28
+  aborts when asked for the leader, and it has no platoon columns): docs/sumo.md.
   ``x`` is SUMO's odometer (``vehicle.getDistance``: metres driven since insertion);
   ``cf_mode`` is the SUMO vType in effect (``ordinary``, ``acc``, ``cacc`` or
   ``cacc_follower``), i.e. which parameter set drives the vehicle; ``gap`` and
@@ -333,6 +337,7 @@ def _run_one(
                 watched: dict[str, None] = {}  # insertion-ordered set (getters reader)
                 enabled_edges = sorted(enabled) if enabled is not None else []
                 step = 0
+                end_t = 0.0
                 end_demand = max((tr.depart_s for tr in scenario.trips), default=0.0)
                 while True:
                     L.simulationStep()
@@ -408,6 +413,7 @@ def _run_one(
                         if tick:
                             assert manager is not None
                             manager.tick(t, _states(res, classes, trips, tc))
+                    end_t = t
                     if t >= config.max_time_s - 1e-9:
                         break
                     if t >= end_demand and L.simulation.getMinExpectedNumber() == 0:
@@ -430,7 +436,7 @@ def _run_one(
         "seed": seed,
         "replicate": replicate,
         "dt_s": dt,
-        "duration_s": config.duration_s,
+        "duration_s": end_t,  # simulated time until empty (or max_time_s); demand hour in config
         "count_window_start_s": None,
         "count_window_s": None,
         "config_json": config.canonical_json(),

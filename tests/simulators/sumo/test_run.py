@@ -6,6 +6,7 @@ import itertools
 from pathlib import Path
 
 import pyarrow as pa
+import pytest
 
 from simulators.schema import SIM_RUNS_SCHEMA
 from simulators.schema import SimulationResult as Result
@@ -24,6 +25,11 @@ def test_runs_row(cacc_run: Result, cacc_config: SumoConfig) -> None:
     assert row["model"] == "IDM"
     assert (row["kind"], row["share"], row["seed"]) == ("cacc", 0.5, 3)
     assert row["config_json"] == cacc_config.canonical_json()
+    assert row["dt_s"] == 0.1
+    # simulated until the network is empty: after the 180 s of demand, before max_time_s
+    last_arrival = max(r["t"] for r in cacc_run.events.to_pylist() if r["kind"] == "arrive")
+    assert row["duration_s"] == pytest.approx(last_arrival)
+    assert 180.0 < row["duration_s"] < 1200.0
 
 
 def test_every_vehicle_departs_and_arrives_without_collision(cacc_run: Result, connect) -> None:

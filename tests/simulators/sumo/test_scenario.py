@@ -105,6 +105,6 @@ def test_network_the_tools_reject(tmp_path: Path) -> None:
         '<routes><flow id="f" from="a" begin="0" end="10" number="2"/></routes>'
     )
     (tmp_path / "x.turn.xml").write_text("<turns/>")
-    with pytest.raises(ScenarioError, match="jtrrouter failed: Error: .*priority") as err:
+    with pytest.raises(ScenarioError, match=r"jtrrouter failed: Error: .*priority") as err:
         simulate(SumoConfig(scenario=tmp_path, cache_dir=tmp_path, duration_s=10.0))
     assert "\n" not in str(err.value)
