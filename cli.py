@@ -247,6 +247,48 @@ def run_macro(
     commands.show_run_summary(summary, fmt, out)
 
 
+@run_app.command("sumo")
+@guarded
+def run_sumo(
+    ctx: typer.Context,
+    scenario_dir: Annotated[
+        Path | None,
+        typer.Option(
+            help="An external SUMO scenario (net, flows, turns); default: the generated arterial."
+        ),
+    ] = None,
+    share: Annotated[float | None, typer.Option(help="Share of equipped vehicles, 0-1.")] = None,
+    kind: Annotated[str | None, typer.Option(help="acc or cacc.")] = None,
+    platoon_links: Annotated[
+        str | None, typer.Option(help="base, extra, none, or a comma-separated edge list.")
+    ] = None,
+    seed: Annotated[int | None, typer.Option(help="Demand and equipped-vehicle seed.")] = None,
+    duration: Annotated[float | None, typer.Option(help="Seconds of demand.")] = None,
+    step_length: Annotated[float | None, typer.Option(help="SUMO step, s.")] = None,
+    record_every: Annotated[
+        float | None, typer.Option(help="Seconds between step rows (0: no steps log).")
+    ] = None,
+    model: Annotated[str | None, typer.Option(help="IDM (default) or EIDM.")] = None,
+    sets: SetOpt = None,
+    config: Annotated[Path | None, typer.Option(help="TOML file of config values.")] = None,
+    fmt: FormatOpt = "table",
+) -> None:
+    """Run the SUMO arterial (or --scenario-dir) with the platoon manager and store it."""
+    flags = {
+        "scenario_dir": scenario_dir,
+        "share": share,
+        "kind": kind,
+        "platoon_links": platoon_links,
+        "seed": seed,
+        "duration_s": duration,
+        "step_length_s": step_length,
+        "record_every_s": record_every,
+        "car_follow_model": model,
+    }
+    summary = commands.run_sumo(data_dir(ctx), flags, sets, config)
+    commands.show_run_summary(summary, fmt, out)
+
+
 # ---------------------------------------------------------------- reproduce
 
 
@@ -407,6 +449,28 @@ def runs(
 def reproduce_macro(ctx: typer.Context, fmt: FormatOpt = "table") -> None:
     """Micro vs macro: flow through the first signal in 60 s, red light, 3 models x 3 a_max."""
     commands.reproduce_macro(data_dir(ctx), fmt, out, err)
+
+
+@reproduce_app.command("arterial")
+@guarded
+def reproduce_arterial(
+    ctx: typer.Context,
+    seed: Annotated[
+        list[int] | None, typer.Option("--seed", help="Seeds per case (repeatable; default 1 2 3).")
+    ] = None,
+    scenario_dir: Annotated[
+        Path | None, typer.Option(help="An external SUMO scenario instead of the arterial.")
+    ] = None,
+    duration: Annotated[float, typer.Option(help="Seconds of demand per run.")] = 3600.0,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    fmt: FormatOpt = "table",
+) -> None:
+    """Tables 6 and 7 and the bottleneck test: ACC/CACC x 0-75 %, base and extra links."""
+    commands.reproduce_arterial(
+        data_dir(ctx), seed or [1, 2, 3], scenario_dir, duration, workers, scheduler, fmt, out,
+        err,
+    )  # fmt: skip
 
 
 @reproduce_app.command("penetration")

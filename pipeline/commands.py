@@ -52,6 +52,7 @@ def progress_bar(console: Console) -> Progress:
 class RunSummary:
     batch: BatchInfo
     throughput: pa.Table
+    title: str = "vehicles through each detector"
 
 
 def run_micro(
@@ -76,9 +77,9 @@ def run_micro(
     return _stored(data_dir, run_batch(data_dir, "micro", config))
 
 
-def _stored(data_dir: Path, info: BatchInfo) -> RunSummary:
+def _stored(data_dir: Path, info: BatchInfo, metric: str = "throughput") -> RunSummary:
     con = open_catalog(data_dir, where=f"batch_id = '{info.batch_id}'")
-    return RunSummary(info, run_metric(con, "throughput"))
+    return RunSummary(info, run_metric(con, metric))
 
 
 def show_run_summary(summary: RunSummary, fmt: str, out: Console) -> None:
@@ -94,9 +95,9 @@ def show_run_summary(summary: RunSummary, fmt: str, out: Console) -> None:
         )
     table = summary.throughput
     if fmt == "table" and table.num_rows > 20:
-        out.print(f"(first 20 of {table.num_rows} rows; `acclab analyze throughput` for all)")
+        out.print(f"(first 20 of {table.num_rows} rows; `acclab analyze` for all)")
         table = table.slice(0, 20)
-    render(table, fmt, title="vehicles through each detector", console=out)
+    render(table, fmt, title=summary.title, console=out)
 
 
 def reproduce_throughput(data_dir: Path, fmt: str, out: Console, err: Console) -> None:
@@ -535,3 +536,94 @@ def compare(
     con = open_catalog(data_dir)
     table = compare_runs(con, selection_a, selection_b)
     render(table, fmt, title="compare: b - a, Welch 95 % CI", console=out)
+
+
+# ---------------------------------------------------------------- SUMO
+
+
+def run_sumo(
+    data_dir: Path,
+    flags: dict[str, Any],
+    sets: list[str] | None,
+    config_file: Path | None,
+) -> RunSummary:
+    overrides = {k: v for k, v in flags.items() if v is not None}
+    links = overrides.get("platoon_links")
+    if isinstance(links, str) and links not in ("base", "extra", "none"):
+        overrides["platoon_links"] = [e.strip() for e in links.split(",") if e.strip()]
+    scenario_dir = overrides.pop("scenario_dir", None)
+    if scenario_dir is not None:
+        if not Path(scenario_dir).is_dir():
+            raise AcclabError(f"scenario directory {scenario_dir} does not exist")
+        overrides["scenario"] = str(Path(scenario_dir).resolve())
+    overrides.update(parse_sets(sets))
+    config = build_config("sumo", overrides, config_file)
+    info = run_batch(data_dir, "sumo", config)
+    con = open_catalog(data_dir, where=f"batch_id = '{info.batch_id}'")
+    table = run_sql(
+        con,
+        """select t.run_id, t.route, t.vtype, t.n_departed, t.n_arrived,
+                  t.mean_travel_time_s, t.mean_insertion_delay_s,
+                  (select count(*) from events e where e.run_id = t.run_id
+                     and e.kind = 'teleport') as teleports,
+                  (select count(*) from events e where e.run_id = t.run_id
+                     and e.kind = 'collision') as collisions
+           from run_travel_times t
+           where t.route in ('A', 'B', 'all')
+           order by t.run_id, t.route, t.vtype""",
+    )
+    return RunSummary(info, table, title="travel times (s) per route and vehicle type")
+
+
+def reproduce_arterial(
+    data_dir: Path,
+    seeds: list[int],
+    scenario_dir: Path | None,
+    duration_s: float,
+    workers: int | None,
+    scheduler: str | None,
+    fmt: str,
+    out: Console,
+    err: Console,
+) -> None:
+    import json
+
+    check_format(fmt)
+    if len(seeds) < 1:
+        raise AcclabError("give at least one --seed")
+    scenario = "arterial"
+    if scenario_dir is not None:
+        if not scenario_dir.is_dir():
+            raise AcclabError(f"scenario directory {scenario_dir} does not exist")
+        scenario = str(scenario_dir.resolve())
+    with sweep_bar(err) as bar:
+        task = bar.add_task("arterial", total=None, label="")
+        tables = reproduce.reproduce_arterial(
+            data_dir, seeds=tuple(seeds), scenario=scenario, duration_s=duration_s,
+            workers=workers, scheduler=scheduler, progress=_sweep_progress(bar, task),
+        )  # fmt: skip
+    if fmt == "json":
+        from pipeline.present import _jsonable
+
+        body = {
+            name: [{k: _jsonable(v) for k, v in row.items()} for row in table.to_pylist()]
+            for name, table in tables.items()
+        }
+        out.file.write(json.dumps(body, indent=1, default=str) + "\n")
+        return
+    titles = {
+        "table6_travel_times": "Table 6: mean travel time (s) by route, class, ACC/CACC and "
+        "share; *_delay_s: the wait to enter the network",
+        "table7_platoon_links": "Table 7: CACC, platooning on the base (P) vs extra (P) links",
+        "spread": "Seed-to-seed spread of the run means (all vehicles)",
+        "bottleneck": "Bottleneck test: approaches whose queue is not served in every cycle",
+    }
+    for name, table in tables.items():
+        if fmt == "csv":
+            out.file.write(f"# {name}\n")
+        render(table, fmt, title=titles[name], console=out)
+    if fmt == "table":
+        out.print(
+            "Raw SUMO numbers: the paper's published table was linearly rescaled (NOTES.md); "
+            "expect its trends, not its values. See docs/sumo.md."
+        )

@@ -338,3 +338,78 @@ def reproduce_macro(data_dir: Path, progress: Progress | None = None) -> pa.Tabl
         order by m.a_max, list_position(['gipps', 'iidm', 'helly'], m.model)
         """,
     )
+
+
+# ---------------------------------------------------------------- SUMO arterial (sections 5-6)
+
+ARTERIAL_SHARES = (0.25, 0.5, 0.75)
+
+
+def arterial_specs(
+    seeds: tuple[int, ...] = (1, 2, 3),
+    *,
+    scenario: str = "arterial",
+    duration_s: float = 3600.0,
+    record_every_s: float = 1.0,
+) -> list[SweepSpec]:
+    """0 %, ACC and CACC x 25/50/75 %, CACC with base and extra platoon links, x seeds."""
+    base = {"scenario": scenario, "duration_s": duration_s, "record_every_s": record_every_s}
+    seed_axis = {"seed": list(seeds)}
+    return [
+        SweepSpec(
+            simulator="sumo", name="arterial-0",
+            base={**base, "share": 0.0, "kind": "acc", "platoon_links": "none"},
+            grid=seed_axis,
+        ),
+        SweepSpec(
+            simulator="sumo", name="arterial-acc",
+            base={**base, "kind": "acc", "platoon_links": "none"},
+            grid={**seed_axis, "share": list(ARTERIAL_SHARES)},
+        ),
+        SweepSpec(
+            simulator="sumo", name="arterial-cacc",
+            base={**base, "kind": "cacc"},
+            grid={**seed_axis, "share": list(ARTERIAL_SHARES),
+                  "platoon_links": ["base", "extra"]},
+        ),
+    ]  # fmt: skip
+
+
+def reproduce_arterial(
+    data_dir: Path,
+    *,
+    seeds: tuple[int, ...] = (1, 2, 3),
+    scenario: str = "arterial",
+    duration_s: float = 3600.0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: SweepProgress | None = None,
+) -> dict[str, pa.Table]:
+    """Tables 6 and 7, their seed-to-seed spread, and the bottleneck test, on one scenario."""
+    specs = arterial_specs(seeds, scenario=scenario, duration_s=duration_s)
+    run_ids = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
+    con = _catalog_of(data_dir, run_ids)
+    return {
+        "table6_travel_times": run_sql(con, "select * from travel_times"),
+        "table7_platoon_links": run_sql(con, "select * from platoon_links"),
+        "spread": run_sql(
+            con,
+            "select * from travel_time_spread where class = 'all' and route in ('A', 'B')",
+        ),
+        "bottleneck": run_sql(
+            con,
+            """
+            select r.kind, cast(round(r.share * 100) as integer) as share_pct,
+                   coalesce(json_extract_string(r.config_json, '$.platoon_links'), 'none')
+                       as links,
+                   q.tls, q.approach, count(distinct q.run_id) as runs, count(*) as cycles,
+                   avg(case when q.clears then 1.0 else 0.0 end) as share_cleared,
+                   max(q.uncleared_streak) as longest_uncleared_streak,
+                   max(q.max_halting_veh) as max_halting_veh
+            from queue_lengths q join runs r using (run_id)
+            group by all
+            having avg(case when q.clears then 1.0 else 0.0 end) < 1
+            order by kind, share_pct, links, share_cleared
+            """,
+        ),
+    }

@@ -255,3 +255,40 @@ def test_analyze_discharge_fundamental_safety_compare(table3_dir):
     assert through and through[0]["n_a"] == 6 and through[0]["n_b"] == 6
     r = invoke(table3_dir, "compare", "--a", "model = 'gipps'")
     assert r.exit_code == 2 and "selection B" in r.stderr
+
+
+def test_run_sumo_and_its_errors(tmp_path):
+    r = invoke(tmp_path, "run", "sumo", "--duration", "120", "--share", "0.5", "--kind", "cacc",
+               "-f", "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.stdout)
+    everyone = [row for row in rows if row["route"] == "all" and row["vtype"] == "all"][0]
+    assert everyone["n_departed"] == everyone["n_arrived"] > 50
+    assert everyone["teleports"] == 0 and everyone["collisions"] == 0
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "x.net.xml").write_text("<net><edge")
+    (broken / "x.flows.xml").write_text("<routes/>")
+    (broken / "x.turn.xml").write_text("<turns/>")
+    for args, message in [
+        (["--scenario-dir", str(tmp_path / "absent")], "does not exist"),
+        (["--scenario-dir", str(broken)], "cannot read network"),
+        (["--platoon-links", "m1,nosuchedge", "--kind", "cacc"], "unknown edge"),
+        (["--kind", "bus"], "kind"),
+    ]:
+        r = invoke(tmp_path, "run", "sumo", "--duration", "60", *args)
+        assert r.exit_code == 2, (args, r.output)
+        assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_reproduce_arterial_short(tmp_path):
+    r = invoke(tmp_path, "reproduce", "arterial", "--seed", "1", "--duration", "180",
+               "-f", "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    body = json.loads(r.stdout)
+    assert set(body) == {"table6_travel_times", "table7_platoon_links", "spread", "bottleneck"}
+    table6 = body["table6_travel_times"]
+    assert {row["share_pct"] for row in table6} == {0, 25, 50, 75}
+    assert {row["class"] for row in table6} >= {"ordinary", "equipped", "all"}
+    assert {row["share_pct"] for row in body["table7_platoon_links"]} == {25, 50, 75}
+    assert all(row["n_runs"] == 1 for row in body["spread"])
