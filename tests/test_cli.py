@@ -262,7 +262,7 @@ def test_run_sumo_and_its_errors(tmp_path):
                "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
     rows = json.loads(r.stdout)
-    everyone = [row for row in rows if row["route"] == "all" and row["vtype"] == "all"][0]
+    everyone = next(row for row in rows if row["route"] == "all" and row["vtype"] == "all")
     assert everyone["n_departed"] == everyone["n_arrived"] > 50
     assert everyone["teleports"] == 0 and everyone["collisions"] == 0
     broken = tmp_path / "broken"
