@@ -202,13 +202,21 @@ def _sweep_progress(bar: Progress, task: Any) -> Any:
 
 
 def sweep_bar(console: Console) -> Progress:
-    from rich.progress import TaskProgressColumn, TimeElapsedColumn
+    """Runs done of all, percent, runs per second, elapsed and remaining time."""
+    from rich.progress import ProgressColumn, TaskProgressColumn, TimeElapsedColumn
+    from rich.text import Text
+
+    class RunRate(ProgressColumn):
+        def render(self, task: Any) -> Text:
+            speed = task.finished_speed or task.speed
+            return Text(f"{speed:,.0f} runs/s" if speed else "- runs/s")
 
     return Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
         TaskProgressColumn(),
+        RunRate(),
         TimeElapsedColumn(),
         TimeRemainingColumn(),
         TextColumn("{task.fields[label]}"),

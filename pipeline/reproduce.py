@@ -131,11 +131,12 @@ def run_specs(
     progress: SweepProgress | None = None,
 ) -> list[str]:
     """Run several sweeps as one job; the progress callback sees one running total."""
-    total = sum(len(s.points()) for s in specs)
+    total = sum(
+        len(s.points()) * (s.replicates or 1) for s in specs
+    )  # runs; a point without replicates is one run
     offset = 0
     run_ids: list[str] = []
     for spec in specs:
-        n = len(spec.points())
 
         def shifted(done: int, _total: int, label: str, offset: int = offset) -> None:
             if progress:
@@ -143,7 +144,7 @@ def run_specs(
 
         result = run_sweep(data_dir, spec, workers=workers, scheduler=scheduler, progress=shifted)
         run_ids.extend(result.run_ids)
-        offset += n
+        offset += len(result.run_ids)
     return run_ids
 
 

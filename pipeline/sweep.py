@@ -162,7 +162,7 @@ class SweepResult:
     run_ids: tuple[str, ...]
 
 
-Progress = Callable[[int, int, str], None]  # (done, total, label)
+Progress = Callable[[int, int, str], None]  # (runs done, runs in all, label)
 
 
 def _task(data_dir: str, simulator: str, config: FrozenConfig, sweep_id: str) -> tuple[str, ...]:
@@ -188,10 +188,14 @@ def run_sweep(
     _write_sweep_manifest(data_dir, spec, batch_ids)
     existing = {b: store.existing_batch(data_dir, b) for b in batch_ids}
     todo = [(b, c) for b, c in zip(batch_ids, configs, strict=True) if existing[b] is None]
-    total, done = len(configs), len(configs) - len(todo)
     run_ids: dict[str, tuple[str, ...]] = {b: i.run_ids for b, i in existing.items() if i}
+    # progress counts runs (a batch holds `replicates` runs), so the rate is runs per second
+    total_runs = sum(int(getattr(c, "replicates", 1)) for c in configs)
+    done_runs = sum(len(ids) for ids in run_ids.values())
     if progress:
-        progress(done, total, "resumed" if done else "")
+        progress(
+            done_runs, total_runs, f"{len(configs) - len(todo)} batches stored" if run_ids else ""
+        )
     if todo:
         if scheduler:
             results = _run_dask(data_dir, spec, todo, scheduler, connect_timeout_s)
@@ -199,14 +203,14 @@ def run_sweep(
             results = _run_local(data_dir, spec, todo, workers)
         for batch_id, ids in results:
             run_ids[batch_id] = ids
-            done += 1
+            done_runs += len(ids)
             if progress:
-                progress(done, total, batch_id)
+                progress(done_runs, total_runs, batch_id)
     return SweepResult(
         sweep_id=spec.sweep_id,
         batch_ids=tuple(batch_ids),
         ran=len(todo),
-        cached=total - len(todo),
+        cached=len(configs) - len(todo),
         wall_s=time.perf_counter() - started,
         run_ids=tuple(r for b in batch_ids for r in run_ids[b]),
     )
