@@ -123,12 +123,11 @@ def _between(text: str, start: str, end: str) -> str:
 
 
 def test_shared_ctes_do_not_drift():
-    # the four discharge files share one chain of CTEs up to the discharging queue, the three
-    # safety files one chain up to the flagged rows: a change to one must go to all
-    chain = _between(analytics.metric_sql("discharge_headways"), "with\n", "final as (")
+    # the discharge tables build on the discharging queue of discharge_headways.sql (a view),
+    # the three safety files share one chain up to the flagged rows: a change to one must go
+    # to all
     for name in ("saturation", "discharge", "discharge_pairs"):
-        text = analytics.metric_sql(name)
-        assert _between(text, "with\n", "\nheadways as (").strip() == chain.strip(), name
+        assert "from discharge_headways" in analytics.metric_sql(name), name
     safety = _between(analytics.metric_sql("safety"), "with\n", "by_type as (")
     for name in ("safety_vehicles", "braking"):
         text = analytics.metric_sql(name)

@@ -2,7 +2,7 @@
 
 import pytest
 
-from pipeline.catalog import open_catalog
+from pipeline.catalog import create_metric_views, open_catalog
 from pipeline.compare import compare_runs, resolve_selection, run_metrics_table
 from pipeline.errors import AcclabError
 from pipeline.queries import run_metric
@@ -131,6 +131,7 @@ def test_travel_times_of_sumo_like_runs():
     con.register("events", pa.Table.from_pylist(events, schema=events_schema(pa.string())))
     con.register("steps", steps_schema(pa.string()).empty_table())
     con.register("links", LINKS_SCHEMA.empty_table())
+    create_metric_views(con)
     rows = {
         (r["metric"], r["key"]): r for r in compare_runs(con, "share = 0", "share > 0").to_pylist()
     }

@@ -10,7 +10,7 @@ import duckdb
 import pytest
 
 from pipeline import figures, report
-from pipeline.catalog import open_catalog
+from pipeline.catalog import create_metric_views, open_catalog
 from pipeline.queries import metric_sql, run_sql
 from pipeline.reproduce import table3_configs
 from pipeline.runner import build_config, run_batch
@@ -266,6 +266,7 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
     con.register("events", pa.Table.from_pylist(events, schema=events_schema(pa.string())))
     con.register("steps", pa.Table.from_pylist(steps, schema=steps_schema(pa.string())))
     con.register("links", LINKS_SCHEMA.empty_table())
+    create_metric_views(con)
     return con
 
 

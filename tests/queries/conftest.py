@@ -16,6 +16,7 @@ import duckdb
 import pyarrow as pa
 import pytest
 
+from pipeline.catalog import create_metric_views
 from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
 
 METRICS_DIR = Path(__file__).resolve().parents[2] / "queries" / "metrics"
@@ -124,6 +125,7 @@ def connect(
     con.register("events", pa.Table.from_pylist(list(events), schema=events_schema()))
     con.register("steps", pa.Table.from_pylist(list(steps), schema=steps_schema()))
     con.register("links", pa.Table.from_pylist(list(links), schema=LINKS_SCHEMA))
+    create_metric_views(con)  # metrics that build on other metrics read them as views
     return con
 
 
@@ -182,6 +184,7 @@ def micro_con() -> Callable[..., duckdb.DuckDBPyConnection]:
         for name in ("runs", "steps", "events"):
             con.register(name, pa.concat_tables([getattr(r, name) for r in results]))
         con.register("links", LINKS_SCHEMA.empty_table())
+        create_metric_views(con)
         return con
 
     return build

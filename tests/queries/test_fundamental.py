@@ -2,6 +2,7 @@
 
 import pytest
 
+from pipeline.catalog import create_metric_views
 from simulators.micro.config import MicroConfig
 
 
@@ -146,6 +147,7 @@ def test_real_macro_and_micro_on_one_table(log):
     con.register("runs", pa.concat_tables([macro.runs, micro.runs]))
     con.register("steps", micro.steps)
     con.register("links", macro.links)
+    create_metric_views(con)
     rows = con.sql(log.sql("fundamental")).to_arrow_table().to_pylist()
     assert {r["source"] for r in rows} == {"macro", "micro", "equilibrium"}
     macro_cells = [r for r in rows if r["source"] == "macro"]

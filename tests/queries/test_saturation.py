@@ -4,6 +4,7 @@ import itertools
 
 import pytest
 
+from pipeline.catalog import create_metric_views
 from simulators.micro.config import MicroConfig
 
 HEADWAYS_S = [3.0, 2.5, 2.2, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0]
@@ -131,6 +132,7 @@ def sumo_con():
     con = duckdb.connect()
     for name, table in result.tables().items():
         con.register(name, table)
+    create_metric_views(con)
     return con
 
 
