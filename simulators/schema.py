@@ -38,7 +38,8 @@ EVENT_KINDS = (
 )
 PLATOON_ROLES = ("standalone", "leader", "follower")
 
-_DICT_STR = pa.dictionary(pa.int8(), pa.string())
+_DICT_STR = pa.dictionary(pa.int8(), pa.string())  # a handful of values (vtype, cf_mode)
+_DICT_WIDE = pa.dictionary(pa.int32(), pa.string())  # edges and lanes of a SUMO network
 
 
 def steps_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
@@ -53,8 +54,8 @@ def steps_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
             pa.field("t", pa.float64(), nullable=False),
             pa.field("veh_id", veh_id_type, nullable=False),
             pa.field("vtype", _DICT_STR, nullable=False),
-            pa.field("edge", _DICT_STR),
-            pa.field("lane", _DICT_STR),
+            pa.field("edge", _DICT_WIDE),
+            pa.field("lane", _DICT_WIDE),
             pa.field("x", pa.float64()),
             pa.field("v", pa.float64()),
             pa.field("a", pa.float64()),

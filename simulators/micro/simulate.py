@@ -83,8 +83,10 @@ def _vtype_codes(queue_patterns: list[str]) -> np.ndarray:
     return np.where(codes == ord("A"), 1, np.where(codes == ord("C"), 2, 0)).astype(np.int8)
 
 
-def _dict(indices: np.ndarray, values: list[str] | tuple[str, ...]) -> pa.DictionaryArray:
-    return pa.DictionaryArray.from_arrays(pa.array(indices, pa.int8()), pa.array(values))
+def _dict(
+    indices: np.ndarray, values: list[str] | tuple[str, ...], index_type: pa.DataType = pa.int8()
+) -> pa.DictionaryArray:
+    return pa.DictionaryArray.from_arrays(pa.array(indices, index_type), pa.array(values))
 
 
 def quantize(values: np.ndarray, quantum: float | None) -> np.ndarray:
@@ -119,8 +121,8 @@ def _steps_table(
         "t": pa.array(np.tile(trace.t, n_batch * n_veh)),
         "veh_id": pa.array(veh_id),
         "vtype": _dict(np.repeat(_vtype_codes(queue_patterns).reshape(-1), n_rec), VTYPES),
-        "edge": _dict(np.zeros(n, np.int8), ["main"]),
-        "lane": _dict(np.zeros(n, np.int8), ["main"]),
+        "edge": _dict(np.zeros(n, np.int32), ["main"], pa.int32()),
+        "lane": _dict(np.zeros(n, np.int32), ["main"], pa.int32()),
         "x": pa.array(quantize(trace.x.reshape(-1), q)),
         "v": pa.array(quantize(trace.v.reshape(-1), q)),
         "a": pa.array(quantize(trace.a.reshape(-1), q)),
