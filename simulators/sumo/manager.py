@@ -30,7 +30,10 @@ State machine, as implemented (choices recorded):
 - Braking relay (the authors used ``slowDown``): when a platoon leader decelerates harder
   than ``relay_braking_m_s2``, each follower gets ``slowDown(v + a_leader * period)`` over
   one manager period. It can only lower a follower's speed; the car-following model
-  still keeps it safe. The authors' speedFactor 1.5 for followers is not used (it lets
+  still keeps it safe. The relayed deceleration is capped at ``relay_max_m_s2`` (the
+  vehicles' decel, 2 m/s^2): relaying a leader's emergency braking uncapped made followers
+  brake harder than the vehicles behind them can (IDM, decel 2), and on the North Bethesda
+  network that gave 8 collisions (gap below minGap) in 20 minutes at 50 % CACC; capped, 0. The authors' speedFactor 1.5 for followers is not used (it lets
   followers exceed the speed limit).
 - Events: ``platoon_join`` (source = platoon id, detail ``role=follower;edge=m1`` and
   ``merge_from=<id>`` when a whole platoon joins), ``platoon_leave`` (detail
@@ -80,12 +83,14 @@ class PlatoonManager:
         relay_braking_m_s2: float,
         period_s: float,
         emit: EmitFn,
+        relay_max_m_s2: float = 2.0,
     ) -> None:
         self.traci = traci
         self.enabled = enabled_edges
         self.join_range_m = join_range_m
         self.relay_braking_m_s2 = relay_braking_m_s2
         self.period_s = period_s
+        self.relay_max_m_s2 = relay_max_m_s2
         self.emit = emit
         self.platoons: dict[int, list[str]] = {}
         self.member_of: dict[str, int] = {}
@@ -308,7 +313,8 @@ class PlatoonManager:
                 fs = states.get(f)
                 if fs is None:
                     continue
-                target = max(0.0, fs.v_m_s + lead.a_m_s2 * self.period_s)
+                a_m_s2 = max(lead.a_m_s2, -self.relay_max_m_s2)
+                target = max(0.0, fs.v_m_s + a_m_s2 * self.period_s)
                 self.traci.vehicle.slowDown(f, target, self.period_s)
 
     def platoon_of(self, veh: str) -> tuple[int | None, str | None]:

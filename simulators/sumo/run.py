@@ -323,6 +323,7 @@ def _run_one(
                         lambda t, k, s, v, sp, g, d: log.add(
                             t, k, s, v, classes.get(v) if v else None, sp, g, d
                         ),
+                        relay_max_m_s2=config.decel_m_s2,
                     )
                 tls_next: dict[str, float] = {}
                 tls_state: dict[str, tuple[int, str]] = {}

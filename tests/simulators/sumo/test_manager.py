@@ -181,3 +181,6 @@ def test_leader_braking_is_relayed() -> None:
     s["c1"] = st("m1", None, None, a=-0.3)
     m.tick(2.0, s)
     assert traci.vehicle.slowdowns == []
+    s["c1"] = st("m1", None, None, a=-6.0)  # emergency braking: relayed as at most decel 2
+    m.tick(3.0, s)
+    assert traci.vehicle.slowdowns == [("c2", 8.0, 1.0), ("c3", 8.0, 1.0)]
