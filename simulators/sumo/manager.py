@@ -30,11 +30,11 @@ State machine, as implemented (choices recorded):
 - Braking relay (the authors used ``slowDown``): when a platoon leader decelerates harder
   than ``relay_braking_m_s2``, each follower gets ``slowDown(v + a_leader * period)`` over
   one manager period. It can only lower a follower's speed; the car-following model
-  still keeps it safe. The relayed deceleration is capped at ``relay_max_m_s2`` (the
-  vehicles' decel, 2 m/s^2): relaying a leader's emergency braking uncapped made followers
-  brake harder than the vehicles behind them can (IDM, decel 2), and on the North Bethesda
-  network that gave 8 collisions (gap below minGap) in 20 minutes at 50 % CACC; capped, 0. The authors' speedFactor 1.5 for followers is not used (it lets
-  followers exceed the speed limit).
+  still keeps it as safe as it can. The relayed deceleration is capped at
+  ``relay_max_m_s2`` (the vehicles' decel, 2 m/s^2), so that a follower is never told to
+  brake harder than the vehicles behind it can (SUMO's IDM brakes at most ``decel``).
+  The authors' speedFactor 1.5 for followers is not used (it lets followers exceed the
+  speed limit).
 - Events: ``platoon_join`` (source = platoon id, detail ``role=follower;edge=m1`` and
   ``merge_from=<id>`` when a whole platoon joins), ``platoon_leave`` (detail
   ``reason=edge|arrived|teleport|alone``), ``platoon_split`` (veh = head of the new piece,
