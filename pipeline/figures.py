@@ -137,8 +137,9 @@ def trajectories(
     for j, model in enumerate(models):
         tbl = _sql(
             con,
-            "select veh_id, t, x, v, a from steps where run_id = ? and veh_id < ? "
-            "order by veh_id, t",
+            # veh_id is VARCHAR when SUMO runs share the store: compare as numbers
+            "select cast(veh_id as integer) as veh_id, t, x, v, a from steps "
+            "where run_id = ? and cast(veh_id as integer) < ? order by 1, t",
             [runs[model], FIRST_VEHICLES],
         )
         if tbl.num_rows == 0:
@@ -526,6 +527,10 @@ def queue_dynamics(
         where q.approach = coalesce({
             "'" + approach.replace("'", "''") + "'" if approach else "null"
         }, (select approach from worst))
+          -- one line per case: the lowest seed, platoons on the base links (--where for more)
+          and r.seed = (select min(seed) from runs where simulator = 'sumo')
+          and coalesce(json_extract_string(r.config_json, '$.platoon_links'), 'none')
+              in ('base', 'none')
         order by r.kind, r.share, q.run_id, q.cycle_start_s""",
     )
     _require_columns(tbl, QUEUE_COLUMNS, "queue_lengths.sql")

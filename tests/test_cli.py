@@ -292,3 +292,15 @@ def test_reproduce_arterial_short(tmp_path):
     assert {row["class"] for row in table6} >= {"ordinary", "equipped", "all"}
     assert {row["share_pct"] for row in body["table7_platoon_links"]} == {25, 50, 75}
     assert all(row["n_runs"] == 1 for row in body["spread"])
+
+
+def test_micro_and_sumo_runs_share_one_store(tmp_path):
+    # veh_id is int32 in micro batches and a string in SUMO ones: the catalog unifies them
+    assert invoke(tmp_path, "reproduce", "throughput", "-f", "json").exit_code == 0
+    assert invoke(tmp_path, "run", "sumo", "--duration", "60", "-f", "json").exit_code == 0
+    r = invoke(tmp_path, "sql", "select distinct simulator from runs order by 1", "-f", "csv")
+    assert r.stdout == "simulator\nmicro\nsumo\n"
+    r = invoke(tmp_path, "analyze", "throughput", "--where", "simulator = 'micro'", "-f", "json")
+    assert sum(row["vehicles"] for row in json.loads(r.stdout)) > 18 * 19
+    r = invoke(tmp_path, "plot", "trajectories-red", "--out", str(tmp_path / "figs"))
+    assert r.exit_code == 0, r.output
