@@ -102,12 +102,19 @@ def _col(tbl: pa.Table, name: str) -> np.ndarray:
 def baseline_runs(
     con: duckdb.DuckDBPyConnection, experiment: str, a_max: float = DEFAULT_A_MAX
 ) -> dict[str, str]:
-    """{model: run_id} of the micro runs without equipped vehicles for one experiment."""
+    """{model: run_id} of the micro runs without equipped vehicles for one experiment.
+
+    Among several, a run with a steps log comes first (the penetration baseline has none),
+    then the smallest run id."""
     tbl = _sql(
         con,
-        "select model, min(run_id) as run_id from runs where simulator = 'micro' "
-        "and experiment = ? and abs(a_max - ?) < 1e-9 and coalesce(share, 0) = 0 "
-        "group by model order by model",
+        "select model, run_id from ("
+        "  select model, run_id, row_number() over (partition by model order by"
+        "    coalesce(cast(json_extract(config_json, '$.record_every') as integer), 1) = 0,"
+        "    run_id) as pick"
+        "  from runs where simulator = 'micro'"
+        "  and experiment = ? and abs(a_max - ?) < 1e-9 and coalesce(share, 0) = 0"
+        ") where pick = 1 order by model",
         [experiment, a_max],
     )
     return dict(zip(tbl.column("model").to_pylist(), tbl.column("run_id").to_pylist(), strict=True))
