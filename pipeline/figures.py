@@ -535,7 +535,9 @@ def queue_dynamics(
             "'" + approach.replace("'", "''") + "'" if approach else "null"
         }, (select approach from worst))
           -- one line per case: the lowest seed, platoons on the base links (--where for more)
-          and r.seed = (select min(seed) from runs where simulator = 'sumo')
+          and r.seed is not distinct from (select min(r2.seed) from runs r2
+                        where r2.simulator = 'sumo'
+                        and r2.kind is not distinct from r.kind and r2.share = r.share)
           and coalesce(json_extract_string(r.config_json, '$.platoon_links'), 'none')
               in ('base', 'none')
         order by r.kind, r.share, q.run_id, q.cycle_start_s""",
