@@ -15,6 +15,13 @@ Choices recorded here (each one is a field so that a user can take the other rea
   is equipped iff ``u < share``. The demand (ids, depart times, places, routes) depends on
   ``seed`` only, so 25 % equipped is a subset of 50 % for the same seed (the paper: "the rates
   and locations at which cars were generated were identical in all scenarios").
+- ``relay_braking_m_s2`` = 0: the explicit braking relay (the authors' ``slowDown`` of the
+  followers when the platoon leader brakes) is off by default. Followers still respond to
+  braking ahead through their car-following model, with the follower tau/minGap. Measured
+  on the North Bethesda network, 1 h, 50 % CACC, extra links, seed 1: relay off 0
+  collisions; relay at 0.5 m/s^2 20 collisions (23 with the relayed braking capped at
+  decel); on the generated arterial none either way. Set it > 0 to relay braking beyond
+  that threshold.
 - ``cache_dir`` (where built networks are cached) is excluded from the canonical JSON: it
   does not change results, so it must not change the run id.
 - ``platoon_links``: ``"base"`` are the paper's "P" links (approach to and departure from
@@ -103,7 +110,7 @@ class SumoConfig(FrozenConfig):
     record_every_s: float = Field(default=1.0, ge=0)
     manager_period_steps: int = Field(default=10, ge=1)
     join_range_m: float = Field(default=70.0, gt=0)
-    relay_braking_m_s2: float = Field(default=0.5, ge=0)
+    relay_braking_m_s2: float = Field(default=0.0, ge=0)
     car_follow_model: Literal["IDM", "EIDM"] = "IDM"
     idm_delta: float = Field(default=4.0, gt=0)
     accel_m_s2: float = Field(default=1.5, gt=0)

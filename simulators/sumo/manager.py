@@ -27,14 +27,13 @@ State machine, as implemented (choices recorded):
   leaders and standalone vehicles the vType ``cacc`` (the ACC parameters). Switching the
   whole vType (``vehicle.setType``) restores every original parameter on leaving and
   avoids SUMO's per-vehicle type copies (``cacc@veh12``).
-- Braking relay (the authors used ``slowDown``): when a platoon leader decelerates harder
-  than ``relay_braking_m_s2``, each follower gets ``slowDown(v + a_leader * period)`` over
-  one manager period. It can only lower a follower's speed; the car-following model
-  still keeps it as safe as it can. The relayed deceleration is capped at
-  ``relay_max_m_s2`` (the vehicles' decel, 2 m/s^2), so that a follower is never told to
-  brake harder than the vehicles behind it can (SUMO's IDM brakes at most ``decel``).
-  The authors' speedFactor 1.5 for followers is not used (it lets followers exceed the
-  speed limit).
+- Braking relay (the authors used ``slowDown``; off by default, see ``SumoConfig``): when
+  a platoon leader decelerates harder than ``relay_braking_m_s2``, each follower gets
+  ``slowDown(v + a_leader * period)`` over one manager period. It can only lower a
+  follower's speed; the car-following model still keeps it as safe as it can. The relayed
+  deceleration is capped at ``relay_max_m_s2`` (the vehicles' decel, 2 m/s^2): SUMO's IDM
+  brakes at most ``decel``. The authors' speedFactor 1.5 for followers is not used (it
+  lets followers exceed the speed limit).
 - Events: ``platoon_join`` (source = platoon id, detail ``role=follower;edge=m1`` and
   ``merge_from=<id>`` when a whole platoon joins), ``platoon_leave`` (detail
   ``reason=edge|arrived|teleport|alone``), ``platoon_split`` (veh = head of the new piece,
