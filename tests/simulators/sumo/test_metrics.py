@@ -260,13 +260,36 @@ def test_platoons_sizes_and_lifetimes() -> None:
     rows.append(
         {"t": 0.0, "veh_id": "s", "vtype": "cacc", "edge": "m2", "platoon_role": "standalone"}
     )
-    con = con_with(runs=runs, steps=steps_table(rows))
+    rows.append(
+        {
+            "t": 5.0,
+            "veh_id": "p1",
+            "vtype": "cacc",
+            "edge": "a3",
+            "platoon_id": 1,
+            "platoon_role": "follower",
+        }
+    )  # logged one period after leaving: not counted
+    joins = events_table(
+        [
+            {
+                "run_id": "q",
+                "t": 0.0,
+                "kind": "platoon_join",
+                "source": str(p),
+                "veh_id": v,
+                "detail": f"role=follower;edge={e}",
+            }
+            for p, v, e in ((1, "p1", "m1"), (2, "q1", "m2"))
+        ]
+    )
+    con = con_with(runs=runs, steps=steps_table(rows), events=joins)
     got = con.execute(
         f"select edge, n_platoons, n_followers, mean_size_veh, max_size_veh, mean_lifetime_s, "
         f"follower_share, share_pct, links from ({sql('platoons')})"
     ).fetchall()
     assert got == [
-        ("m1", 1, 2, 3.0, 3, 4.0, round(2 / 3, 3), 50, "base"),
+        ("m1", 1, 2, 3.0, 3, 5.0, round(2 / 3, 3), 50, "base"),
         ("m2", 1, 1, 2.0, 2, 1.0, 0.4, 50, "base"),
     ]
 
