@@ -222,9 +222,9 @@ def _run_local(data_dir: Path, spec: SweepSpec, todo: list, workers: int | None)
         for batch_id, config in todo:
             yield batch_id, _task(str(data_dir), spec.simulator, config, spec.sweep_id)
         return
-    # fork: workers start in milliseconds and inherit the loaded (compiled) kernel
-    _warm_up(spec.simulator, todo[0][1])
-    context = multiprocessing.get_context("fork")
+    # workers fork from a fresh server that has loaded the simulators (sweep_worker)
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["pipeline.sweep_worker"])
     with cf.ProcessPoolExecutor(max_workers=n_workers, mp_context=context) as pool:
         futures = {
             pool.submit(_task, str(data_dir), spec.simulator, config, spec.sweep_id): batch_id
@@ -237,14 +237,6 @@ def _run_local(data_dir: Path, spec: SweepSpec, todo: list, workers: int | None)
             for future in futures:
                 future.cancel()
             raise
-
-
-def _warm_up(simulator: str, config: FrozenConfig) -> None:
-    """Load compiled code once in the parent so that forked workers share it."""
-    if simulator == "micro":
-        from simulators.micro import simulate
-
-        simulate(config.model_copy(update={"replicates": 1, "duration_s": 0.1, "record_every": 0}))
 
 
 def _run_dask(data_dir: Path, spec: SweepSpec, todo: list, scheduler: str, timeout_s: float):

@@ -61,7 +61,10 @@ def test_selections_by_run_ids(con):
     assert len(by_ids) == len(by_predicate)
     for x, y in zip(by_ids, by_predicate, strict=True):
         assert (x["source"], x["metric"], x["key"]) == (y["source"], y["metric"], y["key"])
-        assert x["diff"] == pytest.approx(y["diff"], rel=1e-9, abs=1e-12)  # summation order
+        if y["diff"] is None:  # a metric one side lacks (approx(None) is an error in pytest 9.2)
+            assert x["diff"] is None
+        else:
+            assert x["diff"] == pytest.approx(y["diff"], rel=1e-9, abs=1e-12)  # summation order
     long = run_metrics_table(con, acc[:1], acc[:2])
     assert set(long.column("side").to_pylist()) == {"a", "b"}
     # a run in both selections is on both sides
