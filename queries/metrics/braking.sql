@@ -1,5 +1,5 @@
 -- braking: maximum deceleration and jerk per model and experiment (Helly's "unacceptable" braking)
--- inputs: steps (a, vtype), runs (simulator, experiment, model, a_max, kind, share, dt_s)
+-- inputs: safety_steps (the view of queries/metrics/safety_steps.sql), runs
 -- grain: one row per (simulator, experiment, model, a_max, kind, share, vtype); vtype 'all'
 --   pools every vehicle type
 -- units: m/s2, m/s3, s
@@ -19,64 +19,9 @@
 -- tunables: braking_comfort_m_per_s2 (2.0, the paper's b); ttc_threshold_s and
 --   time_gap_threshold_s are read by the shared CTEs but do not change this table
 with
-params as (
-    select
-        cast(coalesce(getvariable('ttc_threshold_s'), 1.5) as double) as ttc_threshold_s,
-        cast(coalesce(getvariable('time_gap_threshold_s'), 1.0) as double)
-            as time_gap_threshold_s
-),
-
-with_leader as (
-    select
-        s.run_id,
-        cast(s.veh_id as varchar) as veh_id,
-        cast(s.vtype as varchar) as vtype,
-        s.t,
-        s.v,
-        s.a,
-        s.gap,
-        s.leader_id,
-        l.v as leader_v
-    from steps as s
-    left join steps as l
-        on s.run_id = l.run_id and s.t = l.t and s.leader_id = l.veh_id
-),
-
-intervals as (
-    select
-        w.*,
-        coalesce(
-            lead(w.t) over v_t - w.t, w.t - lag(w.t) over v_t, r.dt_s
-        ) as dt_s,
-        (lead(w.a) over v_t - w.a) / (lead(w.t) over v_t - w.t) as jerk_m_per_s3
-    from with_leader as w
-    inner join runs as r on w.run_id = r.run_id
-    window v_t as (partition by w.run_id, w.veh_id order by w.t)
-),
-
-surrogates as (
-    select
-        i.*,
-        case when i.gap is not null and i.v > 0 then i.gap / i.v end as time_gap_s,
-        i.v - coalesce(i.leader_v, case when i.leader_id is null then 0.0 end)
-            as closing_speed_m_per_s
-    from intervals as i
-),
-
 flagged as (
-    select
-        s.*,
-        case
-            when s.gap is not null and s.closing_speed_m_per_s > 0
-                then s.gap / s.closing_speed_m_per_s
-        end as ttc_s,
-        s.gap is not null as has_leader,
-        coalesce(s.gap is not null and s.closing_speed_m_per_s > 0
-            and s.gap / s.closing_speed_m_per_s < p.ttc_threshold_s, false) as ttc_below,
-        coalesce(s.gap is not null and s.v > 0
-            and s.gap / s.v < p.time_gap_threshold_s, false) as time_gap_below
-    from surrogates as s
-    cross join params as p
+    -- every steps row with its surrogates: queries/metrics/safety_steps.sql
+    select * from safety_steps
 ),
 
 braking_params as (

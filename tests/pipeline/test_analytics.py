@@ -118,18 +118,10 @@ def test_metric_files_follow_the_contract():
                 assert variable in header, (name, variable)  # every tunable is documented
 
 
-def _between(text: str, start: str, end: str) -> str:
-    return text[text.index(start) : text.index(end)]
-
-
 def test_shared_ctes_do_not_drift():
-    # the discharge tables build on the discharging queue of discharge_headways.sql (a view),
-    # the three safety files share one chain up to the flagged rows: a change to one must go
-    # to all
+    # the discharge tables build on the discharging queue of discharge_headways.sql, the
+    # safety tables on the per-row surrogates of safety_steps.sql (views): one copy of each
     for name in ("saturation", "discharge", "discharge_pairs"):
         assert "from discharge_headways" in analytics.metric_sql(name), name
-    safety = _between(analytics.metric_sql("safety"), "with\n", "by_type as (")
-    for name in ("safety_vehicles", "braking"):
-        text = analytics.metric_sql(name)
-        end = "final as (" if name == "safety_vehicles" else "braking_params as ("
-        assert _between(text, "with\n", end) == safety, name
+    for name in ("safety", "safety_vehicles", "braking"):
+        assert "from safety_steps" in analytics.metric_sql(name), name
