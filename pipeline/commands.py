@@ -14,7 +14,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from pipeline import reproduce
 from pipeline.catalog import open_catalog
 from pipeline.errors import AcclabError
-from pipeline.present import check_format, render
+from pipeline.present import check_format, render, render_tables
 from pipeline.queries import metric_sql, run_metric, run_sql, sql_file
 from pipeline.runner import build_config, run_batch
 from pipeline.store import BatchInfo
@@ -506,22 +506,10 @@ def analyze_topic(
     _check_runs_exist(con, run_ids)
     result = functions[topic](con, **(options or {}))
     tables = result if isinstance(result, dict) else {topic: result}
-    if fmt == "json" and len(tables) > 1:
-        # one JSON document: {table name: rows}
-        import json
-
-        from pipeline.present import _jsonable
-
-        body = {
-            name: [{k: _jsonable(v) for k, v in row.items()} for row in table.to_pylist()]
-            for name, table in tables.items()
-        }
-        out.file.write(json.dumps(body, indent=1, default=str) + "\n")
+    if len(tables) == 1:
+        render(next(iter(tables.values())), fmt, title=topic, console=out)
         return
-    for name, table in tables.items():
-        if fmt == "csv" and len(tables) > 1:
-            out.file.write(f"# {name}\n")
-        render(table, fmt, title=name, console=out)
+    render_tables(tables, fmt, console=out)
 
 
 def compare(
@@ -594,8 +582,6 @@ def reproduce_arterial(
     out: Console,
     err: Console,
 ) -> None:
-    import json
-
     check_format(fmt)
     if len(seeds) < 1:
         raise AcclabError("give at least one --seed")
@@ -610,15 +596,6 @@ def reproduce_arterial(
             data_dir, seeds=tuple(seeds), scenario=scenario, duration_s=duration_s,
             workers=workers, scheduler=scheduler, progress=_sweep_progress(bar, task),
         )  # fmt: skip
-    if fmt == "json":
-        from pipeline.present import _jsonable
-
-        body = {
-            name: [{k: _jsonable(v) for k, v in row.items()} for row in table.to_pylist()]
-            for name, table in tables.items()
-        }
-        out.file.write(json.dumps(body, indent=1, default=str) + "\n")
-        return
     titles = {
         "table6_travel_times": "Table 6: mean travel time (s) by route, class, ACC/CACC and "
         "share; *_delay_s: the wait to enter the network",
@@ -626,10 +603,7 @@ def reproduce_arterial(
         "spread": "Seed-to-seed spread of the run means (all vehicles)",
         "bottleneck": "Bottleneck test: approaches whose queue is not served in every cycle",
     }
-    for name, table in tables.items():
-        if fmt == "csv":
-            out.file.write(f"# {name}\n")
-        render(table, fmt, title=titles[name], console=out)
+    render_tables(tables, fmt, console=out, titles=titles)
     if fmt == "table":
         out.print(
             "Raw SUMO numbers: the paper's published table was linearly rescaled (NOTES.md); "

@@ -68,3 +68,26 @@ def render(table: pa.Table, fmt: str, *, title: str | None = None, console: Cons
     console.print(out)
     if not rows:
         console.print("(no rows)")
+
+
+def render_tables(
+    tables: dict[str, pa.Table],
+    fmt: str,
+    *,
+    console: Console,
+    titles: dict[str, str] | None = None,
+) -> None:
+    """Several named tables: one JSON document {name: rows}, CSV sections headed by
+    ``# name`` lines, or one rich table after another."""
+    fmt = check_format(fmt)
+    if fmt == "json":
+        body = {
+            name: [{k: _jsonable(v) for k, v in row.items()} for row in table.to_pylist()]
+            for name, table in tables.items()
+        }
+        console.file.write(json.dumps(body, indent=1, default=str) + "\n")
+        return
+    for name, table in tables.items():
+        if fmt == "csv":
+            console.file.write(f"# {name}\n")
+        render(table, fmt, title=(titles or {}).get(name, name), console=console)
