@@ -31,7 +31,9 @@ app = typer.Typer(
 )
 run_app = typer.Typer(help="Run one simulation batch and store it.", no_args_is_help=True)
 reproduce_app = typer.Typer(help="Reproduce the paper's tables.", no_args_is_help=True)
-analyze_app = typer.Typer(help="Metric tables over stored runs (SQL in queries/metrics).")
+analyze_app = typer.Typer(
+    help="Metric tables over stored runs (SQL in queries/metrics).", no_args_is_help=True
+)
 app.add_typer(run_app, name="run")
 app.add_typer(reproduce_app, name="reproduce")
 app.add_typer(analyze_app, name="analyze")
@@ -318,6 +320,23 @@ def analyze_headways(
 ) -> None:
     """Headway and flow of every detector crossing."""
     commands.analyze(data_dir(ctx), "headways", where, run, fmt, out)
+
+
+@analyze_app.command("metric")
+@guarded
+def analyze_metric(
+    ctx: typer.Context,
+    name: Annotated[str, typer.Argument(help="Any file of queries/metrics, without .sql.")],
+    where: WhereOpt = None,
+    run: RunIdsOpt = None,
+    var: Annotated[
+        list[str] | None,
+        typer.Option("--var", help="NAME=VALUE for a tunable the file reads (repeatable)."),
+    ] = None,
+    fmt: FormatOpt = "table",
+) -> None:
+    """Any metric table (penetration, travel_times, queue_lengths, platoons, ...)."""
+    commands.analyze(data_dir(ctx), name, where, run, fmt, out, variables=commands.parse_sets(var))
 
 
 @analyze_app.command("discharge")

@@ -304,3 +304,17 @@ def test_micro_and_sumo_runs_share_one_store(tmp_path):
     assert sum(row["vehicles"] for row in json.loads(r.stdout)) > 18 * 19
     r = invoke(tmp_path, "plot", "trajectories-red", "--out", str(tmp_path / "figs"))
     assert r.exit_code == 0, r.output
+
+
+def test_analyze_any_metric_with_a_tunable(table3_dir):
+    r = invoke(table3_dir, "analyze", "metric", "equilibrium", "--where", "model = 'iidm'",
+               "-f", "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.stdout)
+    at_half = [row for row in rows if row["share"] == 0.5 and row["experiment"] == "red_light"]
+    assert at_half and all(row["lanes"] == 1 for row in at_half)
+    r = invoke(table3_dir, "analyze", "metric", "equilibrium", "--var", "equilibrium_lanes=2",
+               "-f", "json")  # fmt: skip
+    assert all(row["lanes"] == 2 for row in json.loads(r.stdout))
+    r = invoke(table3_dir, "analyze", "metric", "no_such_metric")
+    assert r.exit_code == 2 and "unknown metric" in r.stderr
