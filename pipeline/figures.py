@@ -402,6 +402,7 @@ def throughput_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
         ),
         final as (
             select experiment, model, kind, share, median * 60.0 / window_s as median_veh_per_min,
+                   q1 * 60.0 / window_s as q1_veh_per_min, q3 * 60.0 / window_s as q3_veh_per_min,
                    orderings
             from chosen
         )
@@ -410,7 +411,9 @@ def throughput_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
 
 
 def throughput_share(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
-    """Paper fig. acc-cacc-per-model: throughput against ACC / CACC share, four panels."""
+    """Paper fig. acc-cacc-per-model: throughput against ACC / CACC share, four panels.
+
+    Lines are the medians over orderings, bands the quartiles (q1-q3)."""
     data = throughput_by_share(con)
     if data.num_rows == 0:
         raise FigureDataError(
@@ -426,14 +429,18 @@ def throughput_share(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Pat
             ax = axes[i][j]
             for model in MODELS:
                 pts = sorted(
-                    (r["share"], r["median_veh_per_min"])
+                    (r["share"], r["median_veh_per_min"], r["q1_veh_per_min"], r["q3_veh_per_min"])
                     for r in rows
                     if r["experiment"] == exp and r["kind"] == kind and r["model"] == model
                 )
                 if pts:
-                    s, v = zip(*pts, strict=True)
+                    s, v, q1, q3 = zip(*pts, strict=True)
                     ax.plot(
                         np.array(s) * 100, v, marker="o", color=MODEL_COLORS[model], label=model
+                    )
+                    # the spread over orderings: quartiles of the vehicle count
+                    ax.fill_between(
+                        np.array(s) * 100, q1, q3, color=MODEL_COLORS[model], alpha=0.15, lw=0
                     )
             curve = [
                 (r["share"], r["veh_per_min"])
