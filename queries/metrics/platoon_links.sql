@@ -1,5 +1,5 @@
 -- platoon_links: mean travel time with platooning on the base ("P") versus the extra ("(P)") links, laid out as the paper's Table 7
--- inputs: runs (simulator = 'sumo', kind = 'cacc', share > 0; config_json $.platoon_links), events (kind = 'depart', 'arrive')
+-- inputs: runs (simulator = 'sumo', kind = 'cacc', share > 0; config_json $.platoon_links), vehicle_trips (the view of queries/metrics/vehicle_trips.sql)
 -- grain: one row per scenario x car-following model x CACC share x vehicle class (ordinary, cacc, all)
 -- units: seconds; share in percent; counts in runs
 -- outputs: scenario, model, share_pct (%), class, a_base_s (s), a_extra_s (s), b_base_s (s), b_extra_s (s), a_base_delay_s (s), a_extra_delay_s (s), b_base_delay_s (s), b_extra_delay_s (s), n_runs_base, n_runs_extra
@@ -17,35 +17,16 @@ with sumo_runs as (
     where simulator = 'sumo' and kind = 'cacc' and share > 0
 ),
 
-departs as (
+trips as (
+    -- arrived vehicles with travel time and insertion delay: queries/metrics/vehicle_trips.sql
     select
         run_id,
-        veh_id,
-        t as depart_t,
-        vtype,
-        regexp_extract(detail, 'route=([^;]*)', 1) as route,
-        try_cast(regexp_extract(detail, 'scheduled_s=([^;]*)', 1) as double) as scheduled_s
-    from events
-    where kind = 'depart'
-),
-
-arrives as (
-    select run_id, veh_id, min(t) as arrive_t
-    from events
-    where kind = 'arrive'
-    group by run_id, veh_id
-),
-
-trips as (
-    select
-        d.run_id,
-        d.route,
-        case when d.vtype = 'ordinary' then 'ordinary' else 'cacc' end as class,
-        a.arrive_t - d.depart_t as travel_s,
-        d.depart_t - d.scheduled_s as delay_s
-    from departs as d
-    inner join arrives as a on a.run_id = d.run_id and a.veh_id = d.veh_id
-    where d.route in ('A', 'B')
+        route,
+        case when vtype = 'ordinary' then 'ordinary' else 'cacc' end as class,
+        travel_s,
+        delay_s
+    from vehicle_trips
+    where route in ('A', 'B')
 ),
 
 classed as (

@@ -1,5 +1,5 @@
 -- travel_times: mean travel time per route (A, B) x vehicle class x ACC/CACC x equipped share, laid out as the paper's Table 6
--- inputs: runs (simulator = 'sumo'), events (kind = 'depart', 'arrive'; depart detail 'route=A;class=acc;scheduled_s=12.30')
+-- inputs: runs (simulator = 'sumo'), vehicle_trips (the view of queries/metrics/vehicle_trips.sql)
 -- grain: one row per scenario x car-following model x equipped share x vehicle class (ordinary, equipped, all)
 -- units: seconds; share in percent; runs; vehicles per run (arrived, of the class)
 -- outputs: scenario, model, share_pct (%), class, a_acc_s (s), a_cacc_s (s), b_acc_s (s), b_cacc_s (s), a_acc_delay_s (s), a_cacc_delay_s (s), b_acc_delay_s (s), b_cacc_delay_s (s), n_runs_acc, n_runs_cacc, vehicles_per_run_a (veh), vehicles_per_run_b (veh)
@@ -21,35 +21,16 @@ with sumo_runs as (
     where simulator = 'sumo'
 ),
 
-departs as (
+trips as (
+    -- arrived vehicles with travel time and insertion delay: queries/metrics/vehicle_trips.sql
     select
         run_id,
-        veh_id,
-        t as depart_t,
-        vtype,
-        regexp_extract(detail, 'route=([^;]*)', 1) as route,
-        try_cast(regexp_extract(detail, 'scheduled_s=([^;]*)', 1) as double) as scheduled_s
-    from events
-    where kind = 'depart'
-),
-
-arrives as (
-    select run_id, veh_id, min(t) as arrive_t
-    from events
-    where kind = 'arrive'
-    group by run_id, veh_id
-),
-
-trips as (
-    select
-        d.run_id,
-        d.route,
-        case when d.vtype = 'ordinary' then 'ordinary' else 'equipped' end as class,
-        a.arrive_t - d.depart_t as travel_s,
-        d.depart_t - d.scheduled_s as delay_s
-    from departs as d
-    inner join arrives as a on a.run_id = d.run_id and a.veh_id = d.veh_id
-    where d.route in ('A', 'B')
+        route,
+        case when vtype = 'ordinary' then 'ordinary' else 'equipped' end as class,
+        travel_s,
+        delay_s
+    from vehicle_trips
+    where route in ('A', 'B')
 ),
 
 classed as (

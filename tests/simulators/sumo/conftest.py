@@ -9,6 +9,7 @@ import duckdb
 import pyarrow as pa
 import pytest
 
+from pipeline.catalog import create_metric_views
 from simulators.schema import SimulationResult
 from simulators.sumo import SumoConfig, simulate
 
@@ -53,6 +54,7 @@ def _connect(*results: SimulationResult) -> duckdb.DuckDBPyConnection:
     for name in ("runs", "steps", "events"):
         tables = [getattr(r, name) for r in results]
         con.register(name, pa.concat_tables(tables, promote_options="permissive"))
+    create_metric_views(con)  # metrics that read other metrics (vehicle_trips) by name
     return con
 
 
