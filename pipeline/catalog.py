@@ -1,29 +1,39 @@
 """One DuckDB connection with the views ``runs``, ``steps``, ``events``, ``links``.
 
-``sweep_batches`` (sweep_id, batch_id) lists which batches every sweep asked for.
+The views read the Parquet files of the store's *verified, current* batches (see
+``pipeline.store`` and ``pipeline.index``) through the staging SQL in ``queries/staging``.
+A batch that fails verification is quarantined with one notice line; batches computed by
+other code (stale) are left out, with one notice line saying how many there are and how to
+list or remove them (``include_stale=True`` reads them too). A table no batch has yet
+(``links`` before any macro run) is an empty view with the right columns. The connection
+sees the store as it was when it was opened.
 
-The views read the Parquet files of every complete batch in the store (see
-``pipeline.store``) through the staging SQL in ``queries/staging``; a table no batch has
-yet (``links`` before any macro run) is an empty view with the right columns. The
-connection sees the store as it was when it was opened.
+Selections restrict every view to a set of runs:
 
-Every metric file in ``queries/metrics`` is also a view of its own name.
+- ``study``: exactly the batches of one study (``pipeline.studies``); a missing, incomplete
+  or stale study is an error naming the command that produces it;
+- ``where``: an SQL predicate on the columns of ``runs`` (``model = 'iidm'``);
+- ``run_ids``: explicit runs.
 
-``where`` restricts every view to a selection of runs: an SQL predicate on the columns of
-``runs`` (for example ``model = 'iidm' and experiment = 'red_light'``), so that every metric
-query can be run over a selection without changing the query.
+Also there: ``batches`` (batch_id, simulator, case_id, status current/stale),
+``study_batches`` (study_id, name, batch_id, role) and ``sweep_batches`` (sweep_id,
+batch_id). Every metric file in ``queries/metrics`` is a view of its own name.
 """
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import duckdb
 import pyarrow as pa
+import pyarrow.compute as pc
 
+from pipeline import index, studies
 from pipeline.errors import AcclabError
-from pipeline.queries import metric_names, metric_sql, staging_sql
-from pipeline.store import complete_batches, require_data_dir, sweep_batches
+from pipeline.queries import is_view, metric_names, metric_sql, staging_sql
+from pipeline.store import require_data_dir, sweep_batches
 from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
 
 _EMPTY = {
@@ -33,30 +43,140 @@ _EMPTY = {
     "links": LINKS_SCHEMA,
 }
 
+Notice = Callable[[str], None]
+_shown: set[str] = set()
+
+
+def stderr_notice(message: str) -> None:
+    """The default: one line on stderr, once per process for the same message."""
+    if message not in _shown:
+        _shown.add(message)
+        print(f"acclab: {message}", file=sys.stderr)
+
 
 def open_catalog(
     data_dir: Path,
     *,
     where: str | None = None,
+    study: str | None = None,
+    run_ids: list[str] | None = None,
+    include_stale: bool = False,
     threads: int | None = None,
     metric_views: bool = True,
+    notice: Notice | None = stderr_notice,
 ) -> duckdb.DuckDBPyConnection:
-    """A fresh in-memory DuckDB connection with the four views over ``data_dir``'s store."""
+    """A fresh in-memory DuckDB connection with the views over ``data_dir``'s store."""
     require_data_dir(data_dir)
+    say = notice or (lambda _m: None)
+    state = index.scan(data_dir)
+    for batch_id, reason in state.quarantined:
+        say(
+            f"batch {batch_id} failed verification ({reason}); set aside in "
+            "store/.quarantine; re-running the study that made it recomputes it"
+        )
+    chosen = state.batches if include_stale else state.current
+    if state.stale and not include_stale:
+        say(
+            f"{len(state.stale)} stale batch(es) from other code are not read "
+            "(`acclab runs --stale` lists them, `acclab prune --stale` removes them)"
+        )
+    if study is not None:
+        chosen = _study_batches(data_dir, study, state)
+    runs = _runs_of(state.runs, [b.batch_id for b in chosen])
+    if run_ids:
+        found = set(runs.column("run_id").to_pylist())
+        missing = [r for r in run_ids if r not in found]
+        if missing:
+            raise AcclabError(f"no run {missing[0]!r} in the store (see `acclab runs`)")
+        runs = runs.filter(pc.is_in(runs["run_id"], value_set=pa.array(run_ids, pa.string())))
+
     con = duckdb.connect(":memory:")
     con.execute("set enable_progress_bar = false")  # it would write into our tables
     if threads:
         con.execute(f"set threads = {int(threads)}")
-    batches = complete_batches(data_dir)
-    for table, schema in _EMPTY.items():
-        files = [str(b / f"{table}.parquet") for b in batches if (b / f"{table}.parquet").is_file()]
+    con.register("_runs_arrow", runs)
+    con.execute(f"create view _all_runs as {staging_sql('runs', '_runs_arrow')}")
+    selection = f" where ({where})" if where else ""
+    try:
+        con.execute(f"create view runs as select * from _all_runs{selection}")
+        selected = {b for (b,) in con.execute("select distinct batch_id from runs").fetchall()}
+    except duckdb.Error as exc:
+        raise AcclabError(f"bad run selection {where!r}: {_first_line(exc)}") from None
+    read = [b for b in chosen if b.batch_id in selected]
+    partial = bool(where or run_ids)  # whole batches are read unless runs were filtered out
+    for table in ("steps", "events", "links"):
+        files = [str(b.path / f"{table}.parquet") for b in read if table in b.tables]
         if files:
             listed = ", ".join("'" + f.replace("'", "''") + "'" for f in files)
-            source = f"read_parquet([{listed}], union_by_name = true)"
+            source = f"read_parquet([{listed}])"
         else:
             source = f"_empty_{table}"
-            con.register(source, pa.Table.from_batches([], schema=schema))
+            con.register(source, pa.Table.from_batches([], schema=_EMPTY[table]))
         con.execute(f"create view _all_{table} as {staging_sql(table, source)}")
+        rows = " where run_id in (select run_id from runs)" if partial else ""
+        con.execute(f"create view {table} as select * from _all_{table}{rows}")
+    _register_tables(con, data_dir, state)
+    if metric_views:
+        create_metric_views(con)
+    return con
+
+
+def _runs_of(runs: pa.Table, batch_ids: list[str]) -> pa.Table:
+    return runs.filter(pc.is_in(runs["batch_id"], value_set=pa.array(batch_ids, pa.string())))
+
+
+def _study_batches(data_dir: Path, study_id: str, state: index.StoreState) -> list[index.Batch]:
+    record = studies.load(data_dir, study_id)
+    status = study_status(data_dir, study_id, state)
+    if not status.ready:
+        raise AcclabError(status.problem(study_id))
+    by_id = {b.batch_id: b for b in state.batches}
+    return [by_id[b] for b in record.batch_ids]  # type: ignore[union-attr]
+
+
+def study_status(
+    data_dir: Path, study_id: str, state: index.StoreState | None = None
+) -> studies.StudyStatus:
+    """Whether every batch of a study is in the store, verified and current."""
+    record = studies.load(data_dir, study_id)
+    if record is None:
+        return studies.StudyStatus(None, (), ())
+    state = state if state is not None else index.scan(data_dir)
+    current = {b.batch_id for b in state.current}
+    stale = {b.batch_id for b in state.stale}
+    ids = record.batch_ids
+    return studies.StudyStatus(
+        record,
+        missing=tuple(b for b in ids if b not in current and b not in stale),
+        stale=tuple(b for b in ids if b in stale),
+    )
+
+
+def _register_tables(con: duckdb.DuckDBPyConnection, data_dir: Path, state) -> None:
+    con.register(
+        "batches",
+        pa.table(
+            {
+                "batch_id": [b.batch_id for b in state.batches],
+                "simulator": [b.simulator for b in state.batches],
+                "case_id": [b.case_id for b in state.batches],
+                "status": ["current" if b.current else "stale" for b in state.batches],
+            },
+            schema=pa.schema(
+                [(n, pa.string()) for n in ("batch_id", "simulator", "case_id", "status")]
+            ),
+        ),
+    )
+    records = studies.all_studies(data_dir)
+    rows = [(r.study_id, r.name, b, role) for r in records for b, role in r.roles.items()]
+    con.register(
+        "study_batches",
+        pa.table(
+            {name: [row[i] for row in rows] for i, name in
+             enumerate(("study_id", "name", "batch_id", "role"))},
+            schema=pa.schema([(n, pa.string()) for n in ("study_id", "name", "batch_id", "role")]),
+        ),
+    )  # fmt: skip
     pairs = sweep_batches(data_dir)
     con.register(
         "sweep_batches",
@@ -65,35 +185,26 @@ def open_catalog(
             schema=pa.schema([("sweep_id", pa.string()), ("batch_id", pa.string())]),
         ),
     )
-    # the public views: the selected runs, and the rows of those runs
-    selection = f" where {where}" if where else ""
-    try:
-        con.execute(f"create view runs as select * from _all_runs{selection}")
-        con.execute("select count(*) from runs").fetchone()
-    except duckdb.Error as exc:
-        raise AcclabError(f"bad run selection {where!r}: {_first_line(exc)}") from None
-    for table in ("steps", "events", "links"):
-        rows = " where run_id in (select run_id from runs)" if where else ""
-        con.execute(f"create view {table} as select * from _all_{table}{rows}")
-    if metric_views:
-        create_metric_views(con)
-    return con
 
 
 def create_metric_views(con: duckdb.DuckDBPyConnection) -> None:
     """Every metric file as a view of its own name, so metrics can build on each other
     (``penetration`` reads ``throughput``) and users can ``select * from headways``.
-    A metric that builds on another is created once that one exists."""
-    pending = [n for n in metric_names() if n not in _EMPTY]
+    A metric that builds on another is created once that one exists; a file that cannot be
+    created once everything else is there is an error naming it."""
+    pending = [n for n in metric_names() if n not in _EMPTY and is_view(n)]
+    errors: dict[str, str] = {}
     while pending:
         failed = []
         for name in pending:
             try:
                 con.execute(f'create view "{name}" as {metric_sql(name)}')
-            except duckdb.Error:
+            except duckdb.Error as exc:
                 failed.append(name)
+                errors[name] = _first_line(exc)
         if len(failed) == len(pending):
-            return  # the rest depend on something missing; they stay file-only
+            name = failed[0]
+            raise AcclabError(f"queries/metrics/{name}.sql: {errors[name]}")
         pending = failed
 
 

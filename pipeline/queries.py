@@ -27,6 +27,16 @@ def metric_names() -> list[str]:
     return sorted(p.name[:-4] for p in (_ROOT / "metrics").iterdir() if p.name.endswith(".sql"))
 
 
+def is_view(name: str) -> bool:
+    """Whether a metric file is a catalog view (a header line ``-- view: no`` says not)."""
+    for line in metric_sql(name).splitlines():
+        if not line.startswith("--"):
+            break
+        if line.replace(" ", "").startswith("--view:no"):
+            return False
+    return True
+
+
 def metric_sql(name: str) -> str:
     path = _ROOT / "metrics" / f"{name}.sql"
     if not path.is_file():

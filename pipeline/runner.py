@@ -90,7 +90,13 @@ def step_warnings(simulator: str, config: FrozenConfig) -> list[str]:
 
 
 def batch_id_for(simulator: str, config: FrozenConfig) -> str:
-    return f"{simulator}-{config.digest()}"
+    """``<simulator>-<identity digest>``: config, simulator code, engine and input files."""
+    return f"{simulator}-{config.identity_digest()}"
+
+
+def case_id_for(simulator: str, config: FrozenConfig) -> str:
+    """The batch identity without the seed: batches of one case differ only in seed."""
+    return f"{simulator}-{config.case_digest()}"
 
 
 def run_batch(
@@ -114,6 +120,8 @@ def run_batch(
         result,
         simulator=simulator,
         config=config.model_dump(mode="json"),
+        identity=config.identity(),
+        case_id=case_id_for(simulator, config),
         seed=int(getattr(config, "seed", 0)),
         sweep_id=sweep_id,
         simulate_s=simulate_s,

@@ -1,14 +1,29 @@
-"""The run store: one directory per batch, written whole or not at all.
+"""The run store: one directory per batch, written whole or not at all, read only verified.
 
 Layout: ``<data-dir>/store/<batch_id>/{runs,steps,events[,links]}.parquet`` plus
-``manifest.json`` (full config, seed, code version, timings, row counts, SHA-256 of every
-file). A batch is written into ``<data-dir>/store/.tmp-<batch_id>-<pid>-<n>/`` and renamed
-into place only when every file is on disk, so an interrupted write (kill -9 included)
-leaves nothing that the catalog reads; stale temporary directories are removed by the
-next write.
+``manifest.json`` (identity, full config, seed, code version, versions of the libraries,
+timings, row counts, sizes and SHA-256 of every file). Beside the batches:
+``sweeps/`` (what every sweep asked for), ``studies/`` (pipeline.studies), ``.index/`` (the
+catalog's cache, pipeline.index) and ``.quarantine/`` (batches that failed verification).
 
-Batch ids are deterministic (simulator + digest of the config): the same config is
-stored once, and a second request for it is answered from the store.
+Identity. A batch id is ``<simulator>-<identity digest>``: the digest covers the full config,
+the code of the simulator and the engine version (``simulators.common``), so the same
+experiment at the same code is stored once and a second request for it is answered from
+the store. A batch whose manifest records other code or another engine is *stale*: it stays
+in the store, listed by ``acclab runs --stale``, removed by ``acclab prune --stale``, and
+never read by default.
+
+Writes. A batch is written into ``store/.tmp-<batch_id>-<host>-<pid>-<n>/``; every file and
+the directory are fsynced, the directory is renamed into place, and the store directory is
+fsynced, so a batch either appears complete or not at all, also after a power loss. A
+temporary directory is removed by a later write only when it belongs to this host and its
+process is gone, or when it is older than ``STALE_TMP_AGE_S`` (another host's, on a shared
+file system, is never removed while it may still be written).
+
+Reads. :func:`verify_batch` checks a batch cheaply (files present, sizes, Parquet footer row
+counts) or deeply (SHA-256). A batch that fails is moved to ``.quarantine/`` with a
+``reason.txt``; a directory without a manifest (an interrupted foreign copy, a hand edit)
+is moved there too when its batch is written again, so it never blocks a re-run.
 """
 
 from __future__ import annotations
@@ -19,7 +34,9 @@ import itertools
 import json
 import os
 import shutil
+import socket
 import subprocess
+import time
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -32,7 +49,10 @@ from simulators.schema import RUNS_SCHEMA, SimulationResult
 
 MANIFEST = "manifest.json"
 SWEEPS_DIR = "sweeps"
-TABLES = ("runs", "steps", "events", "links")
+STUDIES_DIR = "studies"
+QUARANTINE_DIR = ".quarantine"
+RESERVED = frozenset({SWEEPS_DIR, STUDIES_DIR})
+STALE_TMP_AGE_S = 24 * 3600.0
 _FLOAT_TYPES = (pa.float64(), pa.float32())
 _tmp_counter = itertools.count()
 
@@ -52,9 +72,16 @@ def store_root(data_dir: Path) -> Path:
     return Path(data_dir) / "store"
 
 
+def host_name() -> str:
+    """This host's name as it goes into temporary names (no dashes: they separate fields)."""
+    return socket.gethostname().replace("-", "_") or "host"
+
+
 @cache
 def code_version() -> str:
-    """Package version plus the git commit of the source tree (``-dirty`` if modified)."""
+    """Package version plus the git commit of the source tree (``-dirty`` if modified).
+
+    Recorded for people; what decides whether a batch is current is its identity."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -65,31 +92,51 @@ def code_version() -> str:
     try:
         commit = subprocess.run(
             ["git", "-C", str(here), "rev-parse", "--short=12", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()  # fmt: skip
         dirty = subprocess.run(
             ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()  # fmt: skip
     except (OSError, subprocess.SubprocessError):
         return base
     return f"{base}+g{commit}{'-dirty' if dirty else ''}"
 
 
-def complete_batches(data_dir: Path) -> list[Path]:
-    """Every complete batch directory, sorted by name."""
+@cache
+def library_versions() -> dict[str, str]:
+    """Versions of the libraries a simulation's numbers may depend on (recorded, not keyed)."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for dist in ("numpy", "numba", "pyarrow", "duckdb", "eclipse-sumo", "libsumo"):
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            continue
+    return out
+
+
+# ---------------------------------------------------------------- listing and reading
+
+
+def batch_dirs(data_dir: Path) -> list[Path]:
+    """Every batch directory (complete or not), sorted by name."""
     root = store_root(data_dir)
     if not root.is_dir():
         return []
     return sorted(
-        p for p in root.iterdir() if not p.name.startswith(".") and (p / MANIFEST).is_file()
-    )
+        Path(e.path)
+        for e in os.scandir(root)
+        if e.is_dir(follow_symlinks=False) and not e.name.startswith(".")
+        and e.name not in RESERVED
+    )  # fmt: skip
+
+
+def complete_batches(data_dir: Path) -> list[Path]:
+    """Every batch directory with a manifest, sorted by name (not yet verified)."""
+    return [p for p in batch_dirs(data_dir) if (p / MANIFEST).is_file()]
 
 
 def batch_path(data_dir: Path, batch_id: str) -> Path:
@@ -100,20 +147,78 @@ def read_manifest(path: Path) -> dict:
     return json.loads((path / MANIFEST).read_text())
 
 
+def verify_batch(path: Path, manifest: dict | None = None, *, deep: bool = False) -> str | None:
+    """None if the batch matches its manifest, else what is wrong (one line).
+
+    Cheap: every file the manifest lists is present with its size and its Parquet footer's
+    row count. Deep: also the SHA-256 of every file."""
+    try:
+        manifest = manifest if manifest is not None else read_manifest(path)
+    except (OSError, ValueError) as exc:
+        return f"manifest unreadable ({type(exc).__name__})"
+    sizes = manifest.get("sizes", {})
+    for name, rows in manifest.get("rows", {}).items():
+        file = path / f"{name}.parquet"
+        try:
+            size = file.stat().st_size
+        except OSError:
+            return f"{file.name} is missing"
+        if file.name in sizes and size != sizes[file.name]:
+            return f"{file.name} has {size} bytes, the manifest says {sizes[file.name]}"
+        try:
+            found = pq.ParquetFile(file).metadata.num_rows
+        except Exception as exc:  # any unreadable footer
+            return f"{file.name} is not readable Parquet ({' '.join(str(exc).split())[:80]})"
+        if found != rows:
+            return f"{file.name} has {found} rows, the manifest says {rows}"
+        if deep and _sha256(file) != manifest.get("sha256", {}).get(file.name):
+            return f"{file.name} does not match its SHA-256"
+    return None
+
+
+def quarantine(data_dir: Path, path: Path, reason: str) -> Path:
+    """Move a batch directory aside into ``.quarantine/`` (never deleted) with its reason."""
+    folder = store_root(data_dir) / QUARANTINE_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%S")
+    target = folder / f"{path.name}-{stamp}-{os.getpid()}"
+    os.rename(path, target)
+    (target / "reason.txt").write_text(reason + "\n")
+    _fsync_dir(folder)
+    _fsync_dir(path.parent)
+    return target
+
+
 def existing_batch(data_dir: Path, batch_id: str) -> BatchInfo | None:
+    """The stored batch ``batch_id`` if it is complete and verifies; a batch that does not
+    verify is quarantined (and None returned, so that the caller computes it again)."""
     path = batch_path(data_dir, batch_id)
     if not (path / MANIFEST).is_file():
         return None
-    manifest = read_manifest(path)
+    try:
+        manifest = read_manifest(path)
+    except (OSError, ValueError):
+        manifest = None
+    problem = verify_batch(path, manifest) if manifest is not None else "manifest unreadable"
+    if problem:
+        quarantine(data_dir, path, problem)
+        return None
+    return _info(path, manifest, cached=True)  # type: ignore[arg-type]
+
+
+def _info(path: Path, manifest: dict, *, cached: bool) -> BatchInfo:
     return BatchInfo(
-        batch_id=batch_id,
+        batch_id=manifest["batch_id"],
         path=path,
         run_ids=tuple(manifest["run_ids"]),
         rows=manifest["rows"],
         wall_s=manifest["timings_s"]["simulate"],
-        cached=True,
+        cached=cached,
         warnings=tuple(manifest.get("warnings", ())),
     )
+
+
+# ---------------------------------------------------------------- writing
 
 
 def write_batch(
@@ -123,6 +228,8 @@ def write_batch(
     *,
     simulator: str,
     config: dict,
+    identity: dict,
+    case_id: str,
     seed: int,
     sweep_id: str | None,
     simulate_s: float,
@@ -130,29 +237,41 @@ def write_batch(
 ) -> BatchInfo:
     """Write ``result`` as batch ``batch_id``; a no-op if that batch is already complete.
 
-    ``warnings`` (e.g. a step too coarse for the models) go into the manifest and into each
-    run's ``config_json`` under the key ``warnings``.
-    """
+    ``identity`` is what the batch id digests (config, code, engine, inputs); ``case_id``
+    the same without the seed. ``warnings`` (e.g. a step too coarse for the models) go into
+    the manifest and the runs table's ``warnings`` column; ``config_json`` stays the
+    canonical config."""
     found = existing_batch(data_dir, batch_id)
     if found is not None:
         return found
     root = store_root(data_dir)
-    root.mkdir(parents=True, exist_ok=True)
-    _remove_stale_tmp(root)
-    tmp = root / f".tmp-{batch_id}-{os.getpid()}-{next(_tmp_counter)}"
-    tmp.mkdir()
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise AcclabError(f"cannot create the store in {root}: {exc.strerror}") from None
+    remove_stale_tmp(root)
+    final = root / batch_id
+    if final.exists() and not (final / MANIFEST).is_file():
+        quarantine(data_dir, final, "directory without a manifest (an interrupted copy?)")
+    tmp = root / f".tmp-{batch_id}-{host_name()}-{os.getpid()}-{next(_tmp_counter)}"
+    try:
+        tmp.mkdir()
+    except OSError as exc:
+        raise AcclabError(f"cannot write to the store {root}: {exc.strerror}") from None
     started = dt.datetime.now(dt.UTC)
     try:
         created_at = started.isoformat(timespec="seconds")
         tables = dict(result.tables())
         tables["runs"] = _stored_runs(
-            tables["runs"], batch_id, sweep_id, created_at, warnings or []
+            tables["runs"], batch_id, case_id, sweep_id, created_at, warnings or []
         )
-        checksums, rows = {}, {}
+        checksums, rows, sizes = {}, {}, {}
         for name, table in tables.items():
             file = tmp / f"{name}.parquet"
             write_parquet(table, file)
+            _fsync_file(file)
             checksums[file.name] = _sha256(file)
+            sizes[file.name] = file.stat().st_size
             rows[name] = table.num_rows
         write_s = (dt.datetime.now(dt.UTC) - started).total_seconds()
         run_ids = tables["runs"].column("run_id").to_pylist()
@@ -162,31 +281,37 @@ def write_batch(
             "sweep_id": sweep_id,
             "seed": seed,
             "config": config,
+            "identity": identity,
+            "case_id": case_id,
             "code_version": code_version(),
+            "libraries": library_versions(),
+            "host": host_name(),
             "created_at": created_at,
             "run_ids": run_ids,
             "rows": rows,
+            "sizes": sizes,
             "sha256": checksums,
             "timings_s": {"simulate": round(simulate_s, 6), "write": round(write_s, 6)},
             "warnings": warnings or [],
         }
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True))
-        final = root / batch_id
+        _fsync_file(tmp / MANIFEST)
+        _fsync_dir(tmp)
         try:
             os.rename(tmp, final)
         except OSError:
             # another writer completed the same batch first: keep theirs
             if (final / MANIFEST).is_file():
                 shutil.rmtree(tmp, ignore_errors=True)
-                return existing_batch(data_dir, batch_id)  # type: ignore[return-value]
+                theirs = existing_batch(data_dir, batch_id)
+                if theirs is not None:
+                    return theirs
             raise
+        _fsync_dir(root)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return BatchInfo(
-        batch_id, final, tuple(run_ids), rows, simulate_s, cached=False,
-        warnings=tuple(warnings or ()),
-    )  # fmt: skip
+    return _info(final, manifest, cached=False)
 
 
 # columns whose min/max statistics help DuckDB skip row groups; the rest cost time only
@@ -217,21 +342,22 @@ def write_parquet(table: pa.Table, path: Path) -> None:
 
 
 def _stored_runs(
-    runs: pa.Table, batch_id: str, sweep_id: str | None, created_at: str, warnings: list[str]
+    runs: pa.Table,
+    batch_id: str,
+    case_id: str,
+    sweep_id: str | None,
+    created_at: str,
+    warnings: list[str],
 ) -> pa.Table:
     n = runs.num_rows
     columns = {name: runs.column(name) for name in runs.column_names}
-    if warnings:
-        configs = []
-        for text in runs.column("config_json").to_pylist():
-            body = json.loads(text)
-            body["warnings"] = warnings
-            configs.append(json.dumps(body, sort_keys=True, separators=(",", ":")))
-        columns["config_json"] = pa.array(configs, pa.string())
     columns["batch_id"] = pa.array([batch_id] * n, pa.string())
+    columns["case_id"] = pa.array([case_id] * n, pa.string())
     columns["sweep_id"] = pa.array([sweep_id] * n, pa.string())
     columns["created_at"] = pa.array([created_at] * n, pa.string())
     columns["code_version"] = pa.array([code_version()] * n, pa.string())
+    text = "; ".join(warnings) if warnings else None
+    columns["warnings"] = pa.array([text] * n, pa.string())
     return pa.table({f.name: columns[f.name] for f in RUNS_SCHEMA}, schema=RUNS_SCHEMA)
 
 
@@ -243,16 +369,59 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def _remove_stale_tmp(root: Path) -> None:
-    """Remove temporary batch directories whose writing process is gone."""
+def _fsync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # some file systems do not sync directories; the rename is still atomic
+    finally:
+        os.close(fd)
+
+
+def parse_tmp_name(name: str) -> tuple[str, int] | None:
+    """(host, pid) of a temporary name ``.tmp-<id>-<host>-<pid>-<n>``; None if not one."""
+    parts = name.rsplit("-", 3)
+    if len(parts) != 4 or not parts[0].startswith(".tmp"):
+        return None
+    try:
+        return parts[1], int(parts[2])
+    except ValueError:
+        return None
+
+
+def remove_stale_tmp(root: Path, *, now: float | None = None) -> list[Path]:
+    """Remove temporary batch directories that nobody will finish: this host's whose process
+    is gone, and anyone's older than ``STALE_TMP_AGE_S``. Returns what was removed."""
+    now = time.time() if now is None else now
+    me = host_name()
+    removed = []
     for p in root.glob(".tmp-*"):
+        owner = parse_tmp_name(p.name)
         try:
-            pid = int(p.name.rsplit("-", 2)[-2])
-        except (ValueError, IndexError):
+            age_s = now - p.stat().st_mtime
+        except OSError:
             continue
-        if pid == os.getpid() or _alive(pid):
-            continue
-        shutil.rmtree(p, ignore_errors=True)
+        if owner is None:
+            mine_and_dead = False
+        else:
+            host, pid = owner
+            mine_and_dead = host == me and pid != os.getpid() and not _alive(pid)
+        if mine_and_dead or age_s > STALE_TMP_AGE_S:
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
 
 
 def _alive(pid: int) -> bool:
@@ -266,8 +435,14 @@ def _alive(pid: int) -> bool:
 
 
 def require_data_dir(data_dir: Path) -> None:
-    if not Path(data_dir).is_dir():
-        raise AcclabError(f"data directory {data_dir} does not exist (run a simulation first)")
+    path = Path(data_dir)
+    if path.exists() and not path.is_dir():
+        raise AcclabError(f"data directory {path.resolve()} is not a directory")
+    if not path.is_dir():
+        raise AcclabError(
+            f"no data directory at {path.resolve()} (run a simulation first, or point acclab "
+            "at a store with --data-dir or ACCLAB_DATA)"
+        )
 
 
 def sweep_batches(data_dir: Path) -> list[tuple[str, str]]:
@@ -277,6 +452,21 @@ def sweep_batches(data_dir: Path) -> list[tuple[str, str]]:
         return []
     pairs = []
     for path in sorted(folder.glob("sweep-*.json")):
-        body = json.loads(path.read_text())
+        try:
+            body = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue  # a damaged sweep record lists nothing; its batches stay readable
         pairs.extend((body["sweep_id"], b) for b in body["batch_ids"])
     return pairs
+
+
+def prune(data_dir: Path, batch_ids: list[str]) -> int:
+    """Delete the given batch directories (``acclab prune``); returns how many were removed."""
+    n = 0
+    for batch_id in batch_ids:
+        path = batch_path(data_dir, batch_id)
+        if path.is_dir():
+            shutil.rmtree(path)
+            n += 1
+    _fsync_dir(store_root(data_dir))
+    return n

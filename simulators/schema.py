@@ -97,8 +97,10 @@ LINKS_SCHEMA = pa.schema(
     ]
 )
 
-# What a simulator knows about each of its runs. The pipeline adds batch_id, sweep_id,
-# created_at and code_version when it stores the batch (RUNS_SCHEMA).
+# What a simulator knows about each of its runs. The pipeline adds batch_id (the identity:
+# config, code, engine, inputs), case_id (the same without the seed: runs that may be
+# aggregated together), sweep_id, created_at, code_version and warnings (e.g. a step too
+# coarse for the models; config_json stays the canonical config) when it stores the batch.
 SIM_RUNS_SCHEMA = pa.schema(
     [
         pa.field("run_id", pa.string(), nullable=False),
@@ -125,10 +127,12 @@ RUNS_SCHEMA = pa.schema(
     [
         pa.field("run_id", pa.string(), nullable=False),
         pa.field("batch_id", pa.string(), nullable=False),
+        pa.field("case_id", pa.string(), nullable=False),
         pa.field("sweep_id", pa.string()),
         *[f for f in SIM_RUNS_SCHEMA if f.name != "run_id"],
         pa.field("created_at", pa.string(), nullable=False),
         pa.field("code_version", pa.string(), nullable=False),
+        pa.field("warnings", pa.string()),
     ]
 )
 

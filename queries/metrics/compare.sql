@@ -3,6 +3,7 @@
 --   outputs of saturation.sql, throughput.sql, safety.sql and a travel-time query in long
 --   form, registered by pipeline.compare.compare_runs (not a catalog view: run it through
 --   compare_runs, not on the bare catalog)
+-- view: no (needs run_metrics, which only compare_runs registers)
 -- grain: one row per (source, metric, key)
 -- units: those of each metric (named in the metric); ci95 in the same unit
 -- outputs: source, metric, key, n_a, mean_a, sd_a, n_b, mean_b, sd_b, diff (mean_b - mean_a),

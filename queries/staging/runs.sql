@@ -1,9 +1,10 @@
 -- stg_runs: one row per stored run, every simulator.
 -- inputs: {source} (runs.parquet of every complete batch)
 -- grain: run_id
--- outputs: run_id, batch_id, sweep_id, simulator, scenario, experiment, model, a_max (m/s^2),
+-- outputs: run_id, batch_id, case_id (batch identity without the seed), sweep_id, simulator, scenario, experiment, model, a_max (m/s^2),
 --   kind, share (0-1), placement, pattern, seed, replicate, dt_s (s), duration_s (s),
---   count_window_start_s (s), count_window_s (s), created_at, config_json, code_version
+--   count_window_start_s (s), count_window_s (s), created_at, config_json, code_version,
+--   warnings
 with source as (
     select * from {source}
 ),
@@ -11,6 +12,7 @@ renamed as (
     select
         cast(run_id as varchar) as run_id,
         cast(batch_id as varchar) as batch_id,
+        cast(case_id as varchar) as case_id,
         cast(sweep_id as varchar) as sweep_id,
         cast(simulator as varchar) as simulator,
         cast(scenario as varchar) as scenario,
@@ -29,7 +31,8 @@ renamed as (
         cast(count_window_s as double) as count_window_s,
         cast(created_at as varchar) as created_at,
         cast(config_json as varchar) as config_json,
-        cast(code_version as varchar) as code_version
+        cast(code_version as varchar) as code_version,
+        cast(warnings as varchar) as warnings
     from source
 )
 select * from renamed

@@ -48,7 +48,7 @@ DETECTOR_SOURCE = "x0"
 def simulate(config: MacroConfig) -> SimulationResult:
     """Run the macroscopic model once and lay it out as the event-log tables."""
     trajectory = integrate(config)
-    digest = config.digest()
+    digest = config.identity_digest()
     run_ids = [run_id_for("macro", digest, r) for r in range(config.replicates)]
     links = _links_table(config, trajectory)
     events = _events_table(config, trajectory)

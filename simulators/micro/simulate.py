@@ -38,7 +38,7 @@ def detector_name(position_m: float) -> str:
 def simulate(config: MicroConfig) -> SimulationResult:
     queue_patterns = placement.patterns(config)
     crossings, trace = run_batch(config, queue_patterns)
-    digest = config.digest()
+    digest = config.identity_digest()
     run_ids = [run_id_for("micro", digest, r) for r in range(config.replicates)]
     return SimulationResult(
         runs=_runs_table(config, run_ids, queue_patterns),

@@ -36,9 +36,10 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from simulators.common import FrozenConfig
+from simulators.common import FrozenConfig, engine_version
 
 DEFAULT_CACHE_DIR = Path("~/.cache/acclab/sumo")
+
 
 
 class VehicleTypeParams(FrozenConfig):
@@ -147,6 +148,34 @@ class SumoConfig(FrozenConfig):
             if abs(ratio - round(ratio)) > 1e-6:
                 raise ValueError("record_every_s must be a multiple of step_length_s")
         return self
+
+    # -- identity (simulators.common.FrozenConfig): SUMO version and scenario content ----
+
+    def engine_version(self) -> str:
+        """The SUMO release that runs the config (eclipse-sumo and libsumo wheels)."""
+        return engine_version("sumo")
+
+    def input_files(self) -> list[Path]:
+        """Every file of an external scenario directory that a run may read (networks,
+        flows, turns, routes, additional files, ``acclab.json``); none for the arterial,
+        whose network the config generates."""
+        if self.scenario == "arterial":
+            return []
+        folder = Path(self.scenario)
+        if not folder.is_dir():
+            return []  # the scenario builder reports the missing directory
+        return sorted(
+            p for p in folder.iterdir() if p.is_file() and p.suffix in (".xml", ".json", ".cfg", ".sumocfg")
+        )
+
+    def identity_config(self) -> dict:
+        """The config with an external scenario's path replaced by its directory name: its
+        content enters the identity through :meth:`input_files`, so the same files in
+        another place are the same experiment and a changed file is a new one."""
+        body = self.model_dump(mode="json")
+        if self.scenario != "arterial":
+            body["scenario"] = f"external:{self.scenario_name}"
+        return body
 
     @property
     def scenario_name(self) -> str:

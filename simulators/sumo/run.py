@@ -223,7 +223,7 @@ def _run_one(
     enabled = links if config.kind == "cacc" and links else None
     trips = {tr.veh_id: tr for tr in scenario.trips}
     classes = vehicle_classes(scenario.trips, seed, config.share, config.kind)
-    run_id = run_id_for("sumo", config.digest(), replicate)
+    run_id = run_id_for("sumo", config.identity_digest(), replicate)
     log = _Log()
     steps: dict[str, list[Any]] = {
         k: []

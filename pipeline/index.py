@@ -1,0 +1,234 @@
+"""The store's index: one row per batch and the runs of every batch, cached on disk.
+
+Opening the catalog must not cost a file read per batch per view: at 10 000 batches that is
+seconds. The index keeps, in ``store/.index/``, what the catalog needs to know about each
+batch (simulator, identity parts, case, file sizes and modification times, row counts) and
+the rows of every batch's ``runs.parquet``, in two Parquet files. On open, the store
+directory is listed and every batch's files are stat-ed (sizes and mtimes must still be the
+ones verified); only batches that are new or changed since the index was written have their
+manifest read and their Parquet footers checked (``pipeline.store.verify_batch``). Batch
+directories are immutable once renamed into place, so a size or mtime change means damage.
+
+The index is a cache: deleting ``.index/`` only costs one slower open; a store that cannot
+be written (read-only) is indexed in memory every time. Writes are atomic (temporary file,
+fsync, rename), so concurrent readers never see half an index.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pipeline import store
+from simulators.common import current_code
+from simulators.schema import RUNS_SCHEMA
+
+INDEX_DIR = ".index"
+TABLES = ("runs", "steps", "events", "links")
+FORMAT = 2  # bump when the index layout changes
+
+BATCHES_SCHEMA = pa.schema(
+    [
+        pa.field("batch_id", pa.string(), nullable=False),
+        pa.field("simulator", pa.string()),
+        pa.field("case_id", pa.string()),
+        pa.field("code", pa.string()),
+        pa.field("engine", pa.string()),
+        pa.field("sweep_id", pa.string()),
+        pa.field("created_at", pa.string()),
+        pa.field("code_version", pa.string()),
+        pa.field("n_runs", pa.int64()),
+        pa.field("files", pa.string()),  # JSON {table: [size, mtime_ns]}
+        pa.field("rows", pa.string()),  # JSON {table: rows}
+    ]
+)
+
+
+@dataclass(frozen=True)
+class Batch:
+    """What the catalog knows of one verified batch."""
+
+    batch_id: str
+    path: Path
+    simulator: str
+    case_id: str | None
+    current: bool
+    tables: tuple[str, ...]  # the Parquet tables it holds
+
+
+@dataclass
+class StoreState:
+    """The verified batches of a store, current and stale, plus their runs."""
+
+    batches: list[Batch] = field(default_factory=list)
+    runs: pa.Table = field(default_factory=lambda: RUNS_SCHEMA.empty_table())
+    quarantined: list[tuple[str, str]] = field(default_factory=list)  # (batch_id, reason)
+
+    @property
+    def current(self) -> list[Batch]:
+        return [b for b in self.batches if b.current]
+
+    @property
+    def stale(self) -> list[Batch]:
+        return [b for b in self.batches if not b.current]
+
+
+def _stat_files(path: Path) -> dict[str, list[int]] | None:
+    out = {}
+    for table in TABLES:
+        try:
+            st = os.stat(path / f"{table}.parquet")
+        except FileNotFoundError:
+            continue
+        out[table] = [st.st_size, st.st_mtime_ns]
+    return out
+
+
+def _load_cache(root: Path) -> tuple[dict[str, dict], pa.Table | None]:
+    folder = root / INDEX_DIR
+    try:
+        meta = json.loads((folder / "index.json").read_text())
+        if meta.get("format") != FORMAT:
+            return {}, None
+        batches = pq.read_table(folder / "batches.parquet")
+        runs = pq.read_table(folder / "runs.parquet")
+    except Exception:  # no cache, or a damaged one: rebuild
+        return {}, None
+    if runs.schema != RUNS_SCHEMA:
+        return {}, None
+    return {row["batch_id"]: row for row in batches.to_pylist()}, runs
+
+
+def _save_cache(root: Path, rows: list[dict], runs: pa.Table) -> None:
+    folder = root / INDEX_DIR
+    try:
+        folder.mkdir(exist_ok=True)
+        suffix = f".tmp-{store.host_name()}-{os.getpid()}"
+        for name, table in (
+            ("batches.parquet", pa.Table.from_pylist(rows, schema=BATCHES_SCHEMA)),
+            ("runs.parquet", runs),
+        ):
+            tmp = folder / (name + suffix)
+            pq.write_table(table, tmp, compression="zstd")
+            os.replace(tmp, folder / name)
+        tmp = folder / ("index.json" + suffix)
+        tmp.write_text(json.dumps({"format": FORMAT, "batches": len(rows)}))
+        os.replace(tmp, folder / "index.json")
+    except OSError:
+        return  # a read-only store is indexed in memory each time
+
+
+def _index_row(path: Path, manifest: dict, files: dict[str, list[int]]) -> dict:
+    identity = manifest.get("identity") or {}
+    return {
+        "batch_id": path.name,
+        "simulator": manifest.get("simulator"),
+        "case_id": manifest.get("case_id"),
+        "code": identity.get("code"),
+        "engine": identity.get("engine", ""),
+        "sweep_id": manifest.get("sweep_id"),
+        "created_at": manifest.get("created_at"),
+        "code_version": manifest.get("code_version"),
+        "n_runs": len(manifest.get("run_ids", [])),
+        "files": json.dumps(files, sort_keys=True),
+        "rows": json.dumps(manifest.get("rows", {}), sort_keys=True),
+    }
+
+
+def _conformed_runs(runs: pa.Table, batch_id: str) -> pa.Table:
+    """A batch's runs in today's RUNS_SCHEMA. Batches written before ``case_id`` and
+    ``warnings`` existed get ``case_id`` = their batch id (nothing else is known to share
+    their case) and no warnings; they carry no identity, so they are stale anyway."""
+    n = runs.num_rows
+    columns = []
+    for f in RUNS_SCHEMA:
+        if f.name in runs.column_names:
+            columns.append(runs.column(f.name).cast(f.type))
+        elif f.name == "case_id":
+            columns.append(pa.array([batch_id] * n, pa.string()))
+        else:
+            columns.append(pa.nulls(n, f.type))
+    return pa.Table.from_arrays(columns, schema=RUNS_SCHEMA)
+
+
+def scan(data_dir: Path) -> StoreState:
+    """List, verify (cheaply) and classify every batch of the store; quarantine the ones
+    that fail. Uses and refreshes the on-disk index."""
+    root = store.store_root(data_dir)
+    state = StoreState()
+    if not root.is_dir():
+        return state
+    cached, cached_runs = _load_cache(root)
+    rows: list[dict] = []
+    new_runs: list[pa.Table] = []
+    kept_ids: set[str] = set()
+    changed = False
+    for path in store.batch_dirs(data_dir):
+        if not (path / store.MANIFEST).is_file():
+            continue  # being written by hand, or a foreign copy: never read, never blocks
+        files = _stat_files(path)
+        row = cached.get(path.name)
+        if row is not None and json.loads(row["files"]) == files:
+            rows.append(row)
+            kept_ids.add(path.name)
+            continue
+        changed = True
+        try:
+            manifest = store.read_manifest(path)
+        except (OSError, ValueError):
+            manifest = None
+        problem = (
+            store.verify_batch(path, manifest) if manifest is not None else "manifest unreadable"
+        )
+        if problem is None and manifest.get("batch_id") != path.name:
+            problem = f"the manifest names batch {manifest.get('batch_id')!r}"
+        if problem is None:
+            try:
+                runs = _conformed_runs(pq.read_table(path / "runs.parquet"), path.name)
+            except Exception as exc:
+                runs = None
+                problem = f"runs.parquet does not fit the runs schema ({type(exc).__name__})"
+        if problem is not None:
+            try:
+                store.quarantine(data_dir, path, problem)
+            except OSError:
+                pass  # a read-only store: skipped (not read) every time instead
+            state.quarantined.append((path.name, problem))
+            continue
+        rows.append(_index_row(path, manifest, files))
+        new_runs.append(runs)
+    if cached_runs is not None and len(kept_ids) != len(cached):
+        changed = True  # batches were removed
+    parts = []
+    if cached_runs is not None and kept_ids:
+        keep = pa.array(sorted(kept_ids))
+        import pyarrow.compute as pc
+
+        parts.append(cached_runs.filter(pc.is_in(cached_runs["batch_id"], value_set=keep)))
+    parts.extend(new_runs)
+    runs_all = pa.concat_tables(parts) if parts else RUNS_SCHEMA.empty_table()
+    if changed or cached_runs is None:
+        _save_cache(root, rows, runs_all)
+    now: dict[str, dict[str, str]] = {}
+    for row in rows:
+        sim = row["simulator"] or ""
+        if sim not in now:
+            now[sim] = current_code(sim)
+        current = row["code"] == now[sim]["code"] and (row["engine"] or "") == now[sim]["engine"]
+        state.batches.append(
+            Batch(
+                batch_id=row["batch_id"],
+                path=root / row["batch_id"],
+                simulator=sim,
+                case_id=row["case_id"],
+                current=current,
+                tables=tuple(json.loads(row["files"])),
+            )
+        )
+    state.runs = runs_all
+    return state
