@@ -121,6 +121,46 @@ def open_catalog(
     return con
 
 
+def connect_tables(
+    runs: pa.Table,
+    steps: pa.Table | None = None,
+    events: pa.Table | None = None,
+    links: pa.Table | None = None,
+) -> duckdb.DuckDBPyConnection:
+    """A connection over in-memory tables instead of a store (tests, notebooks): the same
+    views and metric views as :func:`open_catalog`. ``runs`` may be what a simulator
+    returns: missing store columns are filled (``batch_id`` and ``case_id`` = the run id
+    less ``-rNNN``, so the replicates of one batch form one case)."""
+    con = duckdb.connect(":memory:")
+    con.execute("set enable_progress_bar = false")
+    con.register("runs", conform_runs(runs))
+    given = {"steps": steps, "events": events, "links": links}
+    for name, table in given.items():
+        con.register(name, table if table is not None else _EMPTY[name].empty_table())
+    create_metric_views(con)
+    return con
+
+
+def conform_runs(runs: pa.Table) -> pa.Table:
+    """``runs`` in RUNS_SCHEMA, filling the columns the store adds when they are absent."""
+    import re
+
+    n = runs.num_rows
+    ids = runs.column("run_id").to_pylist()
+    configs = [re.sub(r"-r[0-9]+$", "", r) for r in ids]
+    fill = {"batch_id": configs, "case_id": configs, "created_at": [""] * n,
+            "code_version": [""] * n}  # fmt: skip
+    columns = []
+    for f in RUNS_SCHEMA:
+        if f.name in runs.column_names:
+            columns.append(runs.column(f.name).cast(f.type))
+        elif f.name in fill:
+            columns.append(pa.array(fill[f.name], f.type))
+        else:
+            columns.append(pa.nulls(n, f.type))
+    return pa.Table.from_arrays(columns, schema=RUNS_SCHEMA)
+
+
 def _runs_of(runs: pa.Table, batch_ids: list[str]) -> pa.Table:
     return runs.filter(pc.is_in(runs["batch_id"], value_set=pa.array(batch_ids, pa.string())))
 
@@ -187,11 +227,24 @@ def _register_tables(con: duckdb.DuckDBPyConnection, data_dir: Path, state) -> N
     )
 
 
+# config_context(config_json, keys): 32 hex digits naming the configuration less ``keys``
+# (a table's axes), so that a table groups by everything else and never averages runs of
+# different configurations into one cell.
+CONFIG_CONTEXT_MACRO = """
+create or replace macro config_context(config_json, drop_keys) as md5(cast(map_from_entries(
+    list_sort(list_filter(
+        map_entries(json_transform(config_json, '"MAP(VARCHAR, JSON)"')),
+        lambda e: not list_contains(drop_keys, e.key)
+    ))) as varchar))
+"""
+
+
 def create_metric_views(con: duckdb.DuckDBPyConnection) -> None:
     """Every metric file as a view of its own name, so metrics can build on each other
     (``penetration`` reads ``throughput``) and users can ``select * from headways``.
     A metric that builds on another is created once that one exists; a file that cannot be
     created once everything else is there is an error naming it."""
+    con.execute(CONFIG_CONTEXT_MACRO)
     pending = [n for n in metric_names() if n not in _EMPTY and is_view(n)]
     errors: dict[str, str] = {}
     while pending:
@@ -203,7 +256,11 @@ def create_metric_views(con: duckdb.DuckDBPyConnection) -> None:
                 failed.append(name)
                 errors[name] = _first_line(exc)
         if len(failed) == len(pending):
-            name = failed[0]
+            # name the file whose own error is not a missing view of another failed file
+            roots = [
+                n for n in failed if not any(f"name {m} does not" in errors[n] for m in failed)
+            ]
+            name = (roots or failed)[0]
             raise AcclabError(f"queries/metrics/{name}.sql: {errors[name]}")
         pending = failed
 

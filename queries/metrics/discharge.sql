@@ -1,9 +1,9 @@
 -- discharge: mean discharge headway by queue position after green, across the runs of a config
 -- inputs: discharge_headways (the view of queries/metrics/discharge_headways.sql), runs
--- grain: one row per (config_id, detector, position); config_id is run_id without its '-rNNN'
+-- grain: one row per (case_id, detector, position); case_id is runs.case_id (one configuration over its orderings and seeds)
 --   replicate suffix, so the runs (orderings, seeds) of one config are averaged together
 -- units: seconds, vehicles per hour per lane
--- outputs: config_id, simulator, scenario, experiment, model, a_max (m/s2), kind, share,
+-- outputs: case_id, simulator, scenario, experiment, model, a_max (m/s2), kind, share,
 --   placement, detector, position (1 = first after green), n_runs, n_cycles, n_headways,
 --   mean_headway_s (s), sd_headway_s (s, sample), min_headway_s (s), max_headway_s (s),
 --   mean_time_since_green_s (s), flow_veh_per_h (3600 / mean headway, veh/h/lane),
@@ -17,7 +17,7 @@ headways as (
     -- the discharging queue, one row per crossing: queries/metrics/discharge_headways.sql
     select
         run_id,
-        config_id,
+        case_id,
         detector,
         cycle,
         green_start_s,
@@ -32,7 +32,7 @@ headways as (
 
 configs as (
     select
-        regexp_replace(run_id, '-r[0-9]+$', '') as config_id,
+        case_id,
         any_value(simulator) as simulator,
         any_value(scenario) as scenario,
         any_value(experiment) as experiment,
@@ -42,12 +42,12 @@ configs as (
         any_value(share) as share,
         any_value(placement) as placement
     from runs
-    group by config_id
+    group by case_id
 ),
 
 by_position as (
     select
-        config_id,
+        case_id,
         detector,
         position,
         count(distinct run_id) as n_runs,
@@ -60,12 +60,12 @@ by_position as (
         avg(time_since_green_s) as mean_time_since_green_s,
         avg(case when vtype in ('acc', 'cacc') then 1.0 else 0.0 end) as share_equipped
     from headways
-    group by config_id, detector, position
+    group by case_id, detector, position
 ),
 
 final as (
     select
-        b.config_id,
+        b.case_id,
         c.simulator,
         c.scenario,
         c.experiment,
@@ -87,9 +87,9 @@ final as (
         case when b.mean_headway_s > 0 then 3600.0 / b.mean_headway_s end as flow_veh_per_h,
         b.share_equipped
     from by_position as b
-    inner join configs as c on b.config_id = c.config_id
+    inner join configs as c on b.case_id = c.case_id
 )
 
 select * from final
 order by
-    simulator, experiment, model, a_max, kind, share, placement, config_id, detector, position
+    simulator, experiment, model, a_max, kind, share, placement, case_id, detector, position

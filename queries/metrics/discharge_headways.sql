@@ -3,7 +3,7 @@
 -- grain: one row per (run_id, detector, cycle, position): one vehicle of one cycle's
 --   discharging queue
 -- units: seconds, metres, m/s; position 1 is the first vehicle to cross after the start of green
--- outputs: run_id, config_id, detector, cycle (1-based), green_start_s (s), cycle_end_s (s),
+-- outputs: run_id, case_id, detector, cycle (1-based), green_start_s (s), cycle_end_s (s),
 --   position (1-based), veh_id (text), vtype, leader_vtype (type of the vehicle crossing just
 --   before, 'none' for position 1), t_s (s), time_since_green_s (s), headway_s (s),
 --   v_m_per_s (m/s), gap_m (m)
@@ -35,7 +35,7 @@ params as (
 run_windows as (
     select
         run_id,
-        regexp_replace(run_id, '-r[0-9]+$', '') as config_id,
+        case_id,
         cast(coalesce(count_window_start_s, 0) as double) as window_start_s,
         cast(
             coalesce(count_window_start_s, 0) + coalesce(count_window_s, 'infinity'::double)
@@ -218,7 +218,7 @@ onsets as (
 cycles as (
     select
         o.run_id,
-        w.config_id,
+        w.case_id,
         o.detector,
         o.green_start_s,
         least(
@@ -231,7 +231,7 @@ cycles as (
     left join red_onsets as r
         on o.run_id = r.run_id and o.detector = r.detector and r.red_start_s > o.green_start_s
     where o.green_start_s >= w.window_start_s and o.green_start_s < w.window_end_s
-    group by o.run_id, w.config_id, o.detector, o.green_start_s, o.next_green_s, w.window_end_s
+    group by o.run_id, w.case_id, o.detector, o.green_start_s, o.next_green_s, w.window_end_s
 ),
 
 numbered_cycles as (
@@ -244,7 +244,7 @@ numbered_cycles as (
 cycle_crossings as (
     select
         c.run_id,
-        c.config_id,
+        c.case_id,
         c.detector,
         c.cycle,
         c.green_start_s,
@@ -291,7 +291,7 @@ discharging as (
 final as (
     select
         run_id,
-        config_id,
+        case_id,
         detector,
         cycle,
         green_start_s,

@@ -1,9 +1,9 @@
 -- discharge_pairs: discharge headways by vehicle type and type of the vehicle in front
 -- inputs: discharge_headways (the view of queries/metrics/discharge_headways.sql), runs
--- grain: one row per (config_id, detector, vtype, leader_vtype); 'all' in vtype and/or
---   leader_vtype marks the rows that pool over that column (config_id as in discharge.sql)
+-- grain: one row per (case_id, detector, vtype, leader_vtype); 'all' in vtype and/or
+--   leader_vtype marks the rows that pool over that column (case_id as in discharge.sql)
 -- units: seconds, vehicles per hour per lane
--- outputs: config_id, simulator, scenario, experiment, model, a_max (m/s2), kind, share,
+-- outputs: case_id, simulator, scenario, experiment, model, a_max (m/s2), kind, share,
 --   placement, detector, vtype, leader_vtype, n_headways, mean_headway_s (s),
 --   n_saturated_headways, saturation_headway_s (s), sd_saturated_headway_s (s),
 --   saturation_flow_veh_per_h (veh/h/lane)
@@ -20,7 +20,7 @@ headways as (
     -- the discharging queue, one row per crossing: queries/metrics/discharge_headways.sql
     select
         run_id,
-        config_id,
+        case_id,
         detector,
         cycle,
         green_start_s,
@@ -41,7 +41,7 @@ metric_params as (
 
 configs as (
     select
-        regexp_replace(run_id, '-r[0-9]+$', '') as config_id,
+        case_id,
         any_value(simulator) as simulator,
         any_value(scenario) as scenario,
         any_value(experiment) as experiment,
@@ -51,7 +51,7 @@ configs as (
         any_value(share) as share,
         any_value(placement) as placement
     from runs
-    group by config_id
+    group by case_id
 ),
 
 following as (
@@ -65,7 +65,7 @@ following as (
 
 by_pair as (
     select
-        config_id,
+        case_id,
         detector,
         case when grouping(vtype) = 1 then 'all' else vtype end as vtype,
         case when grouping(leader_vtype) = 1 then 'all' else leader_vtype end as leader_vtype,
@@ -76,16 +76,16 @@ by_pair as (
         stddev_samp(headway_s) filter (where saturated) as sd_saturated_headway_s
     from following
     group by grouping sets (
-        (config_id, detector, vtype, leader_vtype),
-        (config_id, detector, vtype),
-        (config_id, detector, leader_vtype),
-        (config_id, detector)
+        (case_id, detector, vtype, leader_vtype),
+        (case_id, detector, vtype),
+        (case_id, detector, leader_vtype),
+        (case_id, detector)
     )
 ),
 
 final as (
     select
-        b.config_id,
+        b.case_id,
         c.simulator,
         c.scenario,
         c.experiment,
@@ -105,10 +105,10 @@ final as (
         case when b.saturation_headway_s > 0 then 3600.0 / b.saturation_headway_s end
             as saturation_flow_veh_per_h
     from by_pair as b
-    inner join configs as c on b.config_id = c.config_id
+    inner join configs as c on b.case_id = c.case_id
 )
 
 select * from final
 order by
-    simulator, experiment, model, a_max, kind, share, placement, config_id, detector, vtype,
+    simulator, experiment, model, a_max, kind, share, placement, case_id, detector, vtype,
     leader_vtype

@@ -1,8 +1,10 @@
 -- penetration: vehicles through the first signal per case, over its orderings (paper sec. 4).
 -- inputs: runs (micro), throughput (queries/metrics/throughput.sql, detector 'x0')
--- grain: one row per case (experiment, model, a_max, kind, share, placement, n_vehicles)
+-- grain: one row per case (runs.case_id: one configuration, all its orderings and seeds) and kind;
+--   two configurations never share a row, even when the descriptor columns are equal
 -- units: vehicles in the counting window (veh; veh/min for the default 60 s window)
--- outputs: experiment, model, a_max (m/s^2), kind, share (0-1), placement, orderings (runs),
+-- outputs: experiment, model, a_max (m/s^2), kind, share (0-1), placement, n_vehicles, case_id,
+--   orderings (runs, the n of the statistics),
 --   median, q1, q3 (quartiles, linear interpolation), min, max, mean (veh),
 --   seeds (distinct seeds), window_s (s)
 -- notes: a share-0 case has no kind of its own: it is listed under both acc and cacc so that
@@ -15,7 +17,7 @@ with first_signal as (
 
 micro_runs as (
     select
-        run_id, experiment, model, a_max, kind, share, placement, seed,
+        run_id, case_id, experiment, model, a_max, kind, share, placement, seed,
         cast(json_extract(config_json, '$.n_vehicles') as integer) as n_vehicles
     from runs
     where simulator = 'micro'
@@ -37,6 +39,7 @@ final as (
         r.share,
         r.placement,
         r.n_vehicles,
+        r.case_id,
         count(*) as orderings,
         median(f.vehicles) as median,
         quantile_cont(f.vehicles, 0.25) as q1,
@@ -52,4 +55,4 @@ final as (
 )
 
 select * from final
-order by experiment, model, a_max, kind, placement, share
+order by experiment, model, a_max, kind, placement, share, case_id

@@ -1,8 +1,10 @@
 -- platoon_links: mean travel time with platooning on the base ("P") versus the extra ("(P)") links, laid out as the paper's Table 7
 -- inputs: runs (simulator = 'sumo', kind = 'cacc', share > 0; config_json $.platoon_links), vehicle_trips (the view of queries/metrics/vehicle_trips.sql)
--- grain: one row per scenario x car-following model x CACC share x vehicle class (ordinary, cacc, all)
+-- grain: one row per scenario x car-following model x context x CACC share x vehicle class
+--   (ordinary, cacc, all); context_id is the configuration less the axes (seed, share,
+--   platoon_links), so other configurations are rows of their own, never averaged in
 -- units: seconds; share in percent; counts in runs
--- outputs: scenario, model, share_pct (%), class, a_base_s (s), a_extra_s (s), b_base_s (s), b_extra_s (s), a_base_delay_s (s), a_extra_delay_s (s), b_base_delay_s (s), b_extra_delay_s (s), n_runs_base, n_runs_extra
+-- outputs: scenario, model, context_id, share_pct (%), class, a_base_s (s), a_extra_s (s), b_base_s (s), b_extra_s (s), a_base_delay_s (s), a_extra_delay_s (s), b_base_delay_s (s), b_extra_delay_s (s), n_runs_base, n_runs_extra
 -- Travel time and insertion delay as in travel_times.sql (arrive minus insertion; insertion minus
 -- scheduled depart); per run the mean over arrived vehicles, then the mean over runs (seeds).
 -- Runs with an explicit edge list as platoon links are left out.
@@ -11,6 +13,7 @@ with sumo_runs as (
         run_id,
         scenario,
         model,
+        config_context(config_json, ['seed', 'share', 'platoon_links']) as context_id,
         cast(round(share * 100) as integer) as share_pct,
         json_extract_string(config_json, '$.platoon_links') as links
     from runs
@@ -39,6 +42,7 @@ per_run as (
     select
         r.scenario,
         r.model,
+        r.context_id,
         r.share_pct,
         r.links,
         r.run_id,
@@ -56,6 +60,7 @@ final as (
     select
         scenario,
         model,
+        context_id,
         share_pct,
         class,
         round(avg(travel_s) filter (where route = 'A' and links = 'base'), 1) as a_base_s,
@@ -69,12 +74,13 @@ final as (
         count(distinct run_id) filter (where links = 'base') as n_runs_base,
         count(distinct run_id) filter (where links = 'extra') as n_runs_extra
     from per_run
-    group by scenario, model, share_pct, class
+    group by scenario, model, context_id, share_pct, class
 )
 
 select * from final
 order by
     scenario,
     model,
+    context_id,
     share_pct,
     case class when 'ordinary' then 0 when 'cacc' then 1 else 2 end

@@ -2,7 +2,7 @@
 -- inputs: safety_steps (the view of queries/metrics/safety_steps.sql), runs
 -- grain: one row per (run_id, vtype); vtype 'all' pools every vehicle of the run
 -- units: s, m, m/s2, m/s3, share in [0, 1]
--- outputs: run_id, config_id, simulator, experiment, model, a_max (m/s2), kind, share,
+-- outputs: run_id, case_id, simulator, experiment, model, a_max (m/s2), kind, share,
 --   replicate, vtype, n_vehicles, time_with_leader_s (s), min_gap_m (m), min_time_gap_s (s),
 --   min_ttc_s (s), share_ttc_below (time share with TTC < ttc_threshold_s),
 --   share_time_gap_below (time share with time gap < time_gap_threshold_s),
@@ -44,7 +44,7 @@ by_type as (
 final as (
     select
         b.run_id,
-        regexp_replace(b.run_id, '-r[0-9]+$', '') as config_id,
+        regexp_replace(b.run_id, '-r[0-9]+$', '') as case_id,
         r.simulator,
         r.experiment,
         r.model,

@@ -2,7 +2,7 @@
 -- inputs: discharge_headways (the view of queries/metrics/discharge_headways.sql), runs
 -- grain: one row per (run_id, detector); SUMO cycles of one run are pooled
 -- units: seconds, vehicles per hour per lane (a detector covers one lane)
--- outputs: run_id, config_id, simulator, scenario, experiment, model, a_max (m/s2), kind,
+-- outputs: run_id, case_id, simulator, scenario, experiment, model, a_max (m/s2), kind,
 --   share, placement, replicate, detector, n_cycles, n_vehicles, max_position,
 --   n_saturated_headways, saturation_headway_s (s), saturation_flow_veh_per_h (veh/h/lane),
 --   start_up_lost_time_s (s), mean_first_headways_s (s, list of the mean headway at
@@ -21,7 +21,7 @@ headways as (
     -- the discharging queue, one row per crossing: queries/metrics/discharge_headways.sql
     select
         run_id,
-        config_id,
+        case_id,
         detector,
         cycle,
         green_start_s,
@@ -72,7 +72,7 @@ start_up as (
 totals as (
     select
         run_id,
-        any_value(config_id) as config_id,
+        any_value(case_id) as case_id,
         detector,
         count(distinct cycle) as n_cycles,
         count(*) as n_vehicles,
@@ -84,7 +84,7 @@ totals as (
 final as (
     select
         t.run_id,
-        t.config_id,
+        t.case_id,
         r.simulator,
         r.scenario,
         r.experiment,

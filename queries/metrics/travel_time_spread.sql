@@ -1,9 +1,9 @@
 -- travel_time_spread: the seed-to-seed spread behind every cell of Tables 6 and 7 (SUMO).
 -- inputs: run_travel_times (queries/metrics/run_travel_times.sql), runs (config_json
 --   $.platoon_links, $.seed)
--- grain: one row per (scenario, model, kind, share_pct, links, route, class)
+-- grain: one row per case (runs.case_id: one configuration over its seeds), route and class
 -- units: seconds; share in percent
--- outputs: scenario, model, kind, share_pct (%), links (platoon links: base, extra, none or
+-- outputs: scenario, model, case_id, kind, share_pct (%), links (platoon links: base, extra, none or
 --   the edge list), route (A, B), class (ordinary, equipped, all), n_runs (seeds),
 --   mean_s (s, mean of the run means), sd_s (s, sample SD of the run means, null for one
 --   run), min_s (s), max_s (s), mean_delay_s (s, insertion delay), seeds (list)
@@ -14,6 +14,7 @@ with per_run as (
     select
         t.*,
         r.seed,
+        r.case_id,
         coalesce(json_extract_string(r.config_json, '$.platoon_links'), 'none') as links
     from run_travel_times as t
     inner join runs as r using (run_id)
@@ -36,6 +37,7 @@ final as (
     select
         scenario,
         model,
+        case_id,
         kind,
         cast(round(share * 100) as integer) as share_pct,
         links,
@@ -53,5 +55,5 @@ final as (
 )
 
 select * from final
-order by scenario, model, kind, share_pct, links, route,
+order by scenario, model, kind, share_pct, links, case_id, route,
     list_position(['ordinary', 'equipped', 'all'], class)

@@ -1,8 +1,11 @@
 -- travel_times: mean travel time per route (A, B) x vehicle class x ACC/CACC x equipped share, laid out as the paper's Table 6
 -- inputs: runs (simulator = 'sumo'), vehicle_trips (the view of queries/metrics/vehicle_trips.sql)
--- grain: one row per scenario x car-following model x equipped share x vehicle class (ordinary, equipped, all)
+-- grain: one row per scenario x car-following model x context x equipped share x vehicle class
+--   (ordinary, equipped, all); the context (context_id) is the configuration less the table's
+--   axes (seed, share, kind, platoon_links): runs of other durations, demand or vehicle
+--   parameters form rows of their own and are never averaged into a cell
 -- units: seconds; share in percent; runs; vehicles per run (arrived, of the class)
--- outputs: scenario, model, share_pct (%), class, a_acc_s (s), a_cacc_s (s), b_acc_s (s), b_cacc_s (s), a_acc_delay_s (s), a_cacc_delay_s (s), b_acc_delay_s (s), b_cacc_delay_s (s), n_runs_acc, n_runs_cacc, vehicles_per_run_a (veh), vehicles_per_run_b (veh)
+-- outputs: scenario, model, context_id, share_pct (%), class, a_acc_s (s), a_cacc_s (s), b_acc_s (s), b_cacc_s (s), a_acc_delay_s (s), a_cacc_delay_s (s), b_acc_delay_s (s), b_cacc_delay_s (s), n_runs_acc, n_runs_cacc, vehicles_per_run_a (veh), vehicles_per_run_b (veh)
 -- Travel time is arrive t minus depart t (insertion into the network), as SUMO's tripinfo duration;
 -- the wait to enter the network (insertion t minus the scheduled depart) is shown separately in the
 -- *_delay_s columns. Per run the mean over the route's arrived vehicles of the class, then the mean
@@ -14,6 +17,7 @@ with sumo_runs as (
         run_id,
         scenario,
         model,
+        config_context(config_json, ['seed', 'share', 'kind', 'platoon_links']) as context_id,
         kind,
         cast(round(share * 100) as integer) as share_pct,
         coalesce(json_extract_string(config_json, '$.platoon_links'), 'base') as links
@@ -56,6 +60,7 @@ per_run as (
     select
         r.scenario,
         r.model,
+        r.context_id,
         r.share_pct,
         r.kind_col,
         r.run_id,
@@ -73,6 +78,7 @@ final as (
     select
         scenario,
         model,
+        context_id,
         share_pct,
         class,
         round(avg(travel_s) filter (where route = 'A' and kind_col = 'acc'), 1) as a_acc_s,
@@ -88,12 +94,13 @@ final as (
         round(avg(n_vehicles) filter (where route = 'A'), 1) as vehicles_per_run_a,
         round(avg(n_vehicles) filter (where route = 'B'), 1) as vehicles_per_run_b
     from per_run
-    group by scenario, model, share_pct, class
+    group by scenario, model, context_id, share_pct, class
 )
 
 select * from final
 order by
     scenario,
     model,
+    context_id,
     share_pct,
     case class when 'ordinary' then 0 when 'equipped' then 1 else 2 end

@@ -41,7 +41,6 @@ from simulators.common import FrozenConfig, engine_version
 DEFAULT_CACHE_DIR = Path("~/.cache/acclab/sumo")
 
 
-
 class VehicleTypeParams(FrozenConfig):
     """Car-following parameters of one vehicle class (SUMO vType attributes)."""
 
@@ -165,7 +164,9 @@ class SumoConfig(FrozenConfig):
         if not folder.is_dir():
             return []  # the scenario builder reports the missing directory
         return sorted(
-            p for p in folder.iterdir() if p.is_file() and p.suffix in (".xml", ".json", ".cfg", ".sumocfg")
+            p
+            for p in folder.iterdir()
+            if p.is_file() and p.suffix in (".xml", ".json", ".cfg", ".sumocfg")
         )
 
     def identity_config(self) -> dict:

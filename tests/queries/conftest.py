@@ -8,6 +8,7 @@ exactly what the catalog would show.
 from __future__ import annotations
 
 import itertools
+import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -42,11 +43,17 @@ RUN_DEFAULTS: dict[str, Any] = {
     "config_json": "{}",
     "created_at": "2026-12-12T00:00:00Z",
     "code_version": "test",
+    "warnings": None,
 }
 
 
 def runs_table(rows: Sequence[dict[str, Any]]) -> pa.Table:
-    full = [{**RUN_DEFAULTS, **row} for row in rows]
+    """Runs rows; a run without a ``case_id`` gets its run id less ``-rNNN`` (the replicates
+    of one batch are one case)."""
+    full = [
+        {"case_id": re.sub(r"-r[0-9]+$", "", str(row.get("run_id", ""))), **RUN_DEFAULTS, **row}
+        for row in rows
+    ]
     return pa.Table.from_pylist(full, schema=RUNS_SCHEMA)
 
 
@@ -176,12 +183,19 @@ def micro_con() -> Callable[..., duckdb.DuckDBPyConnection]:
     """Connection over real micro runs: ``micro_con(MicroConfig(...), ...)``."""
     if not _micro_available():
         pytest.skip("simulators.micro.simulate is not available: no real-run tests")
+    from pipeline.runner import batch_id_for, case_id_for
+    from pipeline.store import _stored_runs
     from simulators.micro import simulate
 
     def build(*configs: Any) -> duckdb.DuckDBPyConnection:
         results = [simulate(c) for c in configs]
         con = duckdb.connect()
-        for name in ("runs", "steps", "events"):
+        runs = [
+            _stored_runs(r.runs, batch_id_for("micro", c), case_id_for("micro", c), None, "t", [])
+            for r, c in zip(results, configs, strict=True)
+        ]
+        con.register("runs", pa.concat_tables(runs))
+        for name in ("steps", "events"):
             con.register(name, pa.concat_tables([getattr(r, name) for r in results]))
         con.register("links", LINKS_SCHEMA.empty_table())
         create_metric_views(con)

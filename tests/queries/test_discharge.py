@@ -19,7 +19,7 @@ def test_positions_averaged_over_replicates(log):
         *log.detector_events("other-r000", log.crossing_times([1.0, 1.0])),
     ]
     rows = log.query(log.connect(runs, events), "discharge")
-    cfg = [r for r in rows if r["config_id"] == "cfg"]
+    cfg = [r for r in rows if r["case_id"] == "cfg"]
     assert [r["position"] for r in cfg] == [1, 2, 3, 4]
     assert [r["n_runs"] for r in cfg] == [2, 2, 2, 1]
     assert [r["mean_headway_s"] for r in cfg] == pytest.approx([0.0, 4.5, 2.5, 2.0])
@@ -30,10 +30,10 @@ def test_positions_averaged_over_replicates(log):
     assert cfg[0]["flow_veh_per_h"] is None  # a zero headway has no flow
     assert [r["share_equipped"] for r in cfg] == pytest.approx([0.5, 0.5, 0.5, 0.0])
     assert cfg[0]["model"] == "iidm"
-    other = [r for r in rows if r["config_id"] == "other"]
+    other = [r for r in rows if r["case_id"] == "other"]
     assert [(r["model"], r["mean_headway_s"]) for r in other] == [("gipps", 1.0), ("gipps", 1.0)]
     # sorted by the descriptors first: gipps before iidm
-    assert rows[0]["config_id"] == "other"
+    assert rows[0]["case_id"] == "other"
 
 
 def test_real_positions_show_the_start_up(log, micro_con):

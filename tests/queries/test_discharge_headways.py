@@ -15,7 +15,7 @@ def test_positions_and_headways_from_green(log):
     assert {r["cycle"] for r in rows} == {1}
     assert rows[0]["green_start_s"] == 0.0
     assert rows[0]["cycle_end_s"] == 60.0
-    assert rows[0]["config_id"] == "r1"
+    assert rows[0]["case_id"] == "r1"
 
 
 def test_no_signal_events_means_green_at_the_window_start(log):
@@ -26,7 +26,7 @@ def test_no_signal_events_means_green_at_the_window_start(log):
     rows = log.query(con, "discharge_headways")
     assert rows[0]["green_start_s"] == 5.0
     assert [r["headway_s"] for r in rows] == pytest.approx(HEADWAYS_S)
-    assert rows[0]["config_id"] == "cfg"
+    assert rows[0]["case_id"] == "cfg"
 
 
 def test_counting_window_end_is_exclusive(log):

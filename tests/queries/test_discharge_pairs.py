@@ -6,7 +6,7 @@ from simulators.micro.config import MicroConfig
 
 
 def _by_pair(rows):
-    return {(r["config_id"], r["vtype"], r["leader_vtype"]): r for r in rows}
+    return {(r["case_id"], r["vtype"], r["leader_vtype"]): r for r in rows}
 
 
 def test_pairs_and_rollups(log):

@@ -2,7 +2,7 @@
 
 import pytest
 
-from pipeline.catalog import create_metric_views
+from pipeline.catalog import connect_tables
 from simulators.micro.config import MicroConfig
 
 
@@ -134,7 +134,6 @@ def test_real_queue_discharge_stays_under_capacity(log, micro_con):
 
 
 def test_real_macro_and_micro_on_one_table(log):
-    import duckdb
     import pyarrow as pa
 
     from simulators.macro import MacroConfig
@@ -143,11 +142,9 @@ def test_real_macro_and_micro_on_one_table(log):
 
     macro = macro_simulate(MacroConfig(model="iidm", experiment="free_road"))
     micro = micro_simulate(MicroConfig(model="iidm", experiment="free_road", n_vehicles=60))
-    con = duckdb.connect()
-    con.register("runs", pa.concat_tables([macro.runs, micro.runs]))
-    con.register("steps", micro.steps)
-    con.register("links", macro.links)
-    create_metric_views(con)
+    con = connect_tables(
+        pa.concat_tables([macro.runs, micro.runs]), steps=micro.steps, links=macro.links
+    )
     rows = con.sql(log.sql("fundamental")).to_arrow_table().to_pylist()
     assert {r["source"] for r in rows} == {"macro", "micro", "equilibrium"}
     macro_cells = [r for r in rows if r["source"] == "macro"]

@@ -4,7 +4,7 @@ import itertools
 
 import pytest
 
-from pipeline.catalog import create_metric_views
+from pipeline.catalog import connect_tables
 from simulators.micro.config import MicroConfig
 
 HEADWAYS_S = [3.0, 2.5, 2.2, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0]
@@ -122,18 +122,14 @@ def test_real_ordinary_queue_tends_to_the_equilibrium_headway(log, micro_con):
 
 @pytest.fixture(scope="module")
 def sumo_con():
-    duckdb = pytest.importorskip("duckdb")
+    pytest.importorskip("duckdb")
     try:
         from simulators.sumo.config import SumoConfig
         from simulators.sumo.run import simulate
     except ImportError as exc:  # pragma: no cover - SUMO missing
         pytest.skip(f"SUMO simulator not importable: {exc}")
     result = simulate(SumoConfig(duration_s=600.0, max_time_s=900.0, record_every_s=0.0))
-    con = duckdb.connect()
-    for name, table in result.tables().items():
-        con.register(name, table)
-    create_metric_views(con)
-    return con
+    return connect_tables(**result.tables())
 
 
 def test_real_sumo_cycles_follow_each_lanes_signal(log, sumo_con):

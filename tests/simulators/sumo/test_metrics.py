@@ -9,7 +9,7 @@ import duckdb
 import pyarrow as pa
 import pytest
 
-from pipeline.catalog import create_metric_views
+from pipeline.catalog import connect_tables
 from simulators.schema import SIM_RUNS_SCHEMA, events_schema, steps_schema
 
 METRICS = Path(__file__).resolve().parents[3] / "queries" / "metrics"
@@ -58,10 +58,7 @@ def trip(run: str, veh: str, cls: str, route: str, sched: float, dep: float, arr
 
 
 def con_with(**tables: pa.Table) -> duckdb.DuckDBPyConnection:
-    con = duckdb.connect()
-    for name, t in tables.items():
-        con.register(name, t)
-    create_metric_views(con)  # metrics that read other metrics (vehicle_trips) by name
+    con = connect_tables(**tables)
     return con
 
 
