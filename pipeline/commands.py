@@ -112,13 +112,7 @@ def reproduce_throughput(data_dir: Path, fmt: str, out: Console, err: Console) -
         table = reproduce.reproduce_throughput(data_dir, progress=step)
     render(table, fmt, title="Table 3: vehicles through the first signal in 60 s", console=out)
     if fmt == "table":
-        matches = sum(table.column("match").to_pylist())
-        out.print(
-            f"{matches} of {table.num_rows} cells equal the paper. "
-            "Gipps, red light, a_max 1.5 gives 21 where the paper prints 22: the 22nd "
-            "vehicle crosses after 60 s (first_after_window_s), as NOTES.md found with "
-            "the authors' own code."
-        )
+        out.print(reproduce.table3_note(table), highlight=False)
 
 
 def _selection(where: str | None, run_ids: list[str] | None) -> str | None:

@@ -16,12 +16,14 @@ fsync, rename), so concurrent readers never see half an index.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from pipeline import store
@@ -194,10 +196,8 @@ def scan(data_dir: Path) -> StoreState:
                 runs = None
                 problem = f"runs.parquet does not fit the runs schema ({type(exc).__name__})"
         if problem is not None:
-            try:
+            with contextlib.suppress(OSError):  # read-only store: skipped each time instead
                 store.quarantine(data_dir, path, problem)
-            except OSError:
-                pass  # a read-only store: skipped (not read) every time instead
             state.quarantined.append((path.name, problem))
             continue
         rows.append(_index_row(path, manifest, files))
@@ -207,8 +207,6 @@ def scan(data_dir: Path) -> StoreState:
     parts = []
     if cached_runs is not None and kept_ids:
         keep = pa.array(sorted(kept_ids))
-        import pyarrow.compute as pc
-
         parts.append(cached_runs.filter(pc.is_in(cached_runs["batch_id"], value_set=keep)))
     parts.extend(new_runs)
     runs_all = pa.concat_tables(parts) if parts else RUNS_SCHEMA.empty_table()

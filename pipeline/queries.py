@@ -63,12 +63,22 @@ def metric_header(name: str) -> dict[str, str]:
 
 
 def run_sql(
-    con: duckdb.DuckDBPyConnection, sql: str, *, variables: dict[str, object] | None = None
+    con: duckdb.DuckDBPyConnection,
+    sql: str,
+    *,
+    variables: dict[str, object] | None = None,
+    params: dict[str, object] | list[object] | None = None,
 ) -> pa.Table:
-    """Run one query; any DuckDB error becomes a one-line AcclabError."""
+    """Run one query; any DuckDB error becomes a one-line AcclabError.
+
+    ``params`` are bound parameters (``$name`` or ``?``), never pasted into the text;
+    ``variables`` are the metric files' tunables (``getvariable('name')``), set for this
+    query and reset afterwards so that they do not leak into the next one."""
     try:
         for name, value in (variables or {}).items():
             con.execute(f"set variable {name} = ?", [value])
+        if params is not None:
+            return con.execute(sql, params).to_arrow_table()
         relation = con.sql(sql)
         if relation is None:  # a statement that returns no rows (SET, CREATE ...)
             return pa.table({})
@@ -76,6 +86,9 @@ def run_sql(
     except duckdb.Error as exc:
         message = " ".join(str(exc).split())
         raise AcclabError(f"SQL error: {message}") from None
+    finally:
+        for name in variables or {}:
+            con.execute(f"reset variable {name}")
 
 
 def run_metric(

@@ -1,5 +1,9 @@
 """Reproductions of the paper's tables: run what is missing, then read the metric SQL.
 
+Each reproduction is a *study* (``pipeline.studies``): it runs (or finds) its batches,
+records exactly which batches it consists of, and reads its tables through a catalog
+restricted to that study, so no run of another experiment can enter its numbers.
+
 ``reproduce_throughput`` is the paper's Table 3: Gipps, IIDM, Helly x free road, red light
 x a_max 0.8, 1.5, 2.5, vehicles through the first signal in the first 60 s of green. The
 runs simulate 65 s so that the first vehicle *not* counted is visible too: several cells
@@ -11,10 +15,13 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+import duckdb
 import pyarrow as pa
 
-from pipeline.catalog import create_metric_views, open_catalog
-from pipeline.queries import metric_sql, run_sql
+from pipeline import studies
+from pipeline.catalog import open_catalog
+from pipeline.errors import AcclabError
+from pipeline.queries import run_sql
 from pipeline.runner import build_config, run_batch
 from pipeline.sweep import Progress as SweepProgress
 from pipeline.sweep import SweepSpec, run_sweep
@@ -54,19 +61,66 @@ def table3_configs(duration_s: float = 65.0) -> list[dict]:
     ]
 
 
+STUDY_COMMANDS = {
+    "table3": "acclab reproduce throughput",
+    "penetration": "acclab reproduce penetration",
+    "ordering": "acclab reproduce ordering",
+    "macro": "acclab reproduce macro",
+    "arterial": "acclab reproduce arterial",
+}
+
+
+def record_study(
+    data_dir: Path,
+    name: str,
+    params: dict,
+    defaults: dict,
+    command: str,
+    roles: dict[str, str],
+) -> str:
+    """Write the study record (exactly these batches) and return its id."""
+    study_id = studies.study_id_for(name, params, defaults)
+    studies.save(data_dir, study_id, name, params, roles, command)
+    return study_id
+
+
 def reproduce_throughput(data_dir: Path, progress: Progress | None = None) -> pa.Table:
-    """Run (or reuse) the 18 cases and return our Table 3 beside the paper's."""
-    run_ids: list[str] = []
+    """Run (or reuse) the 18 cases and return our Table 3 beside the paper's (study
+    ``table3``)."""
+    roles: dict[str, str] = {}
     for overrides in table3_configs():
         config = build_config("micro", overrides)
         info = run_batch(data_dir, "micro", config)
-        run_ids.extend(info.run_ids)
+        roles[info.batch_id] = (
+            f"{overrides['model']}/{overrides['experiment']}/{overrides['a_max_mps2']}"
+        )
         if progress:
             progress(
                 f"{overrides['model']} {overrides['experiment']} a_max {overrides['a_max_mps2']}"
             )
-    con = open_catalog(data_dir)
-    con.register("_table3_runs", pa.table({"run_id": run_ids}))
+    study_id = record_study(data_dir, "table3", {}, {}, STUDY_COMMANDS["table3"], roles)
+    return table3(open_catalog(data_dir, study=study_id))
+
+
+def table3(con: duckdb.DuckDBPyConnection) -> pa.Table:
+    """Table 3 from a catalog over the ``table3`` study."""
+    _register_paper_table3(con)
+    return run_sql(
+        con,
+        """
+        select r.a_max, r.experiment, r.model, t.vehicles as ours, p.paper,
+               t.vehicles = p.paper as match, t.last_in_window_s, t.first_after_window_s,
+               r.run_id
+        from throughput t
+        join runs r using (run_id)
+        join _paper_table3 p using (a_max, experiment, model)
+        where t.detector = 'x0'
+        order by r.a_max, r.experiment, list_position(['gipps', 'iidm', 'helly'], r.model)
+        """,
+    )
+
+
+def _register_paper_table3(con: duckdb.DuckDBPyConnection) -> None:
     con.register(
         "_paper_table3",
         pa.table(
@@ -78,19 +132,39 @@ def reproduce_throughput(data_dir: Path, progress: Progress | None = None) -> pa
             }
         ),
     )
-    sql = f"""
-        with throughput as ({metric_sql("throughput")})
-        select r.a_max, r.experiment, r.model, t.vehicles as ours, p.paper,
-               t.vehicles = p.paper as match, t.last_in_window_s, t.first_after_window_s,
-               r.run_id
-        from throughput t
-        join runs r using (run_id)
-        join _table3_runs using (run_id)
-        join _paper_table3 p using (a_max, experiment, model)
-        where t.detector = 'x0'
-        order by r.a_max, r.experiment, list_position(['gipps', 'iidm', 'helly'], r.model)
-    """
-    return run_sql(con, sql)
+
+
+def table3_note(table: pa.Table) -> str:
+    """The sentence under Table 3, computed from the table it describes."""
+    rows = table.to_pylist()
+    n_match = sum(1 for r in rows if r["match"])
+    text = f"{n_match} of {len(rows)} cells equal the paper."
+    for r in rows:
+        if r["match"]:
+            continue
+        after = r["first_after_window_s"]
+        last = r["last_in_window_s"]
+        if r["ours"] < r["paper"] and after is not None:
+            why = f"the next vehicle crosses at {after:.2f} s, after the 60 s window"
+        elif r["ours"] > r["paper"] and last is not None:
+            why = f"our last counted vehicle crosses at {last:.2f} s"
+        else:
+            why = "see first_after_window_s"
+        text += (
+            f" {r['model'].capitalize()}, {r['experiment'].replace('_', ' ')}, a_max "
+            f"{r['a_max']:g}: {r['ours']} where the paper prints {r['paper']} ({why})."
+        )
+    close = [
+        r for r in rows
+        if (r["first_after_window_s"] is not None and r["first_after_window_s"] - 60 < 0.5)
+        or (r["last_in_window_s"] is not None and 60 - r["last_in_window_s"] < 0.5)
+    ]  # fmt: skip
+    if close:
+        text += (
+            f" {len(close)} cell(s) have a crossing within 0.5 s of the 60 s cut-off, where a "
+            "small change of convention moves a count by one."
+        )
+    return text
 
 
 # ---------------------------------------------------------------- penetration (section 4)
@@ -129,13 +203,14 @@ def run_specs(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: SweepProgress | None = None,
-) -> list[str]:
-    """Run several sweeps as one job; the progress callback sees one running total."""
-    total = sum(
-        len(s.points()) * (s.replicates or 1) for s in specs
-    )  # runs; a point without replicates is one run
+) -> dict[str, str]:
+    """Run several sweeps as one job (the progress callback sees one running total); return
+    {batch_id: role} in sweep order, the role naming the sweep and the grid point."""
+    for spec in specs:
+        spec.configs()  # every grid point validated before anything runs or is written
+    total = sum(len(s.points()) * (s.replicates or 1) for s in specs)
     offset = 0
-    run_ids: list[str] = []
+    roles: dict[str, str] = {}
     for spec in specs:
 
         def shifted(done: int, _total: int, label: str, offset: int = offset) -> None:
@@ -143,9 +218,14 @@ def run_specs(
                 progress(offset + done, total, label)
 
         result = run_sweep(data_dir, spec, workers=workers, scheduler=scheduler, progress=shifted)
-        run_ids.extend(result.run_ids)
+        for point, batch_id in zip(spec.points(), result.batch_ids, strict=True):
+            grid = ",".join(f"{k}={point[k]}" for k in spec.grid)
+            roles[batch_id] = f"{spec.name}:{grid}" if grid else str(spec.name)
         offset += len(result.run_ids)
-    return run_ids
+    return roles
+
+
+PENETRATION_DEFAULTS = {"orderings": 100, "seed": 0, "record_every": 0, "a_max": 1.5}
 
 
 def reproduce_penetration(
@@ -158,16 +238,25 @@ def reproduce_penetration(
     scheduler: str | None = None,
     progress: SweepProgress | None = None,
 ) -> pa.Table:
-    """Median and quartiles per case beside the equilibrium curve f(lambda)."""
+    """Median and quartiles per case beside the equilibrium curve f(lambda) (study
+    ``penetration``, or ``penetration-<digest>`` with other parameters)."""
+    params = {"orderings": orderings, "seed": seed, "record_every": record_every, "a_max": 1.5}
     specs = penetration_specs(orderings, seed, record_every)
-    run_ids = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
-    con = _catalog_of(data_dir, run_ids)
+    roles = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
+    command = _command("penetration", params, PENETRATION_DEFAULTS)
+    study_id = record_study(data_dir, "penetration", params, PENETRATION_DEFAULTS, command, roles)
+    return penetration_table(open_catalog(data_dir, study=study_id))
+
+
+def penetration_table(con: duckdb.DuckDBPyConnection) -> pa.Table:
+    """The penetration table from a catalog over one penetration study."""
     return run_sql(
         con,
         """
         select p.experiment, p.kind, p.share, p.model, p.orderings, p.median, p.q1, p.q3,
                p.min, p.max, e.flow_free_vpm as equilibrium_vpm,
-               e.capacity_vpm as link_capacity_vpm, e.flow_vpm as bound_vpm, p.seeds
+               e.capacity_vpm as link_capacity_vpm, e.flow_vpm as bound_vpm, p.seeds,
+               p.case_id
         from penetration p
         left join equilibrium e
           on e.experiment = p.experiment and e.kind = p.kind
@@ -178,21 +267,16 @@ def reproduce_penetration(
     )
 
 
-def _catalog_of(data_dir: Path, run_ids: list[str]):
-    con = open_catalog(data_dir, metric_views=False)
-    con.register("_selected_runs", pa.table({"run_id": run_ids}))
-    # rebuild the public views over just these runs, then the metric views on top
-    con.execute(
-        "create or replace view runs as select * from _all_runs "
-        "where run_id in (select run_id from _selected_runs)"
-    )
-    for table in ("steps", "events", "links"):
-        con.execute(
-            f"create or replace view {table} as select * from _all_{table} "
-            "where run_id in (select run_id from runs)"
-        )
-    create_metric_views(con)
-    return con
+def _command(name: str, params: dict, defaults: dict) -> str:
+    """The CLI command that reproduces a study with these parameters."""
+    flags = {"orderings": "--orderings", "seed": "--seed"}
+    parts = [STUDY_COMMANDS[name]]
+    for key, value in params.items():
+        if key in flags and defaults.get(key) != value:
+            parts.append(f"{flags[key]} {value}")
+    if params.get("record_every") not in (None, 0, defaults.get("record_every")):
+        parts.append(f"--steps every={params['record_every']}")
+    return " ".join(parts)
 
 
 # ---------------------------------------------------------------- ordering (section 4)
@@ -227,6 +311,9 @@ def ordering_specs(orderings: int = 100, seed: int = 0) -> list[SweepSpec]:
     ]  # fmt: skip
 
 
+ORDERING_DEFAULTS = {"orderings": 100, "seed": 0}
+
+
 def reproduce_ordering(
     data_dir: Path,
     *,
@@ -236,10 +323,18 @@ def reproduce_ordering(
     scheduler: str | None = None,
     progress: SweepProgress | None = None,
 ) -> pa.Table:
-    """Vehicles through the first signal by placement of the equipped vehicles."""
+    """Vehicles through the first signal by placement of the equipped vehicles (study
+    ``ordering``)."""
+    params = {"orderings": orderings, "seed": seed}
     specs = ordering_specs(orderings, seed)
-    run_ids = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
-    con = _catalog_of(data_dir, run_ids)
+    roles = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
+    command = _command("ordering", params, ORDERING_DEFAULTS)
+    study_id = record_study(data_dir, "ordering", params, ORDERING_DEFAULTS, command, roles)
+    return ordering_table(open_catalog(data_dir, study=study_id))
+
+
+def ordering_table(con: duckdb.DuckDBPyConnection) -> pa.Table:
+    """The ordering table from a catalog over one ordering study."""
     return run_sql(
         con,
         """
@@ -293,41 +388,47 @@ def macro_configs() -> list[tuple[str, dict]]:
 
 
 def reproduce_macro(data_dir: Path, progress: Progress | None = None) -> pa.Table:
-    """Flow through the first signal in 60 s: macro (default and as printed) beside micro."""
-    run_ids: list[str] = []
+    """Flow through the first signal in 60 s: macro (default and as printed) beside micro
+    (study ``macro``: the 18 macro runs and the 9 red-light micro runs of Table 3)."""
+    roles: dict[str, str] = {}
     for variant, overrides in macro_configs():
         info = run_batch(data_dir, "macro", build_config("macro", overrides))
-        run_ids.extend(info.run_ids)
+        roles[info.batch_id] = f"{variant}/{overrides['model']}/{overrides['a_max_mps2']}"
         if progress:
             progress(f"macro {variant} {overrides['model']} a_max {overrides['a_max_mps2']}")
     for overrides in table3_configs():
         if overrides["experiment"] == "red_light":
-            run_ids.extend(run_batch(data_dir, "micro", build_config("micro", overrides)).run_ids)
-    con = _catalog_of(data_dir, run_ids)
-    con.register(
-        "_paper_table3",
-        pa.table(
-            {
-                "a_max": [k[0] for k in PAPER_TABLE3],
-                "experiment": [k[1] for k in PAPER_TABLE3],
-                "model": [k[2] for k in PAPER_TABLE3],
-                "paper": list(PAPER_TABLE3.values()),
-            }
-        ),
-    )
+            info = run_batch(data_dir, "micro", build_config("micro", overrides))
+            roles[info.batch_id] = f"micro/{overrides['model']}/{overrides['a_max_mps2']}"
+    study_id = record_study(data_dir, "macro", {}, {}, STUDY_COMMANDS["macro"], roles)
+    return macro_table(open_catalog(data_dir, study=study_id), study_id)
+
+
+def macro_table(con: duckdb.DuckDBPyConnection, study_id: str = "macro") -> pa.Table:
+    """Micro vs macro from a catalog over the ``macro`` study: each cell is the one batch
+    whose role in the study says what it is (``default/...``, ``paper_literal/...``,
+    ``micro/...``)."""
+    _register_paper_table3(con)
     return run_sql(
         con,
         """
-        with micro as (
+        with roles as (
+            select batch_id, split_part(role, '/', 1) as variant
+            from study_batches where study_id = $study_id
+        ),
+        micro as (
             select r.model, r.a_max, t.vehicles
-            from throughput t join runs r using (run_id)
-            where r.simulator = 'micro' and t.detector = 'x0'
+            from throughput t join runs r using (run_id) join roles using (batch_id)
+            where roles.variant = 'micro' and t.detector = 'x0'
         ),
         macro as (
-            select model, a_max,
-                max(vehicles) filter (where flux = 'supply_limited') as macro_default,
-                max(vehicles) filter (where flux = 'paper') as macro_paper_literal
-            from macro_throughput group by all
+            select r.model, r.a_max,
+                max(m.vehicles) filter (where roles.variant = 'default') as macro_default,
+                max(m.vehicles) filter (where roles.variant = 'paper_literal')
+                    as macro_paper_literal,
+                count(*) as n_runs
+            from macro_throughput m join runs r using (run_id) join roles using (batch_id)
+            group by all
         )
         select m.model, m.a_max, p.paper as paper_micro, m.vehicles as micro,
                c.macro_default, c.macro_paper_literal,
@@ -338,6 +439,7 @@ def reproduce_macro(data_dir: Path, progress: Progress | None = None) -> pa.Tabl
          and p.experiment = 'red_light'
         order by m.a_max, list_position(['gipps', 'iidm', 'helly'], m.model)
         """,
+        params={"study_id": study_id},
     )
 
 
@@ -386,10 +488,39 @@ def reproduce_arterial(
     scheduler: str | None = None,
     progress: SweepProgress | None = None,
 ) -> dict[str, pa.Table]:
-    """Tables 6 and 7, their seed-to-seed spread, and the bottleneck test, on one scenario."""
+    """Tables 6 and 7, their seed-to-seed spread, and the bottleneck test, on one scenario
+    (study ``arterial``, or ``arterial-<scenario directory name>`` on an external one)."""
+    for seed in seeds:
+        if seed < 0:
+            raise AcclabError(f"--seed must be >= 0, not {seed}")
     specs = arterial_specs(seeds, scenario=scenario, duration_s=duration_s)
-    run_ids = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
-    con = _catalog_of(data_dir, run_ids)
+    roles = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
+    study_id = record_study(data_dir, *arterial_study(seeds, scenario, duration_s), roles=roles)
+    return arterial_tables(open_catalog(data_dir, study=study_id))
+
+
+ARTERIAL_DEFAULTS = {"seeds": [1, 2, 3], "duration_s": 3600.0}
+
+
+def arterial_study(
+    seeds: tuple[int, ...], scenario: str, duration_s: float
+) -> tuple[str, dict, dict, str]:
+    """(name, params, defaults, command) of the arterial study on a scenario."""
+    params = {"seeds": list(seeds), "duration_s": duration_s}
+    name = "arterial"
+    command = STUDY_COMMANDS["arterial"]
+    if scenario != "arterial":
+        name = f"arterial-{Path(scenario).name.lower()}"
+        command += f" --scenario-dir {scenario}"
+    if list(seeds) != ARTERIAL_DEFAULTS["seeds"]:
+        command += "".join(f" --seed {s}" for s in seeds)
+    if duration_s != ARTERIAL_DEFAULTS["duration_s"]:
+        command += f" --duration {duration_s:g}"
+    return name, params, ARTERIAL_DEFAULTS, command
+
+
+def arterial_tables(con: duckdb.DuckDBPyConnection) -> dict[str, pa.Table]:
+    """Tables 6 and 7, the spread and the bottleneck test from a catalog over one study."""
     return {
         "table6_travel_times": run_sql(con, "select * from travel_times"),
         "table7_platoon_links": run_sql(con, "select * from platoon_links"),
