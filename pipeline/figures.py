@@ -1,5 +1,11 @@
 """PNG figures of the paper's plots, from the catalog only (``acclab plot NAME --out DIR``).
 
+Every figure reads one study (``FigureSpec.study``, see ``pipeline.studies``): ``plot``
+opens a catalog restricted to exactly that study's batches, and a figure whose study is
+missing, incomplete or stale is skipped with one line naming the command that produces
+it. Within its study every panel has exactly one run or case; a figure never picks "the
+first run that matches" (two candidates for one panel are an error).
+
 Every figure function takes a DuckDB connection with the catalog views (``runs``,
 ``steps``, ``events``, ``links``) and an output directory, writes one PNG and returns its
 path. A figure that shows a metric reads it through the metric's SQL file in
@@ -10,17 +16,23 @@ SELECTs over the views. A figure whose runs are missing raises :class:`FigureDat
 with a one-line message naming the runs it needs.
 
 Choices (docs/figures.md has the list of figures):
-- The paper's default case is a_max = 1.5 m/s² and no equipped vehicle (share 0); when
-  several stored runs match a panel, the first by run_id is drawn.
+- The paper's default case is a_max = 1.5 m/s² and no equipped vehicle (share 0), from
+  the ``table3`` study.
+- The ACC-portion figures draw, from the ``penetration`` study, the 0 % and 100 % runs
+  and ordering 0 (replicate 0) of the 50 % random-placement case: one realization, as the
+  paper's figure shows one.
 - "First ten vehicles" are veh_id 0-9 (0 is the head of the queue).
 - Point-measurement gap panels leave out the first vehicle across the detector: its leader
   is the virtual blocking vehicle 304 m ahead (red light) or none (free road).
 - The acceleration at a detector crossing is the vehicle's acceleration at the last
   recorded step at or before the crossing time (an ASOF join on ``steps``); runs stored
   without a steps log (the penetration sweep's default) leave that panel empty, with a note.
-- Throughput against share is ``penetration.sql``'s median over the stored orderings of
-  each (experiment, model, kind, share) at a_max 1.5 (random placements); share 0 is drawn
-  in both the ACC and the CACC panels (it has no equipped vehicle). The equilibrium curve
+- Throughput against share is ``penetration.sql``'s median over the orderings of each
+  case of the ``penetration`` study (n = orderings in the caption); share 0 is drawn in both
+  the ACC and the CACC panels (it has no equipped vehicle).
+- Macro contours: the ``default`` variant of the ``macro`` study (its role says so).
+- Queues: per case of the ``arterial`` study, the run of the study's first seed with
+  platoons on the base links (the study holds every seed; the figure shows one each). The equilibrium curve
   is ``equilibrium.sql`` (the parameter set of the paper's defaults when stored).
 - Macro speed contours leave empty links blank (``macro_contours.sql``: speed_mps is null).
 - Every figure is drawn at a fixed size (``FIG_SIZE_IN`` at ``DPI``) so its pixel size is
@@ -102,22 +114,29 @@ def _col(tbl: pa.Table, name: str) -> np.ndarray:
 def baseline_runs(
     con: duckdb.DuckDBPyConnection, experiment: str, a_max: float = DEFAULT_A_MAX
 ) -> dict[str, str]:
-    """{model: run_id} of the micro runs without equipped vehicles for one experiment.
-
-    Among several, a run with a steps log comes first (the penetration baseline has none),
-    then the smallest run id."""
+    """{model: run_id} of the micro runs without equipped vehicles for one experiment and
+    a_max: exactly one per model in the study, else a FigureDataError."""
     tbl = _sql(
         con,
-        "select model, run_id from ("
-        "  select model, run_id, row_number() over (partition by model order by"
-        "    coalesce(cast(json_extract(config_json, '$.record_every') as integer), 1) = 0,"
-        "    run_id) as pick"
-        "  from runs where simulator = 'micro'"
-        "  and experiment = ? and abs(a_max - ?) < 1e-9 and coalesce(share, 0) = 0"
-        ") where pick = 1 order by model",
+        "select model, list(run_id order by run_id) as run_ids from runs "
+        "where simulator = 'micro' and experiment = ? and abs(a_max - ?) < 1e-9 "
+        "and coalesce(share, 0) = 0 group by model order by model",
         [experiment, a_max],
     )
-    return dict(zip(tbl.column("model").to_pylist(), tbl.column("run_id").to_pylist(), strict=True))
+    return _unique(tbl, "model", f"{experiment}, a_max {a_max}, share 0")
+
+
+def _unique(tbl: pa.Table, key: str, what: str) -> dict:
+    """{key: the one run id} from rows (key, run_ids); two runs for one panel is an error."""
+    out = {}
+    for row in tbl.to_pylist():
+        if len(row["run_ids"]) != 1:
+            raise FigureDataError(
+                f"{what}, {key} {row[key]}: {len(row['run_ids'])} runs for one panel "
+                f"({', '.join(row['run_ids'][:3])}); a figure draws one"
+            )
+        out[row[key]] = row["run_ids"][0]
+    return out
 
 
 def _need_models(found: dict[str, str], what: str, experiment: str, hint: str) -> list[str]:
@@ -179,10 +198,9 @@ def _crossings(
     if not run_ids:
         return pa.table({})
     con.register("_fig_runs", pa.table({"run_id": run_ids}))
-    sql = f"""
-        with h as ({_metric("headways", "detector point measurements")}),
-        sel as (
-            select h.* from h join _fig_runs using (run_id) where h.detector = '{detector}'
+    sql = """
+        with sel as (
+            select h.* from headways h join _fig_runs using (run_id) where h.detector = $detector
         ),
         s as (
             select run_id, veh_id, t, a from steps where run_id in (select run_id from _fig_runs)
@@ -196,40 +214,40 @@ def _crossings(
         select * from final order by run_id, position
     """
     try:
-        return run_sql(con, sql)
+        return run_sql(con, sql, params={"detector": detector})
     finally:
         con.unregister("_fig_runs")
 
 
 def equilibrium_curve(con: duckdb.DuckDBPyConnection) -> pa.Table:
-    """The equilibrium flow against share, from the lead's ``equilibrium.sql``.
+    """The equilibrium flow against share, from ``equilibrium.sql`` over one study.
 
-    That query has one curve per parameter set found in the stored micro configs; the one
-    with the paper's defaults (tau 2.05 s, g_min 4 m, v_max 20 m/s, l 5 m, Delta 300 m) is
-    taken when present, else the first. Output: experiment, kind, share, headway_s,
-    free_flow_veh_per_min, storage_veh, veh_per_min, veh_per_h.
+    That query has one curve per parameter set (tau, g_min, v_max, l, Delta) of the runs it
+    sees; a study has one, and two are an error rather than a choice. Output: experiment,
+    kind, share, headway_s, free_flow_veh_per_min, storage_veh, veh_per_min, veh_per_h.
     """
-    return run_sql(
+    tbl = run_sql(
         con,
-        f"""with e as ({_metric(EQUILIBRIUM_SQL, "equilibrium curve")}),
-        ranked as (
-            select *, dense_rank() over (
-                partition by experiment, kind
-                order by (tau_s = 2.05 and g_min_m = 4 and v_max_mps = 20 and length_m = 5
-                          and link_m = 300) desc,
-                         tau_s, g_min_m, tau_equipped_s, g_min_equipped_m, v_max_mps,
-                         length_m, link_m
-            ) as param_rank
-            from e
+        """with sets as (
+            select *, count(distinct (tau_s, g_min_m, tau_equipped_s, g_min_equipped_m,
+                                      v_max_mps, length_m, link_m))
+                over (partition by experiment, kind) as parameter_sets
+            from equilibrium
         ),
         final as (
             select experiment, kind, share, theta_s as headway_s,
                    flow_free_vpm as free_flow_veh_per_min, capacity_vpm as storage_veh,
-                   flow_vpm as veh_per_min, 60.0 * flow_vpm as veh_per_h
-            from ranked where param_rank = 1
+                   flow_vpm as veh_per_min, 60.0 * flow_vpm as veh_per_h, parameter_sets
+            from sets
         )
         select * from final order by experiment, kind, share""",
     )
+    if tbl.num_rows and max(tbl.column("parameter_sets").to_pylist()) > 1:
+        raise FigureDataError(
+            "equilibrium curve: the runs hold several parameter sets (tau, g_min, ...); "
+            "select one study"
+        )
+    return tbl
 
 
 def equilibrium_flow_vph(
@@ -347,15 +365,22 @@ def acc_portion_points(
     model: str = "iidm",
 ) -> Path:
     """Paper figs. acc-portion-free / -stop: point measurements at 0, 50, 100 % ACC / CACC."""
-    cases = _sql(
+    tbl = _sql(
         con,
-        "select coalesce(case when share = 0 then 'none' else kind end, 'none') as kind, "
-        "coalesce(share, 0) as share, min(run_id) as run_id from runs "
+        "select coalesce(case when share = 0 then 'none' else kind end, 'none') || ' ' || "
+        "cast(coalesce(share, 0) as varchar) as case_label, "
+        "list(run_id order by run_id) as run_ids from runs "
         "where simulator = 'micro' and experiment = ? and model = ? and abs(a_max - ?) < 1e-9 "
         "and (coalesce(share, 0) = 0 or abs(share - 0.5) < 1e-9 or abs(share - 1) < 1e-9) "
-        "group by all order by kind, share",
+        "and (placement = 'random' or coalesce(share, 0) = 0) and replicate = 0 "
+        "group by all order by case_label",
         [experiment, model, DEFAULT_A_MAX],
-    ).to_pylist()
+    )
+    chosen = _unique(tbl, "case_label", f"{experiment} {model}")
+    cases = []
+    for label, run_id in chosen.items():
+        kind, share = label.split(" ")
+        cases.append({"kind": kind, "share": float(share), "run_id": run_id})
     if len(cases) < 2:
         raise FigureDataError(
             f"no {experiment} {model} runs with 50/100 % ACC or CACC in the catalog: run "
@@ -383,31 +408,32 @@ def acc_portion_points(
 
 
 def throughput_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
-    """Median veh/min over orderings per (experiment, model, kind, share), a_max 1.5.
-
-    From ``penetration.sql`` (which reads ``throughput``; a CTE of that name is given so the
-    query also runs on a bare connection). Random placements and the share-0 baseline are
-    kept; when one case has several groups (n_vehicles), the one with most orderings wins.
-    """
-    return run_sql(
+    """Median, quartiles and n (orderings) of veh/min per (experiment, model, kind, share)
+    at a_max 1.5, from the ``penetration`` view over one study: one case per cell (random
+    placements and the share-0 baseline), else a FigureDataError."""
+    tbl = run_sql(
         con,
-        f"""with throughput as ({_metric("throughput", "throughput against share")}),
-        p as ({_metric("penetration", "throughput against share")}),
-        chosen as (
-            select * from p
+        f"""
+        with chosen as (
+            select * from penetration
             where abs(a_max - {DEFAULT_A_MAX}) < 1e-9 and (placement = 'random' or share = 0)
-            qualify row_number() over (
-                partition by experiment, model, kind, share order by orderings desc
-            ) = 1
         ),
         final as (
-            select experiment, model, kind, share, median * 60.0 / window_s as median_veh_per_min,
+            select experiment, model, kind, share,
+                   median * 60.0 / window_s as median_veh_per_min,
                    q1 * 60.0 / window_s as q1_veh_per_min, q3 * 60.0 / window_s as q3_veh_per_min,
-                   orderings
+                   orderings, count(*) over (partition by experiment, model, kind, share)
+                       as cases_in_cell
             from chosen
         )
         select * from final order by experiment, model, kind, share""",
     )
+    if tbl.num_rows and max(tbl.column("cases_in_cell").to_pylist()) > 1:
+        raise FigureDataError(
+            "throughput against share: the selection holds several configurations for one "
+            "cell (see `acclab analyze metric penetration`); a figure draws one"
+        )
+    return tbl
 
 
 def throughput_share(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
@@ -470,16 +496,26 @@ def macro_contours(
 
     Reads ``macro_contours.sql`` (flow_vph, speed_mps: null where a link is empty).
     """
-    tbl = run_sql(
+    candidates = _sql(
         con,
-        f"""with c as ({_metric("macro_contours", "macro contours")}),
-        chosen as (
-            select a_max, min(run_id) as run_id from c
-            where experiment = 'red_light' and model = '{model}' group by a_max
-        )
-        select c.a_max, c.run_id, c.t, c.x_m, c.flow_vph, c.speed_mps
-        from c join chosen using (run_id) order by c.a_max, c.x_m, c.t""",
+        "select r.a_max, list(distinct r.run_id order by r.run_id) as run_ids "
+        "from runs r join study_batches sb on sb.batch_id = r.batch_id "
+        "where sb.name = 'macro' and split_part(sb.role, '/', 1) = 'default' "
+        "and r.simulator = 'macro' and r.experiment = 'red_light' and r.model = ? "
+        "group by r.a_max order by r.a_max",
+        [model],
     )
+    chosen = _unique(candidates, "a_max", f"macro {model} red light (default variant)")
+    con.register("_fig_runs", pa.table({"run_id": list(chosen.values())}))
+    try:
+        tbl = run_sql(
+            con,
+            """select c.a_max, c.run_id, c.t, c.x_m, c.flow_vph, c.speed_mps
+            from macro_contours c join _fig_runs using (run_id)
+            order by c.a_max, c.x_m, c.t""",
+        )
+    finally:
+        con.unregister("_fig_runs")
     if tbl.num_rows == 0:
         raise FigureDataError(
             f"no red_light {model} macro runs in the catalog: run {MACRO_HINT} first"
@@ -529,25 +565,22 @@ def queue_dynamics(
     longest run of cycles whose green does not serve the queue (``uncleared_streak``), the
     paper's test.
     """
-    tbl = run_sql(
+    tbl = _sql(
         con,
-        f"""with q as ({_metric("queue_lengths", "queue dynamics")}),
+        """with q as (select * from queue_lengths),
         worst as (
             select approach from q group by approach
             order by max(uncleared_streak) desc, max(max_halting_veh) desc, approach limit 1
         )
         select q.*, r.kind, r.share
         from q join runs r using (run_id)
-        where q.approach = coalesce({
-            "'" + approach.replace("'", "''") + "'" if approach else "null"
-        }, (select approach from worst))
-          -- one line per case: the lowest seed, platoons on the base links (--where for more)
-          and r.seed is not distinct from (select min(r2.seed) from runs r2
-                        where r2.simulator = 'sumo'
-                        and r2.kind is not distinct from r.kind and r2.share = r.share)
+        where q.approach = coalesce(?, (select approach from worst))
+          -- one line per case: the study's first seed, platoons on the base links
+          and r.seed = (select min(seed) from runs where simulator = 'sumo')
           and coalesce(json_extract_string(r.config_json, '$.platoon_links'), 'none')
               in ('base', 'none')
         order by r.kind, r.share, q.run_id, q.cycle_start_s""",
+        [approach],
     )
     _require_columns(tbl, QUEUE_COLUMNS, "queue_lengths.sql")
     if tbl.num_rows == 0:
@@ -599,7 +632,7 @@ def travel_times_table(
     con: duckdb.DuckDBPyConnection, platoon_links: str | None = None
 ) -> pa.Table:
     """``travel_times.sql`` rows (paper Table 6 layout), optionally for other platoon links."""
-    sql = _metric("travel_times", "travel-time bars")
+    sql = "select * from travel_times"
     if platoon_links is None:
         tbl = run_sql(con, sql)
     else:
