@@ -18,13 +18,28 @@ field here, recorded in each run's ``config_json``:
 - ``cah_leader_accel``: CAH needs the leader's acceleration. Every vehicle updates
   synchronously from the state at t, so the leader's acceleration that is known at t is
   the one it applied over the previous step (``previous_step``, 0 at t = 0).
+
+Time grid and counting window (errors, never silent):
+
+- ``duration_s`` must be an integer multiple of ``dt_s`` (within 1e-6 of a step, for
+  round-off such as 0.3 / 0.1 = 2.9999999999999996): the engines run
+  round(duration_s / dt_s) steps, so any other duration would silently be a different one.
+- The counting window [count_window_start_s, count_window_start_s + count_window_s) must
+  end at or before ``duration_s`` (1e-9 s of round-off allowed), and start before it: a
+  window reaching past the run counts vehicles that were never simulated, and throughput
+  per minute would be too low (a 10 s run counted over 60 s read six times too low).
+- ``count_window_s`` not given (or null) defaults to min(60, duration_s -
+  count_window_start_s): the paper's first minute, or the whole run when it is shorter,
+  so ``acclab run micro --duration 10`` counts over 10 s. An explicit window longer than
+  the run is an error. The resolved window is what ``config_json`` and the runs table
+  record; a 60 s (or longer) run keeps the paper's 60 s window and its digest.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -36,6 +51,11 @@ Kind = Literal["acc", "cacc"]
 Placement = Literal["pattern", "random", "shuffle", "head", "tail", "interleave"]
 
 PATTERN_RE = re.compile(r"^[OAC]+$")
+
+DEFAULT_DURATION_S = 60.0
+DEFAULT_WINDOW_S = 60.0  # the paper counts vehicles in the first minute of green
+STEP_TOLERANCE = 1e-6  # duration_s / dt_s may miss an integer by this many steps
+WINDOW_TOLERANCE_S = 1e-9  # round-off allowed when the window ends at duration_s
 
 
 class VehicleClass(FrozenConfig):
@@ -69,7 +89,9 @@ class MicroConfig(FrozenConfig):
 
     # geometry and time
     n_vehicles: int = Field(60, ge=1, le=5000, description="vehicles in the initial queue")
-    duration_s: float = Field(60.0, gt=0, le=36000, description="simulated time after green, s")
+    duration_s: float = Field(
+        DEFAULT_DURATION_S, gt=0, le=36000, description="simulated time after green, s"
+    )
     signal_distance_m: float = Field(
         300.0, gt=0, le=100000, description="red_light: first to second signal, m"
     )
@@ -77,7 +99,12 @@ class MicroConfig(FrozenConfig):
         (0.0,), min_length=1, description="detector positions, m (first signal at 0)"
     )
     count_window_start_s: float = Field(0.0, ge=0, description="counting window start, s")
-    count_window_s: float = Field(60.0, gt=0, description="counting window length, s")
+    count_window_s: float = Field(
+        60.0,
+        gt=0,
+        description="counting window length, s; when not given (or null): "
+        "min(60, duration_s - count_window_start_s)",
+    )
     initial_speed_mps: float = Field(
         0.0,
         ge=0,
@@ -119,6 +146,22 @@ class MicroConfig(FrozenConfig):
         "(SI units); null keeps every bit. Events are never rounded.",
     )
 
+    @model_validator(mode="before")
+    @classmethod
+    def _default_window_follows_duration(cls, data: Any) -> Any:
+        """A window not given explicitly is the paper's minute, or the run if shorter."""
+        if not isinstance(data, dict) or data.get("count_window_s") is not None:
+            return data
+        try:
+            duration = float(data.get("duration_s", DEFAULT_DURATION_S))
+            start = float(data.get("count_window_start_s", 0.0))
+        except (TypeError, ValueError):
+            return data  # the field validators report the bad value
+        window = min(DEFAULT_WINDOW_S, duration - start)
+        if window > 0.0:
+            return {**data, "count_window_s": window}
+        return data  # start at or after the end: _time_grid reports it
+
     @field_validator("record_quantum")
     @classmethod
     def _power_of_two(cls, value: float | None) -> float | None:
@@ -139,6 +182,29 @@ class MicroConfig(FrozenConfig):
         if len(set(value)) != len(value):
             raise ValueError("detector positions must be distinct")
         return tuple(sorted(value))
+
+    @model_validator(mode="after")
+    def _time_grid(self) -> MicroConfig:
+        steps = self.duration_s / self.dt_s
+        if abs(steps - round(steps)) > STEP_TOLERANCE:
+            raise ValueError(
+                f"duration_s = {self.duration_s:g} s is not an integer multiple of "
+                f"dt_s = {self.dt_s:g} s ({steps:.6g} steps; allowed within "
+                f"{STEP_TOLERANCE:g} of a step)"
+            )
+        start, window = self.count_window_start_s, self.count_window_s
+        if start >= self.duration_s:
+            raise ValueError(
+                f"count_window_start_s = {start:g} s is not before duration_s = "
+                f"{self.duration_s:g} s"
+            )
+        if start + window > self.duration_s + WINDOW_TOLERANCE_S:
+            raise ValueError(
+                f"counting window ends after the run: count_window_start_s + count_window_s "
+                f"= {start:g} + {window:g} = {start + window:g} s > duration_s = "
+                f"{self.duration_s:g} s (shorten count_window_s or lengthen duration_s)"
+            )
+        return self
 
     @model_validator(mode="after")
     def _consistent(self) -> MicroConfig:
