@@ -7,7 +7,13 @@ exists for speed (sweeps of thousands of runs); ``tests/simulators/micro/test_ke
 checks that both engines give the same crossings and trajectories (to round-off: the
 compiled power function may differ from numpy's in the last bit).
 
-Conventions are those of ``engine`` and ``models``; see their docstrings.
+Conventions are those of ``engine`` and ``models``; see their docstrings. Degenerate
+states (a gap of 0 or below, v = v_max, a standing leader with zero acceleration in CAH)
+give the same values as ``models`` (its docstring, "Guards" and "Contact"): no division
+by a zero gap is ever evaluated, so numba raises no ZeroDivisionError.
+
+The initial state and the output containers come from ``state``; this module does not
+import ``engine`` (``engine.run_batch`` imports this one lazily).
 """
 
 from __future__ import annotations
@@ -18,6 +24,8 @@ import numpy as np
 from numba import njit
 
 from simulators.micro import models
+from simulators.micro.config import MicroConfig
+from simulators.micro.state import Crossings, InitialState, Trace, initial_state
 
 GIPPS, IIDM, HELLY = 0, 1, 2
 MODEL_CODES = {"gipps": GIPPS, "iidm": IIDM, "helly": HELLY}
@@ -43,7 +51,8 @@ def _power(base: float, exponent: float) -> float:
 @njit(cache=True, inline="always")
 def _iidm(v, v_l, gap, a_max, v_max, b, tau, g_min, delta1, delta2, exp_base, sqrt_ab):
     desired = g_min + max(0.0, v * tau + v * (v - v_l) / (2.0 * sqrt_ab))
-    z = desired / gap  # 0 for an infinite gap
+    # contact (gap <= 0): g_d/g = +inf, so a = -inf (models docstring); 0 for gap = inf
+    z = desired / gap if gap > 0.0 else math.inf
     a_free = a_max * (1.0 - _power(v / v_max, delta2))
     if z > 1.0:
         return a_max * (1.0 - _power(z, delta1)), models.TOO_CLOSE
@@ -55,7 +64,10 @@ def _iidm(v, v_l, gap, a_max, v_max, b, tau, g_min, delta1, delta2, exp_base, sq
 
 @njit(cache=True, inline="always")
 def _cah(v, v_l, gap, a_l, a_max):
-    # a CACC follower always has a real (finite) gap; same 0/0 guard as models.cah
+    # a CACC follower always has a real (finite) gap; same 0/0 guard as models.cah,
+    # and the same -inf at contact (gap <= 0)
+    if not gap > 0.0:
+        return -math.inf
     a_lead = min(a_l, a_max)
     denom = v_l * v_l - 2.0 * gap * a_lead
     if v_l * (v - v_l) <= -2.0 * gap * a_lead and denom > 0.0:
@@ -139,9 +151,10 @@ def run_kernel(
                     if cah_enabled:
                         a_cah = _cah(vi, vl_old, gap, al_old, a_max)
                         if a_cah > a:
-                            a = (1.0 - coolness) * a + coolness * (
-                                a_cah + b * math.tanh((a - a_cah) / b)
-                            )
+                            heuristic = a_cah + b * math.tanh((a - a_cah) / b)
+                            if coolness != 1.0:  # as models.cacc_blend: no 0 * -inf
+                                heuristic = (1.0 - coolness) * a + coolness * heuristic
+                            a = heuristic
                             mode = models.CAH_BLEND
                 elif model == GIPPS:
                     bt = b * tau[r, i]
@@ -206,11 +219,12 @@ def run_kernel(
     return n_cross
 
 
-def run_batch_compiled(config, patterns):
+def run_batch_compiled(
+    config: MicroConfig, patterns: list[str], init: InitialState | None = None
+) -> tuple[Crossings, Trace]:
     """Same inputs and outputs as ``engine.run_batch``, through the compiled kernel."""
-    from simulators.micro.engine import Crossings, Trace, initial_state
-
-    init = initial_state(config, patterns)
+    if init is None:
+        init = initial_state(config, patterns)
     n_batch, n_veh = init.x.shape
     detectors = np.asarray(config.detectors_m, dtype=float)
     every = config.record_every
