@@ -468,8 +468,11 @@ def view(
 def plot(data_dir: Path, name: str, out_dir: Path, where: str | None, out: Console) -> None:
     from pipeline.figures import plot as draw
 
-    for path in draw(open_catalog(data_dir, where=where), name, out_dir):
+    result = draw(data_dir, name, out_dir, where=where)
+    for path in result.paths:
         out.print(f"wrote {path}")
+    for figure, why in result.skipped:
+        out.print(f"skipped {figure}: {why}", highlight=False, markup=False)
 
 
 def report(data_dir: Path, out_file: Path, where: str | None, out: Console) -> None:

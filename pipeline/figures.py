@@ -705,6 +705,7 @@ class FigureSpec:
     paper_label: str
     caption: str
     draw: Callable[[duckdb.DuckDBPyConnection, Path], Path]
+    study: str = "table3"  # the study whose batches the figure reads
 
 
 FIGURES: dict[str, FigureSpec] = {
@@ -745,36 +746,42 @@ FIGURES: dict[str, FigureSpec] = {
             "fig-acc-portion-free",
             "Free road: point measurements at 0, 50 and 100 % ACC / CACC (IIDM).",
             lambda con, out: acc_portion_points(con, out, "free_road"),
+            study="penetration",
         ),
         FigureSpec(
             "acc-portion-red",
             "fig-acc-portion-stop",
             "Red light ahead: point measurements at 0, 50 and 100 % ACC / CACC (IIDM).",
             lambda con, out: acc_portion_points(con, out, "red_light"),
+            study="penetration",
         ),
         FigureSpec(
             "throughput-share",
             "fig-acc-cacc-per-model",
             "Throughput against ACC / CACC share with the equilibrium curve.",
             throughput_share,
+            study="penetration",
         ),
         FigureSpec(
             "macro-contours",
             "fig-macro-contours",
             "IIDM macro model, red light: flow and speed contours for three a_max.",
             macro_contours,
+            study="macro",
         ),
         FigureSpec(
             "queues",
             "fig-queues",
             "SUMO: queue dynamics at the bottleneck approach.",
             queue_dynamics,
+            study="arterial",
         ),
         FigureSpec(
             "travel-times",
             "tab-travel-times",
             "SUMO: mean travel time by route, vehicle class and share.",
             travel_times,
+            study="arterial",
         ),
     )
 }
@@ -784,23 +791,48 @@ def figure_names() -> list[str]:
     return list(FIGURES)
 
 
-def plot(con: duckdb.DuckDBPyConnection, name: str, out_dir: Path | str) -> list[Path]:
-    """``acclab plot NAME --out DIR``: one figure, or ``all`` (skipping those without data).
+@dataclass(frozen=True)
+class PlotResult:
+    paths: list[Path]
+    skipped: list[tuple[str, str]]  # (figure, why), one line each
 
-    For ``all`` the figures whose runs are missing are skipped; if none can be drawn the
-    first FigureDataError is raised.
-    """
-    out = Path(out_dir)
-    if name == "all":
-        paths, errors = [], []
-        for spec in FIGURES.values():
-            try:
-                paths.append(spec.draw(con, out))
-            except FigureDataError as exc:
-                errors.append(exc)
-        if not paths and errors:
-            raise errors[0]
-        return paths
-    if name not in FIGURES:
+
+def plot(
+    data_dir: Path,
+    name: str,
+    out_dir: Path | str,
+    *,
+    where: str | None = None,
+    catalog: Callable[..., duckdb.DuckDBPyConnection] | None = None,
+) -> PlotResult:
+    """``acclab plot NAME --out DIR``: one figure, or ``all``.
+
+    Each figure reads its study (``FigureSpec.study``), optionally narrowed by ``where``.
+    For ``all`` a figure whose study is missing or whose data is incomplete is skipped with
+    one line saying why and which command produces it; a single named figure raises."""
+    from pipeline.catalog import open_catalog
+
+    opener = catalog or open_catalog
+    if name != "all" and name not in FIGURES:
         raise FigureDataError(f"unknown figure {name!r} (known: all, {', '.join(FIGURES)})")
-    return [FIGURES[name].draw(con, out)]
+    specs = list(FIGURES.values()) if name == "all" else [FIGURES[name]]
+    out = Path(out_dir)
+    paths: list[Path] = []
+    skipped: list[tuple[str, str]] = []
+    connections: dict[str, duckdb.DuckDBPyConnection | AcclabError] = {}
+    for spec in specs:
+        if spec.study not in connections:
+            try:
+                connections[spec.study] = opener(data_dir, study=spec.study, where=where)
+            except AcclabError as exc:
+                connections[spec.study] = exc
+        con = connections[spec.study]
+        try:
+            if isinstance(con, AcclabError):
+                raise FigureDataError(str(con))
+            paths.append(spec.draw(con, out))
+        except FigureDataError as exc:
+            if name != "all":
+                raise
+            skipped.append((spec.name, str(exc)))
+    return PlotResult(paths, skipped)

@@ -61,13 +61,7 @@ def table3_configs(duration_s: float = 65.0) -> list[dict]:
     ]
 
 
-STUDY_COMMANDS = {
-    "table3": "acclab reproduce throughput",
-    "penetration": "acclab reproduce penetration",
-    "ordering": "acclab reproduce ordering",
-    "macro": "acclab reproduce macro",
-    "arterial": "acclab reproduce arterial",
-}
+STUDY_COMMANDS = studies.STUDY_COMMANDS
 
 
 def record_study(

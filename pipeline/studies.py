@@ -31,6 +31,15 @@ from pipeline.errors import AcclabError
 
 _NAME_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
 
+# the command that produces each built-in study with its default parameters
+STUDY_COMMANDS = {
+    "table3": "acclab reproduce throughput",
+    "penetration": "acclab reproduce penetration",
+    "ordering": "acclab reproduce ordering",
+    "macro": "acclab reproduce macro",
+    "arterial": "acclab reproduce arterial",
+}
+
 
 @dataclass(frozen=True)
 class StudyRecord:
@@ -148,8 +157,10 @@ class StudyStatus:
 
     def problem(self, study_id: str, command: str | None = None) -> str:
         """One line: why the study cannot be read, and the command that produces it."""
-        cmd = command or (self.record.command if self.record else None)
+        cmd = command or (self.record.command if self.record else STUDY_COMMANDS.get(study_id))
         how = f"run `{cmd}`" if cmd else "run the study"
+        if self.record is None and cmd is None:
+            return f"unknown study {study_id!r} (`acclab studies` lists the studies in the store)"
         if self.record is None:
             return f"study {study_id!r} is not in the store: {how}"
         if self.stale:
