@@ -11,7 +11,7 @@ import pyarrow as pa
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from pipeline import reproduce
+from pipeline import reproduce, tables
 from pipeline.catalog import open_catalog
 from pipeline.errors import AcclabError
 from pipeline.present import check_format, render, render_tables
@@ -112,7 +112,7 @@ def reproduce_throughput(data_dir: Path, fmt: str, out: Console, err: Console) -
         table = reproduce.reproduce_throughput(data_dir, progress=step)
     render(table, fmt, title="Table 3: vehicles through the first signal in 60 s", console=out)
     if fmt == "table":
-        out.print(reproduce.table3_note(table), highlight=False)
+        out.print(tables.table3_note(table), highlight=False)
 
 
 def _selection(where: str | None, run_ids: list[str] | None) -> str | None:
@@ -342,7 +342,7 @@ def show_penetration(table: pa.Table, out: Console) -> None:
     out.print(
         f"seed(s) {', '.join(seeds)}; orderings drawn independently with probability = share "
         "(the authors' method). The equilibrium curve is an upper bound: it gives every CACC "
-        "vehicle CACC parameters (NOTES.md)."
+        "vehicle CACC parameters (pipeline/errata.md)."
     )
 
 
@@ -478,7 +478,7 @@ def plot(data_dir: Path, name: str, out_dir: Path, where: str | None, out: Conso
 def report(data_dir: Path, out_file: Path, where: str | None, out: Console) -> None:
     from pipeline.report import write_report
 
-    out.print(f"wrote {write_report(open_catalog(data_dir, where=where), out_file)}")
+    out.print(f"wrote {write_report(data_dir, out_file, where=where)}")
 
 
 def analyze_topic(
@@ -603,6 +603,6 @@ def reproduce_arterial(
     render_tables(tables, fmt, console=out, titles=titles)
     if fmt == "table":
         out.print(
-            "Raw SUMO numbers: the paper's published table was linearly rescaled (NOTES.md); "
-            "expect its trends, not its values. See docs/sumo.md."
+            "Raw SUMO numbers: the paper's published table was linearly rescaled "
+            "(pipeline/errata.md); expect its trends, not its values. See docs/sumo.md."
         )

@@ -32,8 +32,8 @@ Choices (docs/figures.md has the list of figures):
   the ACC and the CACC panels (it has no equipped vehicle).
 - Macro contours: the ``default`` variant of the ``macro`` study (its role says so).
 - Queues: per case of the ``arterial`` study, the run of the study's first seed with
-  platoons on the base links (the study holds every seed; the figure shows one each). The equilibrium curve
-  is ``equilibrium.sql`` (the parameter set of the paper's defaults when stored).
+  platoons on the base links (the study holds every seed; the figure shows one each).
+- The equilibrium curve is ``equilibrium.sql`` over the figure's study (one parameter set).
 - Macro speed contours leave empty links blank (``macro_contours.sql``: speed_mps is null).
 - Every figure is drawn at a fixed size (``FIG_SIZE_IN`` at ``DPI``) so its pixel size is
   known: 1500 x 1000 px.

@@ -78,7 +78,7 @@ def run_sql(
         for name, value in (variables or {}).items():
             con.execute(f"set variable {name} = ?", [value])
         if params is not None:
-            return con.execute(sql, params).to_arrow_table()
+            return con.sql(sql, params=params).to_arrow_table()
         relation = con.sql(sql)
         if relation is None:  # a statement that returns no rows (SET, CREATE ...)
             return pa.table({})

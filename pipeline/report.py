@@ -1,21 +1,24 @@
 """One self-contained HTML report of the whole reproduction (``acclab report --out f.html``).
 
-Reads the catalog only. The report holds every table of the paper with the paper's
-numbers beside ours (ours from the metric SQL, or from the stored run configs for the
-parameter tables), every figure of :mod:`pipeline.figures` embedded as a base64 PNG, the
-conventions recorded in the run configs, the errata (NOTES.md) and the runs and code
-version it came from. A table or figure whose runs are missing is shown as "not run"
-rather than failing.
+Reads the catalog only, one study per section (``pipeline.studies``): every table of the
+paper with the paper's numbers beside ours, each computed from exactly the batches of the
+study it names (Table 3 and Tables 1-2 from ``table3``, Table 4 and the macro comparison
+from ``macro``, Table 5, the throughput-share and equilibrium tables from ``penetration``,
+Tables 6-7 from ``arterial``); every figure of :mod:`pipeline.figures` embedded as a base64
+PNG; the conventions recorded in the run configs; the errata (``pipeline/errata.md``); the
+studies and runs it came from. A section whose study is missing, incomplete or stale shows
+the command that produces it in its place. Every sentence that states a result is computed
+from the table it describes.
 
 Choices:
-- Our Table 3 cell is the throughput of the first stored run (by run_id) of that
-  (a_max, experiment, model) with no equipped vehicle, at detector ``x0``.
-- Travel times come from ``travel_times.sql`` (already in the paper's Table 6 layout; its
-  class ``equipped`` is the paper's ``[C]ACC``); with several scenarios or models stored,
-  the first is shown. Table 7's "additional platooning" columns rerun it with the DuckDB
-  variable ``platoon_links = 'extra'``.
-- The paper's travel times were rescaled by the authors' script (NOTES.md): ours are raw
-  SUMO values and are not expected to match.
+- Our Table 3 cell is the throughput at detector ``x0`` of the one run of that cell in the
+  ``table3`` study.
+- Travel times come from ``travel_times.sql`` over the ``arterial`` study (the paper's
+  Table 6 layout; its class ``equipped`` is the paper's ``[C]ACC``), means over the study's
+  seeds (n in the table). Table 7's "additional platooning" columns rerun it with the
+  DuckDB variable ``platoon_links = 'extra'``.
+- The paper's travel times were rescaled by the authors' script (``pipeline/errata.md``):
+  ours are raw SUMO values and are not expected to match.
 """
 
 from __future__ import annotations
@@ -32,52 +35,24 @@ from typing import Any
 
 import duckdb
 
-from pipeline import figures
+from pipeline import figures, tables
 from pipeline.errors import AcclabError
 from pipeline.queries import metric_names, metric_sql, run_sql
 from pipeline.store import code_version
 
 NOT_RUN = "not run"
-MODELS = ("gipps", "iidm", "helly")
-A_MAX_VALUES = (0.8, 1.5, 2.5)
-EXPERIMENTS = ("free_road", "red_light")
+MODELS = tables.MODELS
+A_MAX_VALUES = tables.A_MAX_VALUES
+EXPERIMENTS = tables.EXPERIMENTS
 
-# paper Table 3, vehicles per minute: (a_max, experiment) -> (gipps, iidm, helly)
-PAPER_TABLE3: dict[tuple[float, str], tuple[int, int, int]] = {
-    (0.8, "free_road"): (23, 20, 20),
-    (0.8, "red_light"): (20, 19, 20),
-    (1.5, "free_road"): (26, 23, 22),
-    (1.5, "red_light"): (22, 21, 21),
-    (2.5, "free_road"): (27, 24, 23),
-    (2.5, "red_light"): (22, 22, 22),
+# paper Table 3 by row: (a_max, experiment) -> (gipps, iidm, helly)
+PAPER_TABLE3: dict[tuple[float, str], tuple[int, ...]] = {
+    (a, e): tuple(tables.PAPER_TABLE3[(a, e, m)] for m in MODELS)
+    for a in A_MAX_VALUES
+    for e in EXPERIMENTS
 }
-
-# paper Table 6: (share %, class) -> (route A ACC, route A CACC, route B ACC, route B CACC)
-PAPER_TRAVEL_TIMES: dict[tuple[int, str], tuple[int, int, int, int]] = {
-    (0, "ordinary"): (711, 711, 622, 622),
-    (25, "ordinary"): (696, 696, 608, 607),
-    (25, "[C]ACC"): (691, 688, 604, 598),
-    (25, "all"): (695, 694, 607, 605),
-    (50, "ordinary"): (671, 670, 553, 547),
-    (50, "[C]ACC"): (665, 646, 539, 523),
-    (50, "all"): (671, 658, 546, 535),
-    (75, "ordinary"): (661, 646, 526, 516),
-    (75, "[C]ACC"): (660, 642, 526, 509),
-    (75, "all"): (660, 643, 526, 511),
-}
-
-# paper Table 7 (CACC): (share %, class) -> (A original, A additional, B original, B additional)
-PAPER_TRAVEL_TIMES_EXTRA: dict[tuple[int, str], tuple[int, int, int, int]] = {
-    (25, "ordinary"): (696, 695, 607, 607),
-    (25, "[C]ACC"): (688, 686, 598, 599),
-    (25, "all"): (694, 693, 605, 605),
-    (50, "ordinary"): (670, 672, 547, 548),
-    (50, "[C]ACC"): (646, 644, 523, 520),
-    (50, "all"): (658, 658, 535, 534),
-    (75, "ordinary"): (646, 646, 516, 515),
-    (75, "[C]ACC"): (642, 641, 509, 506),
-    (75, "all"): (643, 642, 511, 508),
-}
+PAPER_TRAVEL_TIMES = tables.PAPER_TRAVEL_TIMES
+PAPER_TRAVEL_TIMES_EXTRA = tables.PAPER_TRAVEL_TIMES_EXTRA
 
 # parameter tables: (label, paper value, JSON path in the run config, scale)
 PAPER_TABLE1 = (
@@ -128,7 +103,7 @@ CONVENTION_KEYS = (
     "rho_clip",
     "supply_wave_speed_mps",
 )
-NOTES_CANDIDATES = (Path("NOTES.md"), Path("docs/NOTES.md"), Path("/work/shared/NOTES.md"))
+ERRATA = "errata.md"  # in this package: the paper's errata in the project's words
 
 
 @dataclass
@@ -183,19 +158,10 @@ def _fmt(value: Any) -> str:
 
 
 def table3(con: duckdb.DuckDBPyConnection) -> ReportTable:
-    """Paper Table 3 (veh/min through the first signal in 60 s) with ours from throughput.sql."""
-    rows = _rows(
-        con,
-        f"""with t as ({metric_sql("throughput")}),
-        r as (
-            select a_max, experiment, model, min(run_id) as run_id from runs
-            where simulator = 'micro' and coalesce(share, 0) = 0 group by all
-        )
-        select r.a_max, r.experiment, r.model, t.vehicles, t.last_in_window_s,
-               t.first_after_window_s
-        from r join t using (run_id) where t.detector = 'x0'
-        order by r.a_max, r.experiment, r.model""",
-    )
+    """Paper Table 3 (veh/min through the first signal in 60 s) with ours: the ``table3``
+    study's table (``pipeline.tables.table3``), its note computed from it."""
+    computed = tables.table3(con)
+    rows = computed.to_pylist()
     ours = {(r["a_max"], r["experiment"], r["model"]): r for r in rows}
     out = ReportTable(
         "table3",
@@ -203,21 +169,19 @@ def table3(con: duckdb.DuckDBPyConnection) -> ReportTable:
         ["a_max (m/s²)", "experiment"]
         + [f"{m} {w}" for m in MODELS for w in ("paper", "ours")]
         + ["matches"],
-        note="Ours: throughput.sql at detector x0, crossings with 0 <= t < 60 s. "
-        "NOTES.md: Gipps red light a_max 1.5 gives 21 by the method as described.",
+        note="Ours: throughput.sql at detector x0, crossings with 0 <= t < 60 s, one run per "
+        f"cell (n = {len(rows)} runs). " + tables.table3_note(computed),
     )
     for (a_max, exp), paper in PAPER_TABLE3.items():
         cells: list[Any] = [a_max, exp]
         matches = 0
         for model, p in zip(MODELS, paper, strict=True):
             cell = ours.get((a_max, exp, model))
-            value = None if cell is None else cell["vehicles"]
+            value = None if cell is None else cell["ours"]
             matches += int(value == p)
             cells += [p, value]
         cells.append(f"{matches}/3")
         out.rows.append(cells)
-    if not rows:
-        out.not_run = "no micro runs without ACC/CACC: run `acclab reproduce throughput`"
     return out
 
 
@@ -310,8 +274,8 @@ def travel_time_tables(con: duckdb.DuckDBPyConnection) -> list[ReportTable]:
         "Table 6 — mean travel time (s) by [C]ACC share, class and route, paper vs ours",
         ["[C]ACC %", "class"]
         + [f"{r} {k} {w}" for r in ("A", "B") for k in ("ACC", "CACC") for w in ("paper", "ours")],
-        note="The paper's numbers were rescaled by the authors' script (NOTES.md); ours are raw "
-        "SUMO travel times (travel_times.sql: arrive minus depart, mean over seeds).",
+        note="The paper's numbers were rescaled by the authors' script (pipeline/errata.md); "
+        "ours are raw SUMO travel times (travel_times.sql: arrive minus depart, mean over seeds).",
     )
     for (pct, vclass), paper in PAPER_TRAVEL_TIMES.items():
         cells: list[Any] = [pct, vclass]
@@ -470,59 +434,112 @@ def conventions_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
 # --- figures, notes, assembly ------------------------------------------------------------------
 
 
-def report_figures(con: duckdb.DuckDBPyConnection) -> list[ReportFigure]:
-    out = []
+def report_figures(data_dir: Path, where: str | None = None) -> list[ReportFigure]:
+    """Every figure drawn from its study; a figure whose study is missing shows why and
+    the command that produces it."""
     with tempfile.TemporaryDirectory(prefix="acclab-report-") as tmp:
-        for spec in figures.FIGURES.values():
-            try:
-                path = spec.draw(con, Path(tmp))
-                out.append(
-                    ReportFigure(spec.name, spec.paper_label, spec.caption, path.read_bytes())
-                )
-            except figures.FigureDataError as exc:
-                out.append(ReportFigure(spec.name, spec.paper_label, spec.caption, None, str(exc)))
+        result = figures.plot(data_dir, "all", Path(tmp), where=where)
+        drawn = {path.stem: path.read_bytes() for path in result.paths}
+        skipped = dict(result.skipped)
+    out = []
+    for spec in figures.FIGURES.values():
+        png = next((b for stem, b in drawn.items() if _figure_file(spec.name) == stem), None)
+        out.append(
+            ReportFigure(spec.name, spec.paper_label, spec.caption, png, skipped.get(spec.name))
+        )
     return out
 
 
-def read_notes(notes_path: Path | None = None) -> str:
-    for cand in [notes_path] if notes_path else NOTES_CANDIDATES:
-        if cand is not None and cand.is_file():
-            return cand.read_text()
-    return "(NOTES.md not found)"
+def _figure_file(name: str) -> str:
+    """The PNG stem a figure writes (figures._save names)."""
+    return {
+        "trajectories-free": "trajectories_free_road",
+        "trajectories-red": "trajectories_red_light",
+        "detector-free": "detector_free_road",
+        "detector-red": "detector_red_light",
+        "amax": "amax_comparison",
+        "acc-portion-free": "acc_portion_free_road",
+        "acc-portion-red": "acc_portion_red_light",
+        "throughput-share": "throughput_share",
+        "macro-contours": "macro_contours",
+        "queues": "queues",
+        "travel-times": "travel_times",
+    }[name]
+
+
+def read_errata() -> str:
+    """The errata and conventions shipped in this package (``pipeline/errata.md``)."""
+    from importlib import resources
+
+    return (resources.files("pipeline") / ERRATA).read_text(encoding="utf-8")
+
+
+Opener = Callable[..., duckdb.DuckDBPyConnection]
 
 
 def build_report(
-    con: duckdb.DuckDBPyConnection,
+    data_dir: Path,
     *,
-    notes_path: Path | None = None,
-    figure_source: Callable[[duckdb.DuckDBPyConnection], list[ReportFigure]] = report_figures,
+    where: str | None = None,
+    figure_source: Callable[[Path, str | None], list[ReportFigure]] | None = report_figures,
+    catalog: Opener | None = None,
 ) -> Report:
-    """Everything the report shows, as data (tests compare it with the SQL)."""
-    tables = [
-        parameter_table(con, "table1", "Table 1 — car-following defaults", "micro", PAPER_TABLE1),
-        parameter_table(
-            con, "table2", "Table 2 — IIDM and Helly parameters", "micro", PAPER_TABLE2
-        ),
-        table3(con),
-        parameter_table(con, "table4", "Table 4 — macro-model defaults", "macro", PAPER_TABLE4),
-        parameter_table(
-            con, "table5", "Table 5 — τ and g_min per vehicle type", "micro", PAPER_TABLE5
-        ),
-        *travel_time_tables(con),
-        share_table(con),
-        equilibrium_table(con),
-    ]
-    t4 = tables[3]
-    t4.rows.append(["jam density ρ_J (veh/m)", 1 / 9, macro_jam_density(con), "1/(g_min+l)"])
+    """Everything the report shows, as data, each section from its study."""
+    from pipeline.catalog import open_catalog
+
+    opener = catalog or open_catalog
+    cons: dict[str | None, duckdb.DuckDBPyConnection | str] = {}
+
+    def study(name: str | None) -> duckdb.DuckDBPyConnection | str:
+        if name not in cons:
+            try:
+                cons[name] = opener(data_dir, study=name, where=where)
+            except AcclabError as exc:
+                cons[name] = str(exc)
+        return cons[name]
+
+    def section(name: str, build: Callable[[duckdb.DuckDBPyConnection], Any], key: str,
+                title: str) -> list[ReportTable]:  # fmt: skip
+        con = study(name)
+        if isinstance(con, str):
+            return [ReportTable(key, title, [], not_run=con)]
+        built = build(con)
+        return built if isinstance(built, list) else [built]
+
+    tables_out = [
+        *section("table3", lambda c: parameter_table(
+            c, "table1", "Table 1 — car-following defaults", "micro", PAPER_TABLE1),
+            "table1", "Table 1 — car-following defaults"),
+        *section("table3", lambda c: parameter_table(
+            c, "table2", "Table 2 — IIDM and Helly parameters", "micro", PAPER_TABLE2),
+            "table2", "Table 2 — IIDM and Helly parameters"),
+        *section("table3", table3, "table3", "Table 3 — intersection throughput"),
+        *section("macro", _table4, "table4", "Table 4 — macro-model defaults"),
+        *section("penetration", lambda c: parameter_table(
+            c, "table5", "Table 5 — τ and g_min per vehicle type", "micro", PAPER_TABLE5),
+            "table5", "Table 5 — τ and g_min per vehicle type"),
+        *section("arterial", travel_time_tables, "table6", "Tables 6 and 7 — travel times"),
+        *section("penetration", share_table, "throughput_share", "Throughput against share"),
+        *section("penetration", equilibrium_table, "equilibrium", "Equilibrium flows"),
+    ]  # fmt: skip
+    everything = study(None)
     return Report(
         generated_at=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
         code_version=code_version(),
-        tables=tables,
-        figures=figure_source(con),
-        runs=runs_table(con),
-        conventions=conventions_table(con),
-        notes_markdown=read_notes(notes_path),
-    )
+        tables=tables_out,
+        figures=figure_source(data_dir, where) if figure_source else [],
+        runs=runs_table(everything) if not isinstance(everything, str) else
+        ReportTable("runs", "Studies and runs", [], not_run=everything),
+        conventions=conventions_table(everything) if not isinstance(everything, str) else
+        ReportTable("conventions", "Conventions", [], not_run=everything),
+        notes_markdown=read_errata(),
+    )  # fmt: skip
+
+
+def _table4(con: duckdb.DuckDBPyConnection) -> ReportTable:
+    t4 = parameter_table(con, "table4", "Table 4 — macro-model defaults", "macro", PAPER_TABLE4)
+    t4.rows.append(["jam density ρ_J (veh/m)", 1 / 9, macro_jam_density(con), "1/(g_min+l)"])
+    return t4
 
 
 def _inline_md(text: str) -> str:
@@ -532,7 +549,7 @@ def _inline_md(text: str) -> str:
 
 
 def markdown_to_html(md: str) -> str:
-    """Headings, bullet lists (with continuation lines) and paragraphs: enough for NOTES.md."""
+    """Headings, bullet lists (with continuation lines) and paragraphs: enough for the errata."""
     out: list[str] = []
     items: list[str] = []
     para: list[str] = []
@@ -644,7 +661,7 @@ def render_html(report: Report) -> str:
             _table_html(report.conventions),
             "<h3>Choices of the figures and of this report</h3>",
             *[f"<pre>{html.escape(text)}</pre>" for text in _choices()],
-            "<h2>Errata and facts found while checking the paper (NOTES.md)</h2>",
+            "<h2>Errata and facts found while checking the paper</h2>",
             markdown_to_html(report.notes_markdown),
             "<h2>Runs and code version</h2>",
             _table_html(report.runs),
@@ -654,10 +671,10 @@ def render_html(report: Report) -> str:
 
 
 def write_report(
-    con: duckdb.DuckDBPyConnection,
+    data_dir: Path,
     out_path: Path | str,
     *,
-    notes_path: Path | None = None,
+    where: str | None = None,
     built: Report | None = None,
 ) -> Path:
     """``acclab report --out f.html``: write the self-contained HTML report; return its path.
@@ -665,9 +682,12 @@ def write_report(
     ``built`` reuses a :func:`build_report` result instead of building it again.
     """
     out = Path(out_path)
+    text = render_html(built or build_report(data_dir, where=where))
     out.parent.mkdir(parents=True, exist_ok=True)
-    text = render_html(built or build_report(con, notes_path=notes_path))
     tmp = out.with_name(out.name + ".partial")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(out)
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(out)
+    finally:
+        tmp.unlink(missing_ok=True)
     return out

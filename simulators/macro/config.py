@@ -6,7 +6,7 @@ alpha1 = 0.5, alpha2 = 0.25, Delta x = 5 m) and its experiment: 240 links, the f
 signal at the upstream end of link 50, links 1..49 at jam density, links 50..240 empty,
 every speed 0, and for ``red_light`` no outflow from link 110 (f_110 = 0).
 
-The equations as printed do not run well (NOTES.md, "Macroscopic model"); each
+The equations as printed do not run well (pipeline/errata.md, "Macroscopic model"); each
 problem is a field here, recorded in every run's ``config_json``. The defaults are the
 variant that runs well (docs/macro.md says why); ``MacroConfig.paper_literal()``
 gives the paper's equations as printed.

@@ -4,14 +4,14 @@ Defaults are the paper's Tables 1, 2 and 5. Every choice the paper leaves open i
 field here, recorded in each run's ``config_json``:
 
 - ``iidm_free_exponent``: the exponent of g_d/g in IIDM's free branch (gap larger than
-  desired) is ``delta1 * a_max / a*`` as printed (NOTES.md: the authors' last commit
+  desired) is ``delta1 * a_max / a*`` as printed (pipeline/errata.md: the authors' last commit
   changed it to ``delta2 * a_max / a*``, which breaks 5 of the 6 IIDM cells of Table 3).
 - ``head_leader_gap_m``: the free-road head's leader is "infinitely far". ``None`` (the
   default) makes its gap +inf, so every interaction term vanishes exactly (Gipps and
   Helly then give a_max, IIDM gives a*). A number puts a virtual leader that far ahead,
   moving at v_max.
 - ``no_creep``: a standing vehicle behind a standing leader keeps a = 0 (paper
-  principle 9); the head is exempt because it has no real leader (NOTES.md).
+  principle 9); the head is exempt because it has no real leader (pipeline/errata.md).
 - ``cah_enabled`` / ``cacc_coolness``: the CACC model blends IIDM with the
   constant-acceleration heuristic; the paper uses coolness c = 1, Treiber & Kesting
   0.99, the authors' code switched the blend off (``and False``).

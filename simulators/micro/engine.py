@@ -1,6 +1,6 @@
 """Batched car-following engine: B orderings of one experiment advance as (B x N) arrays.
 
-Conventions (paper section 2, NOTES.md "Car-following experiments"):
+Conventions (paper section 2, pipeline/errata.md "Car-following experiments"):
 - t = 0 is the start of green. The queue stands with the head's front at the first
   signal (x = 0) and each vehicle its own g_min behind its leader (plus v*tau when
   ``initial_speed_mps`` > 0, the equilibrium gap at that speed).

@@ -17,7 +17,7 @@ twin in ``kernel``, apply the same ones and print no warnings):
   delta1 * a_max / a* is infinite; (g_d/g)^inf = 0 for g_d < g, so a = a*. The same
   limit is used whenever a* <= 0 (v > v_max, reachable only from an initial speed above
   v_max: the printed formula with a negative exponent would accelerate without bound).
-- CAH: 0/0 when the leader stands still with zero acceleration (NOTES.md); wherever the
+- CAH: 0/0 when the leader stands still with zero acceleration (pipeline/errata.md); wherever the
   first branch's denominator v_l^2 - 2 g a_l is not positive the second branch is used,
   which there reduces to the plain braking term -v^2/(2 g). This is also the limit
   a_l -> 0 of the first branch, v^2 a_l / (-2 g a_l), so the guard is continuous.

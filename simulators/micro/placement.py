@@ -5,7 +5,7 @@ A pattern lists the queue head first: ``O`` ordinary, ``A`` ACC, ``C`` CACC.
 - ``pattern``: the given string, tiled cyclically to ``n_vehicles`` (``"OC"`` is the
   interleaved queue of any length).
 - ``random``: each vehicle equipped independently with probability ``share``, as in the
-  authors' code (NOTES.md); replicate r draws from ``numpy.random.default_rng([seed, r])``
+  authors' code (pipeline/errata.md); replicate r draws from ``numpy.random.default_rng([seed, r])``
   so a replicate's ordering does not depend on how many replicates the batch has.
 - ``shuffle``: exactly ``round(share * n)`` equipped, at random positions.
 - ``head`` / ``tail``: the ``round(share * n)`` equipped vehicles grouped at the head /
