@@ -89,6 +89,10 @@ WorkersOpt = Annotated[
 SchedulerOpt = Annotated[
     str | None, typer.Option(help="Dask scheduler address, e.g. tcp://HOST:8786.")
 ]
+StudyOpt = Annotated[
+    str | None,
+    typer.Option("--study", help="Only the runs of this study (`acclab studies` lists them)."),
+]
 RunIdsOpt = Annotated[
     list[str] | None, typer.Option("--run", help="Restrict to these run ids (repeatable).")
 ]
@@ -333,10 +337,14 @@ def analyze_metric(
         list[str] | None,
         typer.Option("--var", help="NAME=VALUE for a tunable the file reads (repeatable)."),
     ] = None,
+    study: StudyOpt = None,
     fmt: FormatOpt = "table",
 ) -> None:
     """Any metric table (penetration, travel_times, queue_lengths, platoons, ...)."""
-    commands.analyze(data_dir(ctx), name, where, run, fmt, out, variables=commands.parse_sets(var))
+    commands.analyze(
+        data_dir(ctx), name, where, run, fmt, out, variables=commands.parse_sets(var),
+        study=study,
+    )  # fmt: skip
 
 
 @analyze_app.command("discharge")
@@ -445,10 +453,11 @@ def sql(
     ] = None,
     file: Annotated[Path | None, typer.Option("--file", help="Read the query from a file.")] = None,
     where: WhereOpt = None,
+    study: StudyOpt = None,
     fmt: FormatOpt = "table",
 ) -> None:
     """Run any SQL against the catalog views (runs, steps, events, links)."""
-    commands.sql(data_dir(ctx), query, file, where, fmt, out)
+    commands.sql(data_dir(ctx), query, file, where, fmt, out, study=study)
 
 
 @app.command("runs")
@@ -456,11 +465,15 @@ def sql(
 def runs(
     ctx: typer.Context,
     where: WhereOpt = None,
+    study: StudyOpt = None,
     limit: Annotated[int, typer.Option(help="Most rows to show.")] = 50,
+    stale: Annotated[
+        bool, typer.Option("--stale", help="List the stale runs (computed by other code).")
+    ] = False,
     fmt: FormatOpt = "table",
 ) -> None:
     """List the runs in the catalog."""
-    commands.list_runs(data_dir(ctx), where, limit, fmt, out)
+    commands.list_runs(data_dir(ctx), where, limit, fmt, out, study=study, stale=stale)
 
 
 @reproduce_app.command("macro")
@@ -591,6 +604,35 @@ def report(
 ) -> None:
     """One self-contained HTML report: the paper's tables and figures beside ours."""
     commands.report(data_dir(ctx), out_file, where, out)
+
+
+# ---------------------------------------------------------------- the store
+
+
+@app.command("studies")
+@guarded
+def studies_cmd(ctx: typer.Context, fmt: FormatOpt = "table") -> None:
+    """The studies in the store: batches, runs, status, the command that reproduces each."""
+    commands.list_studies(data_dir(ctx), fmt, out)
+
+
+@app.command("verify")
+@guarded
+def verify(ctx: typer.Context) -> None:
+    """Check every batch against the SHA-256 of its manifest; quarantine those that fail."""
+    commands.verify(data_dir(ctx), out)
+
+
+@app.command("prune")
+@guarded
+def prune(
+    ctx: typer.Context,
+    stale: Annotated[
+        bool, typer.Option("--stale", help="Remove the batches computed by other code.")
+    ] = False,
+) -> None:
+    """Remove batches from the store (today: the stale ones)."""
+    commands.prune(data_dir(ctx), stale, out)
 
 
 def main() -> None:

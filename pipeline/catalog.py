@@ -17,13 +17,16 @@ Selections restrict every view to a set of runs:
 
 Also there: ``batches`` (batch_id, simulator, case_id, status current/stale),
 ``study_batches`` (study_id, name, batch_id, role) and ``sweep_batches`` (sweep_id,
-batch_id). Every metric file in ``queries/metrics`` is a view of its own name.
+batch_id). Every metric file in ``queries/metrics`` is a view of its own name, created
+when a query first reads it (:func:`ensure_views`, called by ``pipeline.queries.run_sql``),
+so that opening a store of 10 000 batches does not bind 25 views over 10 000 files each.
 """
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Callable
+from functools import cache
 from pathlib import Path
 
 import duckdb
@@ -62,7 +65,7 @@ def open_catalog(
     run_ids: list[str] | None = None,
     include_stale: bool = False,
     threads: int | None = None,
-    metric_views: bool = True,
+    metric_views: bool = False,
     notice: Notice | None = stderr_notice,
 ) -> duckdb.DuckDBPyConnection:
     """A fresh in-memory DuckDB connection with the views over ``data_dir``'s store."""
@@ -94,6 +97,7 @@ def open_catalog(
     con.execute("set enable_progress_bar = false")  # it would write into our tables
     if threads:
         con.execute(f"set threads = {int(threads)}")
+    _register_tables(con, data_dir, state)
     con.register("_runs_arrow", runs)
     con.execute(f"create view _all_runs as {staging_sql('runs', '_runs_arrow')}")
     selection = f" where ({where})" if where else ""
@@ -115,7 +119,6 @@ def open_catalog(
         con.execute(f"create view _all_{table} as {staging_sql(table, source)}")
         rows = " where run_id in (select run_id from runs)" if partial else ""
         con.execute(f"create view {table} as select * from _all_{table}{rows}")
-    _register_tables(con, data_dir, state)
     if metric_views:
         create_metric_views(con)
     return con
@@ -240,29 +243,99 @@ create or replace macro config_context(config_json, drop_keys) as md5(cast(map_f
 
 
 def create_metric_views(con: duckdb.DuckDBPyConnection) -> None:
-    """Every metric file as a view of its own name, so metrics can build on each other
-    (``penetration`` reads ``throughput``) and users can ``select * from headways``.
-    A metric that builds on another is created once that one exists; a file that cannot be
-    created once everything else is there is an error naming it."""
+    """Every metric file as a view of its own name, in dependency order (a view is created
+    after the views it reads). Usually not needed: :func:`ensure_views` creates just the
+    views a query reads, which keeps opening a big store cheap."""
     con.execute(CONFIG_CONTEXT_MACRO)
-    pending = [n for n in metric_names() if n not in _EMPTY and is_view(n)]
-    errors: dict[str, str] = {}
-    while pending:
-        failed = []
-        for name in pending:
-            try:
-                con.execute(f'create view "{name}" as {metric_sql(name)}')
-            except duckdb.Error as exc:
-                failed.append(name)
-                errors[name] = _first_line(exc)
-        if len(failed) == len(pending):
-            # name the file whose own error is not a missing view of another failed file
-            roots = [
-                n for n in failed if not any(f"name {m} does not" in errors[n] for m in failed)
-            ]
-            name = (roots or failed)[0]
-            raise AcclabError(f"queries/metrics/{name}.sql: {errors[name]}")
-        pending = failed
+    for name in metric_order():
+        _create_view(con, name)
+
+
+def ensure_views(con: duckdb.DuckDBPyConnection, sql: str) -> None:
+    """Create the metric views that ``sql`` reads (and the views those read), once."""
+    wanted = [n for n in referenced_names(sql) if n in metric_dependencies()]
+    if not wanted:
+        return
+    existing = {v for (v,) in con.execute("select view_name from duckdb_views()").fetchall()}
+    con.execute(CONFIG_CONTEXT_MACRO)
+    for name in metric_order():
+        if name not in existing and name in _closure(wanted):
+            _create_view(con, name)
+
+
+def _create_view(con: duckdb.DuckDBPyConnection, name: str) -> None:
+    try:
+        con.execute(f'create or replace view "{name}" as {metric_sql(name)}')
+    except duckdb.Error as exc:
+        raise AcclabError(f"queries/metrics/{name}.sql: {_first_line(exc)}") from None
+
+
+def referenced_names(sql: str) -> set[str]:
+    """Table names a query reads: DuckDB's own answer, or, where it cannot bind the query
+    without the tables (joins with USING), every identifier token (a superset: creating a
+    view too many costs nothing)."""
+    try:
+        return set(duckdb.get_table_names(sql, qualified=False))
+    except duckdb.Error:
+        pass
+    try:
+        tokens = duckdb.tokenize(sql)
+    except duckdb.Error:
+        return set()
+    names = set()
+    for i, (start, kind) in enumerate(tokens):
+        if kind == duckdb.token_type.identifier:
+            end = tokens[i + 1][0] if i + 1 < len(tokens) else len(sql)
+            names.add(sql[start:end].strip().strip('"').lower())
+    return names
+
+
+@cache
+def metric_dependencies() -> dict[str, frozenset[str]]:
+    """{metric view: the metric views it reads}, from each file's SQL (DuckDB's parser)."""
+    names = [n for n in metric_names() if n not in _EMPTY and is_view(n)]
+    deps = {}
+    for name in names:
+        tables = referenced_names(metric_sql(name))
+        deps[name] = frozenset(t for t in tables if t in names and t != name)
+    return deps
+
+
+@cache
+def metric_order() -> tuple[str, ...]:
+    """The metric views in an order where each comes after what it reads; a cycle is an
+    error naming a file on it."""
+    deps = metric_dependencies()
+    order: list[str] = []
+    state: dict[str, int] = {}  # 1 visiting, 2 done
+
+    def visit(name: str, path: tuple[str, ...]) -> None:
+        if state.get(name) == 2:
+            return
+        if state.get(name) == 1:
+            cycle = " -> ".join((*path[path.index(name):], name))
+            raise AcclabError(f"queries/metrics/{name}.sql: views read each other ({cycle})")
+        state[name] = 1
+        for dep in sorted(deps[name]):
+            visit(dep, (*path, name))
+        state[name] = 2
+        order.append(name)
+
+    for name in sorted(deps):
+        visit(name, ())
+    return tuple(order)
+
+
+def _closure(names: list[str]) -> set[str]:
+    deps = metric_dependencies()
+    out: set[str] = set()
+    todo = list(names)
+    while todo:
+        name = todo.pop()
+        if name not in out:
+            out.add(name)
+            todo.extend(deps[name])
+    return out
 
 
 def _first_line(exc: BaseException) -> str:

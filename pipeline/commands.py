@@ -142,11 +142,11 @@ def analyze(
     fmt: str,
     out: Console,
     variables: dict[str, object] | None = None,
+    study: str | None = None,
 ) -> None:
     check_format(fmt)
     metric_sql(metric)  # unknown metric: fail before opening anything
-    con = open_catalog(data_dir, where=_selection(where, run_ids))
-    _check_runs_exist(con, run_ids)
+    con = open_catalog(data_dir, where=where, run_ids=run_ids, study=study)
     render(run_metric(con, metric, variables=variables), fmt, title=metric, console=out)
 
 
@@ -157,6 +157,7 @@ def sql(
     where: str | None,
     fmt: str,
     out: Console,
+    study: str | None = None,
 ) -> None:
     check_format(fmt)
     if (query is None) == (file is None):
@@ -164,15 +165,27 @@ def sql(
     text = query if query is not None else sql_file(file)  # type: ignore[arg-type]
     if not text.strip():
         raise AcclabError("the query is empty")
-    con = open_catalog(data_dir, where=where)
+    con = open_catalog(data_dir, where=where, study=study)
     render(run_sql(con, text), fmt, console=out)
 
 
-def list_runs(data_dir: Path, where: str | None, limit: int, fmt: str, out: Console) -> None:
+def list_runs(
+    data_dir: Path,
+    where: str | None,
+    limit: int,
+    fmt: str,
+    out: Console,
+    *,
+    study: str | None = None,
+    stale: bool = False,
+) -> None:
     check_format(fmt)
     if limit < 1:
         raise AcclabError("--limit must be at least 1")
-    con = open_catalog(data_dir, where=where)
+    if stale:
+        stale_only = "batch_id in (select batch_id from batches where status = 'stale')"
+        where = f"({where}) and {stale_only}" if where else stale_only
+    con = open_catalog(data_dir, where=where, study=study, include_stale=stale, notice=None)
     table = run_sql(
         con,
         f"""select run_id, simulator, experiment, model, a_max, kind, share, placement,
@@ -606,3 +619,75 @@ def reproduce_arterial(
             "Raw SUMO numbers: the paper's published table was linearly rescaled "
             "(pipeline/errata.md); expect its trends, not its values. See docs/sumo.md."
         )
+
+
+# ---------------------------------------------------------------- the store
+
+
+def list_studies(data_dir: Path, fmt: str, out: Console) -> None:
+    """Every study record with its size and whether it can be read now."""
+    from pipeline import index, studies
+    from pipeline.catalog import study_status
+    from pipeline.store import require_data_dir
+
+    check_format(fmt)
+    require_data_dir(data_dir)
+    state = index.scan(data_dir)
+    n_runs = {}
+    for batch_id in state.runs.column("batch_id").to_pylist():
+        n_runs[batch_id] = n_runs.get(batch_id, 0) + 1
+    rows = []
+    for record in studies.all_studies(data_dir):
+        status = study_status(data_dir, record.study_id, state)
+        rows.append(
+            {
+                "study": record.study_id,
+                "batches": len(record.roles),
+                "runs": sum(n_runs.get(b, 0) for b in record.batch_ids),
+                "status": "ready" if status.ready
+                else f"{len(status.stale)} stale, {len(status.missing)} missing",
+                "created_at": record.created_at,
+                "command": record.command,
+            }
+        )  # fmt: skip
+    schema = pa.schema(
+        [(n, pa.int64() if n in ("batches", "runs") else pa.string())
+         for n in ("study", "batches", "runs", "status", "created_at", "command")]
+    )  # fmt: skip
+    render(pa.Table.from_pylist(rows, schema=schema), fmt, title="studies", console=out)
+
+
+def verify(data_dir: Path, out: Console) -> None:
+    """SHA-256 of every file of every batch; quarantine what fails. Exit 2 if any failed."""
+    from pipeline import store
+
+    store.require_data_dir(data_dir)
+    batches = store.complete_batches(data_dir)
+    failed = []
+    with progress_bar(Console(stderr=True)) as bar:
+        task = bar.add_task("verify", total=len(batches), label="")
+        for path in batches:
+            problem = store.verify_batch(path, deep=True)
+            if problem:
+                store.quarantine(data_dir, path, problem)
+                failed.append((path.name, problem))
+            bar.update(task, advance=1, label=path.name)
+    for batch_id, problem in failed:
+        out.print(f"quarantined {batch_id}: {problem}", highlight=False, markup=False)
+    out.print(f"{len(batches) - len(failed)} of {len(batches)} batches verified")
+    if failed:
+        raise AcclabError(
+            f"{len(failed)} batch(es) failed verification and were set aside in "
+            "store/.quarantine; re-running their studies recomputes them"
+        )
+
+
+def prune(data_dir: Path, stale: bool, out: Console) -> None:
+    from pipeline import index, store
+
+    if not stale:
+        raise AcclabError("say what to remove: --stale (the batches computed by other code)")
+    store.require_data_dir(data_dir)
+    doomed = [b.batch_id for b in index.scan(data_dir).stale]
+    removed = store.prune(data_dir, doomed)
+    out.print(f"removed {removed} stale batch(es)")

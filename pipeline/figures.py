@@ -86,12 +86,7 @@ def _save(fig: Figure, out_dir: Path | str, name: str) -> Path:
 
 
 def _sql(con: duckdb.DuckDBPyConnection, sql: str, params: list | None = None) -> pa.Table:
-    if params:
-        try:
-            return con.sql(sql, params=params).to_arrow_table()
-        except duckdb.Error as exc:
-            raise AcclabError(f"SQL error: {' '.join(str(exc).split())}") from None
-    return run_sql(con, sql)
+    return run_sql(con, sql, params=params or None)
 
 
 def _metric(name: str, needed_by: str) -> str:
@@ -803,11 +798,14 @@ def plot(
     out_dir: Path | str,
     *,
     where: str | None = None,
+    studies: dict[str, str] | None = None,
     catalog: Callable[..., duckdb.DuckDBPyConnection] | None = None,
 ) -> PlotResult:
     """``acclab plot NAME --out DIR``: one figure, or ``all``.
 
-    Each figure reads its study (``FigureSpec.study``), optionally narrowed by ``where``.
+    Each figure reads its study (``FigureSpec.study``), optionally narrowed by ``where``;
+    ``studies`` maps a study name to the id of a variant to read instead (``{"penetration":
+    "penetration-1a2b3c4d"}``, a study run with other parameters).
     For ``all`` a figure whose study is missing or whose data is incomplete is skipped with
     one line saying why and which command produces it; a single named figure raises."""
     from pipeline.catalog import open_catalog
@@ -821,12 +819,13 @@ def plot(
     skipped: list[tuple[str, str]] = []
     connections: dict[str, duckdb.DuckDBPyConnection | AcclabError] = {}
     for spec in specs:
-        if spec.study not in connections:
+        study_id = (studies or {}).get(spec.study, spec.study)
+        if study_id not in connections:
             try:
-                connections[spec.study] = opener(data_dir, study=spec.study, where=where)
+                connections[study_id] = opener(data_dir, study=study_id, where=where)
             except AcclabError as exc:
-                connections[spec.study] = exc
-        con = connections[spec.study]
+                connections[study_id] = exc
+        con = connections[study_id]
         try:
             if isinstance(con, AcclabError):
                 raise FigureDataError(str(con))

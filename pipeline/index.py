@@ -80,11 +80,13 @@ class StoreState:
         return [b for b in self.batches if not b.current]
 
 
-def _stat_files(path: Path) -> dict[str, list[int]] | None:
+def _stat_files(path: str) -> dict[str, list[int]]:
+    """{table: [size, mtime_ns]} of a batch directory's Parquet files (plain strings: this
+    runs once per batch on every open)."""
     out = {}
     for table in TABLES:
         try:
-            st = os.stat(path / f"{table}.parquet")
+            st = os.stat(f"{path}/{table}.parquet")
         except FileNotFoundError:
             continue
         out[table] = [st.st_size, st.st_mtime_ns]
@@ -171,9 +173,9 @@ def scan(data_dir: Path) -> StoreState:
     kept_ids: set[str] = set()
     changed = False
     for path in store.batch_dirs(data_dir):
-        if not (path / store.MANIFEST).is_file():
+        if not os.path.isfile(f"{path}/{store.MANIFEST}"):
             continue  # being written by hand, or a foreign copy: never read, never blocks
-        files = _stat_files(path)
+        files = _stat_files(str(path))
         row = cached.get(path.name)
         if row is not None and json.loads(row["files"]) == files:
             rows.append(row)

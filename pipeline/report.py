@@ -139,9 +139,7 @@ class Report:
 
 
 def _rows(con: duckdb.DuckDBPyConnection, sql: str, params: Sequence[Any] = ()) -> list[dict]:
-    if params:
-        return con.sql(sql, params=list(params)).to_arrow_table().to_pylist()
-    return run_sql(con, sql).to_pylist()
+    return run_sql(con, sql, params=list(params) or None).to_pylist()
 
 
 def _fmt(value: Any) -> str:
@@ -434,11 +432,13 @@ def conventions_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
 # --- figures, notes, assembly ------------------------------------------------------------------
 
 
-def report_figures(data_dir: Path, where: str | None = None) -> list[ReportFigure]:
+def report_figures(
+    data_dir: Path, where: str | None = None, studies: dict[str, str] | None = None
+) -> list[ReportFigure]:
     """Every figure drawn from its study; a figure whose study is missing shows why and
     the command that produces it."""
     with tempfile.TemporaryDirectory(prefix="acclab-report-") as tmp:
-        result = figures.plot(data_dir, "all", Path(tmp), where=where)
+        result = figures.plot(data_dir, "all", Path(tmp), where=where, studies=studies)
         drawn = {path.stem: path.read_bytes() for path in result.paths}
         skipped = dict(result.skipped)
     out = []
@@ -481,16 +481,19 @@ def build_report(
     data_dir: Path,
     *,
     where: str | None = None,
-    figure_source: Callable[[Path, str | None], list[ReportFigure]] | None = report_figures,
+    studies: dict[str, str] | None = None,
+    figure_source: Callable[..., list[ReportFigure]] | None = report_figures,
     catalog: Opener | None = None,
 ) -> Report:
-    """Everything the report shows, as data, each section from its study."""
+    """Everything the report shows, as data, each section from its study (``studies`` maps
+    a study name to a variant's id, as in :func:`pipeline.figures.plot`)."""
     from pipeline.catalog import open_catalog
 
     opener = catalog or open_catalog
     cons: dict[str | None, duckdb.DuckDBPyConnection | str] = {}
 
     def study(name: str | None) -> duckdb.DuckDBPyConnection | str:
+        name = (studies or {}).get(name, name) if name else None
         if name not in cons:
             try:
                 cons[name] = opener(data_dir, study=name, where=where)
@@ -527,7 +530,7 @@ def build_report(
         generated_at=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
         code_version=code_version(),
         tables=tables_out,
-        figures=figure_source(data_dir, where) if figure_source else [],
+        figures=figure_source(data_dir, where, studies) if figure_source else [],
         runs=runs_table(everything) if not isinstance(everything, str) else
         ReportTable("runs", "Studies and runs", [], not_run=everything),
         conventions=conventions_table(everything) if not isinstance(everything, str) else
@@ -675,6 +678,7 @@ def write_report(
     out_path: Path | str,
     *,
     where: str | None = None,
+    studies: dict[str, str] | None = None,
     built: Report | None = None,
 ) -> Path:
     """``acclab report --out f.html``: write the self-contained HTML report; return its path.
@@ -682,7 +686,7 @@ def write_report(
     ``built`` reuses a :func:`build_report` result instead of building it again.
     """
     out = Path(out_path)
-    text = render_html(built or build_report(data_dir, where=where))
+    text = render_html(built or build_report(data_dir, where=where, studies=studies))
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".partial")
     try:

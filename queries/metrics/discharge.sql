@@ -1,7 +1,7 @@
 -- discharge: mean discharge headway by queue position after green, across the runs of a config
 -- inputs: discharge_headways (the view of queries/metrics/discharge_headways.sql), runs
--- grain: one row per (case_id, detector, position); case_id is runs.case_id (one configuration over its orderings and seeds)
---   replicate suffix, so the runs (orderings, seeds) of one config are averaged together
+-- grain: one row per (case_id, detector, position); case_id is runs.case_id (one
+--   configuration over its orderings and seeds)
 -- units: seconds, vehicles per hour per lane
 -- outputs: case_id, simulator, scenario, experiment, model, a_max (m/s2), kind, share,
 --   placement, detector, position (1 = first after green), n_runs, n_cycles, n_headways,

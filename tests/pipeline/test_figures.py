@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import duckdb
@@ -10,42 +11,43 @@ import pyarrow as pa
 import pytest
 from PIL import Image
 
-from pipeline import figures
+from pipeline import figures, reproduce, studies
 from pipeline.catalog import open_catalog
-from pipeline.queries import metric_sql, run_sql
-from pipeline.reproduce import table3_configs
-from pipeline.runner import build_config, run_batch
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SIZE_PX = (int(figures.FIG_SIZE_IN[0] * figures.DPI), int(figures.FIG_SIZE_IN[1] * figures.DPI))
 
 
-def build_store(data_dir: Path) -> Path:
-    """Table 3's 18 runs, IIDM 50 / 100 % ACC and CACC (both experiments), three macro runs."""
-    for overrides in table3_configs():
-        run_batch(data_dir, "micro", build_config("micro", overrides))
-    for kind in ("acc", "cacc"):
-        for share, reps in ((0.5, 3), (1.0, 1)):
-            for exp in ("free_road", "red_light"):
-                cfg = dict(
-                    model="iidm",
-                    experiment=exp,
-                    kind=kind,
-                    share=share,
-                    replicates=reps,
-                    seed=1,
-                    record_every=10,
-                )
-                run_batch(data_dir, "micro", build_config("micro", cfg))
-    for a_max in (0.8, 1.5, 2.5):
-        cfg = dict(model="iidm", experiment="red_light", a_max_mps2=a_max, record_every=10)
-        run_batch(data_dir, "macro", build_config("macro", cfg))
-    return data_dir
+ORDERINGS = 3  # a small penetration study: the figures read it in place of the default
+
+
+@dataclass(frozen=True)
+class Store:
+    data_dir: Path
+    studies: dict[str, str]
+
+
+def build_store(data_dir: Path) -> Store:
+    """The table3, macro and a 3-ordering penetration study."""
+    reproduce.reproduce_throughput(data_dir)
+    reproduce.reproduce_macro(data_dir)
+    reproduce.reproduce_penetration(data_dir, orderings=ORDERINGS, workers=1)
+    pid = studies.study_id_for(
+        "penetration",
+        {**reproduce.PENETRATION_DEFAULTS, "orderings": ORDERINGS},
+        reproduce.PENETRATION_DEFAULTS,
+    )
+    return Store(data_dir, {"penetration": pid})
 
 
 @pytest.fixture(scope="module")
-def con(tmp_path_factory: pytest.TempPathFactory) -> duckdb.DuckDBPyConnection:
-    return open_catalog(build_store(tmp_path_factory.mktemp("store")))
+def built(tmp_path_factory: pytest.TempPathFactory) -> Store:
+    return build_store(tmp_path_factory.mktemp("store"))
+
+
+@pytest.fixture(scope="module")
+def con(built: Store) -> duckdb.DuckDBPyConnection:
+    return open_catalog(built.data_dir, study=built.studies["penetration"])
 
 
 def assert_png(path: Path) -> None:
@@ -71,48 +73,43 @@ EXPECTED_FILES = {
 }
 
 
-def test_every_figure_with_data_is_written(con: duckdb.DuckDBPyConnection, tmp_path: Path):
-    """``plot all`` draws each figure whose runs exist (SUMO ones have none here)."""
-    paths = figures.plot(con, "all", tmp_path)
-    assert {p.name for p in paths} == EXPECTED_FILES
-    for p in paths:
+def test_every_figure_with_data_is_written(built: Store, tmp_path: Path):
+    """``plot all`` draws each figure whose study exists and names the command for the rest."""
+    result = figures.plot(built.data_dir, "all", tmp_path, studies=built.studies)
+    assert {p.name for p in result.paths} == EXPECTED_FILES
+    for p in result.paths:
         assert_png(p)
+    assert {name for name, _ in result.skipped} == {"queues", "travel-times"}
+    assert all("acclab reproduce arterial" in why for _, why in result.skipped)
 
 
-def test_one_figure_by_name(con: duckdb.DuckDBPyConnection, tmp_path: Path) -> None:
-    (path,) = figures.plot(con, "trajectories-red", tmp_path)
+def test_one_figure_by_name(built: Store, tmp_path: Path) -> None:
+    (path,) = figures.plot(built.data_dir, "trajectories-red", tmp_path).paths
     assert path == tmp_path / "trajectories_red_light.png"
     assert_png(path)
 
 
-def test_missing_runs_raise_one_line_error(tmp_path: Path) -> None:
+def test_missing_study_names_its_command(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
-    empty = open_catalog(tmp_path / "empty")
-    for name in figures.FIGURES:
+    for name, spec in figures.FIGURES.items():
         with pytest.raises(figures.FigureDataError) as info:
-            figures.plot(empty, name, tmp_path)
+            figures.plot(tmp_path / "empty", name, tmp_path)
         assert "\n" not in str(info.value)
-    with pytest.raises(figures.FigureDataError, match="acclab reproduce throughput"):
-        figures.trajectories(empty, tmp_path, "red_light")
+        assert studies.STUDY_COMMANDS[spec.study] in str(info.value)
     with pytest.raises(figures.FigureDataError, match="unknown figure"):
-        figures.plot(empty, "nope", tmp_path)
+        figures.plot(tmp_path / "empty", "nope", tmp_path)
 
 
-def test_throughput_by_share_is_the_sql_median(con: duckdb.DuckDBPyConnection) -> None:
+def test_throughput_by_share_cells(con: duckdb.DuckDBPyConnection) -> None:
     rows = figures.throughput_by_share(con).to_pylist()
     cell = {(r["experiment"], r["model"], r["kind"], r["share"]): r for r in rows}
-    # share 0 is the Table 3 run, drawn in both panels
-    t = run_sql(
-        con,
-        f"with t as ({metric_sql('throughput')}) select t.veh_per_min from t "
-        "join runs using (run_id) where simulator = 'micro' and experiment = 'red_light' "
-        "and model = 'iidm' "
-        "and a_max = 1.5 and share = 0 and detector = 'x0'",
-    )
-    assert cell[("red_light", "iidm", "acc", 0.0)]["median_veh_per_min"] == t[0][0].as_py()
-    assert cell[("red_light", "iidm", "cacc", 0.0)]["median_veh_per_min"] == t[0][0].as_py()
-    assert cell[("red_light", "iidm", "acc", 0.5)]["orderings"] == 3
-    assert cell[("free_road", "iidm", "acc", 0.0)]["median_veh_per_min"] == 23.0  # paper: 23
+    # share 0 is drawn in both panels; IIDM gives the paper's Table 3 numbers (a_max 1.5)
+    assert cell[("red_light", "iidm", "acc", 0.0)]["median_veh_per_min"] == 21.0
+    assert cell[("red_light", "iidm", "cacc", 0.0)]["median_veh_per_min"] == 21.0
+    assert cell[("free_road", "iidm", "acc", 0.0)]["median_veh_per_min"] == 23.0
+    assert cell[("red_light", "iidm", "acc", 0.5)]["orderings"] == ORDERINGS
+    # 100 % CACC, red light: the paper's figure shows 36 veh/min for every model
+    assert cell[("red_light", "iidm", "cacc", 1.0)]["median_veh_per_min"] == 36.0
 
 
 def test_equilibrium_curve_matches_the_paper(con: duckdb.DuckDBPyConnection) -> None:

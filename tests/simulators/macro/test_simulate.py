@@ -33,7 +33,9 @@ def test_tables_follow_the_schemas(default_run) -> None:
 def test_runs_rows(default_run) -> None:
     config, result = default_run
     rows = result.runs.to_pylist()
-    assert [r["run_id"] for r in rows] == [run_id_for("macro", config.digest(), r) for r in (0, 1)]
+    assert [r["run_id"] for r in rows] == [
+        run_id_for("macro", config.identity_digest(), r) for r in (0, 1)
+    ]
     row = rows[0]
     assert row["simulator"] == "macro"
     assert (row["experiment"], row["model"], row["a_max"]) == ("red_light", "iidm", 1.5)

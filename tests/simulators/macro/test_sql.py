@@ -9,6 +9,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
+from pipeline.catalog import connect_tables
 from simulators.macro import MacroConfig, simulate
 
 METRICS = Path(__file__).resolve().parents[3] / "queries" / "metrics"
@@ -23,11 +24,11 @@ def con() -> duckdb.DuckDBPyConnection:
         MacroConfig(model="helly", experiment="free_road", count_window_s=30.0, record_every=0),
     ]
     results = [simulate(c) for c in configs]
-    connection = duckdb.connect()
-    for name in ("runs", "steps", "events", "links"):
-        table = pa.concat_tables([r.tables()[name] for r in results])
-        connection.register(name, table)
-    return connection
+    tables = {
+        name: pa.concat_tables([r.tables()[name] for r in results])
+        for name in ("runs", "steps", "events", "links")
+    }
+    return connect_tables(**tables)
 
 
 def _sql(name: str) -> str:

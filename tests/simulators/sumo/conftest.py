@@ -9,7 +9,7 @@ import duckdb
 import pyarrow as pa
 import pytest
 
-from pipeline.catalog import create_metric_views
+from pipeline.catalog import connect_tables
 from simulators.schema import SimulationResult
 from simulators.sumo import SumoConfig, simulate
 
@@ -50,12 +50,11 @@ def acc_run(cache_dir: Path) -> SimulationResult:
 
 def _connect(*results: SimulationResult) -> duckdb.DuckDBPyConnection:
     """A fresh DuckDB connection with the results registered as runs/steps/events."""
-    con = duckdb.connect()
-    for name in ("runs", "steps", "events"):
-        tables = [getattr(r, name) for r in results]
-        con.register(name, pa.concat_tables(tables, promote_options="permissive"))
-    create_metric_views(con)  # metrics that read other metrics (vehicle_trips) by name
-    return con
+    tables = {
+        name: pa.concat_tables([getattr(r, name) for r in results], promote_options="permissive")
+        for name in ("runs", "steps", "events")
+    }
+    return connect_tables(**tables)
 
 
 @pytest.fixture(scope="session")

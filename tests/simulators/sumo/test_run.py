@@ -18,7 +18,7 @@ ENABLED = ("m1", "m2")
 def test_runs_row(cacc_run: Result, cacc_config: SumoConfig) -> None:
     assert cacc_run.runs.schema == SIM_RUNS_SCHEMA
     row = cacc_run.runs.to_pylist()[0]
-    assert row["run_id"] == f"sumo-{cacc_config.digest()}-r000"
+    assert row["run_id"] == f"sumo-{cacc_config.identity_digest()}-r000"
     assert row["simulator"] == "sumo"
     assert row["scenario"] == "arterial"
     assert row["experiment"] == "arterial"

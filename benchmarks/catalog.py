@@ -1,0 +1,106 @@
+"""Catalog open and query times at 10, 1000 and 10 000 batches (issue: the store holds up).
+
+Builds synthetic stores from one real micro batch: each further batch is a copy whose
+``runs.parquet`` and manifest name a new batch and run (the steps and events files are
+hard links of the template's, which the catalog reads as separate files). Prints, per store
+size: the first open (which builds the index: every manifest and Parquet footer read once),
+a cached open plus ``select count(*) from runs``, the same for a query over one batch's
+events, and the ratio to the 10-batch store.
+
+    python benchmarks/catalog.py            # 10, 1000, 10000 batches
+    python benchmarks/catalog.py --smoke    # 10 and 100 batches, seconds
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from pipeline import store  # noqa: E402
+from pipeline.catalog import open_catalog  # noqa: E402
+from pipeline.runner import build_config, run_batch  # noqa: E402
+
+
+def build_store(data_dir: Path, n_batches: int) -> None:
+    config = build_config("micro", {"n_vehicles": 5, "duration_s": 2.0, "record_every": 10})
+    template = run_batch(data_dir, "micro", config)
+    manifest = store.read_manifest(template.path)
+    runs = pq.read_table(template.path / "runs.parquet")
+    root = store.store_root(data_dir)
+    for i in range(1, n_batches):
+        batch_id = f"{template.batch_id}x{i:05d}"
+        run_id = f"{batch_id}-r000"
+        target = root / batch_id
+        target.mkdir()
+        for name in ("steps.parquet", "events.parquet"):
+            os.link(template.path / name, target / name)
+        table = runs.set_column(0, "run_id", pa.array([run_id], pa.string()))
+        table = table.set_column(1, "batch_id", pa.array([batch_id], pa.string()))
+        store.write_parquet(table, target / "runs.parquet")
+        body = dict(manifest, batch_id=batch_id, run_ids=[run_id])
+        body["sizes"] = dict(body["sizes"], **{"runs.parquet": (target / "runs.parquet").stat().st_size})
+        (target / "manifest.json").write_text(json.dumps(body))
+
+
+def timed(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def measure(n_batches: int) -> dict[str, float]:
+    with tempfile.TemporaryDirectory(prefix="acclab-catalog-") as tmp:
+        data_dir = Path(tmp)
+        build_s = timed(lambda: build_store(data_dir, n_batches))
+
+        def count() -> None:
+            con = open_catalog(data_dir, notice=None)
+            con.execute("select count(*) from runs").fetchone()
+
+        first_s = timed(count)
+        cached_s = min(timed(count) for _ in range(3))
+        some = sorted(p.name for p in store.batch_dirs(data_dir))[n_batches // 2]
+
+        def one_batch() -> None:
+            con = open_catalog(data_dir, where=f"batch_id = '{some}'", notice=None)
+            con.execute("select count(*) from events").fetchone()
+
+        selected_s = min(timed(one_batch) for _ in range(3))
+        shutil.rmtree(data_dir / "store" / ".index", ignore_errors=True)
+        return {
+            "batches": n_batches,
+            "build_s": build_s,
+            "first_open_s": first_s,
+            "open_count_s": cached_s,
+            "open_one_batch_events_s": selected_s,
+        }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--smoke", action="store_true", help="small stores only (seconds)")
+    args = parser.parse_args()
+    sizes = (10, 100) if args.smoke else (10, 1000, 10000)
+    rows = [measure(n) for n in sizes]
+    base = rows[0]["open_count_s"]
+    print(f"{'batches':>8} {'first open':>11} {'open+count':>11} {'x 10-batch':>11} {'one batch':>10}")
+    for r in rows:
+        print(
+            f"{r['batches']:>8} {r['first_open_s']:>10.3f}s {r['open_count_s']:>10.3f}s "
+            f"{r['open_count_s'] / base:>11.2f} {r['open_one_batch_events_s']:>9.3f}s"
+        )
+
+
+if __name__ == "__main__":
+    main()
