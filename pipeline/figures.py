@@ -65,8 +65,8 @@ A_MAX_VALUES = (0.8, 1.5, 2.5)
 DEFAULT_A_MAX = 1.5
 FIRST_VEHICLES = 10
 EQUILIBRIUM_SQL = "equilibrium"
-MACRO_HINT = "`acclab sweep macro --set a_max_mps2=0.8,1.5,2.5 --set experiment=red_light`"
-SUMO_HINT = "`acclab sweep sumo --set share=0,0.25,0.5,0.75 --set kind=acc,cacc`"
+MACRO_HINT = "`acclab reproduce macro`"
+SUMO_HINT = "`acclab reproduce arterial`"
 
 
 class FigureDataError(AcclabError, ValueError):

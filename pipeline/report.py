@@ -237,25 +237,29 @@ PAPER_CLASS = {"ordinary": "ordinary", "equipped": "[C]ACC", "all": "all"}
 
 
 def _travel_cells(
-    con: duckdb.DuckDBPyConnection, platoon_links: str | None = None
+    con: duckdb.DuckDBPyConnection | str, platoon_links: str | None = None
 ) -> dict[tuple[int, str], dict[str, Any]] | str:
-    """{(share %, paper class): travel_times.sql row} of the first (scenario, model), or why not."""
+    """{(share %, paper class): travel_times.sql row}, or why not (a string). The study must
+    hold one configuration (scenario, model, context): two would be two tables."""
+    if isinstance(con, str):
+        return con
     try:
         rows = figures.travel_times_table(con, platoon_links).to_pylist()
     except AcclabError as exc:
         return str(exc)
     if not rows:
         return "no SUMO runs with travel times"
-    first = (rows[0].get("scenario"), rows[0].get("model"))
+    configs = {(r.get("scenario"), r.get("model"), r.get("context_id")) for r in rows}
+    if len(configs) > 1:
+        return f"the selection holds {len(configs)} configurations (scenario, model, context)"
     return {
-        (round(float(r["share_pct"])), PAPER_CLASS.get(r["class"], r["class"])): r
-        for r in rows
-        if (r.get("scenario"), r.get("model")) == first
+        (round(float(r["share_pct"])), PAPER_CLASS.get(r["class"], r["class"])): r for r in rows
     }
 
 
-def travel_time_tables(con: duckdb.DuckDBPyConnection) -> list[ReportTable]:
-    """Paper Tables 6 and 7 (mean travel time, s) with ours from travel_times.sql.
+def travel_time_tables(con: duckdb.DuckDBPyConnection | str) -> list[ReportTable]:
+    """Paper Tables 6 and 7 (mean travel time, s) with ours from travel_times.sql (``con``
+    a string: why ours are missing; the paper's columns are still shown).
 
     Table 7's "additional" columns rerun travel_times.sql with ``platoon_links = 'extra'``.
     """
@@ -302,7 +306,7 @@ def travel_time_tables(con: duckdb.DuckDBPyConnection) -> list[ReportTable]:
             cells += [p, get(cells_src, pct, vclass, column)]
         t7.rows.append(cells)
     if isinstance(base, str):
-        t6.not_run = t7.not_run = f"{base}: run {figures.SUMO_HINT}"
+        t6.not_run = t7.not_run = base
     elif isinstance(extra, str) or not any(
         get(extra, pct, c, "a_cacc_s") is not None for pct, c in PAPER_TRAVEL_TIMES_EXTRA
     ):
@@ -504,7 +508,7 @@ def build_report(
     def section(name: str, build: Callable[[duckdb.DuckDBPyConnection], Any], key: str,
                 title: str) -> list[ReportTable]:  # fmt: skip
         con = study(name)
-        if isinstance(con, str):
+        if isinstance(con, str) and build is not travel_time_tables:
             return [ReportTable(key, title, [], not_run=con)]
         built = build(con)
         return built if isinstance(built, list) else [built]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import duckdb
@@ -11,43 +10,21 @@ import pyarrow as pa
 import pytest
 from PIL import Image
 
-from pipeline import figures, reproduce, studies
+from pipeline import figures, studies
 from pipeline.catalog import open_catalog
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SIZE_PX = (int(figures.FIG_SIZE_IN[0] * figures.DPI), int(figures.FIG_SIZE_IN[1] * figures.DPI))
 
 
-ORDERINGS = 3  # a small penetration study: the figures read it in place of the default
-
-
-@dataclass(frozen=True)
-class Store:
-    data_dir: Path
-    studies: dict[str, str]
-
-
-def build_store(data_dir: Path) -> Store:
-    """The table3, macro and a 3-ordering penetration study."""
-    reproduce.reproduce_throughput(data_dir)
-    reproduce.reproduce_macro(data_dir)
-    reproduce.reproduce_penetration(data_dir, orderings=ORDERINGS, workers=1)
-    pid = studies.study_id_for(
-        "penetration",
-        {**reproduce.PENETRATION_DEFAULTS, "orderings": ORDERINGS},
-        reproduce.PENETRATION_DEFAULTS,
-    )
-    return Store(data_dir, {"penetration": pid})
+@pytest.fixture(scope="module")
+def built(study_store):
+    return study_store
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory: pytest.TempPathFactory) -> Store:
-    return build_store(tmp_path_factory.mktemp("store"))
-
-
-@pytest.fixture(scope="module")
-def con(built: Store) -> duckdb.DuckDBPyConnection:
-    return open_catalog(built.data_dir, study=built.studies["penetration"])
+def con(study_store) -> duckdb.DuckDBPyConnection:
+    return open_catalog(study_store.data_dir, study=study_store.studies["penetration"])
 
 
 def assert_png(path: Path) -> None:
@@ -73,7 +50,7 @@ EXPECTED_FILES = {
 }
 
 
-def test_every_figure_with_data_is_written(built: Store, tmp_path: Path):
+def test_every_figure_with_data_is_written(built, tmp_path: Path):
     """``plot all`` draws each figure whose study exists and names the command for the rest."""
     result = figures.plot(built.data_dir, "all", tmp_path, studies=built.studies)
     assert {p.name for p in result.paths} == EXPECTED_FILES
@@ -83,7 +60,7 @@ def test_every_figure_with_data_is_written(built: Store, tmp_path: Path):
     assert all("acclab reproduce arterial" in why for _, why in result.skipped)
 
 
-def test_one_figure_by_name(built: Store, tmp_path: Path) -> None:
+def test_one_figure_by_name(built, tmp_path: Path) -> None:
     (path,) = figures.plot(built.data_dir, "trajectories-red", tmp_path).paths
     assert path == tmp_path / "trajectories_red_light.png"
     assert_png(path)
@@ -107,7 +84,7 @@ def test_throughput_by_share_cells(con: duckdb.DuckDBPyConnection) -> None:
     assert cell[("red_light", "iidm", "acc", 0.0)]["median_veh_per_min"] == 21.0
     assert cell[("red_light", "iidm", "cacc", 0.0)]["median_veh_per_min"] == 21.0
     assert cell[("free_road", "iidm", "acc", 0.0)]["median_veh_per_min"] == 23.0
-    assert cell[("red_light", "iidm", "acc", 0.5)]["orderings"] == ORDERINGS
+    assert cell[("red_light", "iidm", "acc", 0.5)]["orderings"] == 3
     # 100 % CACC, red light: the paper's figure shows 36 veh/min for every model
     assert cell[("red_light", "iidm", "cacc", 1.0)]["median_veh_per_min"] == 36.0
 

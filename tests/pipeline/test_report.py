@@ -10,50 +10,17 @@ import duckdb
 import pytest
 
 from pipeline import figures, report
-from pipeline.catalog import create_metric_views, open_catalog
-from pipeline.queries import metric_sql, run_sql
-from pipeline.reproduce import table3_configs
-from pipeline.runner import build_config, run_batch
+from pipeline.catalog import connect_tables
 
 
 @pytest.fixture(scope="module")
-def con(tmp_path_factory: pytest.TempPathFactory) -> duckdb.DuckDBPyConnection:
-    data_dir = tmp_path_factory.mktemp("store")
-    for overrides in table3_configs():
-        run_batch(data_dir, "micro", build_config("micro", overrides))
-    for kind in ("acc", "cacc"):
-        cfg = dict(
-            model="gipps",
-            experiment="red_light",
-            kind=kind,
-            share=0.5,
-            replicates=3,
-            seed=2,
-            record_every=0,
-        )
-        run_batch(data_dir, "micro", build_config("micro", cfg))
-    run_batch(data_dir, "macro", build_config("macro", dict(record_every=20)))
-    return open_catalog(data_dir)
-
-
-@pytest.fixture(scope="module")
-def built(con: duckdb.DuckDBPyConnection) -> report.Report:
-    return report.build_report(con)
+def built(study_store) -> report.Report:
+    return report.build_report(study_store.data_dir, studies=study_store.studies)
 
 
 @pytest.fixture(scope="module")
 def page(built: report.Report) -> str:
     return report.render_html(built)
-
-
-def _sql_table3(con: duckdb.DuckDBPyConnection) -> dict[tuple[float, str, str], int]:
-    rows = run_sql(
-        con,
-        f"with t as ({metric_sql('throughput')}) select r.a_max, r.experiment, r.model, "
-        "t.vehicles from t join runs r using (run_id) where r.simulator = 'micro' "
-        "and coalesce(r.share, 0) = 0 and t.detector = 'x0'",
-    ).to_pylist()
-    return {(r["a_max"], r["experiment"], r["model"]): r["vehicles"] for r in rows}
 
 
 def _table(built: report.Report, key: str) -> report.ReportTable:
@@ -72,41 +39,39 @@ def test_every_paper_table_is_in_the_report(built: report.Report, page: str) -> 
     assert ">711<" in page and ">508<" in page
 
 
-def test_table3_numbers_equal_the_sql(
-    con: duckdb.DuckDBPyConnection, built: report.Report, page: str
-) -> None:
-    sql = _sql_table3(con)
+def test_table3_beside_the_paper(built: report.Report, page: str) -> None:
     t3 = _table(built, "table3")
     assert t3.not_run is None and len(t3.rows) == 6
-    for row in t3.rows:
-        a_max, exp = row[0], row[1]
-        paper = report.PAPER_TABLE3[(a_max, exp)]
-        for k, model in enumerate(report.MODELS):
-            assert row[2 + 2 * k] == paper[k]
-            assert row[3 + 2 * k] == sql[(a_max, exp, model)]
+    ours = {(row[0], row[1]): [row[3 + 2 * k] for k in range(3)] for row in t3.rows}
+    for (a_max, exp), paper in report.PAPER_TABLE3.items():
+        row = next(row for row in t3.rows if (row[0], row[1]) == (a_max, exp))
+        assert row[2:8:2] == list(paper)
+        if (a_max, exp) == (1.5, "red_light"):
+            # the one cell that differs (pipeline/errata.md): Gipps 21, the paper 22
+            assert ours[(a_max, exp)] == [21, *paper[1:]]
+        else:
+            assert ours[(a_max, exp)] == list(paper)
+    assert sum(int(r[-1].split("/")[0]) for r in t3.rows) == 17
+    # the note is computed from the table, and says so for this very cell
+    assert "17 of 18 cells equal the paper" in t3.note
+    assert "Gipps, red light, a_max 1.5: 21 where the paper prints 22" in t3.note
     # the HTML shows the same cells, in order
     html3 = page[page.index('id="table3"') : page.index('id="table4"')]
     cells = re.findall(r"<tr>(.*?)</tr>", html3)[1:]
     for row, html_row in zip(t3.rows, cells, strict=True):
         values = re.findall(r"<td[^>]*>([^<]*)</td>", html_row)
         assert values[2:8] == [str(v) for v in row[2:8]]
-    # 17 of 18 cells match the paper (NOTES.md: Gipps red light a_max 1.5 gives 21, not 22)
-    assert sum(int(r[-1].split("/")[0]) for r in t3.rows) == 17
 
 
-def test_share_and_equilibrium_tables_equal_the_sql(
-    con: duckdb.DuckDBPyConnection, built: report.Report
-) -> None:
+def test_share_and_equilibrium_tables(built: report.Report) -> None:
     share = _table(built, "throughput_share")
-    medians = {
-        (r["experiment"], r["kind"], r["share"]): r
-        for r in figures.throughput_by_share(con).to_pylist()
-        if r["model"] == "gipps"
-    }
-    rows = {(r[0], r[1], r[2] / 100): r for r in share.rows}
-    for key, r in medians.items():
-        assert rows[key][3] == r["median_veh_per_min"]
-    assert rows[("red_light", "cacc", 0.5)][6] == 3
+    rows = {(r[0], r[1], r[2]): r for r in share.rows}
+    # share 0 is Table 3's a_max 1.5 row: (gipps, iidm, helly) = (21, 21, 21) red light
+    assert rows[("red_light", "acc", 0)][3:6] == [21.0, 21.0, 21.0]
+    assert rows[("free_road", "cacc", 0)][3:6] == [26.0, 23.0, 22.0]
+    assert rows[("red_light", "cacc", 50)][6] == 3  # orderings of this small study
+    # 100 % CACC, red light: 36 veh/min for every model (README, the paper's figure)
+    assert rows[("red_light", "cacc", 100)][3:6] == [36.0, 36.0, 36.0]
     eq = _table(built, "equilibrium")
     assert [r[2] for r in eq.rows] == pytest.approx([1440.0, 2400.0, 3000.0])
 
@@ -140,22 +105,22 @@ def test_every_figure_is_embedded_or_listed(built: report.Report, page: str) -> 
             assert f.not_run and "\n" not in f.not_run
 
 
-def test_report_is_self_contained(
-    con: duckdb.DuckDBPyConnection, built: report.Report, tmp_path: Path
-) -> None:
-    path = report.write_report(con, tmp_path / "r" / "report.html", built=built)
+def test_report_is_self_contained(study_store, built: report.Report, tmp_path: Path) -> None:
+    path = report.write_report(study_store.data_dir, tmp_path / "r" / "report.html", built=built)
     text = path.read_text(encoding="utf-8")
     assert text.startswith("<!DOCTYPE html>") and text.rstrip().endswith("</html>")
     srcs = re.findall(r'(?:src|href)="([^"#][^"]*)"', text)
     assert all(s.startswith("data:") for s in srcs)
     assert "Runs in the catalog" in text and "code version" in text
+    assert "Errata and facts" in text and "rescales each vehicle" in text
     assert "Choices of the figures" in text and "first ten vehicles" in text.lower()
 
 
 def test_empty_catalog_gives_a_report_of_not_run(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
-    built = report.build_report(open_catalog(tmp_path / "empty"))
-    assert _table(built, "table3").not_run
+    built = report.build_report(tmp_path / "empty")
+    assert "acclab reproduce throughput" in _table(built, "table3").not_run
+    assert "acclab reproduce arterial" in _table(built, "table6").not_run
     assert all(f.png is None for f in built.figures)
     assert "not run" in report.render_html(built)
 
@@ -173,7 +138,7 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
 
     import pyarrow as pa
 
-    from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
+    from simulators.schema import RUNS_SCHEMA, events_schema, steps_schema
 
     runs, events, steps = [], [], []
     cases = (
@@ -194,6 +159,7 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
             share=share,
             created_at="now",
             code_version="test",
+            seed=1,
             config_json=json.dumps({"platoon_links": links}),
         )
         runs.append(row)
@@ -261,38 +227,32 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
                     platoon_role=None,
                 )
             )
-    con = duckdb.connect()
-    con.register("runs", pa.Table.from_pylist(runs, schema=RUNS_SCHEMA))
-    con.register("events", pa.Table.from_pylist(events, schema=events_schema(pa.string())))
-    con.register("steps", pa.Table.from_pylist(steps, schema=steps_schema(pa.string())))
-    con.register("links", LINKS_SCHEMA.empty_table())
-    create_metric_views(con)
-    return con
+    return connect_tables(
+        pa.Table.from_pylist(runs, schema=RUNS_SCHEMA),
+        events=pa.Table.from_pylist(events, schema=events_schema(pa.string())),
+        steps=pa.Table.from_pylist(steps, schema=steps_schema(pa.string())),
+    )
 
 
-def test_travel_time_tables_equal_the_sql(tmp_path: Path) -> None:
+def test_travel_time_tables_from_a_hand_made_log(tmp_path: Path) -> None:
+    """Expected cells computed by hand from the log above: run n has travel times
+    700 - 10 n (route A) and 600 - 10 n (route B), 5 s less for an equipped vehicle."""
     con = _sumo_con()
     t6, t7 = report.travel_time_tables(con)
     assert t6.not_run is None and t7.not_run is None
-    sql = {
-        (r["share_pct"], r["class"]): r
-        for r in run_sql(con, metric_sql("travel_times")).to_pylist()
-    }
     rows6 = {(r[0], r[1]): r for r in t6.rows}
-    assert rows6[(0, "ordinary")][3] == sql[(0.0, "ordinary")]["a_acc_s"] == 700.0
-    assert rows6[(25, "[C]ACC")][5] == sql[(25.0, "equipped")]["a_cacc_s"]
-    assert rows6[(25, "all")][9] == sql[(25.0, "all")]["b_cacc_s"]
+    # columns: share, class, then (paper, ours) for A ACC, A CACC, B ACC, B CACC
+    assert rows6[(0, "ordinary")][3] == 700.0 and rows6[(0, "ordinary")][7] == 600.0
+    assert rows6[(25, "ordinary")][3] == 690.0  # run a25 (n = 1)
+    assert rows6[(25, "[C]ACC")][3] == 685.0
+    assert rows6[(25, "all")][3] == 687.5
+    assert rows6[(25, "[C]ACC")][5] == 675.0  # run c25 (n = 2), base links
+    assert rows6[(25, "all")][9] == pytest.approx((580.0 + 575.0) / 2)
     assert rows6[(50, "all")][3] is None  # not run
     rows7 = {(r[0], r[1]): r for r in t7.rows}
-    extra = {
-        (r["share_pct"], r["class"]): r
-        for r in run_sql(
-            con, metric_sql("travel_times"), variables={"platoon_links": "extra"}
-        ).to_pylist()
-    }
-    assert rows7[(25, "[C]ACC")][3] == sql[(25.0, "equipped")]["a_cacc_s"] == 675.0
-    assert rows7[(25, "[C]ACC")][5] == extra[(25.0, "equipped")]["a_cacc_s"] == 665.0
-    # the SUMO figures draw from the same SQL
-    for name in ("queues", "travel-times"):
-        (path,) = figures.plot(con, name, tmp_path)
+    assert rows7[(25, "[C]ACC")][3] == 675.0  # original links: c25
+    assert rows7[(25, "[C]ACC")][5] == 665.0  # additional links: c25x (n = 3)
+    assert rows7[(25, "ordinary")][5] == 670.0
+    for draw in (figures.queue_dynamics, figures.travel_times):
+        path = draw(con, tmp_path)
         assert path.is_file() and path.stat().st_size > 10_000
