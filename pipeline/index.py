@@ -90,6 +90,11 @@ def _stat_files(path: str) -> dict[str, list[int]]:
         except FileNotFoundError:
             continue
         out[table] = [st.st_size, st.st_mtime_ns]
+    try:
+        st = os.stat(f"{path}/{store.MANIFEST}")
+        out["manifest"] = [st.st_size, st.st_mtime_ns]
+    except FileNotFoundError:
+        out["manifest"] = [-1, -1]
     return out
 
 
@@ -227,7 +232,7 @@ def scan(data_dir: Path) -> StoreState:
                 simulator=sim,
                 case_id=row["case_id"],
                 current=current,
-                tables=tuple(json.loads(row["files"])),
+                tables=tuple(t for t in json.loads(row["files"]) if t in TABLES),
             )
         )
     state.runs = runs_all

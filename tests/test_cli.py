@@ -157,7 +157,7 @@ def test_bad_input_is_one_line_and_exit_2(data_dir, args, message):
 
 def test_missing_data_dir_is_exit_2(tmp_path):
     r = invoke(tmp_path / "absent", "runs")
-    assert r.exit_code == 2 and "does not exist" in r.stderr
+    assert r.exit_code == 2 and "no data directory at" in r.stderr and "ACCLAB_DATA" in r.stderr
     assert not (tmp_path / "absent").exists()
 
 

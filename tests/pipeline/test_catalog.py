@@ -12,6 +12,7 @@ from pipeline.runner import build_config, run_batch
 RUN_COLUMNS = [
     "run_id",
     "batch_id",
+    "case_id",
     "sweep_id",
     "simulator",
     "scenario",
@@ -31,6 +32,7 @@ RUN_COLUMNS = [
     "created_at",
     "config_json",
     "code_version",
+    "warnings",
 ]
 
 
@@ -108,5 +110,8 @@ def test_malformed_sql_is_one_line_error(data_dir):
 
 
 def test_missing_data_dir(tmp_path):
-    with pytest.raises(AcclabError, match="does not exist"):
+    with pytest.raises(AcclabError, match="no data directory at .*--data-dir or ACCLAB_DATA"):
         open_catalog(tmp_path / "nope")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(AcclabError, match="is not a directory"):
+        open_catalog(tmp_path / "file")

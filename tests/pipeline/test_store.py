@@ -2,12 +2,16 @@
 
 import json
 import os
+import time
+from pathlib import Path
 
+import pyarrow.parquet as pq
 import pytest
 
 from pipeline import store
 from pipeline.catalog import open_catalog
 from pipeline.runner import batch_id_for, build_config, run_batch
+from simulators.micro.config import MicroConfig
 
 SMALL = {"n_vehicles": 10, "duration_s": 5.0, "replicates": 2, "share": 0.5, "kind": "cacc"}
 
@@ -70,23 +74,161 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
 def test_stale_temporary_directory_is_ignored_then_removed(tmp_path):
     config = build_config("micro", SMALL)
     batch_id = batch_id_for("micro", config)
-    stale = tmp_path / "store" / f".tmp-{batch_id}-999999999-0"
+    stale = tmp_path / "store" / f".tmp-{batch_id}-{store.host_name()}-999999999-0"
     stale.mkdir(parents=True)
     (stale / "runs.parquet").write_bytes(b"half written")
     assert open_catalog(tmp_path).execute("select count(*) from runs").fetchone()[0] == 0
     run_batch(tmp_path, "micro", config)
     assert not stale.exists()
-    assert os.listdir(tmp_path / "store") == [batch_id]
+    assert [n for n in os.listdir(tmp_path / "store") if not n.startswith(".")] == [batch_id]
 
 
-def test_coarse_step_warning_is_recorded_in_manifest_and_config(tmp_path):
+def test_two_hosts_share_a_store(tmp_path):
+    """A host removes its own dead temporaries, never another host's live-looking ones,
+    and anyone's past STALE_TMP_AGE_S."""
+    root = tmp_path / "store"
+    root.mkdir()
+    me = store.host_name()
+    mine_dead = root / f".tmp-micro-aaa-{me}-999999999-0"
+    mine_alive = root / f".tmp-micro-bbb-{me}-{os.getpid()}-0"
+    other_dead_pid = root / ".tmp-micro-ccc-otherhost-999999999-0"  # maybe alive there
+    other_old = root / ".tmp-micro-ddd-otherhost-12345-0"
+    for p in (mine_dead, mine_alive, other_dead_pid, other_old):
+        p.mkdir()
+    two_days_ago = time.time() - 2 * 24 * 3600
+    os.utime(other_old, (two_days_ago, two_days_ago))
+    removed = store.remove_stale_tmp(root)
+    assert set(removed) == {mine_dead, other_old}
+    assert mine_alive.exists() and other_dead_pid.exists()
+    # a batch written meanwhile by "the other host" finishes and is read
+    info = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    assert other_dead_pid.exists()
+    assert open_catalog(tmp_path).execute("select count(*) from runs").fetchone()[0] == len(
+        info.run_ids
+    )
+
+
+def test_warning_has_its_own_column_and_config_json_stays_canonical(tmp_path):
     config = build_config("micro", {**SMALL, "dt_s": 0.25, "duration_s": 5.0})
     info = run_batch(tmp_path, "micro", config)
     assert info.warnings and "0.25 s" in info.warnings[0]
     manifest = json.loads((info.path / "manifest.json").read_text())
     assert manifest["warnings"] == list(info.warnings)
     con = open_catalog(tmp_path)
-    stored = con.execute("select config_json from runs limit 1").fetchone()[0]
-    assert json.loads(stored)["warnings"] == list(info.warnings)
+    stored, warnings = con.execute("select config_json, warnings from runs limit 1").fetchone()
+    assert warnings == info.warnings[0]
+    assert MicroConfig.model_validate_json(stored) == config  # the canonical config, whole
     fine = run_batch(tmp_path, "micro", build_config("micro", SMALL))
     assert fine.warnings == ()
+
+
+def test_identity_covers_code_and_engine(tmp_path, monkeypatch):
+    """Changing a simulator's code gives a new batch id; the old batch is stale, not read."""
+    from simulators import common
+
+    config = build_config("micro", SMALL)
+    old = run_batch(tmp_path, "micro", config)
+    monkeypatch.setattr(common, "code_digest", lambda package, root=None: "edited-code")
+    common._sumo_version.cache_clear()
+    assert batch_id_for("micro", config) != old.batch_id
+    con = open_catalog(tmp_path, notice=None)
+    assert con.execute("select count(*) from runs").fetchone()[0] == 0  # the old one is stale
+    fresh = run_batch(tmp_path, "micro", config)
+    assert not fresh.cached and fresh.batch_id != old.batch_id
+    con = open_catalog(tmp_path, include_stale=True)
+    status = dict(con.execute("select batch_id, status from batches").fetchall())
+    assert status == {old.batch_id: "stale", fresh.batch_id: "current"}
+
+
+def test_source_digest_ignores_comments_and_docstrings_only():
+    from simulators.common import source_digest
+
+    base = 'def f(x):\n    """Doc."""\n    return x + 1\n'
+    assert source_digest(base) == source_digest(
+        'def f(x):  # why\n    """Other words."""\n\n    return x + 1\n'
+    )
+    assert source_digest(base) != source_digest("def f(x):\n    return x + 2\n")
+
+
+def test_code_digest_follows_a_changed_source_file(tmp_path):
+    """A copy of the micro package: editing one source file changes the digest."""
+    import shutil
+
+    from simulators import common
+
+    root = tmp_path / "simulators"
+    shutil.copytree(Path(common.__file__).parent, root)
+    digest = common.code_digest.__wrapped__  # uncached: a process caches its own code's digest
+    before = {pkg: digest(pkg, root) for pkg in ("micro", "macro")}
+    kernel = root / "micro" / "models.py"
+    kernel.write_text(kernel.read_text() + "\nEXTRA_CONSTANT = 1\n")
+    assert digest("micro", root) != before["micro"]
+    assert digest("macro", root) == before["macro"]  # another simulator's code: unchanged
+    (root / "micro" / "models.py").write_text(kernel.read_text() + "# a comment\n")
+    assert digest("micro", root) == digest("micro", root)
+
+
+# ---------------------------------------------------------------- damaged stores
+
+
+def _one_batch(tmp_path):
+    info = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    open_catalog(tmp_path, notice=None)  # indexed while intact
+    return info
+
+
+def _quarantined(tmp_path):
+    folder = tmp_path / "store" / ".quarantine"
+    return sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
+
+
+@pytest.mark.parametrize(
+    "damage",
+    ["truncate_steps", "halve_events", "delete_events", "garbage_runs", "bad_manifest"],
+)
+def test_damaged_batch_is_quarantined_never_read(tmp_path, damage):
+    info = _one_batch(tmp_path)
+    path = info.path
+    if damage == "truncate_steps":
+        with (path / "steps.parquet").open("r+b") as f:
+            f.truncate(1000)
+    elif damage == "halve_events":
+        events = pq.read_table(path / "events.parquet")
+        store.write_parquet(events.slice(0, events.num_rows // 2), path / "events.parquet")
+    elif damage == "delete_events":
+        (path / "events.parquet").unlink()
+    elif damage == "garbage_runs":
+        (path / "runs.parquet").write_bytes(b"x" * 100)
+    else:
+        (path / "manifest.json").write_text("{not json")
+    notices = []
+    con = open_catalog(tmp_path, notice=notices.append)
+    assert con.execute("select count(*) from runs").fetchone()[0] == 0
+    assert con.execute("select count(*) from events").fetchone()[0] == 0
+    assert len(notices) == 1 and info.batch_id in notices[0]
+    assert "\n" not in notices[0]
+    assert len(_quarantined(tmp_path)) == 1
+    # recomputing restores it, byte for byte
+    again = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    assert not again.cached and again.batch_id == info.batch_id
+    assert store.verify_batch(again.path, deep=True) is None
+    assert open_catalog(tmp_path).execute("select count(*) from runs").fetchone()[0] == 2
+
+
+def test_missing_manifest_never_blocks_a_rerun(tmp_path):
+    info = _one_batch(tmp_path)
+    (info.path / "manifest.json").unlink()
+    assert open_catalog(tmp_path).execute("select count(*) from runs").fetchone()[0] == 0
+    again = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    assert not again.cached and (again.path / "manifest.json").is_file()
+    assert len(_quarantined(tmp_path)) == 1
+
+
+def test_deep_verify_finds_a_same_size_change(tmp_path):
+    info = _one_batch(tmp_path)
+    file = info.path / "steps.parquet"
+    data = bytearray(file.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # one flipped byte: same size, footer intact
+    file.write_bytes(bytes(data))
+    assert store.verify_batch(info.path) is None  # the cheap check cannot see it
+    assert "SHA-256" in store.verify_batch(info.path, deep=True)
