@@ -17,7 +17,6 @@ import argparse
 import json
 import os
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -25,11 +24,9 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from pipeline import store  # noqa: E402
-from pipeline.catalog import open_catalog  # noqa: E402
-from pipeline.runner import build_config, run_batch  # noqa: E402
+from pipeline import store
+from pipeline.catalog import open_catalog
+from pipeline.runner import build_config, run_batch
 
 
 def build_store(data_dir: Path, n_batches: int) -> None:
@@ -49,7 +46,8 @@ def build_store(data_dir: Path, n_batches: int) -> None:
         table = table.set_column(1, "batch_id", pa.array([batch_id], pa.string()))
         store.write_parquet(table, target / "runs.parquet")
         body = dict(manifest, batch_id=batch_id, run_ids=[run_id])
-        body["sizes"] = dict(body["sizes"], **{"runs.parquet": (target / "runs.parquet").stat().st_size})
+        runs_size = (target / "runs.parquet").stat().st_size
+        body["sizes"] = dict(body["sizes"], **{"runs.parquet": runs_size})
         (target / "manifest.json").write_text(json.dumps(body))
 
 
@@ -94,7 +92,9 @@ def main() -> None:
     sizes = (10, 100) if args.smoke else (10, 1000, 10000)
     rows = [measure(n) for n in sizes]
     base = rows[0]["open_count_s"]
-    print(f"{'batches':>8} {'first open':>11} {'open+count':>11} {'x 10-batch':>11} {'one batch':>10}")
+    print(
+        f"{'batches':>8} {'first open':>11} {'open+count':>11} {'x 10-batch':>11} {'one batch':>10}"
+    )
     for r in rows:
         print(
             f"{r['batches']:>8} {r['first_open_s']:>10.3f}s {r['open_count_s']:>10.3f}s "

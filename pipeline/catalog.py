@@ -313,7 +313,7 @@ def metric_order() -> tuple[str, ...]:
         if state.get(name) == 2:
             return
         if state.get(name) == 1:
-            cycle = " -> ".join((*path[path.index(name):], name))
+            cycle = " -> ".join((*path[path.index(name) :], name))
             raise AcclabError(f"queries/metrics/{name}.sql: views read each other ({cycle})")
         state[name] = 1
         for dep in sorted(deps[name]):

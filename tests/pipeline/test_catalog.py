@@ -110,7 +110,7 @@ def test_malformed_sql_is_one_line_error(data_dir):
 
 
 def test_missing_data_dir(tmp_path):
-    with pytest.raises(AcclabError, match="no data directory at .*--data-dir or ACCLAB_DATA"):
+    with pytest.raises(AcclabError, match=r"no data directory at .*--data-dir or ACCLAB_DATA"):
         open_catalog(tmp_path / "nope")
     (tmp_path / "file").write_text("x")
     with pytest.raises(AcclabError, match="is not a directory"):
