@@ -34,3 +34,10 @@ def build_study_store(data_dir: Path) -> StudyStore:
 @pytest.fixture(scope="session")
 def study_store(tmp_path_factory: pytest.TempPathFactory) -> StudyStore:
     return build_study_store(tmp_path_factory.mktemp("studies"))
+
+
+@pytest.fixture(scope="session")
+def study_store_builder():
+    """The builder itself, for tests that make a second store (tests cannot import conftest
+    under --import-mode=importlib)."""
+    return build_study_store
