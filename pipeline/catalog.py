@@ -125,7 +125,7 @@ def open_catalog(
 
 
 def connect_tables(
-    runs: pa.Table,
+    runs: pa.Table | None = None,
     steps: pa.Table | None = None,
     events: pa.Table | None = None,
     links: pa.Table | None = None,
@@ -136,7 +136,7 @@ def connect_tables(
     less ``-rNNN``, so the replicates of one batch form one case)."""
     con = duckdb.connect(":memory:")
     con.execute("set enable_progress_bar = false")
-    con.register("runs", conform_runs(runs))
+    con.register("runs", conform_runs(runs if runs is not None else RUNS_SCHEMA.empty_table()))
     given = {"steps": steps, "events": events, "links": links}
     for name, table in given.items():
         con.register(name, table if table is not None else _EMPTY[name].empty_table())

@@ -301,9 +301,9 @@ def test_queries_on_a_real_run(cacc_run, connect) -> None:
     assert 5 <= q[0] <= 40
     assert q[1] >= 5  # one row per J2 cycle
     tt = con.execute(f"select * from ({sql('travel_times')})").fetchall()
-    assert [r[3] for r in tt] == ["ordinary", "equipped", "all"]
+    assert [r[4] for r in tt] == ["ordinary", "equipped", "all"]
     # travel times on the ~2 km routes: more than free flow (~150 s), less than 20 minutes
-    assert all(150.0 < r[5] < 1200.0 for r in tt)  # a_cacc_s
+    assert all(150.0 < r[6] < 1200.0 for r in tt)  # a_cacc_s
     p = con.execute(f"select edge, n_platoons from ({sql('platoons')})").fetchall()
     assert {e for e, _ in p} <= {"m1", "m2", "a3", "b3"}
     assert sum(n for _, n in p) > 5
