@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -279,13 +280,25 @@ def sweep(
             "wall_s": [round(result.wall_s, 3)],
         }
     )
+    if spec.name:
+        from pipeline import reproduce, studies
+
+        studies.check_name(spec.name)
+        roles = {
+            b: ",".join(f"{k}={p[k]}" for k in spec.grid) or spec.name
+            for p, b in zip(spec.points(), result.batch_ids, strict=True)
+        }
+        command = f"acclab sweep {simulator} ... --name {spec.name} (spec {spec.sweep_id})"
+        reproduce.record_study(
+            data_dir, spec.name, json.loads(spec.canonical_json()), None, command, roles
+        )
     render(table, fmt, title="sweep", console=out)
     if fmt == "table":
-        out.print(
-            f"select its runs with --where \"sweep_id = '{result.sweep_id}'\" "
-            f"or: batch_id in (select batch_id from sweep_batches where sweep_id = "
-            f"'{result.sweep_id}')"
-        )
+        hint = f"--study {spec.name}" if spec.name else (
+            f"--where \"batch_id in (select batch_id from sweep_batches where sweep_id = "
+            f"'{result.sweep_id}')\""
+        )  # fmt: skip
+        out.print(f"select its runs with {hint}", highlight=False, markup=False)
 
 
 def reproduce_penetration(

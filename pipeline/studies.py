@@ -64,9 +64,11 @@ def check_name(name: str) -> str:
 
 
 def study_id_for(name: str, params: dict[str, Any], defaults: dict[str, Any] | None) -> str:
-    """``name`` for the default parameters, else ``name-<8 hex digits of the parameters>``."""
+    """``name`` for the default parameters, else ``name-<8 hex digits of the parameters>``;
+    ``defaults`` None (a user's named sweep): always the name, the latest sweep of that name
+    replacing the record of an earlier one."""
     check_name(name)
-    if defaults is not None and params == defaults:
+    if defaults is None or params == defaults:
         return name
     body = json.dumps(params, sort_keys=True, separators=(",", ":"), default=str)
     return f"{name}-{hashlib.sha256(body.encode()).hexdigest()[:8]}"
