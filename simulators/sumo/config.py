@@ -26,7 +26,17 @@ Choices recorded here (each one is a field so that a user can take the other rea
   does not change results, so it must not change the run id.
 - ``platoon_links``: ``"base"`` are the paper's "P" links (approach to and departure from
   the bottleneck), ``"extra"`` adds the "(P)" links approaching the intersections after
-  the split, ``"none"`` disables platooning, or an explicit edge list.
+  the split, ``"none"`` disables platooning, or an explicit edge list. ``"auto"`` means
+  "the approaches to the most saturated signals, chosen from the 0 % run's queue table"
+  (:func:`simulators.sumo.sumocfg.select_platoon_links`); since a simulator is a pure
+  function of its config, the choice is made before the run (a pipeline step) and the CACC
+  configs carry the explicit edge list. A config with ``"auto"`` is therefore valid only
+  where no platoon forms (ACC runs, share 0), where it behaves as ``"none"``.
+- ``scenario`` may be a SUMO ``.sumocfg`` file (:mod:`simulators.sumo.sumocfg`). Its time
+  settings win unless the user sets the field: ``duration_s`` (the demand period: vehicles
+  scheduled at or after it are dropped) defaults to the file's ``end``, and ``max_time_s``
+  to ``duration_s + 7200`` (the arterial's 1 h demand + 2 h to empty). The file's
+  ``step-length`` is not used: ``step_length_s`` stays 0.1 s (the paper's) unless set.
 """
 
 from __future__ import annotations
@@ -101,7 +111,7 @@ class SumoConfig(FrozenConfig):
     scenario: Literal["arterial"] | Path = "arterial"
     share: float = Field(default=0.0, ge=0, le=1)
     kind: Literal["acc", "cacc"] = "acc"
-    platoon_links: Literal["base", "extra", "none"] | tuple[str, ...] = "base"
+    platoon_links: Literal["base", "extra", "none", "auto"] | tuple[str, ...] = "base"
     seed: int = 1
     replicates: int = Field(default=1, ge=1)
     duration_s: float = Field(default=3600.0, gt=0)
@@ -138,6 +148,27 @@ class SumoConfig(FrozenConfig):
             return tuple(v)
         return v
 
+    @model_validator(mode="before")
+    @classmethod
+    def _sumocfg_times(cls, data: object) -> object:
+        """Fill ``duration_s``/``max_time_s`` from a ``.sumocfg``'s ``end`` unless given."""
+        if not isinstance(data, dict):
+            return data
+        scenario = data.get("scenario")
+        if not isinstance(scenario, (str, Path)) or not str(scenario).endswith(".sumocfg"):
+            return data
+        if "duration_s" in data and "max_time_s" in data:
+            return data
+        from simulators.sumo.sumocfg import sumocfg_end_s
+
+        end_s = sumocfg_end_s(Path(scenario).expanduser())
+        if end_s is None:  # no end, or an unreadable file (build_scenario reports it)
+            return data
+        out = dict(data)
+        out.setdefault("duration_s", end_s)
+        out.setdefault("max_time_s", float(out["duration_s"]) + 7200.0)
+        return out
+
     @model_validator(mode="after")
     def _times(self) -> SumoConfig:
         if self.max_time_s < self.duration_s:
@@ -146,9 +177,17 @@ class SumoConfig(FrozenConfig):
             ratio = self.record_every_s / self.step_length_s
             if abs(ratio - round(ratio)) > 1e-6:
                 raise ValueError("record_every_s must be a multiple of step_length_s")
+        if self.platoon_links == "auto" and self.kind == "cacc" and self.share > 0:
+            raise ValueError(
+                "platoon_links 'auto' must be resolved to an edge list before a CACC run "
+                "(simulators.sumo.sumocfg.select_platoon_links on the 0 % run's queue_lengths)"
+            )
         return self
 
     @property
     def scenario_name(self) -> str:
-        """ "arterial" or the scenario directory's name."""
-        return "arterial" if self.scenario == "arterial" else Path(self.scenario).name
+        """ "arterial", the scenario directory's name, or the ``.sumocfg`` file's stem."""
+        if self.scenario == "arterial":
+            return "arterial"
+        path = Path(self.scenario)
+        return path.name.removesuffix(".sumocfg")

@@ -263,7 +263,7 @@ def _run_one(
             "-r",
             str(routes),
             "-a",
-            str(add),
+            ",".join([str(add), *(str(f) for f in scenario.additional_files)]),
             "--step-length",
             f"{dt}",
             "--begin",

@@ -18,6 +18,10 @@ External scenario directory (e.g. ``../shared/data/north_bethesda``):
   route (SOURCE.md's rule), else ``other``.
 - The flows file sets the demand period; vehicles scheduled at or after ``duration_s`` are
   dropped (so short test runs are possible).
+
+A standard SUMO scenario, a ``.sumocfg`` file, is built by :mod:`simulators.sumo.sumocfg`
+(``scenario`` ending in ``.sumocfg``). :func:`scenario_input_files` lists every file a
+scenario reads (for the batch identity).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from simulators.sumo import arterial
 from simulators.sumo.arterial import Trip
@@ -79,10 +84,16 @@ class Scenario:
     signals: tuple[SignalInfo, ...]
     edges: frozenset[str]
     link_sets: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    # Extra SUMO additional files (a .sumocfg's signal programs, detectors, ...), loaded after
+    # the run's own detector file.
+    additional_files: tuple[Path, ...] = ()
 
     def platoon_edges(self, links: str | tuple[str, ...]) -> frozenset[str]:
-        """The enabled platooning edges for a ``platoon_links`` setting; unknown edges raise."""
-        if links == "none":
+        """The enabled platooning edges for a ``platoon_links`` setting; unknown edges raise.
+
+        ``"auto"`` gives no edges: the config only allows it where no platoon forms (ACC runs,
+        share 0); CACC runs carry the edge list the pipeline chose."""
+        if links in ("none", "auto"):
             return frozenset()
         if isinstance(links, str):
             base = self.link_sets.get("base", ())
@@ -96,6 +107,12 @@ class Scenario:
 
 
 def _read_net(net_file: Path) -> tuple[frozenset[str], tuple[SignalInfo, ...]]:
+    _net, edges, signals = load_net(net_file)
+    return edges, signals
+
+
+def load_net(net_file: Path) -> tuple[Any, frozenset[str], tuple[SignalInfo, ...]]:
+    """The sumolib network, its edge ids and its signals (incoming lanes, link edges)."""
     import sumolib
 
     try:
@@ -116,7 +133,7 @@ def _read_net(net_file: Path) -> tuple[frozenset[str], tuple[SignalInfo, ...]]:
         n_links = max(by_index, default=-1) + 1
         link_edges = tuple(by_index.get(i, "") for i in range(n_links))
         signals.append(SignalInfo(tls.getID(), tuple(sorted(lanes.items())), link_edges))
-    return edges, tuple(signals)
+    return net, edges, tuple(signals)
 
 
 def _arterial(config: SumoConfig, seed: int) -> Scenario:
@@ -166,30 +183,48 @@ def _parse_routes(route_file: Path, labels: dict[str, tuple[str, ...]]) -> list[
     return trips
 
 
-def _external(config: SumoConfig, seed: int) -> Scenario:
-    directory = Path(config.scenario).expanduser()
-    if not directory.is_dir():
-        raise ScenarioError(f"scenario directory not found: {directory}")
-    net_file = _one(directory, ("*.net.xml",), "*.net.xml")
-    flows_file = _one(directory, ("*.flows.xml",), "*.flows.xml")
-    turns_file = _one(directory, ("*.turn.xml", "*.turns.xml"), "*.turn.xml")
-    edges, signals = _read_net(net_file)
-    meta_file = directory / "acclab.json"
-    if meta_file.exists():
-        try:
-            meta = json.loads(meta_file.read_text())
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(f"cannot read {meta_file}: {exc}") from exc
-        labels = {k: tuple(v) for k, v in meta.get("routes", {}).items()}
-        link_sets = {k: tuple(v) for k, v in meta.get("platoon_links", {}).items()}
-    elif net_file.name == "moco.net.xml":
-        labels, link_sets = dict(MOCO_ROUTES), {"base": MOCO_BASE_LINKS, "extra": MOCO_EXTRA_LINKS}
-    else:
-        labels, link_sets = {}, {}
+def read_meta(
+    meta_file: Path,
+) -> tuple[dict[str, tuple[str, ...]], dict[str, tuple[str, ...]]]:
+    """User route labels and platoon link sets of an ``acclab.json`` file."""
+    try:
+        meta = json.loads(meta_file.read_text())
+        labels = {str(k): tuple(v) for k, v in meta.get("routes", {}).items()}
+        link_sets = {str(k): tuple(v) for k, v in meta.get("platoon_links", {}).items()}
+    except (json.JSONDecodeError, AttributeError, TypeError) as exc:
+        raise ScenarioError(f"cannot read {meta_file}: {exc}") from exc
+    return labels, link_sets
+
+
+def check_labels(labels: dict[str, tuple[str, ...]], edges: frozenset[str]) -> None:
+    """Every edge of a user-named route exists in the network."""
     for name, route in labels.items():
         unknown = sorted(set(route) - edges)
         if unknown:
             raise ScenarioError(f"unknown edge in route {name}: {unknown[0]}")
+
+
+def _external_files(directory: Path) -> tuple[Path, Path, Path]:
+    net_file = _one(directory, ("*.net.xml",), "*.net.xml")
+    flows_file = _one(directory, ("*.flows.xml",), "*.flows.xml")
+    turns_file = _one(directory, ("*.turn.xml", "*.turns.xml"), "*.turn.xml")
+    return net_file, flows_file, turns_file
+
+
+def _external(config: SumoConfig, seed: int) -> Scenario:
+    directory = Path(config.scenario).expanduser()
+    if not directory.is_dir():
+        raise ScenarioError(f"scenario directory not found: {directory}")
+    net_file, flows_file, turns_file = _external_files(directory)
+    edges, signals = _read_net(net_file)
+    meta_file = directory / "acclab.json"
+    if meta_file.exists():
+        labels, link_sets = read_meta(meta_file)
+    elif net_file.name == "moco.net.xml":
+        labels, link_sets = dict(MOCO_ROUTES), {"base": MOCO_BASE_LINKS, "extra": MOCO_EXTRA_LINKS}
+    else:
+        labels, link_sets = {}, {}
+    check_labels(labels, edges)
     with tempfile.TemporaryDirectory(prefix="acclab-jtr-") as tmp:
         flows = Path(tmp) / "flows.xml"
         _scaled_flows(flows_file, config.demand_scale, flows)
@@ -233,4 +268,38 @@ def build_scenario(config: SumoConfig, seed: int | None = None) -> Scenario:
     s = config.seed if seed is None else seed
     if config.scenario == "arterial":
         return _arterial(config, s)
+    if is_sumocfg(config):
+        from simulators.sumo import sumocfg
+
+        return sumocfg.build(config, s)
     return _external(config, s)
+
+
+def is_sumocfg(config: SumoConfig) -> bool:
+    """Whether the scenario is a SUMO ``.sumocfg`` file (else the arterial or a directory)."""
+    return config.scenario != "arterial" and str(config.scenario).endswith(".sumocfg")
+
+
+def scenario_input_files(config: SumoConfig) -> list[Path]:
+    """Every input file the scenario of ``config`` reads, for the batch identity.
+
+    The generated arterial reads none (it is a function of the config). A directory: its
+    net, flows and turns files and ``acclab.json`` when present. A ``.sumocfg``: the file,
+    its net, route and additional files and the ``acclab.json`` sidecar when present
+    (:func:`simulators.sumo.sumocfg.input_files`). Files that do not exist are left out
+    (``build_scenario`` reports them); raises :class:`ScenarioError` when the directory
+    layout is broken.
+    """
+    if config.scenario == "arterial":
+        return []
+    if is_sumocfg(config):
+        from simulators.sumo import sumocfg
+
+        return sumocfg.input_files(Path(config.scenario).expanduser())
+    directory = Path(config.scenario).expanduser()
+    if not directory.is_dir():
+        raise ScenarioError(f"scenario directory not found: {directory}")
+    files = list(_external_files(directory))
+    if (directory / "acclab.json").exists():
+        files.append(directory / "acclab.json")
+    return [f.resolve() for f in files]

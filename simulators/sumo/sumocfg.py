@@ -1,0 +1,496 @@
+"""A standard SUMO scenario (a ``.sumocfg`` file) as an acclab :class:`Scenario`.
+
+``SumoConfig(scenario="path/to/x.sumocfg")`` runs the scenario the way SUMO would load it,
+with acclab's vehicle classes, platoon manager, stop-bar detectors and event log. Choices
+recorded here:
+
+- **Reading the file**: SUMO itself normalises it (``sumo -c x.sumocfg -C <tmp>``: every
+  option under its long name, every path absolute, the file's own errors reported as SUMO
+  reports them). Of its options acclab uses ``net-file``, ``route-files``,
+  ``additional-files``, ``begin``, ``end`` and ``ignore-route-errors``; the others
+  (``step-length``, outputs, processing and routing options) are not applied: acclab's
+  SUMO options are the paper's (see :mod:`simulators.sumo.run`).
+- **Vehicles**: the route files (vehicles, trips, flows, routes, route distributions) and
+  the vehicles of the additional files are expanded into explicit vehicles with explicit
+  routes by ``duarouter`` (``--begin <begin> --end duration_s --seed <seed>``,
+  ``--ignore-errors`` when the file sets ``ignore-route-errors``, ``--scale`` =
+  ``demand_scale``). Flow vehicles keep SUMO's ids (``<flow id>.<n>``); a route
+  distribution is drawn by duarouter with the run's seed, so the demand is a function of the
+  seed only (as for the other scenarios). Every kept vehicle then drives as one of the
+  paper's cars (acclab's vTypes, ``departLane="best" departSpeed="max"``): the scenario's
+  vTypes, depart lanes/speeds/positions and stops are not kept. Vehicles of a non-car class
+  (bus, tram, rail, bicycle, motorcycle, pedestrian, ...: anything outside
+  :data:`CAR_VCLASSES`), with a non-numeric depart (``triggered``), or whose route uses an
+  edge closed to passenger cars are left out; persons and containers too.
+- **Travel-time classes** (``route=`` in the depart/arrive events): a user-named route of
+  the ``acclab.json`` sidecar (``<stem>.acclab.json``, else ``acclab.json`` beside the
+  ``.sumocfg``; same format as for a directory scenario: ``{"routes": {"A": [edges]},
+  "platoon_links": {"base": [edges], "extra": [edges]}}``) when the vehicle's route contains
+  all its edges (first match), else the scenario's own route id or route-distribution id
+  the vehicle (or its flow) references, else ``other`` (all trips without a named route).
+  ``;`` and ``=`` in ids become ``_`` (they separate the event detail's fields).
+- **Additional files** (signal programs, detectors, rerouters, ...) are kept in the SUMO
+  command line, so the scenario's signal programs run. They are loaded from copies in the
+  build cache (``<cache_dir>/sumocfg/<stem>-<sha256>.add.xml``): the copies have their
+  vehicles, trips, flows, persons and containers removed (those are in the expanded route
+  file) and every output attribute (``file``, ``output``, ``dest``) pointed at
+  ``/dev/null``, so a run writes no file (the simulator contract). acclab's own detectors
+  (``e1_<lane>``) are added at every signalized approach as for the other scenarios.
+- **Time**: the file's ``end`` is the default ``duration_s`` (see
+  :class:`~simulators.sumo.config.SumoConfig`); vehicles before ``begin`` are dropped, and
+  the simulation itself starts at 0 like every acclab run (the signal programs are the
+  same from ``begin`` on; a late ``begin`` costs empty steps).
+- **Errors**: one line, :class:`ScenarioError`, with SUMO's own first error line where
+  SUMO reports one: a missing or broken ``.sumocfg`` (``sumo -C``), a missing or unreadable
+  net (``sumo -n``), a missing or broken route file (``duarouter``); a file without route
+  files or whose routes give no vehicle is acclab's own line (SUMO would just run empty).
+- **Platoon links** ``"auto"``: :func:`select_platoon_links` picks them from the 0 % run's
+  ``queue_lengths`` rows (the paper's rule: platoon at the bottleneck).
+"""
+
+from __future__ import annotations
+
+import gzip
+import hashlib
+import os
+import subprocess
+import tempfile
+import urllib.parse
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+from simulators.sumo import arterial
+from simulators.sumo.arterial import Trip
+from simulators.sumo.config import SumoConfig
+from simulators.sumo.errors import ScenarioError
+from simulators.sumo.scenario import Scenario, check_labels, load_net, read_meta
+
+# Demand elements: expanded by duarouter into the run's route file, removed from the copies
+# of the additional files that SUMO loads.
+DEMAND_TAGS = frozenset(
+    {"vehicle", "trip", "flow", "person", "personFlow", "container", "containerFlow"}
+)
+# Attributes naming an output file in SUMO additional elements (detectors, edgeData,
+# calibrators, timedEvent ``dest``): pointed at the null device in the copies.
+OUTPUT_ATTRS = ("file", "output", "dest")
+# vClasses that drive as one of the paper's cars; others (public transport, rail, two
+# wheelers, pedestrians, ships, ...) are left out.
+CAR_VCLASSES = frozenset(
+    {
+        "passenger",
+        "private",
+        "taxi",
+        "evehicle",
+        "delivery",
+        "truck",
+        "trailer",
+        "emergency",
+        "authority",
+        "army",
+        "vip",
+        "hov",
+        "custom1",
+        "custom2",
+    }
+)
+_DEFAULT_TYPE_CLASSES = {
+    "DEFAULT_VEHTYPE": "passenger",
+    "DEFAULT_TAXITYPE": "taxi",
+    "DEFAULT_BIKETYPE": "bicycle",
+    "DEFAULT_PEDTYPE": "pedestrian",
+    "DEFAULT_RAILTYPE": "rail",
+    "DEFAULT_CONTAINERTYPE": "ignoring",
+}
+
+
+@dataclass(frozen=True)
+class SumocfgFiles:
+    """What acclab takes from a ``.sumocfg`` (absolute paths, times in seconds)."""
+
+    path: Path
+    net_file: Path | None
+    route_files: tuple[Path, ...]
+    additional_files: tuple[Path, ...]
+    begin_s: float
+    end_s: float | None
+    ignore_route_errors: bool
+
+
+def first_error(output: str) -> str | None:
+    """SUMO's first ``Error:`` line (without the prefix) with its indented continuation
+    lines (`` In file ...``, `` At line/column ...``) joined, or None."""
+    lines = output.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith("Error:"):
+            parts = [line.removeprefix("Error:").strip()]
+            for more in lines[i + 1 :]:
+                if not more.startswith((" ", "\t")) or not more.strip():
+                    break
+                parts.append(more.strip())
+            text = " ".join(p for p in parts if p)
+            if text:
+                return text
+    return None
+
+
+def _time_s(text: str) -> float:
+    """A SUMO time value: seconds, or ``[[d:]h:]m:s``."""
+    parts = [float(p) for p in text.strip().split(":")]
+    total = 0.0
+    for p, unit in zip(reversed(parts), (1.0, 60.0, 3600.0, 86400.0), strict=False):
+        total += p * unit
+    return total
+
+
+def sumocfg_end_s(path: Path) -> float | None:
+    """The ``end`` time of a ``.sumocfg`` (long or short option name), or None.
+
+    Read with ElementTree only (no SUMO call), for the config's defaults; an unreadable file
+    gives None (``build`` reports it)."""
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError):
+        return None
+    for el in root.iter():
+        if el.tag in ("end", "e") and el.get("value"):
+            try:
+                return _time_s(el.get("value", ""))
+            except ValueError:
+                return None
+    return None
+
+
+def _run(cmd: Sequence[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(list(cmd), capture_output=True, text=True, check=False, cwd=cwd)
+
+
+def read_sumocfg(path: Path, tmp_dir: Path) -> SumocfgFiles:
+    """Normalise ``path`` with ``sumo -C`` and read the options acclab uses.
+
+    Raises :class:`ScenarioError` with SUMO's first error line when SUMO cannot read it."""
+    norm = tmp_dir / "normalised.sumocfg"
+    proc = _run([arterial._binary("sumo"), "-c", str(path), "-C", str(norm)], tmp_dir)
+    if proc.returncode != 0 or not norm.exists():
+        line = first_error(proc.stderr + proc.stdout) or f"exit code {proc.returncode}"
+        raise ScenarioError(f"SUMO cannot read {path.name}: {line}")
+    options: dict[str, str] = {}
+    for section in ET.parse(norm).getroot():
+        for opt in section:
+            options[opt.tag] = opt.get("value", "")
+
+    def files(name: str) -> tuple[Path, ...]:
+        value = options.get(name, "")
+        return tuple(Path(urllib.parse.unquote(v.strip())) for v in value.split(",") if v.strip())
+
+    net = files("net-file")
+    return SumocfgFiles(
+        path=path,
+        net_file=net[0] if net else None,
+        route_files=files("route-files"),
+        additional_files=files("additional-files"),
+        begin_s=_time_s(options["begin"]) if options.get("begin") else 0.0,
+        end_s=_time_s(options["end"]) if options.get("end") else None,
+        ignore_route_errors=options.get("ignore-route-errors", "false").lower() == "true",
+    )
+
+
+def meta_file(path: Path) -> Path | None:
+    """The ``acclab.json`` sidecar of a ``.sumocfg``: ``<stem>.acclab.json``, else
+    ``acclab.json`` in the same directory, else None."""
+    stem = path.name.removesuffix(".sumocfg")
+    for candidate in (path.with_name(f"{stem}.acclab.json"), path.with_name("acclab.json")):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def input_files(path: Path) -> list[Path]:
+    """Every file a ``.sumocfg`` scenario reads: the file, its net, route and additional
+    files, and the ``acclab.json`` sidecar, in that order (absolute paths, existing files
+    only; a file SUMO cannot read lists only itself)."""
+    path = path.resolve()
+    out = [path] if path.exists() else []
+    with tempfile.TemporaryDirectory(prefix="acclab-sumocfg-") as tmp:
+        try:
+            files = read_sumocfg(path, Path(tmp))
+        except ScenarioError:
+            return out
+    for f in (files.net_file, *files.route_files, *files.additional_files, meta_file(path)):
+        if f is not None and f.exists() and f not in out:
+            out.append(f)
+    return out
+
+
+def _sumo_error(args: Sequence[str], tmp_dir: Path) -> str | None:
+    """SUMO's first error line when it loads ``args`` (only input options: writes nothing)."""
+    cmd = [arterial._binary("sumo"), *args, "--begin", "0", "--end", "0"]
+    cmd += ["--no-step-log", "true", "--no-warnings", "true"]
+    proc = _run(cmd, tmp_dir)
+    return first_error(proc.stderr + proc.stdout)
+
+
+def _open(path: Path) -> IO[bytes]:
+    return gzip.open(path, "rb") if path.suffix == ".gz" else path.open("rb")
+
+
+def _parse(path: Path, what: str) -> ET.Element:
+    try:
+        with _open(path) as fh:
+            return ET.parse(fh).getroot()
+    except (OSError, ET.ParseError, EOFError) as exc:
+        raise ScenarioError(f"cannot read {what} {path.name}: {exc}") from exc
+
+
+def sanitized_additional(path: Path, cache_dir: Path) -> Path | None:
+    """A copy of an additional file without demand elements and with outputs to /dev/null,
+    in the build cache (named by content hash, written atomically); None when nothing is
+    left."""
+    root = _parse(path, "additional file")
+    for parent in list(root.iter()):
+        for child in list(parent):
+            if child.tag in DEMAND_TAGS:
+                parent.remove(child)
+    for el in root.iter():
+        for attr in OUTPUT_ATTRS:
+            if attr in el.attrib:
+                el.set(attr, os.devnull)
+    if len(root) == 0:
+        return None
+    data = ET.tostring(root, encoding="utf-8", xml_declaration=True)
+    digest = hashlib.sha256(data).hexdigest()[:16]
+    stem = path.name.split(".")[0] or "additional"
+    out_dir = Path(cache_dir).expanduser() / "sumocfg"
+    out = out_dir / f"{stem}-{digest}.add.xml"
+    if not out.exists():
+        out_dir.mkdir(parents=True, exist_ok=True)
+        fd, part = tempfile.mkstemp(dir=out_dir, prefix=f".{stem}-", suffix=".part")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(part, out)
+    return out
+
+
+def _clean_label(label: str) -> str:
+    return label.replace(";", "_").replace("=", "_")
+
+
+def route_references(files: Iterable[Path]) -> dict[str, str]:
+    """``{vehicle or flow id: route or routeDistribution id}`` for the demand elements that
+    reference a named route (``route="..."``) in the given route/additional files."""
+    refs: dict[str, str] = {}
+    for f in files:
+        for el in _parse(f, "route file").iter():
+            if el.tag in ("vehicle", "flow", "trip") and el.get("route") and el.get("id"):
+                refs[el.get("id", "")] = el.get("route", "")
+    return refs
+
+
+def _label_of(veh_id: str, refs: Mapping[str, str]) -> str | None:
+    """The named route of a vehicle, or of the flow it came from (``<flow id>.<n>``)."""
+    key = veh_id
+    for _ in range(3):  # the vehicle id, its flow id, a scaled copy's flow id
+        if key in refs:
+            return refs[key]
+        if "." not in key:
+            return None
+        key = key.rsplit(".", 1)[0]
+    return None
+
+
+def _duarouter(
+    files: SumocfgFiles, config: SumoConfig, seed: int, out: Path, tmp_dir: Path
+) -> None:
+    assert files.net_file is not None
+    cmd = [arterial._binary("duarouter"), "-n", str(files.net_file)]
+    if files.route_files:
+        cmd += ["-r", ",".join(str(f) for f in files.route_files)]
+    if files.additional_files:
+        cmd += ["-a", ",".join(str(f) for f in files.additional_files)]
+    cmd += ["-o", str(out), "--alternatives-output", str(tmp_dir / "routes.alt.xml")]
+    cmd += ["--begin", f"{files.begin_s}", "--end", f"{config.duration_s}"]
+    cmd += ["--seed", str(seed), "--no-step-log", "true", "--no-warnings", "true"]
+    if files.ignore_route_errors:
+        cmd += ["--ignore-errors", "true"]
+    if config.demand_scale != 1.0:
+        cmd += ["--scale", f"{config.demand_scale}"]
+    proc = _run(cmd, tmp_dir)
+    if proc.returncode != 0 or not out.exists():
+        line = first_error(proc.stderr + proc.stdout) or f"exit code {proc.returncode}"
+        raise ScenarioError(f"duarouter cannot route {files.path.name}: {line}")
+
+
+def _vehicles(
+    routed: Path,
+    net: Any,
+    refs: Mapping[str, str],
+    labels: Mapping[str, tuple[str, ...]],
+    begin_s: float,
+    end_s: float,
+) -> list[Trip]:
+    """The routed vehicles acclab runs (see the module docstring for which are left out)."""
+    root = _parse(routed, "routed file")
+    vclass = dict(_DEFAULT_TYPE_CLASSES)
+    for vt in root.iter("vType"):
+        vclass[vt.get("id", "")] = vt.get("vClass", "passenger")
+    for dist in root.iter("vTypeDistribution"):
+        members = [vt.get("vClass", "passenger") for vt in dist.iter("vType")]
+        names = (dist.get("vTypes") or "").split()
+        first = members[0] if members else vclass.get(names[0], "passenger") if names else None
+        vclass[dist.get("id", "")] = first or "passenger"
+    closed = {e.getID() for e in net.getEdges() if not e.allows("passenger")}
+    trips: list[Trip] = []
+    for veh in root.iter("vehicle"):
+        veh_id = veh.get("id", "")
+        try:
+            depart_s = float(veh.get("depart", ""))
+        except ValueError:
+            continue  # triggered / containerTriggered: no scheduled time
+        if not begin_s <= depart_s < end_s:
+            continue
+        if vclass.get(veh.get("type", "DEFAULT_VEHTYPE"), "passenger") not in CAR_VCLASSES:
+            continue
+        route = veh.find("route")
+        if route is None:
+            dist = veh.find("routeDistribution")
+            chosen = list(dist.iter("route")) if dist is not None else []
+            if not chosen:
+                continue
+            last = int((dist.get("last") if dist is not None else None) or 0)
+            route = chosen[min(last, len(chosen) - 1)]
+        edges = tuple(route.get("edges", "").split())
+        if not edges or closed.intersection(edges):
+            continue
+        edge_set = set(edges)
+        label = next((k for k, r in labels.items() if edge_set.issuperset(r)), None)
+        label = label or _label_of(veh_id, refs) or "other"
+        trips.append(Trip(veh_id, depart_s, _clean_label(label), edges))
+    trips.sort(key=lambda tr: (tr.depart_s, tr.veh_id))
+    return trips
+
+
+def build(config: SumoConfig, seed: int) -> Scenario:
+    """The :class:`Scenario` of a ``.sumocfg`` for one seed (see the module docstring)."""
+    path = Path(config.scenario).expanduser().resolve()
+    with tempfile.TemporaryDirectory(prefix="acclab-sumocfg-") as tmp:
+        tmp_dir = Path(tmp)
+        files = read_sumocfg(path, tmp_dir)
+        if files.net_file is None:
+            raise ScenarioError(f"{path.name} has no net-file")
+        try:
+            net, edges, signals = load_net(files.net_file)
+        except ScenarioError as exc:
+            line = _sumo_error(["-n", str(files.net_file)], tmp_dir)
+            if line is None:
+                raise
+            raise ScenarioError(f"SUMO cannot load the net of {path.name}: {line}") from exc
+        for add in files.additional_files:
+            if not add.exists():
+                line = _sumo_error(["-n", str(files.net_file), "-a", str(add)], tmp_dir)
+                raise ScenarioError(f"SUMO cannot load {path.name}: {line or f'{add} not found'}")
+        adds = tuple(
+            a for a in (sanitized_additional(f, config.cache_dir) for f in files.additional_files)
+            if a is not None
+        )  # fmt: skip
+        demand_in_adds = any(
+            el.tag in DEMAND_TAGS
+            for f in files.additional_files
+            for el in _parse(f, "additional file").iter()
+        )
+        if not files.route_files and not demand_in_adds:
+            raise ScenarioError(f"{path.name} has no route-files: no vehicles to run")
+        meta = meta_file(path)
+        labels, link_sets = read_meta(meta) if meta is not None else ({}, {})
+        check_labels(labels, edges)
+        routed = tmp_dir / "routes.rou.xml"
+        _duarouter(files, config, seed, routed, tmp_dir)
+        refs = route_references((*files.additional_files, *files.route_files))
+        trips = _vehicles(routed, net, refs, labels, files.begin_s, config.duration_s)
+    if not trips:
+        raise ScenarioError(
+            f"{path.name}: its routes give no car departing between {files.begin_s:g} s and "
+            f"duration_s {config.duration_s:g} s"
+        )
+    return Scenario(
+        name=path.name.removesuffix(".sumocfg"),
+        net_file=files.net_file,
+        trips=tuple(trips),
+        signals=signals,
+        edges=edges,
+        link_sets=link_sets,
+        additional_files=adds,
+    )
+
+
+# ----------------------------------------------------------------- platoon links "auto"
+
+
+@dataclass(frozen=True)
+class ApproachSaturation:
+    """How saturated one signalized approach was in a run (from ``queue_lengths`` rows)."""
+
+    tls: str
+    approach: str
+    uncleared_share: float  # share of the approach's cycles that did not clear
+    mean_residual_veh: float  # mean halting vehicles at the end of the green
+    max_halting_veh: float  # most halting vehicles in any cycle
+
+    @property
+    def key(self) -> tuple[float, float, float]:
+        return (self.uncleared_share, self.mean_residual_veh, self.max_halting_veh)
+
+
+def approach_saturation(rows: Iterable[Mapping[str, Any]]) -> list[ApproachSaturation]:
+    """Per (signal, approach) saturation of ``queue_lengths`` rows (one row per cycle:
+    ``tls``, ``approach``, ``clears``, ``residual_veh``, ``max_halting_veh``), pooled over
+    the runs given (e.g. the 0 % runs of every seed). Sorted most saturated first, then by
+    signal and approach id."""
+    acc: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for r in rows:
+        acc.setdefault((str(r["tls"]), str(r["approach"])), []).append(r)
+    out = []
+    for (tls, approach), rs in acc.items():
+        n = len(rs)
+        out.append(
+            ApproachSaturation(
+                tls=tls,
+                approach=approach,
+                uncleared_share=sum(1 for r in rs if not r["clears"]) / n,
+                mean_residual_veh=sum(float(r["residual_veh"] or 0) for r in rs) / n,
+                max_halting_veh=max(float(r["max_halting_veh"] or 0) for r in rs),
+            )
+        )
+    out.sort(key=lambda a: (tuple(-x for x in a.key), a.tls, a.approach))
+    return out
+
+
+def select_platoon_links(
+    rows: Iterable[Mapping[str, Any]], n_signals: int = 1, min_uncleared_share: float = 0.0
+) -> tuple[str, ...]:
+    """The approach edges of the ``n_signals`` most saturated signals: the paper's rule,
+    "platoon at the bottleneck", for ``platoon_links = "auto"``.
+
+    ``rows`` are ``queue_lengths.sql`` rows of the 0 % run(s) (``tls``, ``approach``,
+    ``clears``, ``residual_veh``, ``max_halting_veh``; a pyarrow table's ``to_pylist()``).
+    A signal's saturation is that of its worst approach, ranked by the share of cycles that
+    did not clear, then the mean residual queue, then the maximum halting count (ties: signal
+    id). Of each chosen signal, the approaches whose uncleared share exceeds
+    ``min_uncleared_share`` are returned (the saturated ones: an approach that clears every
+    cycle gains nothing from platoons); when none does, its single worst approach. Signals
+    whose worst approach never queued (max halting 0) are not chosen. Sorted edge ids.
+    """
+    sats = approach_saturation(rows)
+    by_tls: dict[str, list[ApproachSaturation]] = {}
+    for a in sats:
+        by_tls.setdefault(a.tls, []).append(a)  # each list most saturated first
+    ranked = sorted(by_tls.items(), key=lambda kv: (tuple(-x for x in kv[1][0].key), kv[0]))
+    chosen: set[str] = set()
+    for _tls, approaches in ranked[:n_signals]:
+        worst = approaches[0]
+        if worst.max_halting_veh <= 0:
+            continue
+        saturated = [a.approach for a in approaches if a.uncleared_share > min_uncleared_share]
+        chosen.update(saturated or [worst.approach])
+    return tuple(sorted(chosen))
