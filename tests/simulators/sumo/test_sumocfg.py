@@ -372,3 +372,35 @@ def test_auto_links_only_where_no_platoon_forms(grid: Path) -> None:
     assert _config(grid, platoon_links="auto", share=0.0, kind="cacc").share == 0.0
     with pytest.raises(ValueError, match="must be resolved to an edge list"):
         _config(grid, platoon_links="auto", share=0.5, kind="cacc")
+
+
+def test_auto_links_from_the_zero_percent_run(grid: Path, tmp_path: Path, connect) -> None:
+    """The pipeline step for ``platoon_links="auto"``: a 0 % run with a steps log, its
+    queue_lengths rows, the selection, then a CACC run with the chosen edges. A heavy flow
+    (1200 veh/h) on an approach that B1's scenario program serves 20 s of 88 s (about 400
+    veh/h) must be the one chosen."""
+    net = sumolib.net.readNet(str(grid / "grid.net.xml"))
+    b1 = next(t for t in net.getTrafficLights() if t.getID() == "B1")
+    short = sorted(
+        (c[0].getEdge().getID(), c[1].getEdge().getID())
+        for c in b1.getConnections()
+        if c[2] in (0, 1, 2, 6, 7, 8)  # the GGg of the 20 s phase
+    )
+    in_edge, out_edge = short[0]
+    for name in ("grid.net.xml", "tls.add.xml"):
+        shutil.copy(grid / name, tmp_path / name)
+    (tmp_path / "heavy.rou.xml").write_text(
+        f'<routes><flow id="h" begin="0" end="300" period="3">'
+        f'<route edges="{in_edge} {out_edge}"/></flow></routes>'
+    )
+    cfg = _sumocfg(tmp_path, "heavy.sumocfg", "heavy.rou.xml")
+    zero = simulate(SumoConfig(scenario=cfg, cache_dir=tmp_path, share=0.0))
+    rows = connect(zero).sql("select * from queue_lengths").to_arrow_table().to_pylist()
+    links = select_platoon_links(rows)
+    assert links == (in_edge,)
+    cacc = SumoConfig(scenario=cfg, cache_dir=tmp_path, share=0.5, kind="cacc", platoon_links=links)
+    assert cacc.platoon_links == (in_edge,)  # recorded in the run's config
+    joins = [e for e in simulate(cacc).events.to_pylist() if e["kind"] == "platoon_join"]
+    edges = {dict(kv.split("=", 1) for kv in e["detail"].split(";"))["edge"] for e in joins}
+    assert edges == {in_edge}
+    assert len(joins) >= 10
