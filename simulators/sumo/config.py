@@ -35,7 +35,8 @@ Choices recorded here (each one is a field so that a user can take the other rea
 - ``scenario`` may be a SUMO ``.sumocfg`` file (:mod:`simulators.sumo.sumocfg`). Its time
   settings win unless the user sets the field: ``duration_s`` (the demand period: vehicles
   scheduled at or after it are dropped) defaults to the file's ``end``, and ``max_time_s``
-  to ``duration_s + 7200`` (the arterial's 1 h demand + 2 h to empty). The file's
+  to ``duration_s + 7200`` (the arterial's 1 h demand + 2 h to empty); a file without
+  ``end`` keeps the defaults (3600 s, 10800 s). The file's
   ``step-length`` is not used: ``step_length_s`` stays 0.1 s (the paper's) unless set.
 """
 
