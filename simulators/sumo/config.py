@@ -192,19 +192,18 @@ class SumoConfig(FrozenConfig):
         return engine_version("sumo")
 
     def input_files(self) -> list[Path]:
-        """Every file of an external scenario directory that a run may read (networks,
-        flows, turns, routes, additional files, ``acclab.json``); none for the arterial,
-        whose network the config generates."""
+        """Every file an external scenario reads (a directory's net, flows, turns and
+        ``acclab.json``; a ``.sumocfg`` with its net, route and additional files): their
+        content, not their path, enters the identity. None for the generated arterial."""
         if self.scenario == "arterial":
             return []
-        folder = Path(self.scenario)
-        if not folder.is_dir():
-            return []  # the scenario builder reports the missing directory
-        return sorted(
-            p
-            for p in folder.iterdir()
-            if p.is_file() and p.suffix in (".xml", ".json", ".cfg", ".sumocfg")
-        )
+        from simulators.sumo.errors import ScenarioError
+        from simulators.sumo.scenario import scenario_input_files
+
+        try:
+            return scenario_input_files(self)
+        except ScenarioError:
+            return []  # the scenario builder reports the broken scenario when it runs
 
     def identity_config(self) -> dict:
         """The config with an external scenario's path replaced by its directory name: its

@@ -1,0 +1,43 @@
+"""Batch identity: config, simulator code, engine version and external inputs by content."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from simulators.micro import MicroConfig
+from simulators.sumo.config import SumoConfig
+
+
+def _scenario(folder: Path, flows: str) -> Path:
+    folder.mkdir(parents=True)
+    (folder / "x.net.xml").write_text("<net/>")
+    (folder / "x.flows.xml").write_text(flows)
+    (folder / "x.turn.xml").write_text("<turns/>")
+    return folder
+
+
+def test_external_scenario_is_keyed_by_content_not_path(tmp_path: Path) -> None:
+    a = _scenario(tmp_path / "one" / "scen", '<routes><flow id="f" number="10"/></routes>')
+    b = tmp_path / "two" / "scen"
+    shutil.copytree(a, b)
+    ca, cb = SumoConfig(scenario=str(a)), SumoConfig(scenario=str(b))
+    assert ca.canonical_json() != cb.canonical_json()  # the config records where it is
+    assert ca.identity_digest() == cb.identity_digest()  # the same files: the same experiment
+    (b / "x.flows.xml").write_text('<routes><flow id="f" number="11"/></routes>')
+    cb2 = SumoConfig(scenario=str(b))
+    assert cb2.identity_digest() != ca.identity_digest()  # a changed flows file: a new one
+    assert cb2.identity()["inputs"] != ca.identity()["inputs"]
+
+
+def test_identity_parts() -> None:
+    micro = MicroConfig()
+    ident = micro.identity()
+    assert set(ident) == {"config", "code", "engine", "inputs"}
+    assert ident["engine"] == "" and ident["inputs"] == ""
+    assert SumoConfig().identity()["engine"].startswith("eclipse-sumo 1.")
+    # the seed is part of the identity, not of the case
+    other = MicroConfig(seed=7)
+    assert other.identity_digest() != micro.identity_digest()
+    assert other.case_digest() == micro.case_digest()
+    assert MicroConfig(model="gipps").case_digest() != micro.case_digest()
