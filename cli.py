@@ -260,7 +260,10 @@ def run_sumo(
     scenario_dir: Annotated[
         Path | None,
         typer.Option(
-            help="An external SUMO scenario (net, flows, turns); default: the generated arterial."
+            "--scenario",
+            "--scenario-dir",
+            help="A SUMO scenario: a .sumocfg file, or a directory with net, flows and turns "
+            "files; default: the generated arterial.",
         ),
     ] = None,
     share: Annotated[float | None, typer.Option(help="Share of equipped vehicles, 0-1.")] = None,
@@ -488,20 +491,30 @@ def reproduce_macro(ctx: typer.Context, fmt: FormatOpt = "table") -> None:
 def reproduce_arterial(
     ctx: typer.Context,
     seed: Annotated[
-        list[int] | None, typer.Option("--seed", help="Seeds per case (repeatable; default 1 2 3).")
+        list[int] | None,
+        typer.Option("--seed", help="Seeds per case (repeatable; default 1 to 10)."),
     ] = None,
     scenario_dir: Annotated[
-        Path | None, typer.Option(help="An external SUMO scenario instead of the arterial.")
+        Path | None,
+        typer.Option(
+            "--scenario",
+            "--scenario-dir",
+            help="A SUMO scenario (.sumocfg file or directory) instead of the arterial.",
+        ),
     ] = None,
-    duration: Annotated[float, typer.Option(help="Seconds of demand per run.")] = 3600.0,
+    duration: Annotated[
+        float | None,
+        typer.Option(help="Seconds of demand per run (default 3600; a .sumocfg: its end)."),
+    ] = None,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     fmt: FormatOpt = "table",
 ) -> None:
-    """Tables 6 and 7 and the bottleneck test: ACC/CACC x 0-75 %, base and extra links."""
+    """Tables 6 and 7, the bottleneck test, paired intervals and verdicts: ACC/CACC x 0-75 %,
+    base and extra links, 10 seeds per case."""
     commands.reproduce_arterial(
-        data_dir(ctx), seed or [1, 2, 3], scenario_dir, duration, workers, scheduler, fmt, out,
-        err,
+        data_dir(ctx), seed or list(range(1, 11)), scenario_dir, duration, workers, scheduler,
+        fmt, out, err,
     )  # fmt: skip
 
 

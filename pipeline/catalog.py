@@ -230,15 +230,15 @@ def _register_tables(con: duckdb.DuckDBPyConnection, data_dir: Path, state) -> N
     )
 
 
-# config_context(config_json, keys): 32 hex digits naming the configuration less ``keys``
+# config_context(config_json, keys): 12 hex digits naming the configuration less ``keys``
 # (a table's axes), so that a table groups by everything else and never averages runs of
 # different configurations into one cell.
 CONFIG_CONTEXT_MACRO = """
-create or replace macro config_context(config_json, drop_keys) as md5(cast(map_from_entries(
+create or replace macro config_context(config_json, drop_keys) as left(md5(cast(map_from_entries(
     list_sort(list_filter(
         map_entries(json_transform(config_json, '"MAP(VARCHAR, JSON)"')),
         lambda e: not list_contains(drop_keys, e.key)
-    ))) as varchar))
+    ))) as varchar)), 12)
 """
 
 

@@ -560,6 +560,19 @@ def compare(
 # ---------------------------------------------------------------- SUMO
 
 
+def scenario_path(path: Path) -> str:
+    """An external SUMO scenario: a directory (net, flows, turns) or a ``.sumocfg`` file."""
+    if path.is_dir():
+        return str(path.resolve())
+    if path.suffix == ".sumocfg":
+        if not path.is_file():
+            raise AcclabError(f"scenario file {path} does not exist")
+        return str(path.resolve())
+    if path.exists():
+        raise AcclabError(f"scenario {path} is neither a directory nor a .sumocfg file")
+    raise AcclabError(f"scenario {path} does not exist")
+
+
 def run_sumo(
     data_dir: Path,
     flags: dict[str, Any],
@@ -568,13 +581,11 @@ def run_sumo(
 ) -> RunSummary:
     overrides = {k: v for k, v in flags.items() if v is not None}
     links = overrides.get("platoon_links")
-    if isinstance(links, str) and links not in ("base", "extra", "none"):
+    if isinstance(links, str) and links not in ("base", "extra", "none", "auto"):
         overrides["platoon_links"] = [e.strip() for e in links.split(",") if e.strip()]
     scenario_dir = overrides.pop("scenario_dir", None)
     if scenario_dir is not None:
-        if not Path(scenario_dir).is_dir():
-            raise AcclabError(f"scenario directory {scenario_dir} does not exist")
-        overrides["scenario"] = str(Path(scenario_dir).resolve())
+        overrides["scenario"] = scenario_path(Path(scenario_dir))
     overrides.update(parse_sets(sets))
     config = build_config("sumo", overrides, config_file)
     info = run_batch(data_dir, "sumo", config)
@@ -598,7 +609,7 @@ def reproduce_arterial(
     data_dir: Path,
     seeds: list[int],
     scenario_dir: Path | None,
-    duration_s: float,
+    duration_s: float | None,
     workers: int | None,
     scheduler: str | None,
     fmt: str,
@@ -608,11 +619,7 @@ def reproduce_arterial(
     check_format(fmt)
     if len(seeds) < 1:
         raise AcclabError("give at least one --seed")
-    scenario = "arterial"
-    if scenario_dir is not None:
-        if not scenario_dir.is_dir():
-            raise AcclabError(f"scenario directory {scenario_dir} does not exist")
-        scenario = str(scenario_dir.resolve())
+    scenario = "arterial" if scenario_dir is None else scenario_path(scenario_dir)
     with sweep_bar(err) as bar:
         task = bar.add_task("arterial", total=None, label="")
         tables = reproduce.reproduce_arterial(
@@ -625,7 +632,19 @@ def reproduce_arterial(
         "table7_platoon_links": "Table 7: CACC, platooning on the base (P) vs extra (P) links",
         "spread": "Seed-to-seed spread of the run means (all vehicles)",
         "bottleneck": "Bottleneck test: approaches whose queue is not served in every cycle",
+        "paired": "Paired same-seed differences b - a (s), 95 % intervals: paired t and bootstrap",
+        "verdicts": "Verdicts on the paper's travel-time claims (each piece of evidence)",
+        "verdict_summary": "Verdicts on the paper's travel-time claims",
     }
+    if fmt == "table":
+        # the paired table is long: the key rows on screen, all of it with --format csv/json
+        paired = tables["paired"]
+        keep = [
+            i for i, r in enumerate(paired.to_pylist())
+            if r["class"] == "all" and r["comparison"] in ("cacc_vs_acc", "extra_vs_base")
+        ]  # fmt: skip
+        tables = {**tables, "paired": paired.take(keep)}
+        tables.pop("verdicts")
     render_tables(tables, fmt, console=out, titles=titles)
     if fmt == "table":
         out.print(

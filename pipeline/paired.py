@@ -201,13 +201,16 @@ def paired_intervals(con: duckdb.DuckDBPyConnection) -> pa.Table:
 SUPPORTS, CONTRADICTS, CANNOT_TELL = "supports", "contradicts", "cannot tell"
 
 
+TOLERANCE_S = 1e-6  # differences this small are round-off, not evidence
+
+
 def directional(iv: Interval, *, below: float = 0.0) -> str:
     """Verdict on the claim "the difference is below ``below``" from both intervals."""
     if iv.t_low is None:
         return CANNOT_TELL
-    if iv.t_high < below and iv.boot_high < below:
+    if max(iv.t_high, iv.boot_high) < below - TOLERANCE_S:
         return SUPPORTS
-    if iv.t_low > below and iv.boot_low > below:
+    if min(iv.t_low, iv.boot_low) > below + TOLERANCE_S:
         return CONTRADICTS
     return CANNOT_TELL
 
@@ -216,9 +219,9 @@ def not_below(iv: Interval, margin: float) -> str:
     """Verdict on "the difference is not below -margin" (no practical reduction)."""
     if iv.t_low is None:
         return CANNOT_TELL
-    if iv.t_low > -margin and iv.boot_low > -margin:
+    if min(iv.t_low, iv.boot_low) > -margin:
         return SUPPORTS
-    if iv.t_high < -margin and iv.boot_high < -margin:
+    if max(iv.t_high, iv.boot_high) < -margin:
         return CONTRADICTS
     return CANNOT_TELL
 
@@ -305,31 +308,69 @@ def verdicts(con: duckdb.DuckDBPyConnection) -> pa.Table:
     c = {claim.key: claim for claim in CLAIMS}
     for route in ("A", "B"):
         for s in shares:
-            add(c["acc_reduces"], route, f"ACC {s} % - 0 %, all vehicles",
-                diffs("acc_vs_0", route, "all", s).values(), directional)
+            add(
+                c["acc_reduces"],
+                route,
+                f"ACC {s} % - 0 %, all vehicles",
+                diffs("acc_vs_0", route, "all", s).values(),
+                directional,
+            )
         for s in shares:
-            add(c["ordinary_gain"], route, f"CACC {s} % - 0 %, ordinary vehicles",
-                diffs("cacc_vs_0", route, "ordinary", s).values(), directional)
+            add(
+                c["ordinary_gain"],
+                route,
+                f"CACC {s} % - 0 %, ordinary vehicles",
+                diffs("cacc_vs_0", route, "ordinary", s).values(),
+                directional,
+            )
         for s in shares:
             for arm, label in (("acc", "ACC"), ("cacc_base", "CACC")):
-                add(c["equipped_gain_more"], route, f"{label} {s} %: equipped - ordinary",
-                    diffs("equipped_vs_ordinary", route, arm, s).values(), directional)
+                add(
+                    c["equipped_gain_more"],
+                    route,
+                    f"{label} {s} %: equipped - ordinary",
+                    diffs("equipped_vs_ordinary", route, arm, s).values(),
+                    directional,
+                )
         for s in shares:
-            add(c["cacc_beats_acc"], route, f"CACC - ACC at {s} %, all vehicles",
-                diffs("cacc_vs_acc", route, "all", s).values(), directional)
+            add(
+                c["cacc_beats_acc"],
+                route,
+                f"CACC - ACC at {s} %, all vehicles",
+                diffs("cacc_vs_acc", route, "all", s).values(),
+                directional,
+            )
         if 25 in shares and 50 in shares:
             # (CACC - ACC at 50 %) - (CACC - ACC at 25 %) < 0: the gain grows from 25 to 50 %
-            add(c["little_at_25"], route, "(CACC - ACC) at 50 % minus at 25 %",
-                combined(diffs("cacc_vs_acc", route, "all", 50),
-                         diffs("cacc_vs_acc", route, "all", 25), 1.0), directional)
+            add(
+                c["little_at_25"],
+                route,
+                "(CACC - ACC) at 50 % minus at 25 %",
+                combined(
+                    diffs("cacc_vs_acc", route, "all", 50),
+                    diffs("cacc_vs_acc", route, "all", 25),
+                    1.0,
+                ),
+                directional,
+            )
         if {25, 50, 75} <= set(shares):
             step = {s: diffs("cacc_step", route, "all", s) for s in (25, 50, 75)}
             # steps are T(s) - T(lower) (negative = improvement); the 25->50 step improves
             # most when step50 - step25 < 0 and step50 - step75 < 0
-            add(c["biggest_25_50"], route, "step 25->50 minus step 0->25",
-                combined(step[50], step[25], 1.0), directional)
-            add(c["biggest_25_50"], route, "step 25->50 minus step 50->75",
-                combined(step[50], step[75], 1.0), directional)
+            add(
+                c["biggest_25_50"],
+                route,
+                "step 25->50 minus step 0->25",
+                combined(step[50], step[25], 1.0),
+                directional,
+            )
+            add(
+                c["biggest_25_50"],
+                route,
+                "step 25->50 minus step 50->75",
+                combined(step[50], step[75], 1.0),
+                directional,
+            )
         for s in shares:
             margin = EQUIVALENCE_MARGIN * mean_a("extra_vs_base", route, "all", s)
             add(c["extra_no_gain"], route,

@@ -12,6 +12,7 @@ sit within half a second of the cut-off (pipeline/errata.md).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -20,6 +21,7 @@ import pyarrow as pa
 from pipeline import studies
 from pipeline.catalog import open_catalog
 from pipeline.errors import AcclabError
+from pipeline.queries import run_sql
 from pipeline.runner import build_config, run_batch
 from pipeline.sweep import Progress as SweepProgress
 from pipeline.sweep import SweepSpec, run_sweep
@@ -270,24 +272,27 @@ def reproduce_macro(data_dir: Path, progress: Progress | None = None) -> pa.Tabl
 # ---------------------------------------------------------------- SUMO arterial (sections 5-6)
 
 ARTERIAL_SHARES = (0.25, 0.5, 0.75)
+ARTERIAL_SEEDS = tuple(range(1, 11))  # 10 seeds: 3 cannot resolve the paper's differences
 
 
 def arterial_specs(
-    seeds: tuple[int, ...] = (1, 2, 3),
+    seeds: tuple[int, ...] = ARTERIAL_SEEDS,
     *,
     scenario: str = "arterial",
-    duration_s: float = 3600.0,
+    duration_s: float | None = 3600.0,
     record_every_s: float = 1.0,
+    cacc_links: tuple[str | tuple[str, ...], ...] = ("base", "extra"),
 ) -> list[SweepSpec]:
-    """0 %, ACC and CACC x 25/50/75 %, CACC with base and extra platoon links, x seeds."""
-    base = {"scenario": scenario, "duration_s": duration_s, "record_every_s": record_every_s}
+    """0 %, ACC and CACC x 25/50/75 %, CACC with each of ``cacc_links`` (the paper's base
+    and extra links, or one explicit edge list), x seeds. ``duration_s`` None: the
+    scenario's own (a ``.sumocfg``'s end)."""
+    base: dict = {"scenario": scenario, "record_every_s": record_every_s}
+    if duration_s is not None:
+        base["duration_s"] = duration_s
     seed_axis = {"seed": list(seeds)}
+    links = [list(x) if isinstance(x, tuple) else x for x in cacc_links]
     return [
-        SweepSpec(
-            simulator="sumo", name="arterial-0",
-            base={**base, "share": 0.0, "kind": "acc", "platoon_links": "none"},
-            grid=seed_axis,
-        ),
+        arterial_baseline_spec(seeds, base),
         SweepSpec(
             simulator="sumo", name="arterial-acc",
             base={**base, "kind": "acc", "platoon_links": "none"},
@@ -296,48 +301,91 @@ def arterial_specs(
         SweepSpec(
             simulator="sumo", name="arterial-cacc",
             base={**base, "kind": "cacc"},
-            grid={**seed_axis, "share": list(ARTERIAL_SHARES),
-                  "platoon_links": ["base", "extra"]},
+            grid={**seed_axis, "share": list(ARTERIAL_SHARES), "platoon_links": links},
         ),
     ]  # fmt: skip
+
+
+def arterial_baseline_spec(seeds: tuple[int, ...], base: dict) -> SweepSpec:
+    return SweepSpec(
+        simulator="sumo",
+        name="arterial-0",
+        base={**base, "share": 0.0, "kind": "acc", "platoon_links": "none"},
+        grid={"seed": list(seeds)},
+    )
 
 
 def reproduce_arterial(
     data_dir: Path,
     *,
-    seeds: tuple[int, ...] = (1, 2, 3),
+    seeds: tuple[int, ...] = ARTERIAL_SEEDS,
     scenario: str = "arterial",
-    duration_s: float = 3600.0,
+    duration_s: float | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
     progress: SweepProgress | None = None,
 ) -> dict[str, pa.Table]:
-    """Tables 6 and 7, their seed-to-seed spread, and the bottleneck test, on one scenario
-    (study ``arterial``, or ``arterial-<scenario directory name>`` on an external one)."""
+    """Tables 6 and 7, their seed-to-seed spread, the bottleneck test, the paired
+    differences and the verdicts on one scenario (study ``arterial``, or
+    ``arterial-<scenario name>`` on an external one), as one resumable sweep.
+
+    A ``.sumocfg`` scenario has no "P" links of the paper: the study runs its 0 % case
+    first, chooses the approaches of the most saturated signal from that case's queue table
+    (``simulators.sumo.sumocfg.select_platoon_links``, the paper's rule: platoon at the
+    bottleneck) and runs CACC with that explicit edge list, which every CACC config records.
+    """
     for seed in seeds:
         if seed < 0:
             raise AcclabError(f"--seed must be >= 0, not {seed}")
-    specs = arterial_specs(seeds, scenario=scenario, duration_s=duration_s)
-    roles = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
+    if not seeds:
+        raise AcclabError("give at least one --seed")
+    if duration_s is None and not scenario.endswith(".sumocfg"):
+        duration_s = ARTERIAL_DEFAULTS["duration_s"]
+    cacc_links: tuple = ("base", "extra")
+    roles: dict[str, str] = {}
+    if scenario.endswith(".sumocfg"):
+        base = {"scenario": scenario, "record_every_s": 1.0}
+        if duration_s is not None:
+            base["duration_s"] = duration_s
+        roles.update(run_specs(data_dir, [arterial_baseline_spec(seeds, base)], workers=workers,
+                               scheduler=scheduler, progress=progress))  # fmt: skip
+        cacc_links = (auto_platoon_links(data_dir, list(roles)),)
+    specs = arterial_specs(seeds, scenario=scenario, duration_s=duration_s, cacc_links=cacc_links)
+    roles.update(
+        run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
+    )
     study_id = record_study(data_dir, *arterial_study(seeds, scenario, duration_s), roles=roles)
     return arterial_tables(open_catalog(data_dir, study=study_id))
 
 
-ARTERIAL_DEFAULTS = {"seeds": [1, 2, 3], "duration_s": 3600.0}
+def auto_platoon_links(data_dir: Path, baseline_batches: list[str]) -> tuple[str, ...]:
+    """The approach edges of the most saturated signal in the 0 % runs' queue table."""
+    from simulators.sumo.sumocfg import select_platoon_links
+
+    where = "batch_id in (" + ", ".join(f"'{b}'" for b in baseline_batches) + ")"
+    con = open_catalog(data_dir, where=where, notice=None)
+    rows = run_sql(con, "select * from queue_lengths").to_pylist()
+    links = tuple(select_platoon_links(rows))
+    if not links:
+        raise AcclabError("no saturated signal found in the 0 % runs: give --platoon-links")
+    return links
+
+
+ARTERIAL_DEFAULTS = {"seeds": list(ARTERIAL_SEEDS), "duration_s": 3600.0}
 
 
 def arterial_study(
-    seeds: tuple[int, ...], scenario: str, duration_s: float
+    seeds: tuple[int, ...], scenario: str, duration_s: float | None
 ) -> tuple[str, dict, dict, str]:
     """(name, params, defaults, command) of the arterial study on a scenario."""
     params = {"seeds": list(seeds), "duration_s": duration_s}
     name = "arterial"
     command = STUDY_COMMANDS["arterial"]
     if scenario != "arterial":
-        name = f"arterial-{Path(scenario).name.lower()}"
-        command += f" --scenario-dir {scenario}"
+        name = "arterial-" + re.sub(r"[^a-z0-9_.-]", "_", Path(scenario).stem.lower())
+        command += f" --scenario {scenario}"
     if list(seeds) != ARTERIAL_DEFAULTS["seeds"]:
         command += "".join(f" --seed {s}" for s in seeds)
-    if duration_s != ARTERIAL_DEFAULTS["duration_s"]:
+    if duration_s is not None and duration_s != ARTERIAL_DEFAULTS["duration_s"]:
         command += f" --duration {duration_s:g}"
     return name, params, ARTERIAL_DEFAULTS, command

@@ -30,9 +30,9 @@ arms as (
             when kind = 'acc' then 'acc'
             when coalesce(json_extract_string(config_json, '$.platoon_links'), 'none') = 'extra'
                 then 'cacc_extra'
-            when coalesce(json_extract_string(config_json, '$.platoon_links'), 'none') = 'base'
-                then 'cacc_base'
-            else 'other'
+            when coalesce(json_extract_string(config_json, '$.platoon_links'), 'none') = 'none'
+                then 'other'
+            else 'cacc_base'  -- 'base', or an explicit edge list (a user's, or 'auto''s choice)
         end as arm,
         kind
     from runs

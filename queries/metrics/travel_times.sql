@@ -11,7 +11,9 @@
 -- *_delay_s columns. Per run the mean over the route's arrived vehicles of the class, then the mean
 -- over runs (seeds). Vehicles that never arrive are left out (count them with the events table).
 -- A share-0 run has no equipped vehicle, so it fills both the ACC and the CACC columns.
--- CACC runs count only with platoon links getvariable('platoon_links') (default 'base').
+-- CACC runs count only with platoon links getvariable('platoon_links') (default 'base'); an
+-- explicit edge list (a user's, or the automatic choice of the most saturated approaches)
+-- stands in the 'base' column: it is the study's one set of platoon links.
 with sumo_runs as (
     select
         run_id,
@@ -20,7 +22,11 @@ with sumo_runs as (
         config_context(config_json, ['seed', 'share', 'kind', 'platoon_links']) as context_id,
         kind,
         cast(round(share * 100) as integer) as share_pct,
-        coalesce(json_extract_string(config_json, '$.platoon_links'), 'base') as links
+        case
+            when json_extract_string(config_json, '$.platoon_links') in ('extra', 'none')
+                then json_extract_string(config_json, '$.platoon_links')
+            else 'base'
+        end as links
     from runs
     where simulator = 'sumo'
 ),

@@ -122,6 +122,7 @@ def test_polluted_store_gives_the_clean_numbers(study_store, polluted, monkeypat
 def test_a_pooled_cell_splits_into_its_configurations(polluted):
     """The whole polluted store: two configurations of one descriptor cell are two rows."""
     con = open_catalog(polluted.data_dir, notice=None)
+
     def cell(experiment: str) -> list[tuple[str, int]]:
         rows = run_sql(
             con,
