@@ -18,6 +18,7 @@ from rich.console import Console
 
 from pipeline import commands
 from pipeline.errors import AcclabError, one_line
+from simulators.micro.config import MicroConfig
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -40,6 +41,42 @@ app.add_typer(analyze_app, name="analyze")
 
 out = Console(soft_wrap=False, width=200)
 err = Console(stderr=True)
+
+
+_MICRO = MicroConfig()
+
+
+def micro_default(field: str) -> str:
+    """The MicroConfig default of ``field`` as --help shows it."""
+    value = getattr(_MICRO, field)
+    if isinstance(value, tuple):
+        return " ".join(f"{v:g}" for v in value)
+    return "none" if value is None else str(value)
+
+
+def _class_default(kind: str, field: str) -> str:
+    return f"{getattr(getattr(_MICRO, kind), field):g}"
+
+
+def choice(values: tuple[str, ...], help: str, **kwargs: Any) -> Any:
+    """An option whose value is one of ``values``, in any case (``IDM``, ``idm``, ``Idm``).
+
+    The value is matched case-insensitively and passed on in its canonical spelling; an
+    unknown value is passed on as typed, so that the config refuses it in one line naming
+    the field (a click usage error would print several lines). --help lists the values.
+    """
+
+    def canonical(value: str | None) -> str | None:
+        if value is None:
+            return None
+        for v in values:
+            if v.lower() == value.strip().lower():
+                return v
+        return value
+
+    return typer.Option(
+        help=help, metavar="[" + "|".join(values) + "]", callback=canonical, **kwargs
+    )
 
 
 @dataclass
@@ -76,7 +113,20 @@ DataDirOpt = Annotated[
         help="Where the store lives (runs are written to DATA_DIR/store).",
     ),
 ]
-FormatOpt = Annotated[str, typer.Option("--format", "-f", help="table, csv or json.")]
+FormatOpt = Annotated[
+    str,
+    typer.Option(
+        "--format",
+        "-f",
+        help="table, csv or json (csv and json print every row).",
+        metavar="[table|csv|json]",
+        callback=lambda v: v.lower() if isinstance(v, str) else v,
+    ),
+]
+LimitOpt = Annotated[
+    int | None, typer.Option("--limit", help="Most rows a table shows.", show_default="50")
+]
+AllOpt = Annotated[bool, typer.Option("--all", help="Show every row of a table.")]
 WhereOpt = Annotated[
     str | None,
     typer.Option("--where", help="SQL predicate on the runs view, e.g. \"model = 'iidm'\"."),
@@ -107,59 +157,171 @@ def main_options(ctx: typer.Context, data_dir_opt: DataDirOpt = Path("data")) ->
 @guarded
 def run_micro(
     ctx: typer.Context,
-    model: Annotated[str | None, typer.Option(help="gipps, iidm or helly.")] = None,
-    experiment: Annotated[str | None, typer.Option(help="free_road or red_light.")] = None,
-    a_max: Annotated[float | None, typer.Option(help="Maximal acceleration, m/s^2.")] = None,
-    b: Annotated[float | None, typer.Option(help="Desired deceleration, m/s^2.")] = None,
-    v_max: Annotated[float | None, typer.Option(help="Maximal speed, m/s.")] = None,
-    length: Annotated[float | None, typer.Option(help="Vehicle length, m.")] = None,
-    dt: Annotated[float | None, typer.Option(help="Time step, s.")] = None,
-    delta1: Annotated[float | None, typer.Option(help="IIDM gap exponent.")] = None,
-    delta2: Annotated[float | None, typer.Option(help="IIDM free-acceleration exponent.")] = None,
-    alpha1: Annotated[float | None, typer.Option(help="Helly speed gain, 1/s.")] = None,
-    alpha2: Annotated[float | None, typer.Option(help="Helly gap gain, 1/s^2.")] = None,
-    tau_ordinary: Annotated[float | None, typer.Option(help="Ordinary tau, s.")] = None,
-    g_min_ordinary: Annotated[float | None, typer.Option(help="Ordinary g_min, m.")] = None,
-    tau_acc: Annotated[float | None, typer.Option(help="ACC tau, s.")] = None,
-    g_min_acc: Annotated[float | None, typer.Option(help="ACC g_min, m.")] = None,
-    tau_cacc: Annotated[float | None, typer.Option(help="CACC tau, s.")] = None,
-    g_min_cacc: Annotated[float | None, typer.Option(help="CACC g_min, m.")] = None,
-    vehicles: Annotated[int | None, typer.Option(help="Vehicles in the queue.")] = None,
-    duration: Annotated[float | None, typer.Option(help="Simulated seconds of green.")] = None,
+    model: Annotated[
+        str | None,
+        choice(("gipps", "iidm", "helly"), "Base model.", show_default=micro_default("model")),
+    ] = None,
+    experiment: Annotated[
+        str | None,
+        choice(("free_road", "red_light"), "Experiment.", show_default=micro_default("experiment")),
+    ] = None,
+    a_max: Annotated[
+        float | None,
+        typer.Option(help="Maximal acceleration, m/s^2.", show_default=micro_default("a_max_mps2")),
+    ] = None,
+    b: Annotated[
+        float | None,
+        typer.Option(help="Desired deceleration, m/s^2.", show_default=micro_default("b_mps2")),
+    ] = None,
+    v_max: Annotated[
+        float | None,
+        typer.Option(help="Maximal speed, m/s.", show_default=micro_default("v_max_mps")),
+    ] = None,
+    length: Annotated[
+        float | None,
+        typer.Option(help="Vehicle length, m.", show_default=micro_default("length_m")),
+    ] = None,
+    dt: Annotated[
+        float | None, typer.Option(help="Time step, s.", show_default=micro_default("dt_s"))
+    ] = None,
+    delta1: Annotated[
+        float | None, typer.Option(help="IIDM gap exponent.", show_default=micro_default("delta1"))
+    ] = None,
+    delta2: Annotated[
+        float | None,
+        typer.Option(help="IIDM free-acceleration exponent.", show_default=micro_default("delta2")),
+    ] = None,
+    alpha1: Annotated[
+        float | None,
+        typer.Option(help="Helly speed gain, 1/s.", show_default=micro_default("alpha1_per_s")),
+    ] = None,
+    alpha2: Annotated[
+        float | None,
+        typer.Option(help="Helly gap gain, 1/s^2.", show_default=micro_default("alpha2_per_s2")),
+    ] = None,
+    tau_ordinary: Annotated[
+        float | None,
+        typer.Option(help="Ordinary tau, s.", show_default=_class_default("ordinary", "tau_s")),
+    ] = None,
+    g_min_ordinary: Annotated[
+        float | None,
+        typer.Option(help="Ordinary g_min, m.", show_default=_class_default("ordinary", "g_min_m")),
+    ] = None,
+    tau_acc: Annotated[
+        float | None, typer.Option(help="ACC tau, s.", show_default=_class_default("acc", "tau_s"))
+    ] = None,
+    g_min_acc: Annotated[
+        float | None,
+        typer.Option(help="ACC g_min, m.", show_default=_class_default("acc", "g_min_m")),
+    ] = None,
+    tau_cacc: Annotated[
+        float | None,
+        typer.Option(help="CACC tau, s.", show_default=_class_default("cacc", "tau_s")),
+    ] = None,
+    g_min_cacc: Annotated[
+        float | None,
+        typer.Option(help="CACC g_min, m.", show_default=_class_default("cacc", "g_min_m")),
+    ] = None,
+    vehicles: Annotated[
+        int | None,
+        typer.Option(help="Vehicles in the queue.", show_default=micro_default("n_vehicles")),
+    ] = None,
+    duration: Annotated[
+        float | None,
+        typer.Option(help="Simulated seconds of green.", show_default=micro_default("duration_s")),
+    ] = None,
     signal_distance: Annotated[
-        float | None, typer.Option(help="red_light: distance to the second signal, m.")
+        float | None,
+        typer.Option(
+            help="red_light: distance to the second signal, m.",
+            show_default=micro_default("signal_distance_m"),
+        ),
     ] = None,
     detector: Annotated[
-        list[float] | None, typer.Option(help="Detector position, m (repeatable; default 0).")
+        list[float] | None,
+        typer.Option(
+            help="Detector position, m (repeatable).", show_default=micro_default("detectors_m")
+        ),
     ] = None,
-    window_start: Annotated[float | None, typer.Option(help="Counting window start, s.")] = None,
-    window: Annotated[float | None, typer.Option(help="Counting window length, s.")] = None,
+    window_start: Annotated[
+        float | None,
+        typer.Option(
+            help="Counting window start, s.", show_default=micro_default("count_window_start_s")
+        ),
+    ] = None,
+    window: Annotated[
+        float | None,
+        typer.Option(
+            help="Counting window length, s.", show_default=micro_default("count_window_s")
+        ),
+    ] = None,
     initial_speed: Annotated[
-        float | None, typer.Option(help="Initial speed, m/s (equilibrium gaps).")
+        float | None,
+        typer.Option(
+            help="Initial speed, m/s (equilibrium gaps).",
+            show_default=micro_default("initial_speed_mps"),
+        ),
     ] = None,
-    kind: Annotated[str | None, typer.Option(help="Equipped kind: acc or cacc.")] = None,
-    share: Annotated[float | None, typer.Option(help="Share of equipped vehicles, 0-1.")] = None,
+    kind: Annotated[
+        str | None, choice(("acc", "cacc"), "Equipped kind.", show_default=micro_default("kind"))
+    ] = None,
+    share: Annotated[
+        float | None,
+        typer.Option(help="Share of equipped vehicles, 0-1.", show_default=micro_default("share")),
+    ] = None,
     placement: Annotated[
         str | None,
-        typer.Option(help="pattern, random, shuffle, head, tail or interleave."),
+        choice(
+            ("pattern", "random", "shuffle", "head", "tail", "interleave"),
+            "Placement of the equipped vehicles (a --pattern implies pattern).",
+            show_default=micro_default("placement"),
+        ),
     ] = None,
     pattern: Annotated[
-        str | None, typer.Option(help="Explicit queue, head first, of O/A/C (tiled).")
+        str | None,
+        typer.Option(
+            help="Explicit queue, head first, of O/A/C (tiled to --vehicles; never longer)."
+        ),
     ] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed of random orderings.")] = None,
-    replicates: Annotated[int | None, typer.Option(help="Orderings in the batch.")] = None,
+    seed: Annotated[
+        int | None,
+        typer.Option(help="Seed of random orderings.", show_default=micro_default("seed")),
+    ] = None,
+    replicates: Annotated[
+        int | None,
+        typer.Option(help="Orderings in the batch.", show_default=micro_default("replicates")),
+    ] = None,
     iidm_free_exponent: Annotated[
-        str | None, typer.Option(help="delta1 (as printed) or delta2 (authors' later code).")
+        str | None,
+        choice(
+            ("delta1", "delta2"),
+            "delta1 (as printed) or delta2 (authors' later code).",
+            show_default=micro_default("iidm_free_exponent"),
+        ),
     ] = None,
     head_leader_gap: Annotated[
-        float | None, typer.Option(help="Free road: virtual leader this far ahead, m.")
+        float | None,
+        typer.Option(
+            help="Free road: virtual leader this far ahead, m.",
+            show_default=micro_default("head_leader_gap_m"),
+        ),
     ] = None,
     creep: Annotated[
-        bool | None, typer.Option("--creep/--no-creep", help="Allow standing-behind-standing.")
+        bool | None,
+        typer.Option(
+            "--creep/--no-creep", help="Allow standing-behind-standing.", show_default="no-creep"
+        ),
     ] = None,
-    cah: Annotated[bool | None, typer.Option("--cah/--no-cah", help="CACC CAH blend.")] = None,
-    cacc_coolness: Annotated[float | None, typer.Option(help="CACC coolness c, 0-1.")] = None,
-    steps: Annotated[str | None, typer.Option(help="Steps log: all, none or every=N.")] = None,
+    cah: Annotated[
+        bool | None, typer.Option("--cah/--no-cah", help="CACC CAH blend.", show_default="cah")
+    ] = None,
+    cacc_coolness: Annotated[
+        float | None,
+        typer.Option(help="CACC coolness c, 0-1.", show_default=micro_default("cacc_coolness")),
+    ] = None,
+    steps: Annotated[
+        str | None, typer.Option(help="Steps log: all, none or every=N.", show_default="all")
+    ] = None,
     config: Annotated[Path | None, typer.Option(help="TOML file of config values.")] = None,
     fmt: FormatOpt = "table",
 ) -> None:
@@ -214,18 +376,23 @@ SetOpt = Annotated[
 @guarded
 def run_macro(
     ctx: typer.Context,
-    model: Annotated[str | None, typer.Option(help="gipps, iidm or helly.")] = None,
-    experiment: Annotated[str | None, typer.Option(help="free_road or red_light.")] = None,
+    model: Annotated[str | None, choice(("gipps", "iidm", "helly"), "Base model.")] = None,
+    experiment: Annotated[str | None, choice(("free_road", "red_light"), "Experiment.")] = None,
     a_max: Annotated[float | None, typer.Option(help="Maximal acceleration, m/s^2.")] = None,
     duration: Annotated[float | None, typer.Option(help="Simulated seconds.")] = None,
     flux: Annotated[
-        str | None, typer.Option(help="supply_limited (default) or paper (f = rho V).")
+        str | None,
+        choice(("supply_limited", "paper"), "supply_limited (default) or paper (f = rho V)."),
     ] = None,
     gap_mode: Annotated[
-        str | None, typer.Option(help="mean_next (default, authors' code) or own (printed).")
+        str | None,
+        choice(("mean_next", "own"), "mean_next (default, authors' code) or own (printed)."),
     ] = None,
     convection: Annotated[
-        str | None, typer.Option(help="upwind (printed), downwind (authors' code) or none.")
+        str | None,
+        choice(
+            ("upwind", "downwind", "none"), "upwind (printed), downwind (authors' code) or none."
+        ),
     ] = None,
     paper_literal: Annotated[
         bool, typer.Option(help="The equations exactly as printed (every choice).")
@@ -260,7 +427,7 @@ def run_sumo(
         ),
     ] = None,
     share: Annotated[float | None, typer.Option(help="Share of equipped vehicles, 0-1.")] = None,
-    kind: Annotated[str | None, typer.Option(help="acc or cacc.")] = None,
+    kind: Annotated[str | None, choice(("acc", "cacc"), "Equipped kind.")] = None,
     platoon_links: Annotated[
         str | None, typer.Option(help="base, extra, none, or a comma-separated edge list.")
     ] = None,
@@ -270,7 +437,9 @@ def run_sumo(
     record_every: Annotated[
         float | None, typer.Option(help="Seconds between step rows (0: no steps log).")
     ] = None,
-    model: Annotated[str | None, typer.Option(help="IDM (default) or EIDM.")] = None,
+    model: Annotated[
+        str | None, choice(("IDM", "EIDM"), "SUMO car-following model.", show_default="IDM")
+    ] = None,
     sets: SetOpt = None,
     config: Annotated[Path | None, typer.Option(help="TOML file of config values.")] = None,
     fmt: FormatOpt = "table",
@@ -307,19 +476,31 @@ def reproduce_throughput(ctx: typer.Context, fmt: FormatOpt = "table") -> None:
 @analyze_app.command("throughput")
 @guarded
 def analyze_throughput(
-    ctx: typer.Context, where: WhereOpt = None, run: RunIdsOpt = None, fmt: FormatOpt = "table"
+    ctx: typer.Context,
+    where: WhereOpt = None,
+    run: RunIdsOpt = None,
+    fmt: FormatOpt = "table",
+    limit: LimitOpt = None,
+    show_all: AllOpt = False,
 ) -> None:
     """Vehicles through each detector within the counting window, per run."""
-    commands.analyze(data_dir(ctx), "throughput", where, run, fmt, out)
+    rows = commands.check_limit(limit, show_all)
+    commands.analyze(data_dir(ctx), "throughput", where, run, fmt, out, limit=rows)
 
 
 @analyze_app.command("headways")
 @guarded
 def analyze_headways(
-    ctx: typer.Context, where: WhereOpt = None, run: RunIdsOpt = None, fmt: FormatOpt = "table"
+    ctx: typer.Context,
+    where: WhereOpt = None,
+    run: RunIdsOpt = None,
+    fmt: FormatOpt = "table",
+    limit: LimitOpt = None,
+    show_all: AllOpt = False,
 ) -> None:
     """Headway and flow of every detector crossing."""
-    commands.analyze(data_dir(ctx), "headways", where, run, fmt, out)
+    rows = commands.check_limit(limit, show_all)
+    commands.analyze(data_dir(ctx), "headways", where, run, fmt, out, limit=rows)
 
 
 @analyze_app.command("metric")
@@ -334,9 +515,13 @@ def analyze_metric(
         typer.Option("--var", help="NAME=VALUE for a tunable the file reads (repeatable)."),
     ] = None,
     fmt: FormatOpt = "table",
+    limit: LimitOpt = None,
+    show_all: AllOpt = False,
 ) -> None:
     """Any metric table (penetration, travel_times, queue_lengths, platoons, ...)."""
-    commands.analyze(data_dir(ctx), name, where, run, fmt, out, variables=commands.parse_sets(var))
+    rows = commands.check_limit(limit, show_all)
+    variables = commands.parse_sets(var, "--var")
+    commands.analyze(data_dir(ctx), name, where, run, fmt, out, variables=variables, limit=rows)
 
 
 @analyze_app.command("discharge")
@@ -346,6 +531,8 @@ def analyze_discharge(
     where: WhereOpt = None,
     run: RunIdsOpt = None,
     fmt: FormatOpt = "table",
+    limit: LimitOpt = None,
+    show_all: AllOpt = False,
     max_headway_s: Annotated[
         float, typer.Option(help="The queue has gone at the first longer headway, s.")
     ] = 10.0,
@@ -371,6 +558,7 @@ def analyze_discharge(
             "lost_time_positions": lost_time_positions,
             "include_headways": headways,
         },
+        limit=commands.check_limit(limit, show_all),
     )
 
 
@@ -381,6 +569,8 @@ def analyze_fundamental(
     where: WhereOpt = None,
     run: RunIdsOpt = None,
     fmt: FormatOpt = "table",
+    limit: LimitOpt = None,
+    show_all: AllOpt = False,
     window_s: Annotated[float, typer.Option(help="Time window of a cell, s.")] = 10.0,
     window_m: Annotated[float, typer.Option(help="Space window of a cell, m.")] = 50.0,
 ) -> None:
@@ -393,6 +583,7 @@ def analyze_fundamental(
         fmt,
         out,
         {"window_s": window_s, "window_m": window_m},
+        limit=commands.check_limit(limit, show_all),
     )
 
 
@@ -403,6 +594,8 @@ def analyze_safety(
     where: WhereOpt = None,
     run: RunIdsOpt = None,
     fmt: FormatOpt = "table",
+    limit: LimitOpt = None,
+    show_all: AllOpt = False,
     ttc_s: Annotated[float, typer.Option(help="TTC threshold, s.")] = 1.5,
     time_gap_s: Annotated[float, typer.Option(help="Time-gap threshold, s.")] = 1.0,
 ) -> None:
@@ -415,6 +608,7 @@ def analyze_safety(
         fmt,
         out,
         {"ttc_threshold_s": ttc_s, "time_gap_threshold_s": time_gap_s},
+        limit=commands.check_limit(limit, show_all),
     )
 
 
@@ -431,9 +625,12 @@ def compare(
         list[str] | None, typer.Option("--run-b", help="Selection B as run ids (repeatable).")
     ] = None,
     fmt: FormatOpt = "table",
+    limit: LimitOpt = None,
+    show_all: AllOpt = False,
 ) -> None:
     """Two selections of runs side by side: every metric, the difference, a Welch 95 % CI."""
-    commands.compare(data_dir(ctx), a, b, run_a, run_b, fmt, out)
+    rows = commands.check_limit(limit, show_all)
+    commands.compare(data_dir(ctx), a, b, run_a, run_b, fmt, out, limit=rows)
 
 
 @app.command("sql")
@@ -446,9 +643,20 @@ def sql(
     file: Annotated[Path | None, typer.Option("--file", help="Read the query from a file.")] = None,
     where: WhereOpt = None,
     fmt: FormatOpt = "table",
+    out_file: Annotated[
+        Path | None,
+        typer.Option("--out", help="Write every row to FILE.parquet, .csv or .json (atomic)."),
+    ] = None,
+    limit: LimitOpt = None,
+    show_all: AllOpt = False,
 ) -> None:
-    """Run any SQL against the catalog views (runs, steps, events, links)."""
-    commands.sql(data_dir(ctx), query, file, where, fmt, out)
+    """One SELECT over the catalog views (runs, steps, events, links, every metric).
+
+    The connection reads only the store and writes nowhere: COPY, ATTACH, CREATE, file
+    functions outside the store and several statements are refused; export with --out.
+    """
+    rows = commands.check_limit(limit, show_all)
+    commands.sql(data_dir(ctx), query, file, where, fmt, out, out_file=out_file, limit=rows)
 
 
 @app.command("runs")
@@ -456,11 +664,12 @@ def sql(
 def runs(
     ctx: typer.Context,
     where: WhereOpt = None,
-    limit: Annotated[int, typer.Option(help="Most rows to show.")] = 50,
+    limit: LimitOpt = None,
+    show_all: AllOpt = False,
     fmt: FormatOpt = "table",
 ) -> None:
-    """List the runs in the catalog."""
-    commands.list_runs(data_dir(ctx), where, limit, fmt, out)
+    """List the runs in the store (or those --where selects)."""
+    commands.list_runs(data_dir(ctx), where, commands.check_limit(limit, show_all), fmt, out)
 
 
 @reproduce_app.command("macro")
@@ -529,7 +738,13 @@ def reproduce_ordering(
 @guarded
 def sweep(
     ctx: typer.Context,
-    simulator: Annotated[str, typer.Argument(help="micro, macro or sumo.")] = "micro",
+    simulator: Annotated[
+        str,
+        typer.Argument(
+            help="micro, macro or sumo (any case).",
+            callback=lambda v: v.lower() if isinstance(v, str) else v,
+        ),
+    ] = "micro",
     assign: Annotated[
         list[str] | None,
         typer.Option(
@@ -537,7 +752,10 @@ def sweep(
         ),
     ] = None,
     config: Annotated[
-        Path | None, typer.Option(help="TOML with simulator, replicates, [base], [grid].")
+        Path | None,
+        typer.Option(
+            help="TOML with simulator, name, replicates, \\[base], \\[grid] (docs/sweeps.md)."
+        ),
     ] = None,
     replicates: Annotated[int | None, typer.Option(help="Orderings per grid point.")] = None,
     steps: Annotated[str | None, typer.Option(help="Steps log: all, none or every=N.")] = None,

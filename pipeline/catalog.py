@@ -23,7 +23,8 @@ import pyarrow as pa
 
 from pipeline.errors import AcclabError
 from pipeline.queries import metric_names, metric_sql, staging_sql
-from pipeline.store import complete_batches, require_data_dir, sweep_batches
+from pipeline.sandbox import lock_down
+from pipeline.store import complete_batches, require_data_dir, store_root, sweep_batches
 from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
 
 _EMPTY = {
@@ -47,6 +48,7 @@ def open_catalog(
     con.execute("set enable_progress_bar = false")  # it would write into our tables
     if threads:
         con.execute(f"set threads = {int(threads)}")
+    lock_down(con, [store_root(data_dir)])  # pipeline.sandbox: reads the store, writes nowhere
     batches = complete_batches(data_dir)
     for table, schema in _EMPTY.items():
         files = [str(b / f"{table}.parquet") for b in batches if (b / f"{table}.parquet").is_file()]

@@ -2,24 +2,46 @@
 
 from __future__ import annotations
 
+import os
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import duckdb
 import pyarrow as pa
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from pipeline import reproduce
+from pipeline import outputs, reproduce, sandbox
 from pipeline.catalog import open_catalog
 from pipeline.errors import AcclabError
-from pipeline.present import check_format, render, render_tables
-from pipeline.queries import metric_sql, run_metric, run_sql, sql_file
+from pipeline.present import (
+    DEFAULT_LIMIT,
+    MORE_HINT,
+    check_format,
+    render,
+    render_tables,
+    write_csv,
+    write_json,
+)
+from pipeline.queries import metric_sql, run_metric, run_sql
 from pipeline.runner import build_config, run_batch
-from pipeline.store import BatchInfo
+from pipeline.store import BatchInfo, store_root
 
 _STEPS_RE = re.compile(r"^(all|none|every=([1-9][0-9]*))$")
+
+
+def check_limit(limit: int | None, show_all: bool = False) -> int | None:
+    """``--limit N`` and ``--all`` as the row limit of a table (None: every row)."""
+    if show_all:
+        return None
+    if limit is None:
+        return DEFAULT_LIMIT
+    if limit < 1:
+        raise AcclabError("--limit must be at least 1 (or --all for every row)")
+    return limit
 
 
 def parse_steps(steps: str | None) -> int | None:
@@ -34,6 +56,77 @@ def parse_steps(steps: str | None) -> int | None:
     if m.group(1) == "none":
         return 0
     return int(m.group(2))
+
+
+def _where_to_point() -> str:
+    return "point acclab at a store with --data-dir DIR or ACCLAB_DATA=DIR"
+
+
+def readable_store(data_dir: Path) -> Path:
+    """The absolute data directory of a command that reads the store (one line if absent)."""
+    folder = Path(data_dir).expanduser().absolute()
+    if not folder.exists():
+        raise AcclabError(
+            f"data directory {folder} does not exist (no store there): run a simulation "
+            f"first, or {_where_to_point()}"
+        )
+    if not folder.is_dir():
+        raise AcclabError(
+            f"data directory {folder} is a file, not a directory: {_where_to_point()}"
+        )
+    root = store_root(folder)
+    if root.exists() and not root.is_dir():
+        raise AcclabError(f"store {root} is a file, not a directory: {_where_to_point()}")
+    return folder
+
+
+def writable_store(data_dir: Path) -> Path:
+    """The absolute data directory of a command that writes batches, checked before any
+    work: not a file, its ``store`` not a file, and a file can be created in the store.
+    (Tests run as root, where permission bits never refuse: they make these paths files.)"""
+    folder = Path(data_dir).expanduser().absolute()
+    if folder.exists() and not folder.is_dir():
+        raise AcclabError(
+            f"data directory {folder} is a file, not a directory: {_where_to_point()}"
+        )
+    root = store_root(folder)
+    if root.exists() and not root.is_dir():
+        raise AcclabError(f"store {root} is a file, not a directory: {_where_to_point()}")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise AcclabError(
+            f"cannot create the store {root}: {exc.strerror or type(exc).__name__}"
+        ) from None
+    if not os.access(root, os.W_OK | os.X_OK):
+        raise AcclabError(f"the store {root} is not writable")
+    outputs.check_target(root / ".acclab-probe", "store file")
+    return folder
+
+
+def catalog(data_dir: Path, where: str | None = None, option: str = "--where") -> Any:
+    """The sandboxed catalog: ``where`` checked as one expression, the connection locked
+    (pipeline.sandbox.lock_down; a no-op when open_catalog has locked it already)."""
+    if where is not None:
+        sandbox.check_expression(where, option)
+    folder = readable_store(data_dir)
+    con = open_catalog(folder, where=where)
+    sandbox.lock_down(con, [store_root(folder)])
+    return con
+
+
+def selection_hint(batch_ids: Sequence[str], sweep_id: str | None = None) -> str:
+    """The ``--where`` that selects exactly the runs of these batches: every hint the CLI
+    prints comes from here. A few batches are listed by id; more are named through the
+    ``sweep_batches`` view (which lists every batch a sweep asked for, stored by it or
+    before it, unlike ``runs.sweep_id``, which names the sweep that first stored a run)."""
+    if len(batch_ids) <= 4 or sweep_id is None:
+        listed = ", ".join(f"'{b}'" for b in batch_ids)
+        return f'--where "batch_id in ({listed})"'
+    return (
+        f'--where "batch_id in (select batch_id from sweep_batches where sweep_id = '
+        f"'{sweep_id}')\""
+    )
 
 
 def progress_bar(console: Console) -> Progress:
@@ -62,8 +155,11 @@ def run_micro(
     steps: str | None,
     config_file: Path | None,
 ) -> RunSummary:
+    writable_store(data_dir)
     overrides = dict(flags)
     overrides["record_every"] = parse_steps(steps)
+    if overrides.get("pattern") is not None and overrides.get("placement") is None:
+        overrides["placement"] = "pattern"  # a pattern implies the pattern placement
     for name, (tau, g_min) in classes.items():
         if tau is not None or g_min is not None:
             from simulators.micro.config import MicroConfig
@@ -73,12 +169,29 @@ def run_micro(
                 "tau_s": default.tau_s if tau is None else tau,
                 "g_min_m": default.g_min_m if g_min is None else g_min,
             }
-    config = build_config("micro", overrides, config_file)
+    config = build_config("micro", overrides, _config_file(config_file))
+    pattern = getattr(config, "pattern", None)
+    if pattern is not None and len(pattern) > config.n_vehicles:
+        raise AcclabError(
+            f"the pattern has {len(pattern)} vehicles but the queue {config.n_vehicles}: "
+            f"give --vehicles {len(pattern)} or a shorter pattern (it is tiled, never cut)"
+        )
     return _stored(data_dir, run_batch(data_dir, "micro", config))
 
 
+def _config_file(path: Path | None, what: str = "config file") -> Path | None:
+    """``--config``/``--file``: one line when it is missing or a directory."""
+    if path is None:
+        return None
+    if path.is_dir():
+        raise AcclabError(f"{what} {path} is a directory, not a file")
+    if not path.is_file():
+        raise AcclabError(f"{what} {path} does not exist")
+    return path
+
+
 def _stored(data_dir: Path, info: BatchInfo, metric: str = "throughput") -> RunSummary:
-    con = open_catalog(data_dir, where=f"batch_id = '{info.batch_id}'")
+    con = catalog(data_dir, f"batch_id = '{info.batch_id}'")
     return RunSummary(info, run_metric(con, metric))
 
 
@@ -93,15 +206,15 @@ def show_run_summary(summary: RunSummary, fmt: str, out: Console) -> None:
             f"batch [bold]{info.batch_id}[/bold]: {len(info.run_ids)} run(s), {state}; "
             f"{info.rows.get('steps', 0)} step rows, {info.rows.get('events', 0)} events"
         )
-    table = summary.throughput
-    if fmt == "table" and table.num_rows > 20:
-        out.print(f"(first 20 of {table.num_rows} rows; `acclab analyze` for all)")
-        table = table.slice(0, 20)
-    render(table, fmt, title=summary.title, console=out)
+    render(
+        summary.throughput, fmt, title=summary.title, console=out, limit=20,
+        more_hint="`acclab analyze throughput " + selection_hint([info.batch_id]) + "` for all",
+    )  # fmt: skip
 
 
 def reproduce_throughput(data_dir: Path, fmt: str, out: Console, err: Console) -> None:
     check_format(fmt)
+    writable_store(data_dir)
     configs = reproduce.table3_configs()
     with progress_bar(err) as bar:
         task = bar.add_task("Table 3", total=len(configs), label="")
@@ -110,7 +223,10 @@ def reproduce_throughput(data_dir: Path, fmt: str, out: Console, err: Console) -
             bar.update(task, advance=1, label=label)
 
         table = reproduce.reproduce_throughput(data_dir, progress=step)
-    render(table, fmt, title="Table 3: vehicles through the first signal in 60 s", console=out)
+    render(
+        table, fmt, title="Table 3: vehicles through the first signal in 60 s", console=out,
+        limit=None,
+    )  # fmt: skip
     if fmt == "table":
         matches = sum(table.column("match").to_pylist())
         out.print(
@@ -123,8 +239,8 @@ def reproduce_throughput(data_dir: Path, fmt: str, out: Console, err: Console) -
 
 def _selection(where: str | None, run_ids: list[str] | None) -> str | None:
     parts = []
-    if where:
-        parts.append(f"({where})")
+    if where is not None:
+        parts.append(f"({sandbox.check_expression(where)})")
     if run_ids:
         listed = ", ".join("'" + r.replace("'", "''") + "'" for r in run_ids)
         parts.append(f"run_id in ({listed})")
@@ -148,12 +264,18 @@ def analyze(
     fmt: str,
     out: Console,
     variables: dict[str, object] | None = None,
+    limit: int | None = 50,
 ) -> None:
     check_format(fmt)
     metric_sql(metric)  # unknown metric: fail before opening anything
-    con = open_catalog(data_dir, where=_selection(where, run_ids))
+    sandbox.check_variables(variables, metric)
+    con = catalog(data_dir, _selection(where, run_ids))
     _check_runs_exist(con, run_ids)
-    render(run_metric(con, metric, variables=variables), fmt, title=metric, console=out)
+    table = run_metric(con, metric, variables=variables)
+    render(table, fmt, title=metric, console=out, limit=limit)
+
+
+_OUT_SUFFIXES = (".parquet", ".csv", ".json")
 
 
 def sql(
@@ -163,32 +285,73 @@ def sql(
     where: str | None,
     fmt: str,
     out: Console,
+    out_file: Path | None = None,
+    limit: int | None = 50,
 ) -> None:
+    """``acclab sql``: one SELECT on the sandboxed catalog, printed (a table cut at
+    ``limit`` rows; CSV and JSON streamed whole) or written to ``out_file`` (by suffix)."""
     check_format(fmt)
     if (query is None) == (file is None):
         raise AcclabError("give either a query or --file, not both or neither")
-    text = query if query is not None else sql_file(file)  # type: ignore[arg-type]
-    if not text.strip():
-        raise AcclabError("the query is empty")
-    con = open_catalog(data_dir, where=where)
-    render(run_sql(con, text), fmt, console=out)
+    text = query if query is not None else _config_file(file, "SQL file").read_text()  # type: ignore[union-attr]
+    sandbox.check_query(None, text)
+    if out_file is not None:
+        if out_file.suffix.lower() not in _OUT_SUFFIXES:
+            raise AcclabError(f"--out {out_file}: name a .parquet, .csv or .json file")
+        outputs.check_target(out_file, "--out")
+    con = catalog(data_dir, where)
+    sandbox.check_query(con, text)
+    try:
+        reader = con.sql(text).to_arrow_reader(65536)
+        if out_file is None:
+            render(
+                reader, fmt, console=out, limit=limit,
+                more_hint=f"{MORE_HINT}, --out FILE.parquet|.csv|.json to write them",
+            )  # fmt: skip
+            return
+        rows = export(reader, out_file)
+    except duckdb.Error as exc:
+        raise AcclabError(f"SQL error: {' '.join(str(exc).split())}") from None
+    out.print(f"wrote {rows} rows to {out_file}", highlight=False, markup=False)
 
 
-def list_runs(data_dir: Path, where: str | None, limit: int, fmt: str, out: Console) -> None:
+def export(reader: pa.RecordBatchReader, out_file: Path) -> int:
+    """Write every row of ``reader`` to ``out_file`` (.parquet, .csv or .json by suffix),
+    atomically (pipeline.outputs); returns the number of rows."""
+    import pyarrow.parquet as pq
+
+    suffix = out_file.suffix.lower()
+    with outputs.atomic_target(out_file, "--out") as tmp:
+        if suffix == ".parquet":
+            rows = 0
+            with pq.ParquetWriter(tmp, reader.schema) as writer:
+                for batch in reader:
+                    writer.write_batch(batch)
+                    rows += batch.num_rows
+        else:
+            with open(tmp, "w", encoding="utf-8", newline="") as f:
+                rows = (write_csv if suffix == ".csv" else write_json)(reader, f)
+    return rows
+
+
+def list_runs(data_dir: Path, where: str | None, limit: int | None, fmt: str, out: Console) -> None:
     check_format(fmt)
-    if limit < 1:
+    if limit is not None and limit < 1:
         raise AcclabError("--limit must be at least 1")
-    con = open_catalog(data_dir, where=where)
+    con = catalog(data_dir, where)
     table = run_sql(
         con,
-        f"""select run_id, simulator, experiment, model, a_max, kind, share, placement,
+        """select run_id, simulator, experiment, model, a_max, kind, share, placement,
                    case when length(pattern) > 24 then pattern[1:24] || '...' else pattern end
                        as pattern,
-                   seed, replicate, sweep_id, created_at
-            from runs order by created_at, run_id limit {int(limit)}""",
+                   seed, replicate, batch_id, sweep_id, created_at
+            from runs order by created_at, run_id""",
     )
-    total = run_sql(con, "select count(*) as n from runs").column("n")[0].as_py()
-    render(table, fmt, title=f"runs ({total} in the catalog)", console=out)
+    total = run_sql(con, "select count(*) as n from _all_runs").column("n")[0].as_py()
+    title = f"runs ({total} in the store)"
+    if where is not None:
+        title = f"runs ({table.num_rows} selected of {total} in the store)"
+    render(table, fmt, title=title, console=out, limit=limit)
 
 
 # ---------------------------------------------------------------- sweeps and section 4
@@ -244,6 +407,9 @@ def sweep(
     check_format(fmt)
     if workers is not None and workers < 1:
         raise AcclabError("--workers must be at least 1")
+    check_repeated_axes(assignments)
+    writable_store(data_dir)
+    toml_file = _config_file(toml_file)
     base: dict[str, Any] = {}
     record_every = parse_steps(steps)
     if record_every is not None:
@@ -274,10 +440,9 @@ def sweep(
     )
     render(table, fmt, title="sweep", console=out)
     if fmt == "table":
+        hint = selection_hint(result.batch_ids, result.sweep_id)
         out.print(
-            f"select its runs with --where \"sweep_id = '{result.sweep_id}'\" "
-            f"or: batch_id in (select batch_id from sweep_batches where sweep_id = "
-            f"'{result.sweep_id}')"
+            f"select its {len(result.run_ids)} runs with {hint}", highlight=False, markup=False
         )
 
 
@@ -295,6 +460,7 @@ def reproduce_penetration(
     check_format(fmt)
     if orderings < 1:
         raise AcclabError("--orderings must be at least 1")
+    writable_store(data_dir)
     record_every = parse_steps(steps) or 0
     with sweep_bar(err) as bar:
         task = bar.add_task("penetration", total=None, label="")
@@ -310,6 +476,7 @@ def reproduce_penetration(
 
 def show_penetration(table: pa.Table, out: Console) -> None:
     """One rich table per (experiment, kind): median [q1-q3] per model beside f(lambda)."""
+    from rich.markup import escape
     from rich.table import Table
 
     rows = table.to_pylist()
@@ -320,8 +487,10 @@ def show_penetration(table: pa.Table, out: Console) -> None:
         ] = r
     for (experiment, kind), by_share in groups.items():
         t = Table(
-            title=f"{experiment.replace('_', ' ')}, {kind.upper()}: vehicles through the first "
-            "signal in 60 s, median [q1-q3] over orderings",
+            title=escape(
+                f"{experiment.replace('_', ' ')}, {kind.upper()}: vehicles through the first "
+                "signal in 60 s, median [q1-q3] over orderings"
+            ),
             header_style="bold",
         )
         t.add_column("share", justify="right")
@@ -337,7 +506,7 @@ def show_penetration(table: pa.Table, out: Console) -> None:
             line = [f"{share:.0%}"]
             for model in reproduce.MODELS:
                 c = cells.get(model)
-                line.append(f"{c['median']:g} [{c['q1']:g}-{c['q3']:g}]" if c else "-")
+                line.append(escape(f"{c['median']:g} [{c['q1']:g}-{c['q3']:g}]") if c else "-")
             line.append(str(any_row["orderings"]))
             line.append(f"{any_row['equilibrium_vpm']:.1f}")
             if experiment == "red_light":
@@ -365,6 +534,7 @@ def reproduce_ordering(
     check_format(fmt)
     if orderings < 1:
         raise AcclabError("--orderings must be at least 1")
+    writable_store(data_dir)
     with sweep_bar(err) as bar:
         task = bar.add_task("ordering", total=None, label="")
         table = reproduce.reproduce_ordering(
@@ -375,7 +545,7 @@ def reproduce_ordering(
         table, fmt,
         title="Ordering: vehicles through the first signal in 60 s by placement of equipped "
         "vehicles (random: median of orderings)",
-        console=out,
+        console=out, limit=None,
     )  # fmt: skip
     if fmt == "table":
         rows = table.to_pylist()
@@ -391,17 +561,32 @@ def reproduce_ordering(
 # ---------------------------------------------------------------- macro
 
 
-def parse_sets(assignments: list[str] | None) -> dict[str, Any]:
-    """``--set FIELD=VALUE`` pairs (VALUE read as JSON when it parses, else as text)."""
+def parse_sets(assignments: list[str] | None, option: str = "--set") -> dict[str, Any]:
+    """``--set FIELD=VALUE`` pairs (VALUE read as JSON when it parses, else as text).
+    A field given twice is refused (the last one would silently win)."""
     from pipeline.sweep import _value
 
     values: dict[str, Any] = {}
     for item in assignments or []:
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
-            raise AcclabError(f"--set takes FIELD=VALUE, not {item!r}")
+            raise AcclabError(f"{option} takes FIELD=VALUE, not {item!r}")
+        if key.strip() in values:
+            raise AcclabError(f"{option} {key.strip()} is given twice: give it once")
         values[key.strip()] = _value(raw.strip())
     return values
+
+
+def check_repeated_axes(assignments: list[str]) -> None:
+    """``sweep --set FIELD=...`` twice for one field: refused (list every value once)."""
+    seen: set[str] = set()
+    for item in assignments:
+        key = item.partition("=")[0].strip()
+        if key in seen:
+            raise AcclabError(
+                f"--set {key} is given twice: list every value once (--set {key}=V1,V2,...)"
+            )
+        seen.add(key)
 
 
 def run_macro(
@@ -412,6 +597,7 @@ def run_macro(
     steps: str | None,
     config_file: Path | None,
 ) -> RunSummary:
+    writable_store(data_dir)
     overrides: dict[str, Any] = {}
     if paper_literal:
         from simulators.macro.config import PAPER_LITERAL
@@ -422,12 +608,13 @@ def run_macro(
     record_every = parse_steps(steps)
     if record_every is not None:
         overrides["record_every"] = record_every
-    config = build_config("macro", overrides, config_file)
+    config = build_config("macro", overrides, _config_file(config_file))
     return _stored(data_dir, run_batch(data_dir, "macro", config))
 
 
 def reproduce_macro(data_dir: Path, fmt: str, out: Console, err: Console) -> None:
     check_format(fmt)
+    writable_store(data_dir)
     n = len(reproduce.macro_configs()) + 9
     with progress_bar(err) as bar:
         task = bar.add_task("macro vs micro", total=n, label="")
@@ -437,7 +624,7 @@ def reproduce_macro(data_dir: Path, fmt: str, out: Console, err: Console) -> Non
     render(
         table, fmt,
         title="Red light: vehicles through the first signal in 60 s, micro vs macro",
-        console=out,
+        console=out, limit=None,
     )  # fmt: skip
     if fmt == "table":
         out.print(
@@ -462,9 +649,20 @@ def view(
 
     if not 1 <= len(run_ids) <= 2:
         raise AcclabError("give one run id, or two to see them side by side")
-    con = open_catalog(data_dir)
+    con = catalog(data_dir)
     _check_runs_exist(con, run_ids)
-    path = out_file or Path(data_dir) / "views" / f"{'_'.join(run_ids)}.rrd"
+    if out_file is None:
+        views = readable_store(data_dir) / "views"
+        if views.exists() and not views.is_dir():
+            raise AcclabError(f"{views} is a file, not a directory: give --out FILE.rrd")
+        try:
+            views.mkdir(exist_ok=True)
+        except OSError as exc:
+            raise AcclabError(
+                f"cannot create {views}: {exc.strerror}: give --out FILE.rrd"
+            ) from None
+        out_file = views / f"{'_'.join(run_ids)}.rrd"
+    path = outputs.check_target(out_file, "recording")
     recording = record_runs(con, run_ids, path, spawn=spawn, align_start=align_start)
     out.print(f"wrote {recording.path}")
     if spawn and not recording.spawned:
@@ -474,14 +672,16 @@ def view(
 def plot(data_dir: Path, name: str, out_dir: Path, where: str | None, out: Console) -> None:
     from pipeline.figures import plot as draw
 
-    for path in draw(open_catalog(data_dir, where=where), name, out_dir):
+    con = catalog(data_dir, where)
+    for path in draw(con, name, outputs.check_directory(out_dir, "--out directory")):
         out.print(f"wrote {path}")
 
 
 def report(data_dir: Path, out_file: Path, where: str | None, out: Console) -> None:
     from pipeline.report import write_report
 
-    out.print(f"wrote {write_report(open_catalog(data_dir, where=where), out_file)}")
+    con = catalog(data_dir, where)
+    out.print(f"wrote {write_report(con, outputs.check_target(out_file, 'report'))}")
 
 
 def analyze_topic(
@@ -492,6 +692,7 @@ def analyze_topic(
     fmt: str,
     out: Console,
     options: dict[str, Any] | None = None,
+    limit: int | None = 50,
 ) -> None:
     """``acclab analyze discharge|fundamental|safety``: the topic's tables, one after another."""
     from pipeline import analytics
@@ -502,14 +703,14 @@ def analyze_topic(
         "fundamental": analytics.fundamental,
         "safety": analytics.safety,
     }
-    con = open_catalog(data_dir, where=_selection(where, run_ids))
+    con = catalog(data_dir, _selection(where, run_ids))
     _check_runs_exist(con, run_ids)
     result = functions[topic](con, **(options or {}))
     tables = result if isinstance(result, dict) else {topic: result}
     if len(tables) == 1:
-        render(next(iter(tables.values())), fmt, title=topic, console=out)
+        render(next(iter(tables.values())), fmt, title=topic, console=out, limit=limit)
         return
-    render_tables(tables, fmt, console=out)
+    render_tables(tables, fmt, console=out, limit=limit)
 
 
 def compare(
@@ -520,6 +721,7 @@ def compare(
     run_b: list[str] | None,
     fmt: str,
     out: Console,
+    limit: int | None = 50,
 ) -> None:
     """``acclab compare``: two run selections side by side, difference b - a, Welch 95 % CI."""
     from pipeline.compare import compare_runs
@@ -529,9 +731,13 @@ def compare(
     selection_b = run_b or b
     if not selection_a or not selection_b:
         raise AcclabError("give selection A (--a or --run-a) and selection B (--b or --run-b)")
-    con = open_catalog(data_dir)
+    if not run_a and a is not None:
+        sandbox.check_expression(a, "--a")
+    if not run_b and b is not None:
+        sandbox.check_expression(b, "--b")
+    con = catalog(data_dir)
     table = compare_runs(con, selection_a, selection_b)
-    render(table, fmt, title="compare: b - a, Welch 95 % CI", console=out)
+    render(table, fmt, title="compare: b - a, Welch 95 % CI", console=out, limit=limit)
 
 
 # ---------------------------------------------------------------- SUMO
@@ -553,9 +759,10 @@ def run_sumo(
             raise AcclabError(f"scenario directory {scenario_dir} does not exist")
         overrides["scenario"] = str(Path(scenario_dir).resolve())
     overrides.update(parse_sets(sets))
-    config = build_config("sumo", overrides, config_file)
+    writable_store(data_dir)
+    config = build_config("sumo", overrides, _config_file(config_file))
     info = run_batch(data_dir, "sumo", config)
-    con = open_catalog(data_dir, where=f"batch_id = '{info.batch_id}'")
+    con = catalog(data_dir, f"batch_id = '{info.batch_id}'")
     table = run_sql(
         con,
         """select t.run_id, t.route, t.vtype, t.n_departed, t.n_arrived,
@@ -585,6 +792,11 @@ def reproduce_arterial(
     check_format(fmt)
     if len(seeds) < 1:
         raise AcclabError("give at least one --seed")
+    if any(s < 0 for s in seeds):
+        raise AcclabError(f"--seed must be 0 or more, not {min(seeds)}")
+    if workers is not None and workers < 1:
+        raise AcclabError("--workers must be at least 1")
+    writable_store(data_dir)
     scenario = "arterial"
     if scenario_dir is not None:
         if not scenario_dir.is_dir():
@@ -603,7 +815,7 @@ def reproduce_arterial(
         "spread": "Seed-to-seed spread of the run means (all vehicles)",
         "bottleneck": "Bottleneck test: approaches whose queue is not served in every cycle",
     }
-    render_tables(tables, fmt, console=out, titles=titles)
+    render_tables(tables, fmt, console=out, titles=titles, limit=None)
     if fmt == "table":
         out.print(
             "Raw SUMO numbers: the paper's published table was linearly rescaled (NOTES.md); "

@@ -41,6 +41,7 @@ import pyarrow.compute as pc
 from matplotlib.figure import Figure
 
 from pipeline.errors import AcclabError
+from pipeline.outputs import atomic_target
 from pipeline.queries import metric_names, metric_sql, run_sql
 
 FIG_SIZE_IN = (15.0, 10.0)
@@ -69,7 +70,8 @@ def _save(fig: Figure, out_dir: Path | str, name: str) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}.png"
-    fig.savefig(path, dpi=DPI, format="png")
+    with atomic_target(path, "figure") as tmp:  # pipeline.outputs: temp file, then rename
+        fig.savefig(tmp, dpi=DPI, format="png")
     return path
 
 

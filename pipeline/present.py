@@ -1,27 +1,56 @@
-"""Turning result tables into what a person reads: rich tables, CSV, JSON."""
+"""Turning result tables into what a person reads: rich tables, CSV, JSON.
+
+A table on the terminal shows at most ``limit`` rows (50 by default, ``--limit N`` or
+``--all`` to change it), then one line saying how many rows were left out and how to get
+them. CSV and JSON print every row, streamed batch by batch from an Arrow table or record
+batch reader (DuckDB's ``to_arrow_reader``), so a query of millions of rows starts
+printing at once and never holds its Python rows in memory at the same time.
+
+JSON is one array with one record per line. CSV writes a list cell as its Python text
+(``[1.5, 2.0]``). In a rich table a list cell is compact (``[1.5, 2, 2.5 … 12 values]``),
+never wrapped over several lines, and every cell and title is markup-escaped, so bracketed
+text such as ``[q1-q3]`` is shown as typed.
+"""
 
 from __future__ import annotations
 
 import csv
-import io
 import json
 import math
+from collections.abc import Iterator
 from typing import Literal
 
 import pyarrow as pa
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from pipeline.errors import AcclabError
 
 Format = Literal["table", "csv", "json"]
 FORMATS = ("table", "csv", "json")
+DEFAULT_LIMIT = 50
+#: how to see every row, said after a cut table (commands with ``--out`` add it)
+MORE_HINT = "--all or --limit N to show more, --format csv|json for every row"
+_LIST_CELL_CHARS = 48
+_BATCH_ROWS = 8192
+
+Rows = pa.Table | pa.RecordBatchReader
 
 
 def check_format(fmt: str) -> Format:
     if fmt not in FORMATS:
         raise AcclabError(f"unknown format {fmt!r} (choose table, csv or json)")
     return fmt  # type: ignore[return-value]
+
+
+def check_limit(limit: int | None, show_all: bool = False) -> int | None:
+    """``--limit N`` (N >= 1) and ``--all`` (no limit) as one value: None shows every row."""
+    if show_all:
+        return None
+    if limit is not None and limit < 1:
+        raise AcclabError("--limit must be at least 1 (or --all)")
+    return limit
 
 
 def _cell(value: object) -> str:
@@ -31,43 +60,124 @@ def _cell(value: object) -> str:
         if math.isnan(value):
             return "nan"
         return f"{value:.4g}" if abs(value) < 1e5 else f"{value:.6g}"
+    if isinstance(value, (list, tuple)):
+        return _list_cell(value)
     return str(value)
+
+
+def _list_cell(values: list | tuple) -> str:
+    """A list on one line: as many leading values as fit, then how many there are."""
+    shown = ""
+    for i, v in enumerate(values):
+        piece = _cell(v)
+        candidate = piece if i == 0 else f"{shown}, {piece}"
+        if len(candidate) > _LIST_CELL_CHARS and i > 0:
+            return f"[{shown} … {len(values)} values]"
+        shown = candidate
+    return f"[{shown}]"
 
 
 def _jsonable(value: object) -> object:
     if isinstance(value, float) and not math.isfinite(value):
         return None
-    if isinstance(value, (list, dict, str, int, float, bool)) or value is None:
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (str, int, float, bool)) or value is None:
         return value
     return str(value)
 
 
-def render(table: pa.Table, fmt: str, *, title: str | None = None, console: Console) -> None:
+def _batches(data: Rows) -> Iterator[pa.RecordBatch]:
+    if isinstance(data, pa.Table):
+        yield from data.to_batches(max_chunksize=_BATCH_ROWS)
+    else:
+        for batch in data:
+            for start in range(0, batch.num_rows, _BATCH_ROWS):
+                yield batch.slice(start, _BATCH_ROWS)
+
+
+def _head(data: Rows, limit: int | None) -> tuple[pa.Table, int]:
+    """The first ``limit`` rows as a table, and the number of rows in all."""
+    if isinstance(data, pa.Table):
+        head = data if limit is None else data.slice(0, limit)
+        return head, data.num_rows
+    kept: list[pa.RecordBatch] = []
+    kept_rows = total = 0
+    for batch in data:
+        total += batch.num_rows
+        if limit is None or kept_rows < limit:
+            take = batch if limit is None else batch.slice(0, limit - kept_rows)
+            kept.append(take)
+            kept_rows += take.num_rows
+    return pa.Table.from_batches(kept, schema=data.schema), total
+
+
+def write_csv(data: Rows, stream) -> int:
+    """Every row as CSV (header first); returns the number of rows."""
+    writer = csv.writer(stream, lineterminator="\n")
+    writer.writerow(data.schema.names)
+    n = 0
+    for batch in _batches(data):
+        columns = [col.to_pylist() for col in batch.columns]
+        writer.writerows(
+            ["" if v is None else v for v in row] for row in zip(*columns, strict=True)
+        )
+        n += batch.num_rows
+    return n
+
+
+def write_json(data: Rows, stream) -> int:
+    """Every row as one JSON array, one record per line; returns the number of rows."""
+    names = data.schema.names
+    stream.write("[")
+    n = 0
+    for batch in _batches(data):
+        columns = [col.to_pylist() for col in batch.columns]
+        lines = []
+        for row in zip(*columns, strict=True):
+            record = {k: _jsonable(v) for k, v in zip(names, row, strict=True)}
+            lines.append(json.dumps(record, default=str))
+        if lines:
+            stream.write(("\n" if n == 0 else ",\n") + ",\n".join(lines))
+        n += batch.num_rows
+    stream.write("\n]\n" if n else "]\n")
+    return n
+
+
+def render(
+    data: Rows,
+    fmt: str,
+    *,
+    title: str | None = None,
+    console: Console,
+    limit: int | None = DEFAULT_LIMIT,
+    more_hint: str = MORE_HINT,
+) -> None:
+    """Print ``data`` as a rich table (at most ``limit`` rows), CSV or JSON (every row)."""
     fmt = check_format(fmt)
-    rows = table.to_pylist()
     if fmt == "json":
-        records = [{k: _jsonable(v) for k, v in r.items()} for r in rows]
-        console.file.write(json.dumps(records, indent=1, default=str) + "\n")
+        write_json(data, console.file)
         return
     if fmt == "csv":
-        buf = io.StringIO()
-        writer = csv.writer(buf, lineterminator="\n")
-        writer.writerow(table.column_names)
-        for r in rows:
-            writer.writerow(["" if v is None else v for v in r.values()])
-        console.file.write(buf.getvalue())
+        write_csv(data, console.file)
         return
-    out = Table(title=title, show_lines=False, header_style="bold")
-    for name in table.column_names:
-        numeric = pa.types.is_integer(table.schema.field(name).type) or pa.types.is_floating(
-            table.schema.field(name).type
-        )
-        out.add_column(name, justify="right" if numeric else "left")
-    for r in rows:
-        out.add_row(*(_cell(v) for v in r.values()))
+    head, total = _head(data, limit)
+    out = Table(title=escape(title) if title else None, show_lines=False, header_style="bold")
+    for field in head.schema:
+        numeric = pa.types.is_integer(field.type) or pa.types.is_floating(field.type)
+        listy = pa.types.is_list(field.type) or pa.types.is_large_list(field.type)
+        out.add_column(escape(field.name), justify="right" if numeric else "left", no_wrap=listy)
+    for row in head.to_pylist():
+        out.add_row(*(escape(_cell(v)) for v in row.values()))
     console.print(out)
-    if not rows:
+    if total == 0:
         console.print("(no rows)")
+    elif total > head.num_rows:
+        console.print(
+            f"({head.num_rows} of {total} rows shown; {more_hint})", highlight=False, markup=False
+        )
 
 
 def render_tables(
@@ -76,6 +186,8 @@ def render_tables(
     *,
     console: Console,
     titles: dict[str, str] | None = None,
+    limit: int | None = DEFAULT_LIMIT,
+    more_hint: str = MORE_HINT,
 ) -> None:
     """Several named tables: one JSON document {name: rows}, CSV sections headed by
     ``# name`` lines, or one rich table after another."""
@@ -90,4 +202,11 @@ def render_tables(
     for name, table in tables.items():
         if fmt == "csv":
             console.file.write(f"# {name}\n")
-        render(table, fmt, title=(titles or {}).get(name, name), console=console)
+        render(
+            table,
+            fmt,
+            title=(titles or {}).get(name, name),
+            console=console,
+            limit=limit,
+            more_hint=more_hint,
+        )

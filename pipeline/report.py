@@ -34,6 +34,7 @@ import duckdb
 
 from pipeline import figures
 from pipeline.errors import AcclabError
+from pipeline.outputs import write_text
 from pipeline.queries import metric_names, metric_sql, run_sql
 from pipeline.store import code_version
 
@@ -667,7 +668,5 @@ def write_report(
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     text = render_html(built or build_report(con, notes_path=notes_path))
-    tmp = out.with_name(out.name + ".partial")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(out)
+    write_text(out, text, "report")  # pipeline.outputs: temp file, fsync, rename
     return out

@@ -38,7 +38,7 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 
-from pipeline import blueprint
+from pipeline import blueprint, outputs
 from pipeline.errors import AcclabError
 
 VTYPE_RGB: dict[str, tuple[int, int, int]] = {
@@ -484,6 +484,7 @@ def record_runs(
     rows = _runs_rows(con, run_ids)
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
+    outputs.check_target(out, "recording")  # before any work: a directory, a device, ...
     strict = rr.strict_mode()
     rr.set_strict_mode(True)  # a malformed column raises instead of being dropped with a warning
     try:
@@ -503,8 +504,30 @@ def _record(
     net_file_lookup: Callable[[str], Path] | None,
 ) -> Recording:
     rec = rr.RecordingStream("acclab", recording_id="-".join(run_ids))
-    tmp = out.with_name(out.name + ".partial")
-    rec.save(str(tmp))
+    with outputs.atomic_target(out, "recording") as tmp:  # removed on failure
+        rec.save(str(tmp))
+        try:
+            columns = _log_runs(
+                rec, con, run_ids, rows, align_start, sumo_sample_s, net_file_lookup
+            )
+            rec.send_blueprint(blueprint.side_by_side(columns))
+        finally:
+            rec.flush()
+            rec.disconnect()
+    spawned = spawn_viewer(out) if spawn else False
+    return Recording(path=out, run_ids=tuple(run_ids), spawned=spawned)
+
+
+def _log_runs(
+    rec: rr.RecordingStream,
+    con: duckdb.DuckDBPyConnection,
+    run_ids: Sequence[str],
+    rows: dict[str, dict[str, Any]],
+    align_start: bool,
+    sumo_sample_s: float,
+    net_file_lookup: Callable[[str], Path] | None,
+) -> list[Any]:
+    """Log every run into ``rec``; return the blueprint column of each."""
     columns = []
     for run_id in run_ids:
         row = rows[run_id]
@@ -512,10 +535,10 @@ def _record(
         t0_s = 0.0
         if align_start:
             table = "links" if sim == "macro" else "steps"
-            t0_s = float(
-                con.execute(f"select min(t) from {table} where run_id = ?", [run_id]).fetchone()[0]
-                or 0.0
-            )
+            # con.sql(...).fetchall(), not con.execute(...).fetchone(): duckdb 2 refuses the
+            # next query while an execute() result is not fully read
+            first = con.sql(f"select min(t) from {table} where run_id = ?", params=[run_id])
+            t0_s = float(first.fetchall()[0][0] or 0.0)
         rec.log(
             f"{blueprint.run_root(run_id)}/info",
             rr.TextDocument(_info_markdown(row), media_type=rr.MediaType.MARKDOWN),
@@ -540,9 +563,4 @@ def _record(
             )
         else:
             raise ViewerDataError(f"run {run_id}: unknown simulator {sim!r}")
-    rec.send_blueprint(blueprint.side_by_side(columns))
-    rec.flush()
-    rec.disconnect()
-    tmp.replace(out)
-    spawned = spawn_viewer(out) if spawn else False
-    return Recording(path=out, run_ids=tuple(run_ids), spawned=spawned)
+    return columns
