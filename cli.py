@@ -18,6 +18,7 @@ from rich.console import Console
 
 from pipeline import commands
 from pipeline.errors import AcclabError, one_line
+from pipeline.sweep import SweepInterrupted
 from simulators.micro.config import MicroConfig
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -85,12 +86,20 @@ class State:
 
 
 def guarded(fn: F) -> F:
-    """Turn AcclabError (and stray validation errors) into one stderr line and exit 2."""
+    """Turn AcclabError (and stray validation errors) into one stderr line and exit 2; a
+    sweep stopped by a signal into its one line and exit 128 + signal (130 SIGINT, 143
+    SIGTERM)."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return fn(*args, **kwargs)
+        except SweepInterrupted as exc:  # SIGINT/SIGTERM during a sweep: 130 / 143
+            typer.echo(str(exc), err=True)
+            raise typer.Exit(exc.exit_code) from None
+        except KeyboardInterrupt:
+            typer.echo("interrupted (SIGINT)", err=True)
+            raise typer.Exit(130) from None
         except AcclabError as exc:
             typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
             raise typer.Exit(2) from None

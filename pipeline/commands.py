@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -82,8 +81,10 @@ def readable_store(data_dir: Path) -> Path:
 
 def writable_store(data_dir: Path) -> Path:
     """The absolute data directory of a command that writes batches, checked before any
-    work: not a file, its ``store`` not a file, and a file can be created in the store.
-    (Tests run as root, where permission bits never refuse: they make these paths files.)"""
+    work and without leaving anything behind: not a file, its ``store`` not a file, and a
+    file can be created in the store (or, when it does not exist yet, in its nearest
+    existing ancestor). Tests run as root, where permission bits never refuse: they make
+    these paths files, or use a read-only file system such as /proc."""
     folder = Path(data_dir).expanduser().absolute()
     if folder.exists() and not folder.is_dir():
         raise AcclabError(
@@ -92,15 +93,15 @@ def writable_store(data_dir: Path) -> Path:
     root = store_root(folder)
     if root.exists() and not root.is_dir():
         raise AcclabError(f"store {root} is a file, not a directory: {_where_to_point()}")
+    nearest = root
+    while not nearest.exists():
+        nearest = nearest.parent
+    if not nearest.is_dir():
+        raise AcclabError(f"{nearest} is a file: cannot create the store {root} under it")
     try:
-        root.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise AcclabError(
-            f"cannot create the store {root}: {exc.strerror or type(exc).__name__}"
-        ) from None
-    if not os.access(root, os.W_OK | os.X_OK):
-        raise AcclabError(f"the store {root} is not writable")
-    outputs.check_target(root / ".acclab-probe", "store file")
+        outputs.check_target(nearest / ".acclab-probe", "store file")
+    except AcclabError:
+        raise AcclabError(f"cannot write the store {root}: {nearest} is not writable") from None
     return folder
 
 

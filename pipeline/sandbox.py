@@ -131,7 +131,10 @@ def check_expression(text: str, option: str = "--where") -> str:
             raise AcclabError(f"{option} takes one SQL expression: a ')' closes nothing")
     if depth != 0:
         raise AcclabError(f"{option} takes one SQL expression: unbalanced parentheses")
-    statements = _statements(None, f"select 1 where ({text})")
+    try:
+        statements = _statements(None, f"select 1 where ({text})")
+    except AcclabError as exc:
+        raise AcclabError(f"{option} is not one SQL expression: {exc}") from None
     if len(statements) != 1 or statements[0].type != duckdb.StatementType.SELECT:
         raise AcclabError(f"{option} takes one SQL expression")
     return text

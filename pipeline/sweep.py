@@ -11,18 +11,31 @@ Execution: a local process pool over all cores by default; with ``scheduler`` se
 Dask address (``tcp://HOST:PORT``) the same tasks run on a ``distributed`` cluster, whose
 workers must see the same data directory (a shared filesystem). A task simulates and
 writes its own batch, so results are byte-identical whichever way they ran.
+
+Signals: while a sweep runs in the main thread, SIGINT and SIGTERM raise
+:class:`SweepInterrupted` (the CLI prints its one line and exits 128 + the signal: 130, 143)
+after the local workers were terminated (SIGTERM, then SIGKILL after 2 s) and the stored
+batches counted. A worker also dies with its parent: it ignores SIGINT (the parent decides),
+asks the kernel for SIGKILL when its parent (the fork server, which exits when the sweep's
+process does) dies (``prctl(PR_SET_PDEATHSIG)``, Linux), and polls the sweep's process,
+so that even ``kill -9`` of the sweep leaves no worker simulating. Nothing is written
+before the sweep is known to be runnable: a Dask scheduler is reached before the sweep
+manifest is written.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import hashlib
 import itertools
 import json
 import multiprocessing
 import os
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -165,6 +178,52 @@ class SweepResult:
 Progress = Callable[[int, int, str], None]  # (runs done, runs in all, label)
 
 
+class _Signalled(BaseException):
+    """Raised in the main thread by SIGTERM/SIGINT while a sweep runs (like KeyboardInterrupt,
+    not an Exception: nothing on the way may swallow it)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+class SweepInterrupted(Exception):
+    """A sweep stopped by a signal: what is stored, and that re-running finishes the rest."""
+
+    def __init__(self, signum: int, stored: int, total: int) -> None:
+        self.signum, self.stored, self.total = signum, stored, total
+        name = signal.Signals(signum).name
+        rest = total - stored
+        super().__init__(
+            f"interrupted by {name}: {stored} of {total} batches are stored; run the same "
+            f"command again to finish the other {rest}"
+            if rest
+            else f"interrupted by {name}: all {total} batches are stored"
+        )
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+@contextlib.contextmanager
+def _signals_raise() -> Iterator[None]:
+    """SIGINT and SIGTERM raise _Signalled in the main thread (elsewhere: no change)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise _Signalled(signum)
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
 def _task(data_dir: str, simulator: str, config: FrozenConfig, sweep_id: str) -> tuple[str, ...]:
     info = run_batch(Path(data_dir), simulator, config, sweep_id=sweep_id)
     return info.run_ids
@@ -185,9 +244,10 @@ def run_sweep(
     batch_ids = [batch_id_for(spec.simulator, c) for c in configs]
     if len(set(batch_ids)) != len(batch_ids):
         raise AcclabError("the grid has repeated points (two grid values give the same config)")
-    _write_sweep_manifest(data_dir, spec, batch_ids)
     existing = {b: store.existing_batch(data_dir, b) for b in batch_ids}
     todo = [(b, c) for b, c in zip(batch_ids, configs, strict=True) if existing[b] is None]
+    client = _connect(scheduler, connect_timeout_s) if todo and scheduler else None
+    _write_sweep_manifest(data_dir, spec, batch_ids)  # only once the sweep can run
     run_ids: dict[str, tuple[str, ...]] = {b: i.run_ids for b, i in existing.items() if i}
     # progress counts runs (a batch holds `replicates` runs), so the rate is runs per second
     total_runs = sum(int(getattr(c, "replicates", 1)) for c in configs)
@@ -197,15 +257,24 @@ def run_sweep(
             done_runs, total_runs, f"{len(configs) - len(todo)} batches stored" if run_ids else ""
         )
     if todo:
-        if scheduler:
-            results = _run_dask(data_dir, spec, todo, scheduler, connect_timeout_s)
+        if client is not None:
+            results = _run_dask(data_dir, spec, todo, client)
         else:
             results = _run_local(data_dir, spec, todo, workers)
-        for batch_id, ids in results:
-            run_ids[batch_id] = ids
-            done_runs += len(ids)
-            if progress:
-                progress(done_runs, total_runs, batch_id)
+        try:
+            with _signals_raise():
+                for batch_id, ids in results:
+                    run_ids[batch_id] = ids
+                    done_runs += len(ids)
+                    if progress:
+                        progress(done_runs, total_runs, batch_id)
+        except (_Signalled, KeyboardInterrupt) as exc:
+            results.close()  # stops the workers (see _run_local) before counting
+            signum = exc.signum if isinstance(exc, _Signalled) else int(signal.SIGINT)
+            stored = sum(store.existing_batch(data_dir, b) is not None for b in batch_ids)
+            raise SweepInterrupted(signum, stored, len(batch_ids)) from None
+        finally:
+            results.close()
     return SweepResult(
         sweep_id=spec.sweep_id,
         batch_ids=tuple(batch_ids),
@@ -223,31 +292,61 @@ def _run_local(data_dir: Path, spec: SweepSpec, todo: list, workers: int | None)
             yield batch_id, _task(str(data_dir), spec.simulator, config, spec.sweep_id)
         return
     # workers fork from a fresh server that has loaded the simulators (sweep_worker)
+    from pipeline.sweep_worker import init_worker
+
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["pipeline.sweep_worker"])
-    with cf.ProcessPoolExecutor(max_workers=n_workers, mp_context=context) as pool:
-        futures = {
-            pool.submit(_task, str(data_dir), spec.simulator, config, spec.sweep_id): batch_id
-            for batch_id, config in todo
-        }
-        try:
-            for future in cf.as_completed(futures):
-                yield futures[future], _result(future)
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
-
-
-def _run_dask(data_dir: Path, spec: SweepSpec, todo: list, scheduler: str, timeout_s: float):
+    pool = cf.ProcessPoolExecutor(
+        max_workers=n_workers, mp_context=context, initializer=init_worker,
+        initargs=(os.getpid(),),
+    )  # fmt: skip
+    futures: dict[cf.Future, str] = {}
     try:
-        from distributed import Client, as_completed
+        for batch_id, config in todo:
+            future = pool.submit(_task, str(data_dir), spec.simulator, config, spec.sweep_id)
+            futures[future] = batch_id
+        for future in cf.as_completed(futures):
+            yield futures[future], _result(future)
+    except BaseException:  # a signal, a failed task, or the caller closing us (GeneratorExit)
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _stop_pool(pool: cf.ProcessPoolExecutor, grace_s: float = 2.0) -> None:
+    """End the worker processes now: SIGTERM, then SIGKILL for any still alive after
+    ``grace_s``; the executor then fails every pending future as broken. (The executor has
+    no public way to end running tasks; ``_processes`` is its map of worker processes.
+    Futures are not cancelled first: on Python 3.11 the executor's thread raises
+    InvalidStateError, with a traceback, when it fails a cancelled future.)"""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.terminate()
+    deadline = time.monotonic() + grace_s
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.join(max(0.0, deadline - time.monotonic()))
+            if process.is_alive():
+                process.kill()
+                process.join(1.0)
+    pool.shutdown(wait=False)
+
+
+def _connect(scheduler: str, timeout_s: float) -> Any:
+    try:
+        from distributed import Client
     except ImportError:  # pragma: no cover - distributed is a dependency
         raise AcclabError("--scheduler needs the 'distributed' package") from None
     try:
-        client = Client(scheduler, timeout=f"{timeout_s}s")
-    except (OSError, TimeoutError) as exc:
+        return Client(scheduler, timeout=f"{timeout_s}s")
+    except (OSError, TimeoutError, ValueError) as exc:
         raise AcclabError(f"cannot reach Dask scheduler {scheduler}: {one_line(exc)}") from None
+
+
+def _run_dask(data_dir: Path, spec: SweepSpec, todo: list, client: Any):
+    from distributed import as_completed
+
     with client:
         futures = {}
         for batch_id, config in todo:
