@@ -6,7 +6,7 @@ them. CSV and JSON print every row, streamed batch by batch from an Arrow table 
 batch reader (DuckDB's ``to_arrow_reader``), so a query of millions of rows starts
 printing at once and never holds its Python rows in memory at the same time.
 
-JSON is one array with one record per line. CSV writes a list cell as its Python text
+JSON is one array with one record per line; DECIMAL values are JSON numbers. CSV writes a list cell as its Python text
 (``[1.5, 2.0]``). In a rich table a list cell is compact (``[1.5, 2, 2.5 … 12 values]``),
 never wrapped over several lines, and every cell and title is markup-escaped, so bracketed
 text such as ``[q1-q3]`` is shown as typed.
@@ -15,6 +15,7 @@ text such as ``[q1-q3]`` is shown as typed.
 from __future__ import annotations
 
 import csv
+import decimal
 import json
 import math
 from collections.abc import Iterator
@@ -78,6 +79,8 @@ def _list_cell(values: list | tuple) -> str:
 
 
 def _jsonable(value: object) -> object:
+    if isinstance(value, decimal.Decimal):  # DuckDB's DECIMAL (e.g. 0.5 * n): a JSON number
+        value = float(value)
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, (list, tuple)):
