@@ -318,3 +318,219 @@ def test_analyze_any_metric_with_a_tunable(table3_dir):
     assert all(row["lanes"] == 2 for row in json.loads(r.stdout))
     r = invoke(table3_dir, "analyze", "metric", "no_such_metric")
     assert r.exit_code == 2 and "unknown metric" in r.stderr
+
+
+# ---------------------------------------------------------------- issues 13 and 14
+
+
+def _one_line(r, message: str) -> None:
+    assert r.exit_code == 2, r.output
+    assert message in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "Traceback" not in r.output
+
+
+def _files(root):
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
+
+
+def test_a_data_directory_that_is_a_file(tmp_path):
+    afile = tmp_path / "data"
+    afile.write_text("not a store")
+    for args in (["run", "micro", "--steps", "none"], ["runs"], ["sweep", "micro", "--set",
+                 "share=0,0.5"], ["reproduce", "throughput"], ["run", "macro"]):  # fmt: skip
+        _one_line(invoke(afile, *args), "is a file, not a directory")
+    (tmp_path / "d2").mkdir()
+    (tmp_path / "d2" / "store").write_text("")
+    _one_line(invoke(tmp_path / "d2", "run", "micro", "--steps", "none"), "is a file")
+    assert _files(tmp_path) == ["d2", "d2/store", "data"]
+
+
+def test_an_unwritable_data_directory(tmp_path, data_dir):
+    """As root permission bits never refuse, so: a directory of a read-only file system
+    (/proc), and a copy of a real store made immutable with chattr +i (skipped where the
+    file system or the container does not allow it)."""
+    import shutil
+    import subprocess
+
+    _one_line(invoke("/proc/acclab-data", "run", "micro", "--steps", "none"), "not writable")
+    copy = tmp_path / "ro"
+    shutil.copytree(data_dir, copy)
+    run_id = json.loads(invoke(copy, "runs", "-f", "json").stdout)[0]["run_id"]
+    locked = [copy, copy / "store"]
+    if subprocess.run(["chattr", "+i", *map(str, locked)], capture_output=True).returncode:
+        pytest.skip("chattr +i is not available here")
+    try:
+        before = _files(copy)
+        _one_line(
+            invoke(copy, "run", "micro", "--steps", "none", "--vehicles", "7"), "not writable"
+        )
+        _one_line(invoke(copy, "sweep", "micro", "--set", "share=0,0.5"), "not writable")
+        _one_line(invoke(copy, "view", run_id), "cannot create")
+        assert invoke(copy, "runs").exit_code == 0  # reading still works
+        assert _files(copy) == before
+    finally:
+        subprocess.run(["chattr", "-i", *map(str, locked)], check=False)
+
+
+def test_failed_scheduler_and_bad_seed_write_nothing(tmp_path, monkeypatch):
+    from pipeline import sweep as sweep_module
+
+    monkeypatch.setitem(sweep_module.run_sweep.__kwdefaults__, "connect_timeout_s", 0.5)
+    d = tmp_path / "data"
+    r = invoke(d, "sweep", "micro", "--set", "share=0,0.5", "--scheduler", "tcp://127.0.0.1:1")
+    _one_line(r, "cannot reach Dask scheduler")
+    _one_line(invoke(d, "reproduce", "arterial", "--seed", "-1"), "--seed")
+    assert not d.exists()
+
+
+def test_directories_given_for_files(tmp_path, data_dir):
+    _one_line(invoke(data_dir, "run", "micro", "--config", str(tmp_path)), "is a directory")
+    _one_line(invoke(data_dir, "sweep", "micro", "--config", str(tmp_path)), "is a directory")
+    _one_line(invoke(data_dir, "sql", "--file", str(tmp_path)), "is a directory")
+
+
+def test_silent_acceptances_are_refused(data_dir, tmp_path):
+    r = invoke(tmp_path, "sweep", "micro", "--set", "share=0,0.5", "--set", "share=0.25")
+    _one_line(r, "--set share is given twice")
+    _one_line(invoke(tmp_path, "run", "macro", "--set", "dt_s=0.1", "--set", "dt_s=0.2"),
+              "given twice")  # fmt: skip
+    _one_line(invoke(data_dir, "analyze", "metric", "equilibrium", "--var", "lanes=2"),
+              "unknown variable 'lanes'")  # fmt: skip
+    _one_line(invoke(tmp_path, "run", "micro", "--pattern", "OAC" * 167), "501 vehicles")
+    assert not tmp_path.joinpath("store").exists()
+
+
+def test_a_pattern_implies_the_pattern_placement_and_is_never_cut(tmp_path):
+    r = invoke(tmp_path, "run", "micro", "--pattern", "OAC", "--vehicles", "6", "--steps",
+               "none", "-f", "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    config = json.loads(
+        json.loads(invoke(tmp_path, "sql", "select config_json from runs", "-f", "json").stdout)[0][
+            "config_json"
+        ]
+    )
+    assert config["placement"] == "pattern" and config["pattern"] == "OAC"
+    long = "OA" * 40  # 80 vehicles, all kept
+    r = invoke(tmp_path, "run", "micro", "--pattern", long, "--vehicles", "80", "--steps", "none")
+    assert r.exit_code == 0, r.output
+    r = invoke(tmp_path, "sql", "select pattern from runs where length(pattern) = 80", "-f", "csv")
+    assert r.stdout.split() == ["pattern", long]
+
+
+def test_choices_in_any_case(tmp_path):
+    r = invoke(tmp_path, "run", "micro", "--model", "GIPPS", "--experiment", "Free_Road",
+               "--vehicles", "5", "--steps", "none", "-f", "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    r = invoke(tmp_path, "sql", "select model, experiment from runs", "-f", "csv")
+    assert r.stdout == "model,experiment\ngipps,free_road\n"
+    # SUMO's names are upper case: idm passes the model check and the share check refuses
+    r = invoke(tmp_path, "run", "sumo", "--model", "idm", "--share", "2")
+    _one_line(r, "share")
+    assert "car_follow_model" not in r.stderr
+    help_text = runner.invoke(app, ["run", "sumo", "--help"]).stdout
+    assert "IDM|EIDM" in help_text
+
+
+def test_help_shows_defaults_and_brackets():
+    import re
+
+    from simulators.micro.config import MicroConfig
+
+    text = re.sub(r"\s+", " ", runner.invoke(app, ["run", "micro", "--help"]).stdout)
+    default = MicroConfig()
+    # typer puts a default given as text in parentheses
+    assert f"[default: ({default.a_max_mps2})]" in text
+    assert f"[default: ({default.n_vehicles})]" in text
+    assert f"[default: ({default.model})]" in text
+    text = re.sub(r"\s+", " ", runner.invoke(app, ["sweep", "--help"]).stdout)
+    assert "[base], [grid]" in text
+
+
+def test_penetration_title_keeps_brackets():
+    import io
+
+    import pyarrow as pa
+    from rich.console import Console
+
+    from pipeline import reproduce
+    from pipeline.commands import show_penetration
+
+    rows = [
+        {"experiment": "red_light", "kind": "acc", "share": 0.5, "model": m, "median": 20.0,
+         "q1": 19.0, "q3": 21.0, "orderings": 3, "equilibrium_vpm": 24.0,
+         "link_capacity_vpm": 30.0, "seeds": "0"}
+        for m in reproduce.MODELS
+    ]  # fmt: skip
+    buf = io.StringIO()
+    show_penetration(pa.Table.from_pylist(rows), Console(file=buf, width=300))
+    assert "median [q1-q3] over orderings" in buf.getvalue()
+    assert "20 [19-21]" in buf.getvalue()
+
+
+def test_tables_are_cut_at_50_rows(data_dir):
+    all_rows = json.loads(invoke(data_dir, "analyze", "headways", "-f", "json").stdout)
+    n = len(all_rows)
+    assert n > 50
+    r = invoke(data_dir, "analyze", "headways")
+    assert r.exit_code == 0
+    assert f"(50 of {n} rows shown;" in r.stdout and "--format csv" in r.stdout
+    r = invoke(data_dir, "analyze", "headways", "--limit", "3")
+    assert f"(3 of {n} rows shown;" in r.stdout
+    r = invoke(data_dir, "analyze", "headways", "--all")
+    assert "rows shown" not in r.stdout
+    r = invoke(data_dir, "analyze", "headways", "-f", "csv")
+    assert r.stdout.count("\n") == n + 1
+    r = invoke(data_dir, "sql", "select * from events")
+    assert "--out FILE" in r.stdout
+    _one_line(invoke(data_dir, "sql", "select 1", "--limit", "0"), "--limit")
+
+
+def test_list_cells_stay_on_one_line():
+    import io
+
+    import pyarrow as pa
+    from rich.console import Console
+
+    from pipeline.present import render
+
+    table = pa.table({"run_id": ["r1"], "headways_s": [[1.25 + i / 100 for i in range(40)]]})
+    buf = io.StringIO()
+    render(table, "table", console=Console(file=buf, width=120))
+    body = [line for line in buf.getvalue().splitlines() if "r1" in line]
+    assert len(body) == 1 and "40 values]" in body[0]
+    assert "[1.25, 1.26, 1.27" in body[0]
+
+
+def test_runs_title_says_selected_of_total(data_dir):
+    total = len(json.loads(invoke(data_dir, "runs", "-f", "json").stdout))
+    r = invoke(data_dir, "runs", "--where", "model = 'gipps'")
+    assert f"runs (3 selected of {total} in the store)" in r.stdout
+
+
+def test_missing_store_says_where_it_looked(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, ["runs"])  # the default ./data
+    _one_line(r, str(tmp_path / "data"))
+    assert "--data-dir" in r.stderr and "ACCLAB_DATA" in r.stderr
+
+
+def test_sweep_hint_selects_what_it_says(tmp_path):
+    import re
+
+    args = ["sweep", "micro", "--set", "share=0,0.5", "--set", "n_vehicles=5", "--steps", "none"]
+    assert invoke(tmp_path, *args, "--name", "first").exit_code == 0
+    # the same batches asked again by another sweep: already stored, under the first's id
+    r = invoke(tmp_path, *args, "--name", "second")
+    assert r.exit_code == 0, r.output
+    m = re.search(r'select its (\d+) runs with --where "(.*)"', r.stdout)
+    assert m, r.stdout
+    selected = json.loads(invoke(tmp_path, "runs", "--where", m.group(2), "-f", "json").stdout)
+    assert len(selected) == int(m.group(1)) == 2
+    # a big sweep names its batches through sweep_batches
+    r = invoke(tmp_path, "sweep", "micro", "--set", "share=0,0.2,0.4,0.6,0.8,1",
+               "--set", "n_vehicles=5", "--steps", "none")  # fmt: skip
+    m = re.search(r'select its (\d+) runs with --where "(.*)"', r.stdout)
+    assert m and "sweep_batches" in m.group(2)
+    selected = json.loads(invoke(tmp_path, "runs", "--where", m.group(2), "-f", "json").stdout)
+    assert len(selected) == int(m.group(1)) == 6
