@@ -534,3 +534,24 @@ def test_sweep_hint_selects_what_it_says(tmp_path):
     assert m and "sweep_batches" in m.group(2)
     selected = json.loads(invoke(tmp_path, "runs", "--where", m.group(2), "-f", "json").stdout)
     assert len(selected) == int(m.group(1)) == 6
+
+
+def test_the_example_sweep_file_runs(tmp_path):
+    """docs/sweeps.md's example, with 2 orderings per point instead of 20."""
+    import tomllib
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "sweep.toml"
+    spec = tomllib.loads(example.read_text())
+    points = 1
+    for values in spec["grid"].values():
+        points *= len(values)
+    r = invoke(tmp_path, "sweep", "--config", str(example), "--replicates", "2", "--workers",
+               "1", "-f", "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    (row,) = json.loads(r.stdout)
+    assert row["batches"] == points == 18 and row["runs"] == 2 * points
+    r = invoke(tmp_path, "sql", "select count(distinct model) as models, "
+               "count(*) filter (where experiment <> 'red_light') as other from runs", "-f",
+               "json")  # fmt: skip
+    assert json.loads(r.stdout) == [{"models": 3, "other": 0}]
