@@ -81,6 +81,16 @@ def check_directory(path: Path | str, what: str = "output directory") -> Path:
     return folder
 
 
+def _mode_for(target: Path) -> int:
+    """The mode of the file being replaced, else 0666 less the umask (as open() would).
+    Reading the umask means setting it for an instant: acclab writes from one thread."""
+    with contextlib.suppress(OSError):
+        return stat.S_IMODE(os.stat(target).st_mode)
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _fsync_dir(folder: Path) -> None:
     try:
         fd = os.open(folder, os.O_RDONLY)
@@ -105,6 +115,7 @@ def atomic_target(path: Path | str, what: str = "output") -> Iterator[Path]:
     os.close(fd)
     tmp = Path(name)
     try:
+        os.chmod(tmp, _mode_for(target))  # mkstemp makes 0600; a new output gets 0666 - umask
         yield tmp
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())

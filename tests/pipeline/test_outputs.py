@@ -168,3 +168,17 @@ def test_sql_out_writes_every_row_atomically(store, tmp_path):
             rows = json.loads(out.read_text())
             assert len(rows) == 70000 and rows[-1] == {"i": 69999, "half": 34999.5}
     assert _names(tmp_path) == ["r.csv", "r.json", "r.parquet"]
+
+
+def test_new_outputs_get_the_umask_mode_and_replaced_ones_keep_theirs(tmp_path):
+    mask = os.umask(0o027)
+    try:
+        outputs.write_text(tmp_path / "new.txt", "x")
+    finally:
+        os.umask(mask)
+    assert (tmp_path / "new.txt").stat().st_mode & 0o777 == 0o640
+    kept = tmp_path / "kept.txt"
+    kept.write_text("old")
+    kept.chmod(0o600)
+    outputs.write_text(kept, "new")
+    assert kept.stat().st_mode & 0o777 == 0o600 and kept.read_text() == "new"
