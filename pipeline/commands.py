@@ -11,6 +11,7 @@ from typing import Any
 import duckdb
 import pyarrow as pa
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from pipeline import outputs, reproduce, sandbox
@@ -200,7 +201,7 @@ def show_run_summary(summary: RunSummary, fmt: str, out: Console) -> None:
     check_format(fmt)
     info = summary.batch
     for warning in info.warnings:  # on stderr: stdout may be JSON or CSV
-        Console(stderr=True).print(f"[yellow]warning:[/yellow] {warning}", highlight=False)
+        Console(stderr=True).print(f"[yellow]warning:[/yellow] {escape(warning)}", highlight=False)
     if fmt == "table":
         state = "already in the store" if info.cached else f"simulated in {info.wall_s:.2f} s"
         out.print(
@@ -353,6 +354,13 @@ def list_runs(data_dir: Path, where: str | None, limit: int | None, fmt: str, ou
     if where is not None:
         title = f"runs ({table.num_rows} selected of {total} in the store)"
     render(table, fmt, title=title, console=out, limit=limit)
+    if total == 0 and fmt == "table":
+        out.print(
+            f"no runs in {store_root(readable_store(data_dir))} yet: run a simulation, or "
+            f"{_where_to_point()}",
+            highlight=False,
+            markup=False,
+        )
 
 
 # ---------------------------------------------------------------- sweeps and section 4
@@ -477,7 +485,6 @@ def reproduce_penetration(
 
 def show_penetration(table: pa.Table, out: Console) -> None:
     """One rich table per (experiment, kind): median [q1-q3] per model beside f(lambda)."""
-    from rich.markup import escape
     from rich.table import Table
 
     rows = table.to_pylist()
