@@ -8,8 +8,9 @@ printing at once and never holds its Python rows in memory at the same time.
 
 JSON is one array with one record per line; DECIMAL values are JSON numbers. CSV writes a
 list cell as its Python text (``[1.5, 2.0]``). In a rich table a list cell is compact
-(``[1.5, 2, 2.5 … 12 values]``), never wrapped over several lines, and every cell and title
-is markup-escaped, so bracketed text such as ``[q1-q3]`` is shown as typed.
+(``[1.5, 2, 2.5 … 12 values]``), never wrapped over several lines; an id (a column named
+``*_id``) too wide for its column folds onto the next lines rather than being cut, other
+text is cut with an ellipsis (``--format csv`` has it whole); every cell and title is markup-escaped, so bracketed text such as ``[q1-q3]`` is shown as typed.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ FORMATS = ("table", "csv", "json")
 DEFAULT_LIMIT = 50
 #: how to see every row, said after a cut table (commands with ``--out`` add it)
 MORE_HINT = "--all or --limit N to show more, --format csv|json for every row"
-_LIST_CELL_CHARS = 48
+_LIST_CELL_CHARS = 36
 _BATCH_ROWS = 8192
 
 Rows = pa.Table | pa.RecordBatchReader
@@ -219,7 +220,12 @@ def render(
     for field in head.schema:
         numeric = pa.types.is_integer(field.type) or pa.types.is_floating(field.type)
         listy = pa.types.is_list(field.type) or pa.types.is_large_list(field.type)
-        out.add_column(escape(field.name), justify="right" if numeric else "left", no_wrap=listy)
+        out.add_column(
+            escape(field.name),
+            justify="right" if numeric else "left",
+            no_wrap=listy,
+            overflow="fold" if field.name.endswith("_id") else "ellipsis",  # ids stay whole
+        )
     for row in head.to_pylist():
         out.add_row(*(escape(_cell(v)) for v in row.values()))
     console.print(out)
