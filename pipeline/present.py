@@ -10,7 +10,8 @@ JSON is one array with one record per line; DECIMAL values are JSON numbers. CSV
 list cell as its Python text (``[1.5, 2.0]``). In a rich table a list cell is compact
 (``[1.5, 2, 2.5 … 12 values]``), never wrapped over several lines; an id (a column named
 ``*_id``) too wide for its column folds onto the next lines rather than being cut, other
-text is cut with an ellipsis (``--format csv`` has it whole); every cell and title is markup-escaped, so bracketed text such as ``[q1-q3]`` is shown as typed.
+text is cut with an ellipsis (``--format csv`` has it whole); every cell and title is
+markup-escaped, so bracketed text such as ``[q1-q3]`` is shown as typed.
 """
 
 from __future__ import annotations
