@@ -36,7 +36,8 @@ import pyarrow.compute as pc
 from pipeline import index, studies
 from pipeline.errors import AcclabError
 from pipeline.queries import is_view, metric_names, metric_sql, staging_sql
-from pipeline.store import require_data_dir, sweep_batches
+from pipeline.sandbox import lock_down
+from pipeline.store import require_data_dir, store_root, sweep_batches
 from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
 
 _EMPTY = {
@@ -97,6 +98,7 @@ def open_catalog(
     con.execute("set enable_progress_bar = false")  # it would write into our tables
     if threads:
         con.execute(f"set threads = {int(threads)}")
+    lock_down(con, [store_root(data_dir)])  # pipeline.sandbox: reads the store, writes nowhere
     _register_tables(con, data_dir, state)
     con.register("_runs_arrow", runs)
     con.execute(f"create view _all_runs as {staging_sql('runs', '_runs_arrow')}")

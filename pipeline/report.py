@@ -37,6 +37,7 @@ import duckdb
 
 from pipeline import figures, tables
 from pipeline.errors import AcclabError
+from pipeline.outputs import write_text
 from pipeline.queries import metric_names, metric_sql, run_sql
 from pipeline.store import code_version
 
@@ -691,11 +692,5 @@ def write_report(
     """
     out = Path(out_path)
     text = render_html(built or build_report(data_dir, where=where, studies=studies))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".partial")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    write_text(out, text, "report")  # pipeline.outputs: temp file, fsync, rename
     return out

@@ -106,6 +106,7 @@ def test_every_figure_is_embedded_or_listed(built: report.Report, page: str) -> 
 
 
 def test_report_is_self_contained(study_store, built: report.Report, tmp_path: Path) -> None:
+    (tmp_path / "r").mkdir()
     path = report.write_report(study_store.data_dir, tmp_path / "r" / "report.html", built=built)
     text = path.read_text(encoding="utf-8")
     assert text.startswith("<!DOCTYPE html>") and text.rstrip().endswith("</html>")
