@@ -157,7 +157,7 @@ def test_bad_input_is_one_line_and_exit_2(data_dir, args, message):
 
 def test_missing_data_dir_is_exit_2(tmp_path):
     r = invoke(tmp_path / "absent", "runs")
-    assert r.exit_code == 2 and "no data directory at" in r.stderr and "ACCLAB_DATA" in r.stderr
+    assert r.exit_code == 2 and "does not exist" in r.stderr and "ACCLAB_DATA" in r.stderr
     assert not (tmp_path / "absent").exists()
 
 
@@ -286,7 +286,13 @@ def test_reproduce_arterial_short(tmp_path):
                "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
     body = json.loads(r.stdout)
-    assert set(body) == {"table6_travel_times", "table7_platoon_links", "spread", "bottleneck"}
+    assert set(body) == {
+        "table6_travel_times", "table7_platoon_links", "spread", "bottleneck", "paired",
+        "verdicts", "verdict_summary",
+    }  # fmt: skip
+    # one seed per case: no interval, so no claim can be told either way
+    assert body["verdicts"] and {r["verdict"] for r in body["verdicts"]} == {"cannot tell"}
+    assert all(r["n_seeds"] == 1 and r["t_low_s"] is None for r in body["paired"])
     table6 = body["table6_travel_times"]
     assert {row["share_pct"] for row in table6} == {0, 25, 50, 75}
     assert {row["class"] for row in table6} >= {"ordinary", "equipped", "all"}
@@ -523,9 +529,10 @@ def test_sweep_hint_selects_what_it_says(tmp_path):
     # the same batches asked again by another sweep: already stored, under the first's id
     r = invoke(tmp_path, *args, "--name", "second")
     assert r.exit_code == 0, r.output
-    m = re.search(r'select its (\d+) runs with --where "(.*)"', r.stdout)
+    # a named sweep is a study: the hint is --study NAME, and it selects exactly those runs
+    m = re.search(r"select its (\d+) runs with --study (\S+)", r.stdout)
     assert m, r.stdout
-    selected = json.loads(invoke(tmp_path, "runs", "--where", m.group(2), "-f", "json").stdout)
+    selected = json.loads(invoke(tmp_path, "runs", "--study", m.group(2), "-f", "json").stdout)
     assert len(selected) == int(m.group(1)) == 2
     # a big sweep names its batches through sweep_batches
     r = invoke(tmp_path, "sweep", "micro", "--set", "share=0,0.2,0.4,0.6,0.8,1",

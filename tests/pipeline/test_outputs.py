@@ -128,7 +128,8 @@ def test_view_align_start_round_trips(store, tmp_path):
     assert r.exit_code == 0, r.output
     assert _names(tmp_path) == ["a.rrd"]
     # the run's steps, read from its parquet: the recording's clock runs from 0 to t_max - t_min
-    steps = pq.read_table(next((data / "store").glob("micro-*/steps.parquet")))
+    batch_id = run_id.rsplit("-r", 1)[0]  # a run id is its batch id plus -rNNN
+    steps = pq.read_table(data / "store" / batch_id / "steps.parquet")
     t_s = [
         t
         for rid, t in zip(steps["run_id"].to_pylist(), steps["t"].to_pylist(), strict=True)
