@@ -26,8 +26,10 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import duckdb
 import pyarrow as pa
@@ -58,6 +60,47 @@ def stderr_notice(message: str) -> None:
         print(f"acclab: {message}", file=sys.stderr)
 
 
+BASE_TABLES = ("steps", "events", "links")
+
+
+@dataclass
+class _Pending:
+    """What a catalog still has to do before its first read of an event log."""
+
+    data_dir: Path
+    batches: list[index.Batch]  # the batches whose files the views will read
+    partial: bool  # runs were filtered out of whole batches
+    runs: pa.Table  # what _runs_arrow holds
+    notice: Notice
+    done: bool = False
+
+
+class Catalog:
+    """A DuckDB connection over the store (``open_catalog``). It behaves as the connection
+    (every attribute is the connection's) and creates each view the first time a query
+    reads it: the metric views, and the views over the Parquet event logs, whose batches are
+    checked against what was verified just before they are first read."""
+
+    def __init__(self, con: duckdb.DuckDBPyConnection, pending: _Pending) -> None:
+        self.connection = con
+        self._pending = pending
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.connection, name)
+
+    def execute(self, query: str, parameters: Any = None) -> duckdb.DuckDBPyConnection:
+        ensure_views(self, query)
+        if parameters is None:
+            return self.connection.execute(query)
+        return self.connection.execute(query, parameters)
+
+    def sql(self, query: str, **kwargs: Any) -> duckdb.DuckDBPyRelation:
+        ensure_views(self, query)
+        return self.connection.sql(query, **kwargs)
+
+    query = sql
+
+
 def open_catalog(
     data_dir: Path,
     *,
@@ -68,11 +111,11 @@ def open_catalog(
     threads: int | None = None,
     metric_views: bool = False,
     notice: Notice | None = stderr_notice,
-) -> duckdb.DuckDBPyConnection:
+) -> Catalog:
     """A fresh in-memory DuckDB connection with the views over ``data_dir``'s store."""
     require_data_dir(data_dir)
     say = notice or (lambda _m: None)
-    state = index.scan(data_dir)
+    state = index.scan(data_dir, check_files=False)
     for batch_id, reason in state.quarantined:
         say(
             f"batch {batch_id} failed verification ({reason}); set aside in "
@@ -86,7 +129,10 @@ def open_catalog(
         )
     if study is not None:
         chosen = _study_batches(data_dir, study, state)
-    runs = _runs_of(state.runs, [b.batch_id for b in chosen])
+    if len(chosen) == len(state.batches):
+        runs = state.runs
+    else:
+        runs = _runs_of(state.runs, [b.batch_id for b in chosen])
     if run_ids:
         found = set(runs.column("run_id").to_pylist())
         missing = [r for r in run_ids if r not in found]
@@ -105,25 +151,50 @@ def open_catalog(
     selection = f" where ({where})" if where else ""
     try:
         con.execute(f"create view runs as select * from _all_runs{selection}")
-        selected = {b for (b,) in con.execute("select distinct batch_id from runs").fetchall()}
+        if where:
+            selected = {b for (b,) in con.execute("select distinct batch_id from runs").fetchall()}
+            chosen = [b for b in chosen if b.batch_id in selected]
     except duckdb.Error as exc:
         raise AcclabError(f"bad run selection {where!r}: {_first_line(exc)}") from None
-    read = [b for b in chosen if b.batch_id in selected]
-    partial = bool(where or run_ids)  # whole batches are read unless runs were filtered out
-    for table in ("steps", "events", "links"):
-        files = [str(b.path / f"{table}.parquet") for b in read if table in b.tables]
+    if run_ids:
+        wanted = set(runs.column("batch_id").to_pylist())
+        chosen = [b for b in chosen if b.batch_id in wanted]
+    con.execute(CONFIG_CONTEXT_MACRO)
+    catalog = Catalog(con, _Pending(data_dir, chosen, bool(where or run_ids), runs, say))
+    if metric_views:
+        create_metric_views(catalog)
+    return catalog
+
+
+def _materialize(catalog: Catalog) -> None:
+    """Create the views over the event logs, after checking the files of the batches they
+    read (a batch that fails is quarantined and leaves every view, runs included)."""
+    pending = catalog._pending
+    con = catalog.connection
+    good, bad = index.check_batches(pending.data_dir, pending.batches)
+    for batch_id, reason in bad:
+        pending.notice(
+            f"batch {batch_id} failed verification ({reason}); set aside in "
+            "store/.quarantine; re-running the study that made it recomputes it"
+        )
+    if bad:
+        gone = pa.array([b for b, _ in bad], pa.string())
+        pending.runs = pending.runs.filter(
+            pc.invert(pc.is_in(pending.runs["batch_id"], value_set=gone))
+        )
+        con.register("_runs_arrow", pending.runs)
+    for table in BASE_TABLES:
+        files = [str(b.path / f"{table}.parquet") for b in good if table in b.tables]
         if files:
             listed = ", ".join("'" + f.replace("'", "''") + "'" for f in files)
             source = f"read_parquet([{listed}])"
         else:
             source = f"_empty_{table}"
             con.register(source, pa.Table.from_batches([], schema=_EMPTY[table]))
-        con.execute(f"create view _all_{table} as {staging_sql(table, source)}")
-        rows = " where run_id in (select run_id from runs)" if partial else ""
-        con.execute(f"create view {table} as select * from _all_{table}{rows}")
-    if metric_views:
-        create_metric_views(con)
-    return con
+        con.execute(f"create or replace view _all_{table} as {staging_sql(table, source)}")
+        rows = " where run_id in (select run_id from runs)" if pending.partial or bad else ""
+        con.execute(f"create or replace view {table} as select * from _all_{table}{rows}")
+    pending.done = True
 
 
 def connect_tables(
@@ -244,25 +315,48 @@ create or replace macro config_context(config_json, drop_keys) as left(md5(cast(
 """
 
 
-def create_metric_views(con: duckdb.DuckDBPyConnection) -> None:
+def create_metric_views(con: Any) -> None:
     """Every metric file as a view of its own name, in dependency order (a view is created
     after the views it reads). Usually not needed: :func:`ensure_views` creates just the
     views a query reads, which keeps opening a big store cheap."""
-    con.execute(CONFIG_CONTEXT_MACRO)
+    if isinstance(con, Catalog) and not con._pending.done:
+        _materialize(con)
+    raw = con.connection if isinstance(con, Catalog) else con
+    raw.execute(CONFIG_CONTEXT_MACRO)
     for name in metric_order():
-        _create_view(con, name)
+        _create_view(raw, name)
 
 
-def ensure_views(con: duckdb.DuckDBPyConnection, sql: str) -> None:
-    """Create the metric views that ``sql`` reads (and the views those read), once."""
-    wanted = [n for n in referenced_names(sql) if n in metric_dependencies()]
+def ensure_views(con: Any, sql: str) -> None:
+    """Create the views that ``sql`` reads (the metric views and the event-log views they
+    read), once. ``con`` is a :class:`Catalog` or a plain connection over tables."""
+    names = referenced_names(sql)
+    wanted = [n for n in names if n in metric_dependencies()]
+    needs_logs = bool(names & set(BASE_TABLES)) or any(
+        metric_base_tables()[n] for n in _closure(wanted)
+    )
+    raw = con.connection if isinstance(con, Catalog) else con
+    if isinstance(con, Catalog) and needs_logs and not con._pending.done:
+        _materialize(con)
     if not wanted:
         return
-    existing = {v for (v,) in con.execute("select view_name from duckdb_views()").fetchall()}
-    con.execute(CONFIG_CONTEXT_MACRO)
+    existing = {v for (v,) in raw.execute("select view_name from duckdb_views()").fetchall()}
+    todo = _closure(wanted) - existing
+    if not todo:
+        return
+    raw.execute(CONFIG_CONTEXT_MACRO)
     for name in metric_order():
-        if name not in existing and name in _closure(wanted):
-            _create_view(con, name)
+        if name in todo:
+            _create_view(raw, name)
+
+
+@cache
+def metric_base_tables() -> dict[str, frozenset[str]]:
+    """{metric view: the event-log tables (steps, events, links) it reads directly}."""
+    return {
+        name: frozenset(referenced_names(metric_sql(name)) & set(BASE_TABLES))
+        for name in metric_dependencies()
+    }
 
 
 def _create_view(con: duckdb.DuckDBPyConnection, name: str) -> None:

@@ -56,11 +56,24 @@ class Batch:
     """What the catalog knows of one verified batch."""
 
     batch_id: str
-    path: Path
+    root: Path  # the store directory
     simulator: str
     case_id: str | None
     current: bool
-    tables: tuple[str, ...]  # the Parquet tables it holds
+    files_json: str  # {table or "manifest": [size, mtime_ns]} as verified
+
+    @property
+    def path(self) -> Path:
+        return self.root / self.batch_id
+
+    @property
+    def files(self) -> dict[str, list[int]]:
+        return json.loads(self.files_json)
+
+    @property
+    def tables(self) -> tuple[str, ...]:
+        """The Parquet tables it holds."""
+        return tuple(t for t in self.files if t in TABLES)
 
 
 @dataclass
@@ -110,7 +123,10 @@ def _load_cache(root: Path) -> tuple[dict[str, dict], pa.Table | None]:
         return {}, None
     if runs.schema != RUNS_SCHEMA:
         return {}, None
-    return {row["batch_id"]: row for row in batches.to_pylist()}, runs
+    names = batches.column_names
+    columns = [batches.column(n).to_pylist() for n in names]
+    rows = (dict(zip(names, values, strict=True)) for values in zip(*columns, strict=True))
+    return {row["batch_id"]: row for row in rows}, runs
 
 
 def _save_cache(root: Path, rows: list[dict], runs: pa.Table) -> None:
@@ -165,9 +181,40 @@ def _conformed_runs(runs: pa.Table, batch_id: str) -> pa.Table:
     return pa.Table.from_arrays(columns, schema=RUNS_SCHEMA)
 
 
-def scan(data_dir: Path) -> StoreState:
-    """List, verify (cheaply) and classify every batch of the store; quarantine the ones
-    that fail. Uses and refreshes the on-disk index."""
+def _verify_new(
+    data_dir: Path, path: Path, files: dict
+) -> tuple[dict | None, pa.Table | None, str | None]:
+    """Read and verify a batch the index does not know: (index row, runs, problem)."""
+    try:
+        manifest = store.read_manifest(path)
+    except (OSError, ValueError):
+        return None, None, "manifest unreadable"
+    problem = store.verify_batch(path, manifest)
+    if problem is None and manifest.get("batch_id") != path.name:
+        problem = f"the manifest names batch {manifest.get('batch_id')!r}"
+    if problem is not None:
+        return None, None, problem
+    try:
+        runs = _conformed_runs(pq.read_table(path / "runs.parquet"), path.name)
+    except Exception as exc:
+        return None, None, f"runs.parquet does not fit the runs schema ({type(exc).__name__})"
+    return _index_row(path, manifest, files), runs, None
+
+
+def _set_aside(data_dir: Path, path: Path, problem: str, state: StoreState) -> None:
+    with contextlib.suppress(OSError):  # read-only store: skipped each time instead
+        store.quarantine(data_dir, path, problem)
+    state.quarantined.append((path.name, problem))
+
+
+def scan(data_dir: Path, *, check_files: bool = True) -> StoreState:
+    """List, verify and classify every batch of the store; quarantine the ones that fail.
+    Uses and refreshes the on-disk index.
+
+    A batch new to the index is verified in full (manifest, sizes, footer row counts).
+    ``check_files``: also stat every known batch's files against what was verified (the
+    catalog skips this at open and checks just the batches a query reads, with
+    :func:`check_batches`, so that opening 10 000 batches costs a directory listing)."""
     root = store.store_root(data_dir)
     state = StoreState()
     if not root.is_dir():
@@ -177,44 +224,41 @@ def scan(data_dir: Path) -> StoreState:
     new_runs: list[pa.Table] = []
     kept_ids: set[str] = set()
     changed = False
-    for path in store.batch_dirs(data_dir):
-        if not os.path.isfile(f"{path}/{store.MANIFEST}"):
+    with os.scandir(root) as entries:
+        names = sorted(
+            e.name for e in entries
+            if not e.name.startswith(".") and e.name not in store.RESERVED and e.is_dir()
+        )  # fmt: skip
+    for name in names:
+        row = cached.get(name)
+        if row is not None and not check_files:
+            rows.append(row)
+            kept_ids.add(name)
+            continue
+        path_s = f"{root}/{name}"
+        if not os.path.isfile(f"{path_s}/{store.MANIFEST}"):
             continue  # being written by hand, or a foreign copy: never read, never blocks
-        files = _stat_files(str(path))
-        row = cached.get(path.name)
+        files = _stat_files(path_s)
         if row is not None and json.loads(row["files"]) == files:
             rows.append(row)
-            kept_ids.add(path.name)
+            kept_ids.add(name)
             continue
         changed = True
-        try:
-            manifest = store.read_manifest(path)
-        except (OSError, ValueError):
-            manifest = None
-        problem = (
-            store.verify_batch(path, manifest) if manifest is not None else "manifest unreadable"
-        )
-        if problem is None and manifest.get("batch_id") != path.name:
-            problem = f"the manifest names batch {manifest.get('batch_id')!r}"
-        if problem is None:
-            try:
-                runs = _conformed_runs(pq.read_table(path / "runs.parquet"), path.name)
-            except Exception as exc:
-                runs = None
-                problem = f"runs.parquet does not fit the runs schema ({type(exc).__name__})"
+        row, runs, problem = _verify_new(data_dir, root / name, files)
         if problem is not None:
-            with contextlib.suppress(OSError):  # read-only store: skipped each time instead
-                store.quarantine(data_dir, path, problem)
-            state.quarantined.append((path.name, problem))
+            _set_aside(data_dir, root / name, problem, state)
             continue
-        rows.append(_index_row(path, manifest, files))
+        rows.append(row)
         new_runs.append(runs)
     if cached_runs is not None and len(kept_ids) != len(cached):
         changed = True  # batches were removed
     parts = []
     if cached_runs is not None and kept_ids:
-        keep = pa.array(sorted(kept_ids))
-        parts.append(cached_runs.filter(pc.is_in(cached_runs["batch_id"], value_set=keep)))
+        if len(kept_ids) == len(cached):
+            parts.append(cached_runs)  # nothing removed: no filter over 10 000 batches
+        else:
+            keep = pa.array(sorted(kept_ids))
+            parts.append(cached_runs.filter(pc.is_in(cached_runs["batch_id"], value_set=keep)))
     parts.extend(new_runs)
     runs_all = pa.concat_tables(parts) if parts else RUNS_SCHEMA.empty_table()
     if changed or cached_runs is None:
@@ -226,14 +270,37 @@ def scan(data_dir: Path) -> StoreState:
             now[sim] = current_code(sim)
         current = row["code"] == now[sim]["code"] and (row["engine"] or "") == now[sim]["engine"]
         state.batches.append(
-            Batch(
-                batch_id=row["batch_id"],
-                path=root / row["batch_id"],
-                simulator=sim,
-                case_id=row["case_id"],
-                current=current,
-                tables=tuple(t for t in json.loads(row["files"]) if t in TABLES),
-            )
+            Batch(row["batch_id"], root, sim, row["case_id"], current, row["files"])
         )
     state.runs = runs_all
     return state
+
+
+def check_batches(
+    data_dir: Path, batches: list[Batch]
+) -> tuple[list[Batch], list[tuple[str, str]]]:
+    """The batches whose files are still the ones verified (stat: sizes and mtimes; a batch
+    whose stat differs is verified again in full), and (batch_id, problem) of the others,
+    which are quarantined."""
+    good, bad = [], []
+    for batch in batches:
+        path_s = str(batch.path)
+        if not os.path.isfile(f"{path_s}/{store.MANIFEST}"):
+            bad.append((batch.batch_id, "manifest.json is missing"))
+            _quarantine_quietly(data_dir, batch.path, bad[-1][1])
+            continue
+        if _stat_files(path_s) == batch.files:
+            good.append(batch)
+            continue
+        problem = store.verify_batch(batch.path)
+        if problem is None:
+            good.append(batch)  # touched but intact (the index refreshes at the next scan)
+            continue
+        bad.append((batch.batch_id, problem))
+        _quarantine_quietly(data_dir, batch.path, problem)
+    return good, bad
+
+
+def _quarantine_quietly(data_dir: Path, path: Path, problem: str) -> None:
+    with contextlib.suppress(OSError):
+        store.quarantine(data_dir, path, problem)

@@ -203,8 +203,10 @@ def test_damaged_batch_is_quarantined_never_read(tmp_path, damage):
         (path / "manifest.json").write_text("{not json")
     notices = []
     con = open_catalog(tmp_path, notice=notices.append)
-    assert con.execute("select count(*) from runs").fetchone()[0] == 0
+    # the first read of the event logs checks the batch's files: it fails, leaves every view
     assert con.execute("select count(*) from events").fetchone()[0] == 0
+    assert con.execute("select count(*) from runs").fetchone()[0] == 0
+    assert con.execute("select count(*) from steps").fetchone()[0] == 0
     assert len(notices) == 1 and info.batch_id in notices[0]
     assert "\n" not in notices[0]
     assert len(_quarantined(tmp_path)) == 1
@@ -218,7 +220,9 @@ def test_damaged_batch_is_quarantined_never_read(tmp_path, damage):
 def test_missing_manifest_never_blocks_a_rerun(tmp_path):
     info = _one_batch(tmp_path)
     (info.path / "manifest.json").unlink()
-    assert open_catalog(tmp_path).execute("select count(*) from runs").fetchone()[0] == 0
+    con = open_catalog(tmp_path)
+    assert con.execute("select count(*) from events").fetchone()[0] == 0
+    assert con.execute("select count(*) from runs").fetchone()[0] == 0
     again = run_batch(tmp_path, "micro", build_config("micro", SMALL))
     assert not again.cached and (again.path / "manifest.json").is_file()
     assert len(_quarantined(tmp_path)) == 1

@@ -1,0 +1,210 @@
+"""acclab's Python API, for notebooks: the same store, studies and sandboxed SQL as the CLI.
+
+    import acclab
+
+    store = acclab.Store("data")               # the store the CLI writes (--data-dir)
+    store.studies()                            # polars DataFrame: study, batches, status, ...
+    store.reproduce("throughput")              # run (or reuse) a study, get its table
+    store.table("penetration", study="penetration")   # any view or metric, one study
+    store.sql("select model, count(*) as n from runs group by model")
+    result = store.run("micro", model="iidm", share=0.5, kind="cacc", replicates=20)
+    store.table("throughput", run_ids=result.run_ids)
+
+Every table comes back as a polars DataFrame built from the Arrow table without copying
+(``arrow=True`` returns the Arrow table itself). Queries run on the same sandboxed
+connection as ``acclab sql``: one SELECT, reading the store and writing nowhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import polars as pl
+import pyarrow as pa
+
+from pipeline import commands, index, reproduce, sandbox, studies
+from pipeline.catalog import Catalog, ensure_views, open_catalog, study_status
+from pipeline.errors import AcclabError
+from pipeline.queries import metric_names, run_sql
+from pipeline.runner import build_config, run_batch
+from pipeline.sweep import SweepSpec, run_sweep
+
+__all__ = ["AcclabError", "RunResult", "Store", "SweepResult"]
+
+Frame = pl.DataFrame | pa.Table
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One stored batch: its id, its runs, whether it was already in the store."""
+
+    batch_id: str
+    run_ids: tuple[str, ...]
+    cached: bool
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    sweep_id: str
+    batch_ids: tuple[str, ...]
+    run_ids: tuple[str, ...]
+    ran: int
+    cached: int
+
+
+def _frame(table: pa.Table, arrow: bool) -> Frame:
+    return table if arrow else pl.from_arrow(table)  # type: ignore[return-value]
+
+
+class Store:
+    """A run store (``<data_dir>/store``), read and written as the CLI does."""
+
+    def __init__(self, data_dir: str | Path = "data") -> None:
+        self.data_dir = Path(data_dir).expanduser().absolute()
+
+    def __repr__(self) -> str:
+        return f"acclab.Store({str(self.data_dir)!r})"
+
+    # -- reading -------------------------------------------------------------------------
+
+    def connect(
+        self,
+        *,
+        study: str | None = None,
+        where: str | None = None,
+        run_ids: list[str] | None = None,
+        include_stale: bool = False,
+    ) -> Catalog:
+        """The sandboxed DuckDB catalog over the store (or one study, or a selection)."""
+        commands.readable_store(self.data_dir)
+        if where is not None:
+            sandbox.check_expression(where)
+        return open_catalog(
+            self.data_dir, study=study, where=where, run_ids=run_ids,
+            include_stale=include_stale, notice=None,
+        )  # fmt: skip
+
+    def sql(
+        self,
+        query: str,
+        *,
+        study: str | None = None,
+        where: str | None = None,
+        arrow: bool = False,
+    ) -> Frame:
+        """One SELECT over the views (runs, steps, events, links, every metric)."""
+        sandbox.check_query(None, query)
+        con = self.connect(study=study, where=where)
+        sandbox.check_query(con, query)
+        ensure_views(con, query)
+        return _frame(run_sql(con, query), arrow)
+
+    def table(
+        self,
+        name: str,
+        *,
+        study: str | None = None,
+        where: str | None = None,
+        run_ids: list[str] | None = None,
+        variables: dict[str, Any] | None = None,
+        arrow: bool = False,
+    ) -> Frame:
+        """A view (``runs``, ``events``, ...) or metric (``penetration``, ``travel_times``)."""
+        known = {"runs", "steps", "events", "links", "batches", "study_batches", *metric_names()}
+        if name not in known:
+            raise AcclabError(f"unknown table {name!r} (known: {', '.join(sorted(known))})")
+        sandbox.check_variables(variables, name if name in metric_names() else None)
+        con = self.connect(study=study, where=where, run_ids=run_ids)
+        return _frame(run_sql(con, f'select * from "{name}"', variables=variables), arrow)
+
+    def runs(self, *, study: str | None = None, where: str | None = None) -> Frame:
+        return self.table("runs", study=study, where=where)
+
+    def studies(self) -> pl.DataFrame:
+        """Every study: batches, runs, status (ready, or stale/missing), its command."""
+        commands.readable_store(self.data_dir)
+        state = index.scan(self.data_dir, check_files=False)
+        runs_per_batch: dict[str, int] = {}
+        for batch_id in state.runs.column("batch_id").to_pylist():
+            runs_per_batch[batch_id] = runs_per_batch.get(batch_id, 0) + 1
+        rows = []
+        for record in studies.all_studies(self.data_dir):
+            status = study_status(self.data_dir, record.study_id, state)
+            rows.append(
+                {
+                    "study": record.study_id,
+                    "name": record.name,
+                    "batches": len(record.roles),
+                    "runs": sum(runs_per_batch.get(b, 0) for b in record.batch_ids),
+                    "ready": status.ready,
+                    "stale": len(status.stale),
+                    "missing": len(status.missing),
+                    "command": record.command,
+                }
+            )
+        return pl.DataFrame(
+            rows,
+            schema={"study": pl.String, "name": pl.String, "batches": pl.Int64,
+                    "runs": pl.Int64, "ready": pl.Boolean, "stale": pl.Int64,
+                    "missing": pl.Int64, "command": pl.String},
+        )  # fmt: skip
+
+    # -- running -------------------------------------------------------------------------
+
+    def run(self, simulator: str, **config: Any) -> RunResult:
+        """Run (or find) one batch: ``store.run("micro", model="iidm", share=0.5)``."""
+        commands.writable_store(self.data_dir)
+        info = run_batch(self.data_dir, simulator, build_config(simulator, config))
+        return RunResult(info.batch_id, info.run_ids, info.cached)
+
+    def sweep(
+        self,
+        simulator: str,
+        grid: dict[str, list[Any]],
+        *,
+        base: dict[str, Any] | None = None,
+        replicates: int | None = None,
+        name: str | None = None,
+        workers: int | None = None,
+        scheduler: str | None = None,
+    ) -> SweepResult:
+        """Every combination of ``grid`` on top of ``base``, one batch each, resumable; a
+        ``name`` makes it a study (``table(..., study=name)``)."""
+        commands.writable_store(self.data_dir)
+        spec = SweepSpec(
+            simulator=simulator, base=base or {}, grid=grid, replicates=replicates, name=name
+        )
+        result = run_sweep(self.data_dir, spec, workers=workers, scheduler=scheduler)
+        if name:
+            roles = {
+                b: ",".join(f"{k}={p[k]}" for k in grid) or name
+                for p, b in zip(spec.points(), result.batch_ids, strict=True)
+            }
+            reproduce.record_study(
+                self.data_dir, studies.check_name(name), spec.model_dump(mode="json"), None,
+                f"acclab.Store.sweep(..., name={name!r})", roles,
+            )  # fmt: skip
+        return SweepResult(
+            result.sweep_id, result.batch_ids, result.run_ids, result.ran, result.cached
+        )
+
+    def reproduce(self, name: str, *, arrow: bool = False, **params: Any) -> Any:
+        """Run (or reuse) one of the paper's studies and return its table (``arterial``:
+        a dict of tables): ``throughput``, ``penetration``, ``ordering``, ``macro``,
+        ``arterial``; ``params`` as the CLI's (``orderings=10``, ``seeds=(1, 2)``)."""
+        runners = {
+            "throughput": reproduce.reproduce_throughput,
+            "penetration": reproduce.reproduce_penetration,
+            "ordering": reproduce.reproduce_ordering,
+            "macro": reproduce.reproduce_macro,
+            "arterial": reproduce.reproduce_arterial,
+        }
+        if name not in runners:
+            raise AcclabError(f"unknown study {name!r} (known: {', '.join(runners)})")
+        commands.writable_store(self.data_dir)
+        out = runners[name](self.data_dir, **params)
+        if isinstance(out, dict):
+            return {k: _frame(v, arrow) for k, v in out.items()}
+        return _frame(out, arrow)
