@@ -250,3 +250,52 @@ def step_length_warning(model: str, dt_s: float, has_equipped: bool) -> str | No
         f"step length {dt_s:g} s is coarser than the {MAX_FINE_STEP_S:g} s that "
         f"{' and '.join(why)} {verb} designed for; results may depend on the step"
     )
+
+
+# the axes along which a metric table's rows already differ (they are its columns)
+TABLE_AXES = frozenset(
+    {"seed", "share", "kind", "platoon_links", "model", "experiment", "a_max_mps2",
+     "placement", "pattern", "replicates"}
+)  # fmt: skip
+
+
+def _flatten(config: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for key, value in config.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{name}."))
+        else:
+            out[name] = value
+    return out
+
+
+def configuration_note(con: duckdb.DuckDBPyConnection, table: pa.Table) -> str | None:
+    """One line naming the config fields (beyond the table's own axes) in which the
+    configurations behind a table's rows differ, or None when they differ in none. Rows of
+    different configurations are never averaged (``case_id`` / ``context_id``); this says
+    what tells them apart."""
+    if not {"case_id", "context_id"} & set(table.column_names):
+        return None
+    import json
+
+    configs = run_sql(
+        con, "select case_id, any_value(config_json) as config from runs group by case_id"
+    ).to_pylist()
+    if len(configs) < 2:
+        return None
+    flat = [_flatten(json.loads(r["config"])) for r in configs]
+    keys = sorted({k for f in flat for k in f} - TABLE_AXES)
+    differing = []
+    for key in keys:
+        values = sorted({json.dumps(f.get(key), sort_keys=True) for f in flat})
+        if len(values) > 1:
+            shown = ", ".join(values[:4]) + (", ..." if len(values) > 4 else "")
+            differing.append(f"{key} ({shown})")
+    if not differing:
+        return None
+    return (
+        f"the rows come from {len(configs)} configurations that also differ in: "
+        + "; ".join(differing[:6])
+        + (f"; and {len(differing) - 6} more fields" if len(differing) > 6 else "")
+    )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -268,6 +269,12 @@ def analyze(
     con = catalog(data_dir, where, run_ids=run_ids, study=study)
     table = run_metric(con, metric, variables=variables)
     render(table, fmt, title=metric, console=out, limit=limit)
+    if fmt == "table":
+        from pipeline.analytics import configuration_note
+
+        note = configuration_note(con, table)
+        if note:
+            out.print(note, highlight=False, markup=False)
 
 
 _OUT_SUFFIXES = (".parquet", ".csv", ".json")
@@ -390,7 +397,10 @@ def sweep_bar(console: Console) -> Progress:
     class RunRate(ProgressColumn):
         def render(self, task: Any) -> Text:
             speed = task.finished_speed or task.speed
-            return Text(f"{speed:,.0f} runs/s" if speed else "- runs/s")
+            if not speed:
+                return Text("- runs/s")
+            # SUMO runs take seconds each: s/run reads better than "0 runs/s"
+            return Text(f"{speed:,.1f} runs/s" if speed >= 1 else f"{1 / speed:,.1f} s/run")
 
     return Progress(
         TextColumn("[bold]{task.description}"),
@@ -705,7 +715,9 @@ def plot(data_dir: Path, name: str, out_dir: Path, where: str | None, out: Conso
 
     if where is not None:
         sandbox.check_expression(where, "--where")
-    result = draw(data_dir, name, outputs.check_directory(out_dir, "--out directory"), where=where)
+    target = outputs.check_directory(out_dir, "--out directory")
+    with _figure_bar(name) as step:
+        result = draw(data_dir, name, target, where=where, progress=step)
     for path in result.paths:
         out.print(f"wrote {path}")
     for figure, why in result.skipped:
@@ -718,7 +730,23 @@ def report(data_dir: Path, out_file: Path, where: str | None, out: Console) -> N
     if where is not None:
         sandbox.check_expression(where, "--where")
     target = outputs.check_target(out_file, "report")
-    out.print(f"wrote {write_report(readable_store(data_dir), target, where=where)}")
+    with _figure_bar("all") as step:
+        path = write_report(readable_store(data_dir), target, where=where, progress=step)
+    out.print(f"wrote {path}")
+
+
+@contextmanager
+def _figure_bar(name: str) -> Any:
+    """A progress bar over the figures being drawn (one step each)."""
+    from pipeline.figures import FIGURES
+
+    with progress_bar(Console(stderr=True)) as bar:
+        task = bar.add_task("figures", total=len(FIGURES) if name == "all" else 1, label="")
+
+        def step(figure: str) -> None:
+            bar.update(task, advance=1, label=figure)
+
+        yield step
 
 
 def analyze_topic(

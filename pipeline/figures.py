@@ -802,6 +802,7 @@ def plot(
     where: str | None = None,
     studies: dict[str, str] | None = None,
     catalog: Callable[..., duckdb.DuckDBPyConnection] | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> PlotResult:
     """``acclab plot NAME --out DIR``: one figure, or ``all``.
 
@@ -828,6 +829,8 @@ def plot(
             except AcclabError as exc:
                 connections[study_id] = exc
         con = connections[study_id]
+        if progress:
+            progress(spec.name)
         try:
             if isinstance(con, AcclabError):
                 raise FigureDataError(str(con))

@@ -438,12 +438,17 @@ def conventions_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
 
 
 def report_figures(
-    data_dir: Path, where: str | None = None, studies: dict[str, str] | None = None
+    data_dir: Path,
+    where: str | None = None,
+    studies: dict[str, str] | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> list[ReportFigure]:
     """Every figure drawn from its study; a figure whose study is missing shows why and
     the command that produces it."""
     with tempfile.TemporaryDirectory(prefix="acclab-report-") as tmp:
-        result = figures.plot(data_dir, "all", Path(tmp), where=where, studies=studies)
+        result = figures.plot(
+            data_dir, "all", Path(tmp), where=where, studies=studies, progress=progress
+        )
         drawn = {path.stem: path.read_bytes() for path in result.paths}
         skipped = dict(result.skipped)
     out = []
@@ -489,6 +494,7 @@ def build_report(
     studies: dict[str, str] | None = None,
     figure_source: Callable[..., list[ReportFigure]] | None = report_figures,
     catalog: Opener | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> Report:
     """Everything the report shows, as data, each section from its study (``studies`` maps
     a study name to a variant's id, as in :func:`pipeline.figures.plot`)."""
@@ -535,7 +541,7 @@ def build_report(
         generated_at=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
         code_version=code_version(),
         tables=tables_out,
-        figures=figure_source(data_dir, where, studies) if figure_source else [],
+        figures=figure_source(data_dir, where, studies, progress) if figure_source else [],
         runs=runs_table(everything) if not isinstance(everything, str) else
         ReportTable("runs", "Studies and runs", [], not_run=everything),
         conventions=conventions_table(everything) if not isinstance(everything, str) else
@@ -685,12 +691,15 @@ def write_report(
     where: str | None = None,
     studies: dict[str, str] | None = None,
     built: Report | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> Path:
     """``acclab report --out f.html``: write the self-contained HTML report; return its path.
 
     ``built`` reuses a :func:`build_report` result instead of building it again.
     """
     out = Path(out_path)
-    text = render_html(built or build_report(data_dir, where=where, studies=studies))
+    text = render_html(
+        built or build_report(data_dir, where=where, studies=studies, progress=progress)
+    )
     write_text(out, text, "report")  # pipeline.outputs: temp file, fsync, rename
     return out

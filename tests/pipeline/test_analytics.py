@@ -125,3 +125,37 @@ def test_shared_ctes_do_not_drift():
         assert "from discharge_headways" in analytics.metric_sql(name), name
     for name in ("safety", "safety_vehicles", "braking"):
         assert "from safety_steps" in analytics.metric_sql(name), name
+
+
+def test_configuration_note_names_what_tells_rows_apart():
+    import json
+
+    import pyarrow as pa
+
+    from pipeline.analytics import configuration_note
+    from pipeline.catalog import connect_tables
+    from simulators.schema import RUNS_SCHEMA
+
+    def run(run_id, case_id, **config):
+        row = {f.name: None for f in RUNS_SCHEMA}
+        row.update(run_id=run_id, batch_id=case_id, case_id=case_id, simulator="micro",
+                   created_at="", code_version="", config_json=json.dumps(config))  # fmt: skip
+        return row
+
+    base = {"model": "iidm", "share": 0.5, "seed": 0, "ordinary": {"tau_s": 2.05}}
+    runs = pa.Table.from_pylist(
+        [
+            run("a-r000", "a", **base),
+            run("a-r001", "a", **{**base, "seed": 1}),  # another seed: the same case
+            run("b-r000", "b", **{**base, "share": 0.25}),  # an axis of the table: not named
+            run("c-r000", "c", **{**base, "ordinary": {"tau_s": 1.8}}),
+        ],
+        schema=RUNS_SCHEMA,
+    )
+    con = connect_tables(runs)
+    table = pa.table({"case_id": ["a", "b", "c"]})
+    note = configuration_note(con, table)
+    assert note == (
+        "the rows come from 3 configurations that also differ in: ordinary.tau_s (1.8, 2.05)"
+    )
+    assert configuration_note(con, pa.table({"x": [1]})) is None
