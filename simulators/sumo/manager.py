@@ -20,9 +20,13 @@ State machine, as implemented (choices recorded):
   leader is the member in front of it within ``join_range_m`` and their next route edges
   agree; otherwise (lane change, route divergence, a vehicle cutting in, falling back) the
   platoon splits there. A member that leaves the enabled edges, arrives or teleports
-  leaves the platoon. The first remaining piece of size >= 2 keeps the id (a
-  ``platoon_leader_change`` event when its head changed), later pieces get new ids
-  (``platoon_split``), pieces of size 1 become standalone (``platoon_leave``).
+  leaves the platoon; on an arrival or teleport (:meth:`PlatoonManager.remove`, at once,
+  not at the next tick) the members behind it become their own platoon, so a platoon is
+  always a contiguous chain. A teleporting vehicle gets its own vType ``cacc`` back at
+  once and is managed again (standalone) when it reappears on the network. The first
+  remaining piece of size >= 2 keeps the id (a ``platoon_leader_change`` event when its
+  head changed), later pieces get new ids (``platoon_split``), pieces of size 1 become
+  standalone (``platoon_leave``).
 - Parameters: followers get the SUMO vType ``cacc_follower`` (the follower tau/minGap);
   leaders and standalone vehicles the vType ``cacc`` (the ACC parameters). Switching the
   whole vType (``vehicle.setType``) restores every original parameter on leaving and
@@ -35,9 +39,11 @@ State machine, as implemented (choices recorded):
   brakes at most ``decel``. The authors' speedFactor 1.5 for followers is not used (it
   lets followers exceed the speed limit).
 - Events: ``platoon_join`` (source = platoon id, detail ``role=follower;edge=m1`` and
-  ``merge_from=<id>`` when a whole platoon joins), ``platoon_leave`` (detail
-  ``reason=edge|arrived|teleport|alone``), ``platoon_split`` (veh = head of the new piece,
-  detail ``new=<id>;size=<n>``), ``platoon_leader_change`` (veh = new leader, ``old=<veh>``).
+  ``merge_from=<id>`` when a whole platoon joins; v, gap and edge are the joining member's
+  own), ``platoon_leave`` (detail ``reason=edge|arrived|teleport|alone``),
+  ``platoon_split`` (veh = head of the new piece, detail ``new=<id>;size=<n>``),
+  ``platoon_leader_change`` (veh = new leader, ``old=<veh>``; vehicle ids in details are
+  written through ``label``: the run's integer vehicle numbers).
   The manager acts once per period, so a member may be logged up to one period after it
   left the enabled edges.
 - Colours: ordinary blue and standalone green come from the vTypes; leaders are set cyan,
@@ -83,6 +89,7 @@ class PlatoonManager:
         period_s: float,
         emit: EmitFn,
         relay_max_m_s2: float = 2.0,
+        label: Callable[[str], str] = str,
     ) -> None:
         self.traci = traci
         self.enabled = enabled_edges
@@ -91,6 +98,7 @@ class PlatoonManager:
         self.period_s = period_s
         self.relay_max_m_s2 = relay_max_m_s2
         self.emit = emit
+        self.label = label
         self.platoons: dict[int, list[str]] = {}
         self.member_of: dict[str, int] = {}
         self.role: dict[str, str] = {}
@@ -100,19 +108,37 @@ class PlatoonManager:
 
     # --- bookkeeping -------------------------------------------------------------------
     def add(self, veh: str) -> None:
-        """A CACC vehicle entered the network: standalone."""
+        """A CACC vehicle entered the network (or reappeared after a teleport): standalone,
+        with the vType ``cacc`` it departs with (or that :meth:`remove` gave it back)."""
         self.role[veh] = "standalone"
         self._applied[veh] = "standalone"
 
     def remove(self, t: float, veh: str, reason: str) -> None:
-        """A CACC vehicle left the network (arrived or teleported)."""
+        """A CACC vehicle left the network (``arrived``) or started teleporting (``teleport``).
+
+        The members behind it become their own platoon at once (split events as in
+        :meth:`tick`), so platoons stay contiguous. A teleporting follower gets its own vType
+        ``cacc`` back (and its colour) at once: it is no longer managed until it reappears
+        (``simulation.getEndingTeleportIDList``), when the caller adds it again. The other
+        members' new parameters are set by :meth:`apply`, which the caller runs once all of
+        a step's arrivals and teleports are removed (an arrived vehicle can no longer be
+        touched, and several members may arrive in one step).
+        """
         pid = self.member_of.get(veh)
         if pid is not None:
-            members = [m for m in self.platoons[pid] if m != veh]
+            members = self.platoons[pid]
+            i = members.index(veh)
             self.emit(t, "platoon_leave", str(pid), veh, None, None, f"reason={reason}")
-            self._reform(t, pid, [members] if members else [])
+            pieces = [p for p in (members[:i], members[i + 1 :]) if p]
+            self._reform(t, pid, pieces)
+        was = self._applied.pop(veh, None)
         self.role.pop(veh, None)
-        self._applied.pop(veh, None)
+        self.member_of.pop(veh, None)
+        self._dirty.discard(veh)
+        if reason == "teleport" and was in ("follower", "leader"):
+            if was == "follower":
+                self.traci.vehicle.setType(veh, "cacc")
+            self.traci.vehicle.setColor(veh, GREEN)
 
     def _on_enabled(self, s: VehState) -> bool:
         return s.edge in self.enabled or s.edge.startswith(":")
@@ -165,7 +191,7 @@ class PlatoonManager:
                         piece[0],
                         None,
                         None,
-                        f"old={old_leader}",
+                        f"old={self.label(old_leader)}",
                     )
             else:
                 new = self._new_id()
@@ -185,7 +211,7 @@ class PlatoonManager:
         """One manager step: maintain, join, apply parameters, relay braking."""
         self._maintain(t, states)
         self._join(t, states)
-        self._apply()
+        self.apply()
         self._relay(states)
 
     def _maintain(self, t: float, states: Mapping[str, VehState]) -> None:
@@ -248,15 +274,16 @@ class PlatoonManager:
                 pid = pid_l
                 if pid_x is not None:
                     del self.platoons[pid_x]
-                    for m in back:
+                    for m in back:  # each member's own speed, gap and edge
+                        ms = states.get(m, s)
                         self.emit(
                             t,
                             "platoon_join",
                             str(pid),
                             m,
-                            s.v_m_s,
-                            s.gap_m,
-                            f"role=follower;edge={s.edge};merge_from={pid_x}",
+                            ms.v_m_s,
+                            ms.gap_m,
+                            f"role=follower;edge={ms.edge};merge_from={pid_x}",
                         )
                 else:
                     self.emit(
@@ -273,7 +300,9 @@ class PlatoonManager:
                 self.emit(
                     t, "platoon_join", str(pid), lead, ls.v_m_s, None, f"role=leader;edge={ls.edge}"
                 )
-                self.emit(t, "platoon_leader_change", str(pid), lead, None, None, f"old={x}")
+                self.emit(
+                    t, "platoon_leader_change", str(pid), lead, None, None, f"old={self.label(x)}"
+                )
             else:
                 pid = self._new_id()
                 self.emit(
@@ -284,7 +313,8 @@ class PlatoonManager:
                 )
             self._set_members(pid, front + back)
 
-    def _apply(self) -> None:
+    def apply(self) -> None:
+        """Set the vType and colour of every vehicle whose role changed since the last call."""
         veh = self.traci.vehicle
         for v in sorted(self._dirty):
             role = self.role.get(v)

@@ -184,3 +184,99 @@ def test_leader_braking_is_relayed() -> None:
     s["c1"] = st("m1", None, None, a=-6.0)  # emergency braking: relayed as at most decel 2
     m.tick(3.0, s)
     assert traci.vehicle.slowdowns == [("c2", 8.0, 1.0), ("c3", 8.0, 1.0)]
+
+
+def five() -> tuple[PlatoonManager, FakeTraci, list[tuple[Any, ...]], dict[str, VehState]]:
+    """c1..c5 in one platoon on m1 (c1 leads)."""
+    m, traci, events = make()
+    for v in ("c4", "c5"):
+        m.add(v)
+    s = chain()
+    s["c4"] = st("m1", "c3", 25.0)
+    s["c5"] = st("m1", "c4", 25.0)
+    m.tick(1.0, s)
+    assert m.platoons == {1: ["c1", "c2", "c3", "c4", "c5"]}
+    events.clear()
+    return m, traci, events, s
+
+
+def test_teleported_follower_gets_its_vtype_back_and_is_managed_again() -> None:
+    m, traci, events, s = five()
+    m.remove(2.0, "c2", "teleport")
+    # at once, before any tick: c2 drives with its own vType again, no longer managed
+    assert traci.vehicle.types["c2"] == "cacc"
+    assert traci.vehicle.colors["c2"] == GREEN
+    assert "c2" not in m.role and "c2" not in m.member_of
+    # c1 is left alone in front; c3..c5 stay a platoon (the first piece of size >= 2 keeps 1)
+    assert m.platoons == {1: ["c3", "c4", "c5"]}
+    assert kinds(events) == [
+        ("platoon_leave", "c2"),
+        ("platoon_leave", "c1"),
+        ("platoon_leader_change", "c3"),
+    ]
+    assert events[0][6] == "reason=teleport"
+    m.apply()
+    assert traci.vehicle.types["c3"] == "cacc" and traci.vehicle.colors["c3"] == CYAN
+    assert traci.vehicle.colors["c1"] == GREEN
+    # while teleporting it is not in the states and cannot join; it reappears behind c5
+    del s["c2"]
+    s["c3"] = st("m1", None, None)
+    m.tick(3.0, s)
+    assert m.platoons == {1: ["c3", "c4", "c5"]}
+    m.add("c2")
+    s["c2"] = st("m1", "c5", 30.0)
+    events.clear()
+    m.tick(4.0, s)
+    assert m.platoons == {1: ["c3", "c4", "c5", "c2"]}
+    assert kinds(events) == [("platoon_join", "c2")]
+    assert traci.vehicle.types["c2"] == "cacc_follower"
+
+
+def test_teleported_leader_keeps_cacc_and_arrival_touches_nothing() -> None:
+    m, traci, _, _ = five()
+    calls = dict(traci.vehicle.types)
+    m.remove(2.0, "c1", "teleport")
+    assert "c1" not in traci.vehicle.types  # a leader already has vType cacc
+    assert traci.vehicle.colors["c1"] == GREEN
+    assert m.platoons == {1: ["c2", "c3", "c4", "c5"]}
+    m.remove(2.0, "c5", "arrived")  # an arrived vehicle is gone: no call for it
+    assert traci.vehicle.types == calls and traci.vehicle.colors["c5"] == WHITE
+    assert m.platoons == {1: ["c2", "c3", "c4"]}
+
+
+def test_removing_a_middle_member_splits_the_platoon_there() -> None:
+    m, traci, events, _ = five()
+    m.remove(2.0, "c3", "arrived")
+    assert m.platoons == {1: ["c1", "c2"], 2: ["c4", "c5"]}  # contiguous, no gap inside 1
+    assert m.role == {
+        "c1": "leader",
+        "c2": "follower",
+        "c4": "leader",
+        "c5": "follower",
+    }
+    assert kinds(events) == [("platoon_leave", "c3"), ("platoon_split", "c4")]
+    assert events[1][2] == "1" and events[1][6] == "new=2;size=2"
+    m.apply()
+    assert traci.vehicle.types["c4"] == "cacc" and traci.vehicle.colors["c4"] == CYAN
+    assert traci.vehicle.types["c5"] == "cacc_follower"
+
+
+def test_merge_events_carry_each_members_own_speed_and_gap() -> None:
+    m, _, events = make()
+    m.add("c4")
+    s = {
+        "c1": VehState("m1", "m1_0", None, None, 12.0, 0.0, "m2"),
+        "c2": VehState("m1", "m1_0", "c1", 20.0, 11.0, 0.0, "m2"),
+        "c3": VehState("m1", "m1_0", "x9", 90.0, 9.0, 0.0, "m2"),
+        "c4": VehState("m1", "m1_0", "c3", 15.0, 8.5, 0.0, "m2"),
+    }
+    m.tick(1.0, s)
+    events.clear()
+    s["c3"] = VehState("m1", "m1_0", "c2", 40.0, 9.5, 0.0, "m2")
+    m.tick(2.0, s)
+    assert m.platoons == {1: ["c1", "c2", "c3", "c4"]}
+    joins = [(e[3], e[4], e[5], e[6]) for e in events if e[1] == "platoon_join"]
+    assert joins == [
+        ("c3", 9.5, 40.0, "role=follower;edge=m1;merge_from=2"),
+        ("c4", 8.5, 15.0, "role=follower;edge=m1;merge_from=2"),
+    ]
