@@ -4,8 +4,11 @@ Every simulator returns a :class:`SimulationResult` whose tables follow these Ar
 schemas, so the same SQL runs over micro, macro and SUMO output. Units are SI:
 seconds, metres, m/s, m/s^2, vehicles per metre, vehicles per second.
 
-``veh_id`` is int32 for the micro model and a string for SUMO ids; the catalog reads
-each batch with ``union_by_name`` so both can sit in one store.
+``veh_id`` and ``leader_id`` are int32 for every simulator, so that a store holding micro,
+macro and SUMO batches keeps one integer type (the catalog reads the batches with
+``union_by_name``, which would turn a mixed column into VARCHAR and sort '10' before '2').
+SUMO numbers its vehicles by their index in the scenario's trip list and keeps SUMO's own
+vehicle id in the ``depart`` event (``sumo_id=...`` in ``detail``, docs/sumo.md).
 
 Columns beyond DESIGN.md, each documented here:
 - ``events.vtype``: the class of the vehicle at the event (ordinary/acc/cacc), so that
@@ -42,7 +45,7 @@ _DICT_STR = pa.dictionary(pa.int8(), pa.string())  # a handful of values (vtype,
 _DICT_WIDE = pa.dictionary(pa.int32(), pa.string())  # edges and lanes of a SUMO network
 
 
-def steps_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
+def steps_schema() -> pa.Schema:
     """One row per vehicle per recorded step.
 
     ``run_id`` is dictionary-encoded here (it repeats for every row of a run: building it as
@@ -52,7 +55,7 @@ def steps_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
         [
             pa.field("run_id", pa.dictionary(pa.int32(), pa.string()), nullable=False),
             pa.field("t", pa.float64(), nullable=False),
-            pa.field("veh_id", veh_id_type, nullable=False),
+            pa.field("veh_id", pa.int32(), nullable=False),
             pa.field("vtype", _DICT_STR, nullable=False),
             pa.field("edge", _DICT_WIDE),
             pa.field("lane", _DICT_WIDE),
@@ -60,7 +63,7 @@ def steps_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
             pa.field("v", pa.float64()),
             pa.field("a", pa.float64()),
             pa.field("gap", pa.float64()),
-            pa.field("leader_id", veh_id_type),
+            pa.field("leader_id", pa.int32()),
             pa.field("cf_mode", _DICT_STR),
             pa.field("platoon_id", pa.int32()),
             pa.field("platoon_role", _DICT_STR),
@@ -68,7 +71,7 @@ def steps_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
     )
 
 
-def events_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
+def events_schema() -> pa.Schema:
     """One row per thing that happened."""
     return pa.schema(
         [
@@ -76,7 +79,7 @@ def events_schema(veh_id_type: pa.DataType = pa.int32()) -> pa.Schema:
             pa.field("t", pa.float64(), nullable=False),
             pa.field("kind", pa.string(), nullable=False),
             pa.field("source", pa.string()),
-            pa.field("veh_id", veh_id_type),
+            pa.field("veh_id", pa.int32()),
             pa.field("vtype", pa.string()),
             pa.field("v", pa.float64()),
             pa.field("gap", pa.float64()),

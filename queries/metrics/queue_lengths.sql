@@ -1,12 +1,14 @@
 -- queue_lengths: halting vehicles per signalized approach per signal cycle, and whether each cycle's green serves the queue (the bottleneck test of the paper's section 6)
--- inputs: steps (edge, v, t; needs record_every_s > 0), events (kind = 'signal': source = signal id, detail 'phase=0;state=GGrr;in=...;links=m1,m1,c2,c3')
+-- inputs: events (kind = 'queue': source = approach lane, detail 'edge=m1;halting=3', written every queue_every_s; kind = 'signal': source = signal id, detail 'phase=0;state=GGrr;in=...;links=m1,m1,c2,c3'), steps (edge, v, t) for runs without queue events
 -- grain: one row per run x signal x approach edge x cycle of that approach (green start to the next green start)
 -- units: vehicles; seconds
 -- outputs: run_id, tls, approach, cycle, cycle_start_s (s), green_end_s (s), cycle_end_s (s), max_halting_veh (veh), mean_halting_veh (veh), min_halting_veh (veh), residual_veh (veh), clears (bool), uncleared_streak (cycles), n_samples
--- Halting = speed below getvariable('halting_speed_m_s') (default 0.1 m/s, SUMO's own halting
--- threshold), counted over all lanes of the approach edge at every recorded step (a queue longer
--- than the edge shows as the edge's storage, as in the paper's figure). Derived from the steps log,
--- not from detectors: every recorded step is a sample and an empty edge counts 0.
+-- Halting vehicles of an approach edge at a sample = the sum over its lanes of the 'queue' events
+-- (SUMO's lane.getLastStepHaltingNumber: speed below 0.1 m/s), every queue_every_s (1 s); a queue
+-- longer than the edge shows as the edge's storage, as in the paper's figure. Runs without queue
+-- events (recorded before they existed, or queue_every_s = 0) fall back to the steps log: vehicles
+-- of the edge with speed below getvariable('halting_speed_m_s') (default 0.1 m/s, SUMO's
+-- threshold) at every recorded step. Either way every sample counts, an empty edge as 0.
 -- An approach is green while any state character of its links (the 'links' list gives the
 -- approach edge of each character) is G or g. residual_veh = halting vehicles at the last sample
 -- at or before the end of the green: vehicles still standing when their green ends were not
@@ -14,7 +16,7 @@
 -- (The minimum over the cycle is no test: a discharging queue moves as a whole, so it reaches 0
 -- halting even when the green cannot serve it.) uncleared_streak counts the cycles in a row, up
 -- to this one, that did not clear: an approach whose streak keeps growing is a bottleneck.
--- Runs without a steps log give no rows (never zeros).
+-- Runs with neither queue events nor a steps log give no rows (never zeros).
 with signal_events as (
     select
         run_id,
@@ -82,8 +84,31 @@ approaches as (
     select distinct run_id, tls, approach from numbered
 ),
 
+queue_samples as (
+    select
+        run_id,
+        regexp_extract(detail, 'edge=([^;]*)', 1) as approach,
+        t,
+        sum(cast(regexp_extract(detail, 'halting=([0-9]+)', 1) as integer)) as halting_veh
+    from events
+    where kind = 'queue'
+    group by all
+),
+
+queue_runs as (
+    select distinct run_id from queue_samples
+),
+
+steps_only as (
+    select s.run_id, s.t, cast(s.edge as varchar) as edge, s.v
+    from steps as s
+    anti join queue_runs as q on q.run_id = s.run_id
+),
+
 sample_times as (
-    select distinct run_id, t from steps
+    select distinct run_id, t from queue_samples
+    union
+    select distinct run_id, t from steps_only
 ),
 
 last_sample as (
@@ -91,8 +116,10 @@ last_sample as (
 ),
 
 halting as (
-    select run_id, cast(edge as varchar) as approach, t, count(*) as halting_veh
-    from steps
+    select run_id, approach, t, halting_veh from queue_samples
+    union all
+    select run_id, edge as approach, t, count(*) as halting_veh
+    from steps_only
     where v < coalesce(getvariable('halting_speed_m_s'), 0.1)
     group by all
 ),

@@ -2,7 +2,7 @@
 -- inputs: events (kind 'depart' with detail 'route=A;class=acc;scheduled_s=12.30', kind 'arrive')
 -- grain: one row per (run_id, veh_id) of an arrived vehicle
 -- units: s
--- outputs: run_id, veh_id (text), route (A, B, other, or '' without one), vtype, depart_t (s,
+-- outputs: run_id, veh_id (the int32 vehicle number), route (A, B, other, or '' without one), vtype, depart_t (s,
 --   insertion into the network), arrive_t (s, the vehicle's first arrive event), travel_s (s,
 --   arrive_t - depart_t, as SUMO's tripinfo duration), delay_s (s, insertion minus the
 --   scheduled depart: the wait to enter the network)
@@ -11,7 +11,7 @@
 with departs as (
     select
         run_id,
-        cast(veh_id as varchar) as veh_id,
+        veh_id,
         t as depart_t,
         vtype,
         regexp_extract(detail, 'route=([^;]*)', 1) as route,
@@ -21,7 +21,7 @@ with departs as (
 ),
 
 arrives as (
-    select run_id, cast(veh_id as varchar) as veh_id, min(t) as arrive_t
+    select run_id, veh_id, min(t) as arrive_t
     from events
     where kind = 'arrive'
     group by run_id, veh_id

@@ -24,6 +24,10 @@ Choices recorded here (each one is a field so that a user can take the other rea
   that threshold.
 - ``cache_dir`` (where built networks are cached) is excluded from the canonical JSON: it
   does not change results, so it must not change the run id.
+- ``queue_every_s`` (1 s; 0 = off): every so often the number of halting vehicles (SUMO's
+  ``lane.getLastStepHaltingNumber``: speed below 0.1 m/s) on each approach lane of every
+  signal is written as a ``queue`` event, the input of ``queue_lengths.sql``. It costs a
+  few dozen libsumo calls per sample instead of reading every vehicle (the steps log).
 - ``platoon_links``: ``"base"`` are the paper's "P" links (approach to and departure from
   the bottleneck), ``"extra"`` adds the "(P)" links approaching the intersections after
   the split, ``"none"`` disables platooning, or an explicit edge list.
@@ -108,6 +112,7 @@ class SumoConfig(FrozenConfig):
     max_time_s: float = Field(default=10800.0, gt=0)
     step_length_s: float = Field(default=0.1, gt=0)
     record_every_s: float = Field(default=1.0, ge=0)
+    queue_every_s: float = Field(default=1.0, ge=0)
     manager_period_steps: int = Field(default=10, ge=1)
     join_range_m: float = Field(default=70.0, gt=0)
     relay_braking_m_s2: float = Field(default=0.0, ge=0)
@@ -142,10 +147,12 @@ class SumoConfig(FrozenConfig):
     def _times(self) -> SumoConfig:
         if self.max_time_s < self.duration_s:
             raise ValueError("max_time_s must be >= duration_s")
-        if self.record_every_s > 0:
-            ratio = self.record_every_s / self.step_length_s
-            if abs(ratio - round(ratio)) > 1e-6:
-                raise ValueError("record_every_s must be a multiple of step_length_s")
+        for name in ("record_every_s", "queue_every_s"):
+            every_s = getattr(self, name)
+            if every_s > 0:
+                ratio = every_s / self.step_length_s
+                if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+                    raise ValueError(f"{name} must be a multiple of step_length_s")
         return self
 
     @property

@@ -43,10 +43,12 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import io
+import re
 import tempfile
 import threading
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -158,10 +160,130 @@ def _detector_xml(scenario: Scenario, out_file: Path) -> tuple[str, dict[str, st
     return "\n".join(lines) + "\n", where
 
 
-class _Log:
-    """Column buffers for the events table."""
+@dataclass(frozen=True)
+class LogEntry:
+    """One vehicle warning of SUMO's log. ``time_s`` is SUMO's time stamp (the start of the
+    step in which it happened: the run's event time is ``time_s + step_length_s``); ``reason``
+    is SUMO's wording (teleports: ``jam``, ``yield``, ``wrong lane``, ... from "waited too
+    long (<reason>)", or the first words of another cause, e.g. ``collision``; emergency
+    stops: the "because ..." text); ``place`` is a lane (teleport start, braking, stop) or
+    an edge (teleport end); ``values`` the numbers SUMO gives (``decel``, ``wished``,
+    ``severity``, ``offset``)."""
 
-    def __init__(self) -> None:
+    kind: str  # teleport, teleport_end, emergency_braking, emergency_stop
+    veh: str
+    place: str
+    time_s: float
+    reason: str = ""
+    values: dict[str, float] = field(default_factory=dict)
+
+
+_QUOTED = re.compile(r"'([^']*)'")
+_TIME = re.compile(r"time=([0-9:.]+?)\.?(?:[,\s]|$)")
+_NUMBERS = re.compile(r"\b(decel|wished|severity|offset)=(-?[0-9.]+?)(?=[,)\s]|\.?$)")
+
+
+def _sumo_time_s(text: str) -> float:
+    """SUMO's time stamp (seconds, or h:m:s with --human-readable-time) in seconds."""
+    total = 0.0
+    for part in text.split(":"):
+        total = total * 60 + float(part)
+    return total
+
+
+def parse_message_log(text: str) -> list[LogEntry]:
+    """The teleport (start and end) and emergency braking/stop warnings of a SUMO log.
+
+    Pure function of the log text (SUMO 1.28 wording); other lines are ignored:
+
+    - ``Warning: Teleporting vehicle 'X'; waited too long (jam), lane='L', time=T.``
+    - ``Warning: Teleporting vehicle 'X'; collision with vehicle 'Y', lane='L', ...``
+    - ``Warning: Vehicle 'X' ends teleporting on edge 'E', time=T.``
+    - ``Warning: Vehicle 'X' performs emergency braking on lane 'L' with decel=9.00,
+      wished=4.50, severity=1.00, time=T.``
+    - ``Warning: Vehicle 'X' performs emergency stop at the end of lane 'L' because of a
+      red traffic light (decel=-14.36, offset=0.75), time=T.``
+    """
+    out: list[LogEntry] = []
+    for line in text.splitlines():
+        tm = _TIME.search(line)
+        quoted = _QUOTED.findall(line)
+        if tm is None or not quoted:
+            continue
+        time_s = _sumo_time_s(tm.group(1))
+        veh = quoted[0]
+        if "Teleporting vehicle '" in line:
+            rest = line.split("';", 1)[1].strip() if "';" in line else ""
+            why = re.match(r"waited too long \(([^)]*)\)", rest)
+            reason = why.group(1) if why else re.split(r"[,']| with ", rest)[0].strip()
+            lane = re.search(r"lane='([^']*)'", line)
+            out.append(LogEntry("teleport", veh, lane.group(1) if lane else "", time_s, reason))
+        elif "ends teleporting on edge '" in line and len(quoted) >= 2:
+            out.append(LogEntry("teleport_end", veh, quoted[1], time_s))
+        elif "performs emergency braking on lane '" in line and len(quoted) >= 2:
+            values = {k: float(v) for k, v in _NUMBERS.findall(line)}
+            out.append(LogEntry("emergency_braking", veh, quoted[1], time_s, "", values))
+        elif "performs emergency stop" in line and len(quoted) >= 2:
+            after = line.split(f"'{quoted[1]}'", 1)[1]
+            because = after.split("(decel=", 1)[0].strip(" ,")
+            values = {k: float(v) for k, v in _NUMBERS.findall(line)}
+            out.append(LogEntry("emergency_stop", veh, quoted[1], time_s, because, values))
+    return out
+
+
+STATISTICS_KEYS = (
+    ("teleports", "total", "teleports"),
+    ("teleports", "jam", "jam"),
+    ("teleports", "yield", "yield"),
+    ("teleports", "wrongLane", "wrong_lane"),
+    ("safety", "collisions", "collisions"),
+    ("safety", "emergencyStops", "emergency_stops"),
+    ("safety", "emergencyBraking", "emergency_braking"),
+)
+
+
+def parse_statistics(xml_text: str) -> dict[str, int]:
+    """SUMO's ``--statistic-output``: teleports (total and by reason), collisions,
+    emergency stops and emergency braking of the whole run."""
+    root = ET.fromstring(xml_text)
+    out = {}
+    for tag, attr, key in STATISTICS_KEYS:
+        el = root.find(tag)
+        out[key] = int(el.get(attr, "0")) if el is not None else 0
+    return out
+
+
+class VehIds:
+    """SUMO vehicle id -> the int32 ``veh_id`` of the tables.
+
+    A vehicle of the scenario's trip list gets its index in that list (deterministic: the
+    list is a function of the config and seed); a vehicle SUMO knows but the list does not
+    (one SUMO creates itself) gets the next number in first-seen order. SUMO's own id is
+    kept in the vehicle's ``depart`` event (``sumo_id=...``)."""
+
+    def __init__(self, trips: Iterable[Trip]) -> None:
+        self.index: dict[str, int] = {}
+        for tr in trips:
+            self.index.setdefault(tr.veh_id, len(self.index))
+
+    def __call__(self, veh: str | None) -> int | None:
+        if not veh:
+            return None
+        i = self.index.get(veh)
+        if i is None:
+            i = self.index[veh] = len(self.index)
+        return i
+
+    def label(self, veh: str) -> str:
+        """The number as text, for vehicle ids inside ``detail`` strings."""
+        return str(self(veh))
+
+
+class _Log:
+    """Column buffers for the events table (vehicle ids stored as their numbers)."""
+
+    def __init__(self, ids: VehIds) -> None:
+        self.ids = ids
         self.cols: dict[str, list[Any]] = {
             k: [] for k in ("t", "kind", "source", "veh_id", "vtype", "v", "gap", "detail")
         }
@@ -176,16 +298,18 @@ class _Log:
         v: float | None,
         gap: float | None,
         detail: str | None,
-    ) -> None:
+    ) -> int:
+        """Append one event; returns its row index (for details filled in after the run)."""
         c = self.cols
         c["t"].append(t)
         c["kind"].append(kind)
         c["source"].append(source)
-        c["veh_id"].append(veh)
+        c["veh_id"].append(self.ids(veh))
         c["vtype"].append(vtype)
         c["v"].append(v)
         c["gap"].append(gap)
         c["detail"].append(detail)
+        return len(c["t"]) - 1
 
 
 def _dict_array(values: list[Any], typ: pa.DataType) -> pa.Array:
@@ -224,7 +348,8 @@ def _run_one(
     trips = {tr.veh_id: tr for tr in scenario.trips}
     classes = vehicle_classes(scenario.trips, seed, config.share, config.kind)
     run_id = run_id_for("sumo", config.digest(), replicate)
-    log = _Log()
+    ids = VehIds(scenario.trips)
+    log = _Log(ids)
     steps: dict[str, list[Any]] = {
         k: []
         for k in (
@@ -248,6 +373,11 @@ def _run_one(
     dt = config.step_length_s
     record_every = round(config.record_every_s / dt) if config.record_every_s > 0 else 0
     period = config.manager_period_steps
+    queue_every = round(config.queue_every_s / dt) if config.queue_every_s > 0 else 0
+    # approach lanes of every signal, with their edge (the queue events' detail)
+    queue_lanes = sorted(
+        {lane: _edge_of(lane) for sig in scenario.signals for lane, _ in sig.in_lanes}.items()
+    )
     with tempfile.TemporaryDirectory(prefix="acclab-sumo-") as tmp:
         tmp_dir = Path(tmp)
         routes = tmp_dir / "routes.rou.xml"
@@ -286,6 +416,8 @@ def _run_one(
             "true",
             "--error-log",
             str(tmp_dir / "errors.log"),
+            "--statistic-output",
+            str(tmp_dir / "statistics.xml"),
             *extra_args,
         ]
         full = record_every > 0
@@ -324,7 +456,12 @@ def _run_one(
                             t, k, s, v, classes.get(v) if v else None, sp, g, d
                         ),
                         relay_max_m_s2=config.decel_m_s2,
+                        label=ids.label,
                     )
+                teleport_rows: list[int] = []  # event rows of teleport starts, in order
+                teleport_open: dict[str, int] = {}  # vehicle -> its teleport's event row
+                teleport_end: dict[int, tuple[float, str]] = {}  # row -> (t, lane)
+                halting_of = L._libsumo.lane_getLastStepHaltingNumber
                 tls_next: dict[str, float] = {}
                 tls_state: dict[str, tuple[int, str]] = {}
                 tls_in = {
@@ -345,43 +482,59 @@ def _run_one(
                     step += 1
                     t = round(step * dt, 6)
                     for v in L.simulation.getDepartedIDList():
-                        tr = trips[v]
-                        cls = classes[v]
-                        log.add(
-                            t,
-                            "depart",
-                            tr.edges[0],
-                            v,
-                            cls,
-                            L.vehicle.getSpeed(v),
-                            None,
-                            f"route={tr.route};class={cls};scheduled_s={tr.depart_s:.2f}",
-                        )
+                        tr = trips.get(v)
+                        cls = classes.setdefault(v, "ordinary")  # not in the trips: ordinary
+                        if tr is None:
+                            src, detail = L.vehicle.getRoadID(v), f"class={cls};sumo_id={v}"
+                        else:
+                            src = tr.edges[0]
+                            detail = (
+                                f"route={tr.route};class={cls};scheduled_s={tr.depart_s:.2f};"
+                                f"sumo_id={v}"
+                            )
+                        log.add(t, "depart", src, v, cls, L.vehicle.getSpeed(v), None, detail)
                         if READER == "subscriptions" and (full or (watch and cls == "cacc")):
                             L.vehicle.subscribe(v, var_ids, 0, 2**31 - 1, leader_param)
                         elif full:
                             watched[v] = None
                         if manager is not None and cls == "cacc":
                             manager.add(v)
+                    changed = False
                     for v in L.simulation.getArrivedIDList():
                         watched.pop(v, None)
-                        tr = trips[v]
+                        tr = trips.get(v)
+                        cls = classes.get(v, "ordinary")
                         log.add(
                             t,
                             "arrive",
-                            tr.edges[-1],
+                            tr.edges[-1] if tr is not None else None,
                             v,
-                            classes[v],
+                            cls,
                             None,
                             None,
-                            f"route={tr.route};class={classes[v]}",
+                            f"route={tr.route};class={cls}" if tr is not None else f"class={cls}",
                         )
-                        if manager is not None and classes[v] == "cacc":
+                        teleport_open.pop(v, None)
+                        if manager is not None and cls == "cacc":
                             manager.remove(t, v, "arrived")
+                            changed = True
                     for v in L.simulation.getStartingTeleportIDList():
-                        log.add(t, "teleport", None, v, classes[v], None, None, "start")
-                        if manager is not None and classes[v] == "cacc":
+                        cls = classes.get(v, "ordinary")
+                        row = log.add(t, "teleport", None, v, cls, None, None, None)
+                        teleport_rows.append(row)
+                        teleport_open[v] = row
+                        if manager is not None and cls == "cacc":
                             manager.remove(t, v, "teleport")
+                            changed = True
+                    for v in L.simulation.getEndingTeleportIDList():
+                        row = teleport_open.pop(v, -1)
+                        if row >= 0:
+                            teleport_end[row] = (t, L.vehicle.getLaneID(v))
+                        if manager is not None and classes.get(v) == "cacc":
+                            manager.add(v)
+                    if changed:
+                        assert manager is not None
+                        manager.apply()
                     for c in L.simulation.getCollisions():
                         log.add(
                             t,
@@ -391,8 +544,20 @@ def _run_one(
                             classes.get(c.collider),
                             c.colliderSpeed,
                             None,
-                            f"victim={c.victim};type={c.type}",
+                            f"victim={ids.label(c.victim)};type={c.type}",
                         )
+                    if queue_every and step % queue_every == 0:
+                        for lane, edge in queue_lanes:
+                            log.add(
+                                t,
+                                "queue",
+                                lane,
+                                None,
+                                None,
+                                None,
+                                None,
+                                f"edge={edge};halting={halting_of(lane)}",
+                            )
                     if t + 1e-9 >= next_switch:
                         for tls, ts in tls_next.items():
                             if t + 1e-9 >= ts:
@@ -410,7 +575,7 @@ def _run_one(
                             assert manager is not None
                             res = _fetch_for_manager(L, tc, manager, enabled_edges, classes)
                         if rec:  # before the tick: roles as in force during this step
-                            _record(steps, t, res, classes, manager, tc)
+                            _record(steps, t, res, classes, manager, tc, ids)
                         if tick:
                             assert manager is not None
                             manager.tick(t, _states(res, classes, trips, tc))
@@ -423,6 +588,15 @@ def _run_one(
                 L.close()
         if det_out.exists():
             _detector_events(log, det_out, det_where, classes)
+        errors = tmp_dir / "errors.log"
+        entries = parse_message_log(errors.read_text()) if errors.exists() else []
+        _teleport_details(log, entries, teleport_rows, teleport_end)
+        _emergency_events(log, entries, classes, dt)
+        stats_file = tmp_dir / "statistics.xml"
+        if stats_file.exists():
+            stats = parse_statistics(stats_file.read_text())
+            detail = ";".join(f"{k}={v}" for k, v in stats.items())
+            log.add(end_t, "sumo_statistics", "statistic-output", None, None, None, None, detail)
     run = {
         "run_id": run_id,
         "simulator": "sumo",
@@ -442,10 +616,9 @@ def _run_one(
         "count_window_s": None,
         "config_json": config.canonical_json(),
     }
-    ev_schema = events_schema(pa.string())
     order = sorted(range(len(log.cols["t"])), key=lambda i: (log.cols["t"][i], i))
     ev_cols = {k: [v[i] for i in order] for k, v in log.cols.items()}
-    return run, _table(steps, steps_schema(pa.string()), run_id), _table(ev_cols, ev_schema, run_id)
+    return run, _table(steps, steps_schema(), run_id), _table(ev_cols, events_schema(), run_id)
 
 
 def _fetch(L: Any, tc: Any, watched: dict[str, None], full: bool) -> dict[str, dict[int, Any]]:
@@ -531,6 +704,58 @@ def _signal_event(
     log.add(t, "signal", tls, None, None, None, None, f"phase={phase};state={state};{in_edges}")
 
 
+def _teleport_details(
+    log: _Log,
+    entries: list[LogEntry],
+    rows: list[int],
+    ends: dict[int, tuple[float, str]],
+) -> None:
+    """Fill in each teleport event from SUMO's log: source = the lane it left, detail
+    ``reason=jam;lane=L;edge=E`` plus ``;end_t=..;end_lane=..;end_edge=..`` when it
+    reappeared. The n-th teleport of a vehicle in the log is its n-th teleport event."""
+    by_veh: dict[str, list[LogEntry]] = {}
+    for e in entries:
+        if e.kind == "teleport":
+            by_veh.setdefault(e.veh, []).append(e)
+    numbers = {i: v for v, i in log.ids.index.items()}
+    seen: dict[str, int] = {}
+    for row in rows:
+        veh = numbers[log.cols["veh_id"][row]]
+        n = seen.get(veh, 0)
+        seen[veh] = n + 1
+        found = by_veh.get(veh, [])
+        parts = []
+        if n < len(found):
+            lane = found[n].place
+            log.cols["source"][row] = lane
+            parts += [f"reason={found[n].reason}", f"lane={lane}", f"edge={_edge_of(lane)}"]
+        else:
+            parts.append("reason=unknown")
+        if row in ends:
+            end_t, end_lane = ends[row]
+            parts += [f"end_t={end_t:g}", f"end_lane={end_lane}", f"end_edge={_edge_of(end_lane)}"]
+        log.cols["detail"][row] = ";".join(parts)
+
+
+def _edge_of(lane: str) -> str:
+    """Edge of a lane id (``m1_0`` -> ``m1``, ``:J2_0_0`` -> ``:J2_0``)."""
+    return lane.rsplit("_", 1)[0] if "_" in lane else lane
+
+
+def _emergency_events(
+    log: _Log, entries: list[LogEntry], classes: dict[str, str], dt_s: float
+) -> None:
+    """``emergency_braking`` and ``emergency_stop`` events from SUMO's warnings, at the
+    run's clock (SUMO's time stamp + one step)."""
+    for e in entries:
+        if e.kind not in ("emergency_braking", "emergency_stop"):
+            continue
+        values = ";".join(f"{k}={v:g}" for k, v in e.values.items())
+        detail = f"because={e.reason};{values}" if e.reason else values
+        t = round(e.time_s + dt_s, 6)
+        log.add(t, e.kind, e.place, e.veh, classes.get(e.veh), None, None, detail or None)
+
+
 def _states(
     res: dict[str, dict[int, Any]], classes: dict[str, str], trips: dict[str, Trip], tc: Any
 ) -> dict[str, VehState]:
@@ -560,12 +785,13 @@ def _record(
     classes: dict[str, str],
     manager: PlatoonManager | None,
     tc: Any,
+    num: VehIds,
 ) -> None:
-    ids = sorted(res)
+    ids = sorted(res, key=num)
     rows = [res[v] for v in ids]
     leaders = [r[tc.VAR_LEADER] for r in rows]
     steps["t"].extend([t] * len(ids))
-    steps["veh_id"].extend(ids)
+    steps["veh_id"].extend([num(v) for v in ids])
     steps["vtype"].extend([classes[v] for v in ids])
     for col, key in (
         ("edge", tc.VAR_ROAD_ID),
@@ -577,7 +803,7 @@ def _record(
     ):
         steps[col].extend([r[key] for r in rows])
     steps["gap"].extend([g if lead else None for lead, g in leaders])
-    steps["leader_id"].extend([lead or None for lead, _ in leaders])
+    steps["leader_id"].extend([num(lead) for lead, _ in leaders])
     if manager is None:
         steps["platoon_id"].extend([None] * len(ids))
         steps["platoon_role"].extend([None] * len(ids))

@@ -31,12 +31,12 @@ def runs_table(rows: list[dict]) -> pa.Table:
 
 
 def events_table(rows: list[dict]) -> pa.Table:
-    schema = events_schema(pa.string())
+    schema = events_schema()
     full = [{f.name: r.get(f.name) for f in schema} for r in rows]
     return pa.Table.from_pylist(full, schema=schema)
 
 
-def trip(run: str, veh: str, cls: str, route: str, sched: float, dep: float, arr: float) -> list:
+def trip(run: str, veh: int, cls: str, route: str, sched: float, dep: float, arr: float) -> list:
     return [
         {
             "run_id": run,
@@ -76,21 +76,21 @@ def travel_con() -> duckdb.DuckDBPyConnection:
         ]
     )
     ev = []
-    ev += trip("r0", "v1", "ordinary", "A", 0.0, 10.0, 110.0)  # 100 s, 10 s delay
-    ev += trip("r0", "v2", "ordinary", "B", 5.0, 5.0, 205.0)  # 200 s
-    ev += trip("ra", "v1", "acc", "A", 0.0, 0.0, 80.0)
-    ev += trip("ra", "v2", "ordinary", "A", 5.0, 9.0, 99.0)  # 90 s, 4 s delay
-    ev += trip("rc", "v1", "cacc", "A", 0.0, 0.0, 70.0)
-    ev += trip("rc", "v2", "ordinary", "A", 5.0, 5.0, 95.0)
-    ev += trip("rx", "v1", "cacc", "A", 0.0, 0.0, 60.0)
-    ev += trip("rx", "v2", "ordinary", "A", 5.0, 5.0, 85.0)
-    ev += trip("rc", "v3", "cacc", "J2_ns", 0.0, 0.0, 50.0)  # not on route A/B: ignored
+    ev += trip("r0", 1, "ordinary", "A", 0.0, 10.0, 110.0)  # 100 s, 10 s delay
+    ev += trip("r0", 2, "ordinary", "B", 5.0, 5.0, 205.0)  # 200 s
+    ev += trip("ra", 1, "acc", "A", 0.0, 0.0, 80.0)
+    ev += trip("ra", 2, "ordinary", "A", 5.0, 9.0, 99.0)  # 90 s, 4 s delay
+    ev += trip("rc", 1, "cacc", "A", 0.0, 0.0, 70.0)
+    ev += trip("rc", 2, "ordinary", "A", 5.0, 5.0, 95.0)
+    ev += trip("rx", 1, "cacc", "A", 0.0, 0.0, 60.0)
+    ev += trip("rx", 2, "ordinary", "A", 5.0, 5.0, 85.0)
+    ev += trip("rc", 3, "cacc", "J2_ns", 0.0, 0.0, 50.0)  # not on route A/B: ignored
     ev.append(
         {
             "run_id": "rc",
             "t": 3.0,
             "kind": "depart",
-            "veh_id": "v4",
+            "veh_id": 4,
             "vtype": "cacc",
             "detail": "route=B;class=cacc;scheduled_s=1.00",
         }
@@ -151,7 +151,7 @@ def test_platoon_links_table7_layout(travel_con: duckdb.DuckDBPyConnection) -> N
 
 
 def steps_table(rows: list[dict]) -> pa.Table:
-    schema = steps_schema(pa.string())
+    schema = steps_schema()
     full = []
     for r in rows:
         row = {f.name: None for f in schema}
@@ -167,7 +167,58 @@ def steps_table(rows: list[dict]) -> pa.Table:
     return pa.Table.from_pylist(full, schema=plain)
 
 
+QUEUE_SIGNALS = ((0.0, 0, "Gr"), (5.0, 1, "rG"), (10.0, 0, "Gr"), (15.0, 1, "rG"))
+QUEUE_SIGNALS += ((20.0, 0, "Gr"), (25.0, 1, "rG"))
+# halting vehicles on m1 at t (s); absent = 0
+QUEUE_HALTING = {0: 2, 1: 1, 2: 1, 3: 1, 4: 1, 10: 3, 11: 1, 12: 1, 13: 1, 14: 1, 15: 1}
+QUEUE_HALTING |= {20: 5, 21: 1, 22: 1, 23: 1, 24: 1, 25: 2, 26: 4, 27: 4, 28: 4, 29: 4}
+QUEUE_EXPECTED_M1 = [
+    ("m1", 1, 0.0, 5.0, 10.0, 2, 0, 0, True, 0, 10),
+    # the halting count touches 0 (t = 16..19) but 1 vehicle still stands at green end
+    ("m1", 2, 10.0, 15.0, 20.0, 3, 0, 1, False, 1, 10),
+    ("m1", 3, 20.0, 25.0, 29.0, 5, 1, 2, False, 2, 10),
+]
+QUEUE_COLUMNS = (
+    "approach, cycle, cycle_start_s, green_end_s, cycle_end_s, max_halting_veh, "
+    "min_halting_veh, residual_veh, clears, uncleared_streak, n_samples"
+)
+
+
+def queue_signal_events() -> list[dict]:
+    """Link 0 belongs to m1, link 1 to c2; m1 green 0-5, 10-15, 20-25; c2 green in between."""
+    return [
+        {
+            "run_id": "q",
+            "t": t,
+            "kind": "signal",
+            "source": "J2",
+            "detail": f"phase={p};state={state};in=c2,m1;links=m1,c2",
+        }
+        for t, p, state in QUEUE_SIGNALS
+    ]
+
+
+def test_queue_lengths_from_queue_events_per_lane() -> None:
+    ev = queue_signal_events()
+    for t in range(30):  # m1 has two lanes: the halting vehicles split 1 : rest
+        n = QUEUE_HALTING.get(t, 0)
+        for lane, h in (("m1_0", min(n, 1)), ("m1_1", n - min(n, 1)), ("c2_0", 0)):
+            edge = lane.rsplit("_", 1)[0]
+            detail = f"edge={edge};halting={h}"
+            ev.append(
+                {"run_id": "q", "t": float(t), "kind": "queue", "source": lane, "detail": detail}
+            )
+    # a steps log with other numbers: ignored for a run that has queue events
+    steps = [{"t": float(t), "veh_id": t, "edge": "m1", "v": 0.0} for t in range(30)]
+    con = con_with(events=events_table(ev), steps=steps_table(steps))
+    rows = con.execute(f"select {QUEUE_COLUMNS} from ({sql('queue_lengths')})").fetchall()
+    assert [r for r in rows if r[0] == "m1"] == QUEUE_EXPECTED_M1
+    c2 = [r for r in rows if r[0] == "c2"]
+    assert [(r[2], r[5], r[8]) for r in c2] == [(5.0, 0, True), (15.0, 0, True), (25.0, 0, True)]
+
+
 def test_queue_lengths_cycles_and_streaks() -> None:
+    """A run without queue events: the halting counts come from the steps log."""
     # link 0 belongs to m1, link 1 to c2; m1 green 0-5, 10-15, 20-25; c2 green in between
     sig = [
         {
@@ -212,8 +263,8 @@ def test_queue_lengths_cycles_and_streaks() -> None:
     steps = []
     for t in range(30):
         n = halting.get(t, 0)
-        steps += [{"t": float(t), "veh_id": f"h{t}_{i}", "edge": "m1", "v": 0.0} for i in range(n)]
-        steps.append({"t": float(t), "veh_id": f"mov{t}", "edge": "m1", "v": 5.0})
+        steps += [{"t": float(t), "veh_id": 100 * t + i, "edge": "m1", "v": 0.0} for i in range(n)]
+        steps.append({"t": float(t), "veh_id": 10_000 + t, "edge": "m1", "v": 5.0})
     con = con_with(events=events_table(sig), steps=steps_table(steps))
     rows = con.execute(
         f"select approach, cycle, cycle_start_s, green_end_s, cycle_end_s, max_halting_veh, "
@@ -240,7 +291,7 @@ def test_platoons_sizes_and_lifetimes() -> None:
             rows.append(
                 {
                     "t": float(t),
-                    "veh_id": f"p{i}",
+                    "veh_id": i,
                     "vtype": "cacc",
                     "edge": "m1",
                     "platoon_id": 1,
@@ -252,7 +303,7 @@ def test_platoons_sizes_and_lifetimes() -> None:
             rows.append(
                 {
                     "t": float(t),
-                    "veh_id": f"q{i}",
+                    "veh_id": 10 + i,
                     "vtype": "cacc",
                     "edge": "m2",
                     "platoon_id": 2,
@@ -260,12 +311,12 @@ def test_platoons_sizes_and_lifetimes() -> None:
                 }
             )
     rows.append(
-        {"t": 0.0, "veh_id": "s", "vtype": "cacc", "edge": "m2", "platoon_role": "standalone"}
+        {"t": 0.0, "veh_id": 20, "vtype": "cacc", "edge": "m2", "platoon_role": "standalone"}
     )
     rows.append(
         {
             "t": 5.0,
-            "veh_id": "p1",
+            "veh_id": 1,
             "vtype": "cacc",
             "edge": "a3",
             "platoon_id": 1,
@@ -282,7 +333,7 @@ def test_platoons_sizes_and_lifetimes() -> None:
                 "veh_id": v,
                 "detail": f"role=follower;edge={e}",
             }
-            for p, v, e in ((1, "p1", "m1"), (2, "q1", "m2"))
+            for p, v, e in ((1, 1, "m1"), (2, 11, "m2"))
         ]
     )
     con = con_with(runs=runs, steps=steps_table(rows), events=joins)
@@ -294,6 +345,24 @@ def test_platoons_sizes_and_lifetimes() -> None:
         ("m1", 1, 2, 3.0, 3, 5.0, round(2 / 3, 3), 50, "base"),
         ("m2", 1, 1, 2.0, 2, 1.0, 0.4, 50, "base"),
     ]
+
+
+def test_queue_events_agree_with_the_steps_log(cacc_run, connect) -> None:
+    """SUMO's lane halting numbers (queue events) and the vehicles' own speeds (steps log,
+    every 1 s at the same steps) give the same queue table, but for the last cycle of each
+    approach: the steps log has no sample once the network is empty, the queue events do."""
+    last = (
+        "select * from ({}) qualify cycle < max(cycle) over (partition by run_id, tls, approach) "
+        "order by run_id, tls, approach, cycle"
+    )
+    con = connect(cacc_run)
+    from_queue = con.execute(last.format(sql("queue_lengths"))).fetchall()
+    no_queue = cacc_run.events.filter(pa.compute.not_equal(cacc_run.events["kind"], "queue"))
+    con2 = con_with(runs=cacc_run.runs, steps=cacc_run.steps, events=no_queue)
+    from_steps = con2.execute(last.format(sql("queue_lengths"))).fetchall()
+    assert len(from_queue) > 50
+    assert max(r[7] for r in from_queue) >= 5  # max_halting_veh: real queues
+    assert from_queue == from_steps
 
 
 def test_queries_on_a_real_run(cacc_run, connect) -> None:

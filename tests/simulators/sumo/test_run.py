@@ -49,17 +49,22 @@ def test_every_vehicle_departs_and_arrives_without_collision(cacc_run: Result, c
 def test_classes_follow_the_seeded_draw(cacc_run: Result, cacc_config: SumoConfig) -> None:
     trips = build_scenario(cacc_config).trips
     expected = vehicle_classes(trips, 3, 0.5, "cacc")
-    got = {
-        r["veh_id"]: r["vtype"]
-        for r in cacc_run.events.filter(pa.compute.equal(cacc_run.events["kind"], "depart"))
-        .select(["veh_id", "vtype"])
+    departs = (
+        cacc_run.events.filter(pa.compute.equal(cacc_run.events["kind"], "depart"))
+        .select(["veh_id", "vtype", "detail"])
         .to_pylist()
-    }
+    )
+    # veh_id is the int32 index in the trip list; SUMO's own id is kept in the detail
+    assert cacc_run.events.schema.field("veh_id").type == pa.int32()
+    assert cacc_run.steps.schema.field("veh_id").type == pa.int32()
+    assert cacc_run.steps.schema.field("leader_id").type == pa.int32()
+    got = {trips[r["veh_id"]].veh_id: r["vtype"] for r in departs}
     assert got == expected
-    detail = cacc_run.events.filter(pa.compute.equal(cacc_run.events["kind"], "depart"))["detail"][
-        0
-    ].as_py()
-    assert detail.startswith("route=") and ";class=" in detail and ";scheduled_s=" in detail
+    for r in departs:
+        tr = trips[r["veh_id"]]
+        assert r["detail"] == (
+            f"route={tr.route};class={r['vtype']};scheduled_s={tr.depart_s:.2f};sumo_id={tr.veh_id}"
+        )
 
 
 def test_platoons_form_only_on_enabled_edges(cacc_run: Result, connect) -> None:
@@ -203,7 +208,7 @@ def test_signals_and_detectors(cacc_run: Result, connect) -> None:
         """
     ).fetchone()
     n_main = con.execute(
-        "select count(*) from events where kind = 'depart' and veh_id like 'main.%'"
+        "select count(*) from events where kind = 'depart' and detail like '%;sumo_id=main.%'"
     ).fetchone()[0]
     assert n[0] == n[1] == n_main
 
