@@ -379,3 +379,72 @@ def test_queries_on_a_real_run(cacc_run, connect) -> None:
     p = con.execute(f"select edge, n_platoons from ({sql('platoons')})").fetchall()
     assert {e for e, _ in p} <= {"m1", "m2", "a3", "b3"}
     assert sum(n for _, n in p) > 5
+
+
+def ev(run: str, t: float, kind: str, veh: int | None = None, **kw: object) -> dict:
+    return {"run_id": run, "t": t, "kind": kind, "veh_id": veh, "vtype": "ordinary", **kw}
+
+
+@pytest.fixture
+def teleport_con() -> duckdb.DuckDBPyConnection:
+    runs = runs_table(
+        [
+            {"run_id": "t1", "kind": "cacc", "share": 0.5, "seed": 1},
+            {"run_id": "t2", "kind": "acc", "share": 0.0, "seed": 2},  # recorded before the log
+            {"run_id": "t3", "kind": "acc", "share": 0.0, "seed": 3},  # no vehicle teleported
+        ]
+    )
+    rows = [ev("t1", float(i), "depart", i) for i in range(8)]
+    rows += [ev("t2", float(i), "depart", i) for i in range(2)]
+    rows += [ev("t3", 0.0, "depart", 0), ev("t3", 500.0, "sumo_statistics", source="s")]
+    jam = "reason=jam;lane=m1_0;edge=m1;end_t=412.5;end_lane=m2_1;end_edge=m2"
+    rows += [
+        ev("t1", 100.0, "teleport", 3, source="m1_0", detail=jam),
+        ev("t1", 50.0, "teleport", 5, source="cJ2n_in_0", detail="reason=yield;lane=cJ2n_in_0"),
+        ev("t1", 70.0, "teleport", 6, source="m2_1", detail="reason=wrong lane;lane=m2_1;edge=m2"),
+        ev("t1", 70.0, "teleport", 7, source="m2_0", detail="reason=collision;lane=m2_0;edge=m2"),
+        ev("t1", 71.0, "collision", 7, source="m2_0", detail="victim=6;type=collision"),
+        ev("t1", 30.0, "emergency_braking", 2, source="m1_0", detail="decel=9;wished=2"),
+        ev("t1", 31.0, "emergency_braking", 2, source="m1_0", detail="decel=9;wished=2"),
+        ev("t1", 32.0, "emergency_stop", 4, source="m1_1", detail="because=x;decel=3"),
+        ev("t1", 900.0, "sumo_statistics", source="statistic-output", detail="teleports=4"),
+        ev("t2", 20.0, "teleport", 1, detail="start"),  # the old detail
+    ]
+    return con_with(runs=runs, events=events_table(rows))
+
+
+def test_teleports_one_row_per_teleport(teleport_con: duckdb.DuckDBPyConnection) -> None:
+    rows = teleport_con.execute(sql("teleports")).fetchall()
+    cols = [d[0] for d in teleport_con.description]
+    assert cols == [
+        "run_id", "t_s", "veh_id", "vtype", "edge", "lane", "reason",
+        "end_t_s", "end_edge", "end_lane", "duration_s",
+    ]  # fmt: skip
+    assert rows == [
+        ("t1", 50.0, 5, "ordinary", None, "cJ2n_in_0", "yield", None, None, None, None),
+        ("t1", 70.0, 6, "ordinary", "m2", "m2_1", "wrong lane", None, None, None, None),
+        ("t1", 70.0, 7, "ordinary", "m2", "m2_0", "collision", None, None, None, None),
+        ("t1", 100.0, 3, "ordinary", "m1", "m1_0", "jam", 412.5, "m2", "m2_1", 312.5),
+        ("t2", 20.0, 1, "ordinary", None, None, "unknown", None, None, None, None),
+    ]
+
+
+def test_teleport_summary_per_1000_vehicles(teleport_con: duckdb.DuckDBPyConnection) -> None:
+    rows = teleport_con.execute(sql("teleport_summary")).fetchall()
+    cols = [d[0] for d in teleport_con.description]
+    got = {r[0]: dict(zip(cols, r, strict=True)) for r in rows}
+    t1 = got["t1"]
+    # 4 teleports among 8 departed vehicles: 500 per 1000, 125 for each of the 4 reasons
+    assert (t1["n_departed"], t1["n_teleports"], t1["teleports_per_1000_veh"]) == (8, 4, 500.0)
+    assert (t1["jam_per_1000_veh"], t1["yield_per_1000_veh"]) == (125.0, 125.0)
+    assert (t1["wrong_lane_per_1000_veh"], t1["other_per_1000_veh"]) == (125.0, 125.0)
+    assert (t1["collisions"], t1["emergency_braking"], t1["emergency_stops"]) == (1, 2, 1)
+    t2 = got["t2"]  # no SUMO log read for that run: emergency counts unknown, not 0
+    assert (t2["n_teleports"], t2["teleports_per_1000_veh"], t2["other_per_1000_veh"]) == (
+        1,
+        500.0,
+        500.0,
+    )
+    assert (t2["emergency_braking"], t2["emergency_stops"], t2["collisions"]) == (None, None, 0)
+    t3 = got["t3"]
+    assert (t3["n_teleports"], t3["teleports_per_1000_veh"], t3["emergency_braking"]) == (0, 0.0, 0)

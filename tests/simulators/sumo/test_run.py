@@ -273,3 +273,93 @@ def test_eidm_runs_without_gridlock(cache_dir, short, connect) -> None:
     assert counts["depart"] == counts["arrive"] > 50
     assert "teleport" not in counts
     assert r.runs["model"].to_pylist() == ["EIDM"]
+
+
+# Lines of SUMO 1.28 logs: the first four from a run of this machine's SUMO (the arterial at
+# 2500 veh/h), the others in SUMO's wording of the same warnings (its docs and sources).
+SUMO_LOG = """\
+Warning: Teleporting vehicle 'J3_ns.0'; waited too long (yield), lane='cJ3n_in_0', time=49.00.
+Warning: Vehicle 'J3_ns.0' ends teleporting on edge 'cJ3s_out', time=49.00.
+Warning: Vehicle 'main.19' performs emergency braking on lane 'b3_0' with decel=9.00, \
+wished=2.00, severity=1.00, time=230.00.
+Loading net-file from 'x.net.xml' ... done (1ms).
+Warning: Teleporting vehicle 'main.7'; waited too long (jam), lane='m1_1', time=1204.30.
+Warning: Teleporting vehicle 'main.8'; waited too long (wrong lane), lane='m2_0', time=00:20:05.10.
+Warning: Teleporting vehicle 'main.9'; collision with vehicle 'main.8', lane='m2_0', gap=-1.00, \
+time=1300.00, stage=move.
+Warning: Vehicle 'ramp.40' performs emergency stop at the end of lane 'r_0' because of a red \
+traffic light (decel=-14.36, offset=0.75), time=717.50.
+"""
+
+
+def test_parse_message_log_on_sumo_lines() -> None:
+    from simulators.sumo.run import LogEntry, parse_message_log
+
+    assert parse_message_log(SUMO_LOG) == [
+        LogEntry("teleport", "J3_ns.0", "cJ3n_in_0", 49.0, "yield"),
+        LogEntry("teleport_end", "J3_ns.0", "cJ3s_out", 49.0),
+        LogEntry(
+            "emergency_braking", "main.19", "b3_0", 230.0, "",
+            {"decel": 9.0, "wished": 2.0, "severity": 1.0},
+        ),
+        LogEntry("teleport", "main.7", "m1_1", 1204.3, "jam"),
+        LogEntry("teleport", "main.8", "m2_0", 1205.1, "wrong lane"),
+        LogEntry("teleport", "main.9", "m2_0", 1300.0, "collision"),
+        LogEntry(
+            "emergency_stop", "ramp.40", "r_0", 717.5, "because of a red traffic light",
+            {"decel": -14.36, "offset": 0.75},
+        ),
+    ]  # fmt: skip
+
+
+def test_teleports_carry_sumo_reason_lane_and_end(cache_dir, short, connect) -> None:
+    """A saturated arterial with a 10 s teleport time: every teleport gets SUMO's reason and
+    lane, the counts agree with SUMO's own statistics output, teleported platoon members
+    drive with their own vType again and the platoon manager keeps its invariants."""
+    from simulators.sumo import ArterialConfig
+
+    art = ArterialConfig(main_demand_veh_h=2500.0, bottleneck_cross_demand_veh_h=900.0)
+    r = simulate(
+        short(
+            cache_dir, duration_s=120.0, time_to_teleport_s=10.0, arterial=art,
+            share=0.5, kind="cacc",
+        )
+    )  # fmt: skip
+    con = connect(r)
+    stats = con.execute("select detail from events where kind = 'sumo_statistics'").fetchall()
+    assert len(stats) == 1
+    sumo = dict(kv.split("=") for kv in stats[0][0].split(";"))
+    tp = con.execute("select * from teleports").fetchall()
+    assert len(tp) == int(sumo["teleports"]) > 20
+    by_reason = dict(con.execute("select reason, count(*) from teleports group by 1").fetchall())
+    for reason, key in (("jam", "jam"), ("yield", "yield"), ("wrong lane", "wrong_lane")):
+        assert by_reason.get(reason, 0) == int(sumo[key])
+    # every teleport has its lane and edge; every one reappeared, not before it left
+    assert con.execute(
+        "select count(*) from teleports where lane is null or edge is null or end_lane is null "
+        "or not starts_with(lane, edge || '_') or end_t_s < t_s"
+    ).fetchone() == (0,)
+    n_em = con.execute(
+        "select count(*) filter (where kind = 'emergency_braking'), "
+        "count(*) filter (where kind = 'emergency_stop') from events"
+    ).fetchone()
+    assert n_em == (int(sumo["emergency_braking"]), int(sumo["emergency_stops"]))
+    summary = con.execute(
+        "select n_departed, n_teleports, teleports_per_1000_veh from teleport_summary"
+    ).fetchone()
+    assert summary[1] == len(tp) and summary[2] == round(1000 * len(tp) / summary[0], 3)
+    # teleported platoon members left their platoon; cf_mode always agrees with the role
+    assert (
+        con.execute(
+            "select count(*) from events where kind = 'platoon_leave' and detail = 'reason=teleport'"
+        ).fetchone()[0]
+        > 0
+    )
+    assert con.execute(
+        "select count(*) from steps where vtype = 'cacc' "
+        "and ((platoon_role = 'follower') <> (cf_mode = 'cacc_follower'))"
+    ).fetchone() == (0,)
+    # teleported CACC vehicles are managed again once back: every CACC step has a role
+    assert con.execute(
+        "select count(*) from steps where vtype = 'cacc' and platoon_role is null"
+    ).fetchone() == (0,)
