@@ -3,14 +3,19 @@
 Runs the generated arterial (1 h of demand, run until empty) at 50 % CACC with the same
 vehicles in every mode:
 
-- ``bare``: no steps log, no platoon manager (platoon_links "none");
-- ``manager``: no steps log, the platoon manager on the base links (every 10 steps);
+- ``bare``: no steps log, no queue events, no platoon manager (platoon_links "none");
+- ``manager``: no steps log, no queue events, the platoon manager on the base links (every
+  10 steps);
+- ``study``: what a study run records by default with every metric table: the platoon
+  manager on the base links and the queue events every 1 s (approach-lane halting numbers,
+  the input of queue_lengths.sql), no per-vehicle steps;
 - ``steps_getters``: steps log every 1 s read with libsumo getters at the record steps (the
   default reader), no manager;
 - ``steps_subscriptions``: the same steps log through libsumo vehicle subscriptions (SUMO
   computes them at every step), no manager;
 - ``fcd_parquet``: SUMO's native FCD output as Parquet every 1 s (read back with pyarrow),
-  no manager. SUMO 1.28 aborts the process when the FCD Parquet output includes the
+  no manager. ``steps_subscriptions`` and ``fcd_parquet`` are measured only when asked
+  (``--modes``). SUMO 1.28 aborts the process when the FCD Parquet output includes the
   leader (``--fcd-output.max-leader-distance``: "Cannot append scalar of type float to
   builder for type int32"), so this mode writes no leader/gap and no platoon columns.
 
@@ -22,7 +27,9 @@ counts; the overhead is per vehicle-step (platooning changes the number of vehic
 extra links, ``--seeds`` seeds, no steps log), writes each run's Parquet to DIR (reusing
 runs already there) and prints the travel_times and platoon_links tables.
 
-Usage: ``python benchmarks/sumo.py [--duration-s 3600] [--modes bare,manager,...]``.
+Usage: ``python benchmarks/sumo.py [--duration-s 3600] [--modes bare,manager,...]
+[--scenario DIR]`` (``--scenario`` runs an external scenario directory instead of the
+generated arterial).
 """
 
 from __future__ import annotations
@@ -42,7 +49,8 @@ from simulators.sumo import run as sumo_run
 from simulators.sumo.run import _run_one
 
 METRICS = Path(__file__).resolve().parents[1] / "queries" / "metrics"
-MODES = ("bare", "manager", "steps_getters", "steps_subscriptions", "fcd_parquet")
+MODES = ("bare", "manager", "study", "steps_getters", "steps_subscriptions", "fcd_parquet")
+DEFAULT_MODES = ("bare", "manager", "study", "steps_getters")
 
 
 def vehicle_steps(events: pa.Table, dt_s: float) -> float:
@@ -55,15 +63,19 @@ def vehicle_steps(events: pa.Table, dt_s: float) -> float:
     return float(pc.sum(pc.subtract(arr_t, joined["t"])).as_py()) / dt_s
 
 
-def run_mode(mode: str, duration_s: float, seed: int, share: float) -> tuple[float, float, int]:
+def run_mode(
+    mode: str, duration_s: float, seed: int, share: float, scenario: str = "arterial"
+) -> tuple[float, float, int]:
     """(wall s, vehicle-steps, steps rows) of one mode."""
     base = SumoConfig(
+        scenario=scenario,
         duration_s=duration_s,
         seed=seed,
         share=share,
         kind="cacc",
-        platoon_links="base" if mode == "manager" else "none",
+        platoon_links="base" if mode in ("manager", "study") else "none",
         record_every_s=1.0 if mode.startswith("steps_") else 0.0,
+        queue_every_s=1.0 if mode == "study" else 0.0,
     )
     sumo_run.READER = "subscriptions" if mode == "steps_subscriptions" else "getters"
     t0 = time.perf_counter()
@@ -130,7 +142,8 @@ def main() -> None:
     ap.add_argument("--duration-s", type=float, default=3600.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--share", type=float, default=0.5)
-    ap.add_argument("--modes", default=",".join(MODES))
+    ap.add_argument("--modes", default=",".join(DEFAULT_MODES))
+    ap.add_argument("--scenario", default="arterial")
     ap.add_argument("--table", type=Path, default=None)
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("--repeat", type=int, default=3)
@@ -143,7 +156,7 @@ def main() -> None:
     best: dict[str, tuple[float, float, int]] = {}
     for _ in range(args.repeat):  # interleaved repeats; the minimum wall time counts
         for mode in modes:
-            wall, vs, rows = run_mode(mode, args.duration_s, args.seed, args.share)
+            wall, vs, rows = run_mode(mode, args.duration_s, args.seed, args.share, args.scenario)
             if mode not in best or wall < best[mode][0]:
                 best[mode] = (wall, vs, rows)
     print(f"best of {args.repeat} (interleaved)")

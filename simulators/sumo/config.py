@@ -8,6 +8,15 @@ Choices recorded here (each one is a field so that a user can take the other rea
   Improved IDM; ``IDM`` is kept as the default because it has no hidden driver extras,
   it is what the NOTES measurements on the authors' network used, and it is faster
   (docs/sumo.md reports the measured difference).
+- ``equipped_model``: ``"paper_idm"`` (default) drives the equipped vehicles with
+  ``car_follow_model`` and the paper's ACC/CACC time gaps, as the paper did.
+  ``"sumo_acc_cacc"`` gives them SUMO's field-calibrated models instead (Milanés &
+  Shladover 2014/2015, Xiao, Wang & van Arem 2017): vType ``acc`` carFollowModel ``ACC``,
+  ``cacc`` and ``cacc_follower`` carFollowModel ``CACC`` (tau = the ACC / follower time
+  gap; behind a leader that is not CACC the CACC model falls back to its ACC law with
+  ``tauCACCToACC`` = the ACC time gap). The controller gains keep SUMO's defaults (docs:
+  sumo.dlr.de Car-Following-Models/ACC and /CACC); ordinary vehicles keep
+  ``car_follow_model``. ``runs.model`` is then ``IDM+ACC/CACC``.
 - Vehicle types follow the paper: accel 1.5 m/s^2, decel 2 m/s^2, length 5 m, sigma 0,
   speedDev 0; tau/minGap 2.05 s/4 m (ordinary), 1.1 s/3 m (ACC, and CACC leaders and
   standalone CACC), 0.8 s/3 m (CACC platoon followers).
@@ -117,6 +126,7 @@ class SumoConfig(FrozenConfig):
     join_range_m: float = Field(default=70.0, gt=0)
     relay_braking_m_s2: float = Field(default=0.0, ge=0)
     car_follow_model: Literal["IDM", "EIDM"] = "IDM"
+    equipped_model: Literal["paper_idm", "sumo_acc_cacc"] = "paper_idm"
     idm_delta: float = Field(default=4.0, gt=0)
     accel_m_s2: float = Field(default=1.5, gt=0)
     decel_m_s2: float = Field(default=2.0, gt=0)

@@ -5,8 +5,15 @@ Choices recorded:
 - libsumo only (no TraCI sockets); one simulation per process at a time, always closed in
   ``finally``. SUMO is silenced (``--no-step-log --no-warnings --duration-log.disable``)
   and the pyarrow-version banner libsumo prints at import is swallowed.
-- Temporary files (route file, detector file, detector output) live in a temporary
-  directory that is deleted after the run; the only persistent file is the network cache.
+- Temporary files (route file, detector file, detector output, SUMO's warning log
+  ``--error-log`` and ``--statistic-output``) live in a temporary directory that is
+  deleted after the run; the only persistent file is the network cache. With
+  ``--no-warnings`` SUMO still writes its warnings to the error log (not to the console):
+  that log is parsed after the run (:func:`parse_message_log`).
+- ``veh_id``/``leader_id`` are int32 (:class:`VehIds`): the vehicle's index in the
+  scenario's trip list, vehicles SUMO creates itself numbered after them in first-seen
+  order; SUMO's own id is in the ``depart`` detail (``sumo_id=main.12``), and vehicle ids
+  inside details (``old=``, ``victim=``) are the numbers too.
 - Replicate ``r`` runs with seed ``seed + r`` (demand and equipped draws both follow it).
 - The run lasts until the demand period is over and the network is empty, or
   ``max_time_s`` (``runs.duration_s`` is that simulated end time; the demand period is
@@ -26,16 +33,30 @@ Choices recorded:
   parameters were in force during that step (and agrees with ``cf_mode``).
 - ``vtype`` is the vehicle's class from its assignment (ordinary/acc/cacc), never the SUMO
   type id, which changes for platoon followers.
-- events: ``depart`` (source = first edge, detail ``route=A;class=acc;scheduled_s=12.3``:
-  the insertion delay is ``t - scheduled_s``), ``arrive`` (source = last edge, detail
+- events: ``depart`` (source = first edge, detail
+  ``route=A;class=acc;scheduled_s=12.30;sumo_id=main.12``: the insertion delay is
+  ``t - scheduled_s``), ``arrive`` (source = last edge, detail
   ``route=A;class=acc``), ``detector`` (an instant induction loop 0.5 m before the stop
   line of every lane entering a signal; t is SUMO's entry time, source the detector id,
   detail ``tls=J2;edge=m1;lane=m1_0``), ``signal`` (each phase change, source = tls,
   detail ``phase=0;state=GGrr;in=cJ2n_in,cJ2s_in,m1;links=m1,m1,cJ2n_in,cJ2s_in``: ``in``
   lists the approach edges, ``links`` the approach edge of each character of the state;
   the phase in force at t=0 is logged at 0),
-  ``teleport`` (start of a teleport), ``collision`` (source = lane, veh = collider, detail
-  ``victim=...;type=...``) and the platoon events of :mod:`simulators.sumo.manager`.
+  ``teleport`` (t = start; source = the lane it left; detail
+  ``reason=jam;lane=m1_0;edge=m1`` from SUMO's warning, plus
+  ``;end_t=412.3;end_lane=m2_0;end_edge=m2`` from libsumo's ending-teleport list when it
+  reappeared; ``reason=unknown`` if the log had no line for it), ``collision`` (source =
+  lane, veh = collider, detail ``victim=<veh_id>;type=...``), ``emergency_braking`` /
+  ``emergency_stop`` (from SUMO's warnings, t = SUMO's time stamp + one step, i.e. the
+  run's clock; source = lane; detail ``decel=9;wished=2;severity=1`` /
+  ``because=...;decel=..;offset=..``), ``queue`` (every ``queue_every_s``, one per
+  approach lane of every signal: source = lane, detail ``edge=m1;halting=3`` with SUMO's
+  ``lane.getLastStepHaltingNumber``), one ``sumo_statistics`` event at the end (source
+  ``statistic-output``, detail SUMO's own totals
+  ``teleports=..;jam=..;yield=..;wrong_lane=..;collisions=..;emergency_stops=..;
+  emergency_braking=..``) and the platoon events of :mod:`simulators.sumo.manager`.
+- A CACC vehicle that starts teleporting leaves its platoon and gets its own vType back at
+  once; it is managed again (standalone) when it reappears.
 """
 
 from __future__ import annotations
@@ -124,8 +145,19 @@ def _vtype_xml(config: SumoConfig) -> str:
         "cacc": config.acc,
         "cacc_follower": config.follower,
     }
+    base = (
+        f'accel="{config.accel_m_s2}" decel="{config.decel_m_s2}" '
+        f'length="{config.length_m}" sigma="0" speedDev="0"'
+    )
+    attrs = dict.fromkeys(params, common)
+    if config.equipped_model == "sumo_acc_cacc":
+        # SUMO's field-calibrated ACC/CACC (default gains); CACC behind a non-CACC leader
+        # uses its ACC law with tauCACCToACC = the ACC time gap.
+        attrs["acc"] = f'carFollowModel="ACC" {base}'
+        cacc = f'carFollowModel="CACC" {base} tauCACCToACC="{config.acc.tau_s}"'
+        attrs["cacc"] = attrs["cacc_follower"] = cacc
     return "\n".join(
-        f'  <vType id="{vid}" {common} tau="{p.tau_s}" minGap="{p.min_gap_m}"'
+        f'  <vType id="{vid}" {attrs[vid]} tau="{p.tau_s}" minGap="{p.min_gap_m}"'
         f' color="{_COLORS[vid]}"/>'
         for vid, p in params.items()
     )
@@ -602,7 +634,11 @@ def _run_one(
         "simulator": "sumo",
         "scenario": scenario.name,
         "experiment": "arterial",
-        "model": config.car_follow_model,
+        "model": (
+            config.car_follow_model
+            if config.equipped_model == "paper_idm"
+            else f"{config.car_follow_model}+ACC/CACC"
+        ),
         "a_max": config.accel_m_s2,
         "kind": config.kind,
         "share": config.share,

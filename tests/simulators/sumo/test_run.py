@@ -351,7 +351,8 @@ def test_teleports_carry_sumo_reason_lane_and_end(cache_dir, short, connect) -> 
     # teleported platoon members left their platoon; cf_mode always agrees with the role
     assert (
         con.execute(
-            "select count(*) from events where kind = 'platoon_leave' and detail = 'reason=teleport'"
+            "select count(*) from events "
+            "where kind = 'platoon_leave' and detail = 'reason=teleport'"
         ).fetchone()[0]
         > 0
     )
@@ -362,4 +363,36 @@ def test_teleports_carry_sumo_reason_lane_and_end(cache_dir, short, connect) -> 
     # teleported CACC vehicles are managed again once back: every CACC step has a role
     assert con.execute(
         "select count(*) from steps where vtype = 'cacc' and platoon_role is null"
+    ).fetchone() == (0,)
+
+
+def test_sumo_acc_cacc_models(cache_dir, short, connect) -> None:
+    """equipped_model sumo_acc_cacc: the equipped vTypes carry SUMO's ACC / CACC models
+    (CACC falls back to ACC with tauCACCToACC), ordinary vehicles keep IDM, and a run works."""
+    import xml.etree.ElementTree as ET
+
+    from simulators.sumo.run import _vtype_xml
+
+    config = short(
+        cache_dir, duration_s=60.0, share=0.5, kind="cacc", equipped_model="sumo_acc_cacc"
+    )
+    vtypes = {
+        el.get("id"): el.attrib
+        for el in ET.fromstring(f"<r>{_vtype_xml(config)}</r>").iter("vType")
+    }
+    assert {k: v["carFollowModel"] for k, v in vtypes.items()} == {
+        "ordinary": "IDM", "acc": "ACC", "cacc": "CACC", "cacc_follower": "CACC",
+    }  # fmt: skip
+    assert (vtypes["cacc"]["tau"], vtypes["cacc_follower"]["tau"]) == ("1.1", "0.8")
+    assert vtypes["cacc_follower"]["tauCACCToACC"] == "1.1"
+    r = simulate(config)
+    assert r.runs["model"].to_pylist() == ["IDM+ACC/CACC"]
+    con = connect(r)
+    counts = dict(con.execute("select kind, count(*) from events group by 1").fetchall())
+    assert counts["depart"] == counts["arrive"] > 50
+    assert "collision" not in counts and "teleport" not in counts
+    assert counts["platoon_join"] > 0
+    assert con.execute(
+        "select count(*) from steps where cast(platoon_role as varchar) = 'follower' "
+        "and cast(cf_mode as varchar) <> 'cacc_follower'"
     ).fetchone() == (0,)
