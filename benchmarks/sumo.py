@@ -20,8 +20,10 @@ vehicles in every mode:
   builder for type int32"), so this mode writes no leader/gap and no platoon columns.
 
 Vehicle-steps = sum over vehicles of (arrive - depart) / step length, from the events. The
-machine is shared, so each mode runs ``--repeat`` times, interleaved, and the fastest run
-counts; the overhead is per vehicle-step (platooning changes the number of vehicle-steps).
+machine is shared, so each mode runs ``--repeat`` times, interleaved, and the run with the
+least CPU time of this process (``time.process_time``: libsumo runs in-process, and CPU time
+is far less disturbed by other users' load than wall time) counts; wall time is printed
+too. The overhead is per vehicle-step (platooning changes the number of vehicle-steps).
 
 ``--table DIR`` instead runs the Table 6/7 sweep (0/25/50/75 % ACC and CACC, base and
 extra links, ``--seeds`` seeds, no steps log), writes each run's Parquet to DIR (reusing
@@ -66,7 +68,7 @@ def vehicle_steps(events: pa.Table, dt_s: float) -> float:
 def run_mode(
     mode: str, duration_s: float, seed: int, share: float, scenario: str = "arterial"
 ) -> tuple[float, float, int]:
-    """(wall s, vehicle-steps, steps rows) of one mode."""
+    """(wall s, CPU s, vehicle-steps, steps rows) of one mode."""
     base = SumoConfig(
         scenario=scenario,
         duration_s=duration_s,
@@ -78,7 +80,7 @@ def run_mode(
         queue_every_s=1.0 if mode == "study" else 0.0,
     )
     sumo_run.READER = "subscriptions" if mode == "steps_subscriptions" else "getters"
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if mode == "fcd_parquet":
         with tempfile.TemporaryDirectory(prefix="acclab-fcd-") as tmp:
             fcd = f"{tmp}/fcd.parquet"
@@ -95,9 +97,9 @@ def run_mode(
         result = simulate(base)
         events = result.events
         n_rows = result.steps.num_rows
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     sumo_run.READER = "getters"
-    return wall, vehicle_steps(events, base.step_length_s), n_rows
+    return wall, cpu, vehicle_steps(events, base.step_length_s), n_rows
 
 
 def sweep(out: Path, seeds: list[int]) -> None:
@@ -153,21 +155,29 @@ def main() -> None:
         print_tables(args.table)
         return
     modes = args.modes.split(",")
-    best: dict[str, tuple[float, float, int]] = {}
-    for _ in range(args.repeat):  # interleaved repeats; the minimum wall time counts
+    best: dict[str, tuple[float, float, float, int]] = {}
+    for _ in range(args.repeat):  # interleaved repeats; the least CPU time counts
         for mode in modes:
-            wall, vs, rows = run_mode(mode, args.duration_s, args.seed, args.share, args.scenario)
-            if mode not in best or wall < best[mode][0]:
-                best[mode] = (wall, vs, rows)
-    print(f"best of {args.repeat} (interleaved)")
-    print("mode | wall_s | vehicle_steps | vehicle_steps_per_s | steps_rows | per veh-step vs bare")
+            res = run_mode(mode, args.duration_s, args.seed, args.share, args.scenario)
+            if mode not in best or res[1] < best[mode][1]:
+                best[mode] = res
+    print(f"best of {args.repeat} (interleaved, least CPU time)")
+    print(
+        "mode | wall_s | cpu_s | vehicle_steps | vehicle_steps_per_cpu_s | steps_rows | "
+        "per veh-step vs bare (CPU) | (wall)"
+    )
     for mode in modes:
-        wall, vs, rows = best[mode]
-        rel = ""
+        wall, cpu, vs, rows = best[mode]
+        rel_cpu = rel_wall = ""
         if "bare" in best:
-            bare_rate = best["bare"][1] / best["bare"][0]
-            rel = f"{100 * (bare_rate / (vs / wall) - 1):+.1f} %"
-        print(f"{mode} | {wall:.1f} | {vs:.0f} | {vs / wall:.0f} | {rows} | {rel}", flush=True)
+            b_wall, b_cpu, b_vs, _ = best["bare"]
+            rel_cpu = f"{100 * ((cpu / vs) / (b_cpu / b_vs) - 1):+.1f} %"
+            rel_wall = f"{100 * ((wall / vs) / (b_wall / b_vs) - 1):+.1f} %"
+        print(
+            f"{mode} | {wall:.1f} | {cpu:.1f} | {vs:.0f} | {vs / cpu:.0f} | {rows} | "
+            f"{rel_cpu} | {rel_wall}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 -- inputs: {source} (steps.parquet of every complete batch)
 -- grain: (run_id, veh_id, t)
 -- units: t s, x m, v m/s, a m/s^2, gap m
--- outputs: run_id, t, veh_id (varchar when SUMO and micro batches are mixed), vtype, edge, lane,
+-- outputs: run_id, t, veh_id (int32 for every simulator; varchar only in stores holding SUMO
+--   batches written before SUMO wrote int32 ids), vtype, edge, lane,
 --   x, v, a, gap, leader_id, cf_mode, platoon_id, platoon_role
 with source as (
     select * from {source}
