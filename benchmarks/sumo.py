@@ -3,26 +3,35 @@
 Runs the generated arterial (1 h of demand, run until empty) at 50 % CACC with the same
 vehicles in every mode:
 
-- ``bare``: no steps log, no platoon manager (platoon_links "none");
-- ``manager``: no steps log, the platoon manager on the base links (every 10 steps);
+- ``bare``: no steps log, no queue events, no platoon manager (platoon_links "none");
+- ``manager``: no steps log, no queue events, the platoon manager on the base links (every
+  10 steps);
+- ``study``: what a study run records by default with every metric table: the platoon
+  manager on the base links and the queue events every 1 s (approach-lane halting numbers,
+  the input of queue_lengths.sql), no per-vehicle steps;
 - ``steps_getters``: steps log every 1 s read with libsumo getters at the record steps (the
   default reader), no manager;
 - ``steps_subscriptions``: the same steps log through libsumo vehicle subscriptions (SUMO
   computes them at every step), no manager;
 - ``fcd_parquet``: SUMO's native FCD output as Parquet every 1 s (read back with pyarrow),
-  no manager. SUMO 1.28 aborts the process when the FCD Parquet output includes the
+  no manager. ``steps_subscriptions`` and ``fcd_parquet`` are measured only when asked
+  (``--modes``). SUMO 1.28 aborts the process when the FCD Parquet output includes the
   leader (``--fcd-output.max-leader-distance``: "Cannot append scalar of type float to
   builder for type int32"), so this mode writes no leader/gap and no platoon columns.
 
 Vehicle-steps = sum over vehicles of (arrive - depart) / step length, from the events. The
-machine is shared, so each mode runs ``--repeat`` times, interleaved, and the fastest run
-counts; the overhead is per vehicle-step (platooning changes the number of vehicle-steps).
+machine is shared, so each mode runs ``--repeat`` times, interleaved, and the run with the
+least CPU time of this process (``time.process_time``: libsumo runs in-process, and CPU time
+is far less disturbed by other users' load than wall time) counts; wall time is printed
+too. The overhead is per vehicle-step (platooning changes the number of vehicle-steps).
 
 ``--table DIR`` instead runs the Table 6/7 sweep (0/25/50/75 % ACC and CACC, base and
 extra links, ``--seeds`` seeds, no steps log), writes each run's Parquet to DIR (reusing
 runs already there) and prints the travel_times and platoon_links tables.
 
-Usage: ``python benchmarks/sumo.py [--duration-s 3600] [--modes bare,manager,...]``.
+Usage: ``python benchmarks/sumo.py [--duration-s 3600] [--modes bare,manager,...]
+[--scenario DIR]`` (``--scenario`` runs an external scenario directory instead of the
+generated arterial).
 """
 
 from __future__ import annotations
@@ -42,7 +51,8 @@ from simulators.sumo import run as sumo_run
 from simulators.sumo.run import _run_one
 
 METRICS = Path(__file__).resolve().parents[1] / "queries" / "metrics"
-MODES = ("bare", "manager", "steps_getters", "steps_subscriptions", "fcd_parquet")
+MODES = ("bare", "manager", "study", "steps_getters", "steps_subscriptions", "fcd_parquet")
+DEFAULT_MODES = ("bare", "manager", "study", "steps_getters")
 
 
 def vehicle_steps(events: pa.Table, dt_s: float) -> float:
@@ -55,18 +65,22 @@ def vehicle_steps(events: pa.Table, dt_s: float) -> float:
     return float(pc.sum(pc.subtract(arr_t, joined["t"])).as_py()) / dt_s
 
 
-def run_mode(mode: str, duration_s: float, seed: int, share: float) -> tuple[float, float, int]:
-    """(wall s, vehicle-steps, steps rows) of one mode."""
+def run_mode(
+    mode: str, duration_s: float, seed: int, share: float, scenario: str = "arterial"
+) -> tuple[float, float, int]:
+    """(wall s, CPU s, vehicle-steps, steps rows) of one mode."""
     base = SumoConfig(
+        scenario=scenario,
         duration_s=duration_s,
         seed=seed,
         share=share,
         kind="cacc",
-        platoon_links="base" if mode == "manager" else "none",
+        platoon_links="base" if mode in ("manager", "study") else "none",
         record_every_s=1.0 if mode.startswith("steps_") else 0.0,
+        queue_every_s=1.0 if mode == "study" else 0.0,
     )
     sumo_run.READER = "subscriptions" if mode == "steps_subscriptions" else "getters"
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if mode == "fcd_parquet":
         with tempfile.TemporaryDirectory(prefix="acclab-fcd-") as tmp:
             fcd = f"{tmp}/fcd.parquet"
@@ -83,9 +97,9 @@ def run_mode(mode: str, duration_s: float, seed: int, share: float) -> tuple[flo
         result = simulate(base)
         events = result.events
         n_rows = result.steps.num_rows
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     sumo_run.READER = "getters"
-    return wall, vehicle_steps(events, base.step_length_s), n_rows
+    return wall, cpu, vehicle_steps(events, base.step_length_s), n_rows
 
 
 def sweep(out: Path, seeds: list[int]) -> None:
@@ -130,7 +144,8 @@ def main() -> None:
     ap.add_argument("--duration-s", type=float, default=3600.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--share", type=float, default=0.5)
-    ap.add_argument("--modes", default=",".join(MODES))
+    ap.add_argument("--modes", default=",".join(DEFAULT_MODES))
+    ap.add_argument("--scenario", default="arterial")
     ap.add_argument("--table", type=Path, default=None)
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("--repeat", type=int, default=3)
@@ -140,21 +155,29 @@ def main() -> None:
         print_tables(args.table)
         return
     modes = args.modes.split(",")
-    best: dict[str, tuple[float, float, int]] = {}
-    for _ in range(args.repeat):  # interleaved repeats; the minimum wall time counts
+    best: dict[str, tuple[float, float, float, int]] = {}
+    for _ in range(args.repeat):  # interleaved repeats; the least CPU time counts
         for mode in modes:
-            wall, vs, rows = run_mode(mode, args.duration_s, args.seed, args.share)
-            if mode not in best or wall < best[mode][0]:
-                best[mode] = (wall, vs, rows)
-    print(f"best of {args.repeat} (interleaved)")
-    print("mode | wall_s | vehicle_steps | vehicle_steps_per_s | steps_rows | per veh-step vs bare")
+            res = run_mode(mode, args.duration_s, args.seed, args.share, args.scenario)
+            if mode not in best or res[1] < best[mode][1]:
+                best[mode] = res
+    print(f"best of {args.repeat} (interleaved, least CPU time)")
+    print(
+        "mode | wall_s | cpu_s | vehicle_steps | vehicle_steps_per_cpu_s | steps_rows | "
+        "per veh-step vs bare (CPU) | (wall)"
+    )
     for mode in modes:
-        wall, vs, rows = best[mode]
-        rel = ""
+        wall, cpu, vs, rows = best[mode]
+        rel_cpu = rel_wall = ""
         if "bare" in best:
-            bare_rate = best["bare"][1] / best["bare"][0]
-            rel = f"{100 * (bare_rate / (vs / wall) - 1):+.1f} %"
-        print(f"{mode} | {wall:.1f} | {vs:.0f} | {vs / wall:.0f} | {rows} | {rel}", flush=True)
+            b_wall, b_cpu, b_vs, _ = best["bare"]
+            rel_cpu = f"{100 * ((cpu / vs) / (b_cpu / b_vs) - 1):+.1f} %"
+            rel_wall = f"{100 * ((wall / vs) / (b_wall / b_vs) - 1):+.1f} %"
+        print(
+            f"{mode} | {wall:.1f} | {cpu:.1f} | {vs:.0f} | {vs / cpu:.0f} | {rows} | "
+            f"{rel_cpu} | {rel_wall}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -40,8 +40,8 @@ from simulators.schema import (
     steps_schema,
 )
 
-STEPS_SCHEMA = steps_schema(pa.int32())
-EVENTS_SCHEMA = events_schema(pa.int32())
+STEPS_SCHEMA = steps_schema()
+EVENTS_SCHEMA = events_schema()
 DETECTOR_SOURCE = "x0"
 
 

@@ -26,8 +26,8 @@ from simulators.schema import (
     steps_schema,
 )
 
-STEPS_SCHEMA = steps_schema(pa.int32())
-EVENTS_SCHEMA = events_schema(pa.int32())
+STEPS_SCHEMA = steps_schema()
+EVENTS_SCHEMA = events_schema()
 
 
 def detector_name(position_m: float) -> str:

@@ -8,6 +8,15 @@ Choices recorded here (each one is a field so that a user can take the other rea
   Improved IDM; ``IDM`` is kept as the default because it has no hidden driver extras,
   it is what the NOTES measurements on the authors' network used, and it is faster
   (docs/sumo.md reports the measured difference).
+- ``equipped_model``: ``"paper_idm"`` (default) drives the equipped vehicles with
+  ``car_follow_model`` and the paper's ACC/CACC time gaps, as the paper did.
+  ``"sumo_acc_cacc"`` gives them SUMO's field-calibrated models instead (Milanés &
+  Shladover 2014/2015, Xiao, Wang & van Arem 2017): vType ``acc`` carFollowModel ``ACC``,
+  ``cacc`` and ``cacc_follower`` carFollowModel ``CACC`` (tau = the ACC / follower time
+  gap; behind a leader that is not CACC the CACC model falls back to its ACC law with
+  ``tauCACCToACC`` = the ACC time gap). The controller gains keep SUMO's defaults (docs:
+  sumo.dlr.de Car-Following-Models/ACC and /CACC); ordinary vehicles keep
+  ``car_follow_model``. ``runs.model`` is then ``IDM+ACC/CACC``.
 - Vehicle types follow the paper: accel 1.5 m/s^2, decel 2 m/s^2, length 5 m, sigma 0,
   speedDev 0; tau/minGap 2.05 s/4 m (ordinary), 1.1 s/3 m (ACC, and CACC leaders and
   standalone CACC), 0.8 s/3 m (CACC platoon followers).
@@ -24,6 +33,10 @@ Choices recorded here (each one is a field so that a user can take the other rea
   that threshold.
 - ``cache_dir`` (where built networks are cached) is excluded from the canonical JSON: it
   does not change results, so it must not change the run id.
+- ``queue_every_s`` (1 s; 0 = off): every so often the number of halting vehicles (SUMO's
+  ``lane.getLastStepHaltingNumber``: speed below 0.1 m/s) on each approach lane of every
+  signal is written as a ``queue`` event, the input of ``queue_lengths.sql``. It costs a
+  few dozen libsumo calls per sample instead of reading every vehicle (the steps log).
 - ``platoon_links``: ``"base"`` are the paper's "P" links (approach to and departure from
   the bottleneck), ``"extra"`` adds the "(P)" links approaching the intersections after
   the split, ``"none"`` disables platooning, or an explicit edge list. ``"auto"`` means
@@ -119,10 +132,12 @@ class SumoConfig(FrozenConfig):
     max_time_s: float = Field(default=10800.0, gt=0)
     step_length_s: float = Field(default=0.1, gt=0)
     record_every_s: float = Field(default=1.0, ge=0)
+    queue_every_s: float = Field(default=1.0, ge=0)
     manager_period_steps: int = Field(default=10, ge=1)
     join_range_m: float = Field(default=70.0, gt=0)
     relay_braking_m_s2: float = Field(default=0.0, ge=0)
     car_follow_model: Literal["IDM", "EIDM"] = "IDM"
+    equipped_model: Literal["paper_idm", "sumo_acc_cacc"] = "paper_idm"
     idm_delta: float = Field(default=4.0, gt=0)
     accel_m_s2: float = Field(default=1.5, gt=0)
     decel_m_s2: float = Field(default=2.0, gt=0)
@@ -174,10 +189,12 @@ class SumoConfig(FrozenConfig):
     def _times(self) -> SumoConfig:
         if self.max_time_s < self.duration_s:
             raise ValueError("max_time_s must be >= duration_s")
-        if self.record_every_s > 0:
-            ratio = self.record_every_s / self.step_length_s
-            if abs(ratio - round(ratio)) > 1e-6:
-                raise ValueError("record_every_s must be a multiple of step_length_s")
+        for name in ("record_every_s", "queue_every_s"):
+            every_s = getattr(self, name)
+            if every_s > 0:
+                ratio = every_s / self.step_length_s
+                if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+                    raise ValueError(f"{name} must be a multiple of step_length_s")
         if self.platoon_links == "auto" and self.kind == "cacc" and self.share > 0:
             raise ValueError(
                 "platoon_links 'auto' must be resolved to an edge list before a CACC run "

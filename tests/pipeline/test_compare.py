@@ -124,15 +124,15 @@ def test_travel_times_of_sumo_like_runs():
     events = []
     for r, tt in travel.items():
         for veh, (depart, extra) in enumerate([(0.0, 0.0), (10.0, 20.0)]):
-            common = {"run_id": r, "veh_id": f"v{veh}", "vtype": "ordinary", "source": "e"}
+            common = {"run_id": r, "veh_id": veh, "vtype": "ordinary", "source": "e"}
             events.append(
                 {**common, "t": depart, "kind": "depart", "detail": f"route=A;scheduled_s={depart}"}
             )
             events.append({**common, "t": depart + tt + extra, "kind": "arrive", "detail": None})
     con = duckdb.connect()
     con.register("runs", runs)
-    con.register("events", pa.Table.from_pylist(events, schema=events_schema(pa.string())))
-    con.register("steps", steps_schema(pa.string()).empty_table())
+    con.register("events", pa.Table.from_pylist(events, schema=events_schema()))
+    con.register("steps", steps_schema().empty_table())
     con.register("links", LINKS_SCHEMA.empty_table())
     create_metric_views(con)
     rows = {

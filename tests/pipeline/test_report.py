@@ -175,7 +175,7 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
                     t=depart,
                     kind="depart",
                     source=None,
-                    veh_id=f"v{k}",
+                    veh_id=k,
                     vtype=vt,
                     v=None,
                     gap=None,
@@ -189,7 +189,7 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
                     t=depart + travel,
                     kind="arrive",
                     source=None,
-                    veh_id=f"v{k}",
+                    veh_id=k,
                     vtype=vt,
                     v=None,
                     gap=None,
@@ -214,7 +214,7 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
                 dict(
                     run_id=run_id,
                     t=float(t),
-                    veh_id="v0",
+                    veh_id=0,
                     vtype="ordinary",
                     edge="e1",
                     lane="e1_0",
@@ -230,8 +230,8 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
             )
     return connect_tables(
         pa.Table.from_pylist(runs, schema=RUNS_SCHEMA),
-        events=pa.Table.from_pylist(events, schema=events_schema(pa.string())),
-        steps=pa.Table.from_pylist(steps, schema=steps_schema(pa.string())),
+        events=pa.Table.from_pylist(events, schema=events_schema()),
+        steps=pa.Table.from_pylist(steps, schema=steps_schema()),
     )
 
 

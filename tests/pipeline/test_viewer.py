@@ -67,8 +67,8 @@ def micro_tables(run_id: str, n_veh: int = 3, n_t: int = 41, dt_s: float = 0.05)
                 detail=None,
             )
         )
-    steps = pa.Table.from_pylist(rows, schema=steps_schema(pa.int32()))
-    ev = pa.Table.from_pylist(events, schema=events_schema(pa.int32()))
+    steps = pa.Table.from_pylist(rows, schema=steps_schema())
+    ev = pa.Table.from_pylist(events, schema=events_schema())
     return steps, ev
 
 
@@ -251,8 +251,8 @@ def test_sumo_recording(tmp_path: Path) -> None:
     (tmp_path / "tiny.net.xml").write_text(NET_XML)
     rows = []
     for k in range(8):  # two vehicles, 1 s steps, 20 m/s from x = 20 m along the route
-        for vid, vt, role in (("v0", "ordinary", None), ("v1", "cacc", "follower")):
-            x = 20.0 + 20.0 * k - (10.0 if vid == "v1" else 0.0)
+        for vid, vt, role in ((0, "ordinary", None), (1, "cacc", "follower")):
+            x = 20.0 + 20.0 * k - (10.0 if vid == 1 else 0.0)
             rows.append(
                 dict(
                     run_id="S",
@@ -271,10 +271,10 @@ def test_sumo_recording(tmp_path: Path) -> None:
                     platoon_role=role,
                 )
             )
-    steps = pa.Table.from_pylist(rows, schema=steps_schema(pa.string()))
+    steps = pa.Table.from_pylist(rows, schema=steps_schema())
     cfg = json.dumps({"scenario": {"net_file": str(tmp_path / "tiny.net.xml")}})
     runs = _runs([dict(run_id="S", simulator="sumo", config_json=cfg)])
-    con = _con(runs, steps, events_schema(pa.string()).empty_table())
+    con = _con(runs, steps, events_schema().empty_table())
     rec = viewer.record_runs(con, ["S"], tmp_path / "S.rrd")
     chunks = _chunks(rec.path)
     _, strips = _column(chunks["/run/S/map/lanes"], "LineStrips2D:strips")

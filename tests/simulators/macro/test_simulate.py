@@ -23,9 +23,9 @@ def default_run():
 def test_tables_follow_the_schemas(default_run) -> None:
     _, result = default_run
     assert result.runs.schema.equals(SIM_RUNS_SCHEMA)
-    assert result.steps.schema.equals(steps_schema(pa.int32()))
+    assert result.steps.schema.equals(steps_schema())
     assert result.steps.num_rows == 0
-    assert result.events.schema.equals(events_schema(pa.int32()))
+    assert result.events.schema.equals(events_schema())
     assert result.links.schema.equals(LINKS_SCHEMA)
     assert set(result.tables()) == {"runs", "steps", "events", "links"}
 
