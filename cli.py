@@ -728,6 +728,20 @@ def reproduce_arterial(
         float | None,
         typer.Option(help="Seconds of demand per run (default 3600; a .sumocfg: its end)."),
     ] = None,
+    share: Annotated[
+        list[float] | None,
+        typer.Option(
+            "--share", help="Equipped shares besides 0 % (repeatable; default 0.25 0.5 0.75)."
+        ),
+    ] = None,
+    sets: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            help="FIELD=VALUE for every run of the study, e.g. network=repaired or "
+            "equipped_model=sumo_acc_cacc (a study of its own, named after the values).",
+        ),
+    ] = None,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     fmt: FormatOpt = "table",
@@ -736,7 +750,7 @@ def reproduce_arterial(
     base and extra links, 10 seeds per case."""
     commands.reproduce_arterial(
         data_dir(ctx), seed or list(range(1, 11)), scenario_dir, duration, workers, scheduler,
-        fmt, out, err,
+        fmt, out, err, options=commands.parse_sets(sets, "--set"), shares=share,
     )  # fmt: skip
 
 

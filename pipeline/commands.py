@@ -820,6 +820,23 @@ def scenario_path(path: Path) -> str:
     raise AcclabError(f"scenario {path} does not exist")
 
 
+def _sumo_with_progress(data_dir: Path, config: Any) -> BatchInfo:
+    """One SUMO batch with a bar of simulated time (the demand period as its total)."""
+    from simulators.sumo import run as sumo_run
+
+    with progress_bar(Console(stderr=True)) as bar:
+        task = bar.add_task("SUMO", total=float(config.duration_s), label="simulated s")
+
+        def seen(t_s: float, total_s: float) -> None:
+            bar.update(task, completed=min(t_s, total_s), label=f"{t_s:,.0f} s simulated")
+
+        sumo_run.PROGRESS = seen
+        try:
+            return run_batch(data_dir, "sumo", config)
+        finally:
+            sumo_run.PROGRESS = None
+
+
 def run_sumo(
     data_dir: Path,
     flags: dict[str, Any],
@@ -836,7 +853,7 @@ def run_sumo(
     overrides.update(parse_sets(sets))
     writable_store(data_dir)
     config = build_config("sumo", overrides, _config_file(config_file))
-    info = run_batch(data_dir, "sumo", config)
+    info = _sumo_with_progress(data_dir, config)
     con = catalog(data_dir, f"batch_id = '{info.batch_id}'")
     table = run_sql(
         con,
@@ -863,6 +880,8 @@ def reproduce_arterial(
     fmt: str,
     out: Console,
     err: Console,
+    options: dict[str, Any] | None = None,
+    shares: list[float] | None = None,
 ) -> None:
     check_format(fmt)
     if len(seeds) < 1:
@@ -878,6 +897,7 @@ def reproduce_arterial(
         tables = reproduce.reproduce_arterial(
             data_dir, seeds=tuple(seeds), scenario=scenario, duration_s=duration_s,
             workers=workers, scheduler=scheduler, progress=_sweep_progress(bar, task),
+            options=options or None, shares=tuple(shares or reproduce.ARTERIAL_SHARES),
         )  # fmt: skip
     titles = {
         "table6_travel_times": "Table 6: mean travel time (s) by route, class, ACC/CACC and "

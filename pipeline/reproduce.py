@@ -280,13 +280,18 @@ def arterial_specs(
     *,
     scenario: str = "arterial",
     duration_s: float | None = 3600.0,
-    record_every_s: float = 1.0,
+    record_every_s: float = 0.0,
     cacc_links: tuple[str | tuple[str, ...], ...] = ("base", "extra"),
+    extra: dict | None = None,
+    shares: tuple[float, ...] = ARTERIAL_SHARES,
 ) -> list[SweepSpec]:
     """0 %, ACC and CACC x 25/50/75 %, CACC with each of ``cacc_links`` (the paper's base
     and extra links, or one explicit edge list), x seeds. ``duration_s`` None: the
-    scenario's own (a ``.sumocfg``'s end)."""
-    base: dict = {"scenario": scenario, "record_every_s": record_every_s}
+    scenario's own (a ``.sumocfg``'s end). Per-vehicle steps are off by default: every
+    table of the study comes from events (trips, detectors, platoons, teleports) and from
+    the queue events (halting vehicles per approach lane every second), which cost far
+    less than recording every vehicle (benchmarks/sumo.py)."""
+    base: dict = {"scenario": scenario, "record_every_s": record_every_s, **(extra or {})}
     if duration_s is not None:
         base["duration_s"] = duration_s
     seed_axis = {"seed": list(seeds)}
@@ -296,12 +301,12 @@ def arterial_specs(
         SweepSpec(
             simulator="sumo", name="arterial-acc",
             base={**base, "kind": "acc", "platoon_links": "none"},
-            grid={**seed_axis, "share": list(ARTERIAL_SHARES)},
+            grid={**seed_axis, "share": list(shares)},
         ),
         SweepSpec(
             simulator="sumo", name="arterial-cacc",
             base={**base, "kind": "cacc"},
-            grid={**seed_axis, "share": list(ARTERIAL_SHARES), "platoon_links": links},
+            grid={**seed_axis, "share": list(shares), "platoon_links": links},
         ),
     ]  # fmt: skip
 
@@ -324,6 +329,8 @@ def reproduce_arterial(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: SweepProgress | None = None,
+    options: dict | None = None,
+    shares: tuple[float, ...] = ARTERIAL_SHARES,
 ) -> dict[str, pa.Table]:
     """Tables 6 and 7, their seed-to-seed spread, the bottleneck test, the paired
     differences and the verdicts on one scenario (study ``arterial``, or
@@ -333,7 +340,12 @@ def reproduce_arterial(
     first, chooses the approaches of the most saturated signal from that case's queue table
     (``simulators.sumo.sumocfg.select_platoon_links``, the paper's rule: platoon at the
     bottleneck) and runs CACC with that explicit edge list, which every CACC config records.
+    ``options`` are further config fields of every run (``network="repaired"``,
+    ``equipped_model="sumo_acc_cacc"``): a study of its own. ``shares``: the equipped shares
+    besides 0 % (fewer shares make a cheaper study, with its own id).
     """
+    if not shares or any(not 0 < x <= 1 for x in shares):
+        raise AcclabError("--share takes values in (0, 1]")
     for seed in seeds:
         if seed < 0:
             raise AcclabError(f"--seed must be >= 0, not {seed}")
@@ -344,7 +356,7 @@ def reproduce_arterial(
     cacc_links: tuple = ("base", "extra")
     roles: dict[str, str] = {}
     if scenario.endswith(".sumocfg"):
-        base = {"scenario": scenario, "record_every_s": 1.0}
+        base = {"scenario": scenario, "record_every_s": 0.0, **(options or {})}
         if duration_s is not None:
             base["duration_s"] = duration_s
         roles.update(run_specs(data_dir, [arterial_baseline_spec(seeds, base)], workers=workers,
@@ -354,7 +366,9 @@ def reproduce_arterial(
     roles.update(
         run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
     )
-    study_id = record_study(data_dir, *arterial_study(seeds, scenario, duration_s), roles=roles)
+    study_id = record_study(
+        data_dir, *arterial_study(seeds, scenario, duration_s, options, shares), roles=roles
+    )
     return arterial_tables(open_catalog(data_dir, study=study_id))
 
 
@@ -371,14 +385,22 @@ def auto_platoon_links(data_dir: Path, baseline_batches: list[str]) -> tuple[str
     return links
 
 
-ARTERIAL_DEFAULTS = {"seeds": list(ARTERIAL_SEEDS), "duration_s": 3600.0}
+ARTERIAL_DEFAULTS = {
+    "seeds": list(ARTERIAL_SEEDS),
+    "duration_s": 3600.0,
+    "shares": list(ARTERIAL_SHARES),
+}
 
 
 def arterial_study(
-    seeds: tuple[int, ...], scenario: str, duration_s: float | None
+    seeds: tuple[int, ...],
+    scenario: str,
+    duration_s: float | None,
+    options: dict | None = None,
+    shares: tuple[float, ...] = ARTERIAL_SHARES,
 ) -> tuple[str, dict, dict, str]:
     """(name, params, defaults, command) of the arterial study on a scenario."""
-    params = {"seeds": list(seeds), "duration_s": duration_s}
+    params = {"seeds": list(seeds), "duration_s": duration_s, "shares": list(shares)}
     name = "arterial"
     command = STUDY_COMMANDS["arterial"]
     if scenario != "arterial":
@@ -388,4 +410,9 @@ def arterial_study(
         command += "".join(f" --seed {s}" for s in seeds)
     if duration_s is not None and duration_s != ARTERIAL_DEFAULTS["duration_s"]:
         command += f" --duration {duration_s:g}"
+    if list(shares) != ARTERIAL_DEFAULTS["shares"]:
+        command += "".join(f" --share {x:g}" for x in shares)
+    for key, value in sorted((options or {}).items()):
+        command += f" --set {key}={value}"
+        name += "-" + re.sub(r"[^a-z0-9_.-]", "_", str(value).lower())  # e.g. -repaired
     return name, params, ARTERIAL_DEFAULTS, command

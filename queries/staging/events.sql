@@ -12,7 +12,7 @@ renamed as (
         cast(t as double) as t,
         cast(kind as varchar) as kind,
         cast(source as varchar) as source,
-        veh_id,
+        try_cast(veh_id as integer) as veh_id,
         cast(vtype as varchar) as vtype,
         cast(v as double) as v,
         cast(gap as double) as gap,

@@ -2,8 +2,8 @@
 -- inputs: {source} (steps.parquet of every complete batch)
 -- grain: (run_id, veh_id, t)
 -- units: t s, x m, v m/s, a m/s^2, gap m
--- outputs: run_id, t, veh_id (int32 for every simulator; varchar only in stores holding SUMO
---   batches written before SUMO wrote int32 ids), vtype, edge, lane,
+-- outputs: run_id, t, veh_id (integer in every simulator; a batch of older code with SUMO's
+--   string ids reads as null there), vtype, edge, lane,
 --   x, v, a, gap, leader_id, cf_mode, platoon_id, platoon_role
 with source as (
     select * from {source}
@@ -12,7 +12,7 @@ renamed as (
     select
         cast(run_id as varchar) as run_id,
         cast(t as double) as t,
-        veh_id,
+        try_cast(veh_id as integer) as veh_id,
         cast(vtype as varchar) as vtype,
         cast(edge as varchar) as edge,
         cast(lane as varchar) as lane,
@@ -20,7 +20,7 @@ renamed as (
         cast(v as double) as v,
         cast(a as double) as a,
         cast(gap as double) as gap,
-        leader_id,
+        try_cast(leader_id as integer) as leader_id,
         cast(cf_mode as varchar) as cf_mode,
         cast(platoon_id as integer) as platoon_id,
         cast(platoon_role as varchar) as platoon_role

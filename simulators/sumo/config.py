@@ -8,6 +8,12 @@ Choices recorded here (each one is a field so that a user can take the other rea
   Improved IDM; ``IDM`` is kept as the default because it has no hidden driver extras,
   it is what the NOTES measurements on the authors' network used, and it is faster
   (docs/sumo.md reports the measured difference).
+- ``network``: for an external scenario directory, ``"authors"`` runs its network as given;
+  ``"repaired"`` runs the variant that :mod:`simulators.sumo.repair` builds from it at run
+  time with a netconvert overlay (North Bethesda: a left-turn pocket on Towne Rd's one-lane
+  westbound approach, whose shared lane blocked the through traffic, spilled back and caused
+  nearly all teleports: 69 per hour before, 2 after). It changes the geometry, so the
+  authors' network stays the default and both are offered; the arterial has no variant.
 - ``equipped_model``: ``"paper_idm"`` (default) drives the equipped vehicles with
   ``car_follow_model`` and the paper's ACC/CACC time gaps, as the paper did.
   ``"sumo_acc_cacc"`` gives them SUMO's field-calibrated models instead (Milanés &
@@ -147,6 +153,7 @@ class SumoConfig(FrozenConfig):
     follower: VehicleTypeParams = VehicleTypeParams(tau_s=0.8, min_gap_m=3.0)
     demand_scale: float = Field(default=1.0, gt=0)
     time_to_teleport_s: float = Field(default=300.0)
+    network: Literal["authors", "repaired"] = "authors"
     arterial: ArterialConfig = ArterialConfig()
     cache_dir: Path = Field(default=DEFAULT_CACHE_DIR, exclude=True)
 
@@ -195,6 +202,10 @@ class SumoConfig(FrozenConfig):
                 ratio = every_s / self.step_length_s
                 if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
                     raise ValueError(f"{name} must be a multiple of step_length_s")
+        if self.network == "repaired" and (
+            self.scenario == "arterial" or str(self.scenario).endswith(".sumocfg")
+        ):
+            raise ValueError("network 'repaired' needs an external scenario directory")
         if self.platoon_links == "auto" and self.kind == "cacc" and self.share > 0:
             raise ValueError(
                 "platoon_links 'auto' must be resolved to an edge list before a CACC run "

@@ -513,6 +513,8 @@ def _run_one(
                     L.simulationStep()
                     step += 1
                     t = round(step * dt, 6)
+                    if PROGRESS is not None and step % 600 == 0:
+                        PROGRESS(t, config.duration_s)
                     for v in L.simulation.getDepartedIDList():
                         tr = trips.get(v)
                         cls = classes.setdefault(v, "ordinary")  # not in the trips: ordinary
@@ -866,6 +868,11 @@ def _detector_events(
                 where.get(el.get("id", "")),
             )
         el.clear()
+
+
+# An optional observer of the simulated time: (t_s, demand period s), every 60 simulated
+# seconds. It sees the run, it cannot change it (the CLI draws a progress bar with it).
+PROGRESS: Any = None
 
 
 def simulate(config: SumoConfig) -> SimulationResult:

@@ -216,11 +216,16 @@ def _external(config: SumoConfig, seed: int) -> Scenario:
     if not directory.is_dir():
         raise ScenarioError(f"scenario directory not found: {directory}")
     net_file, flows_file, turns_file = _external_files(directory)
+    authors_net_name = net_file.name  # the routes of SOURCE.md go with the authors' network
+    if config.network == "repaired":
+        from simulators.sumo.repair import repair_network
+
+        net_file = repair_network(directory, Path(config.cache_dir).expanduser()).net_file
     edges, signals = _read_net(net_file)
     meta_file = directory / "acclab.json"
     if meta_file.exists():
         labels, link_sets = read_meta(meta_file)
-    elif net_file.name == "moco.net.xml":
+    elif authors_net_name == "moco.net.xml":
         labels, link_sets = dict(MOCO_ROUTES), {"base": MOCO_BASE_LINKS, "extra": MOCO_EXTRA_LINKS}
     else:
         labels, link_sets = {}, {}
