@@ -404,3 +404,62 @@ def test_auto_links_from_the_zero_percent_run(grid: Path, tmp_path: Path, connec
     edges = {dict(kv.split("=", 1) for kv in e["detail"].split(";"))["edge"] for e in joins}
     assert edges == {in_edge}
     assert len(joins) >= 10
+
+
+def _cli(data_dir: Path, *args: str):
+    from typer.testing import CliRunner
+
+    import cli
+
+    return CliRunner().invoke(cli.app, ["--data-dir", str(data_dir), *args])
+
+
+def test_cli_runs_a_sumocfg_and_its_study_with_automatic_links(grid: Path, tmp_path: Path):
+    """`run sumo --scenario x.sumocfg`, then `reproduce arterial --scenario x.sumocfg`: the 0 %
+    runs' queue table picks the platoon links (the heavy approach), which the CACC configs
+    record as an explicit edge list."""
+    r = _cli(tmp_path / "d", "run", "sumo", "--scenario", str(grid / "grid.sumocfg"),
+             "--share", "0.5", "--kind", "acc", "-f", "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.stdout)
+    assert {row["route"] for row in rows} >= {"all"} and all(row["n_arrived"] > 0 for row in rows)
+    net = sumolib.net.readNet(str(grid / "grid.net.xml"))
+    b1 = next(t for t in net.getTrafficLights() if t.getID() == "B1")
+    in_edge, out_edge = sorted(
+        (c[0].getEdge().getID(), c[1].getEdge().getID())
+        for c in b1.getConnections()
+        if c[2] in (0, 1, 2, 6, 7, 8)
+    )[0]
+    scen = tmp_path / "heavy"
+    scen.mkdir()
+    for name in ("grid.net.xml", "tls.add.xml"):
+        shutil.copy(grid / name, scen / name)
+    (scen / "heavy.rou.xml").write_text(
+        f'<routes><flow id="h" begin="0" end="300" period="3">'
+        f'<route edges="{in_edge} {out_edge}"/></flow></routes>'
+    )
+    cfg = _sumocfg(scen, "heavy.sumocfg", "heavy.rou.xml")
+    r = _cli(tmp_path / "d", "reproduce", "arterial", "--scenario", str(cfg), "--seed", "1",
+             "--share", "0.5", "-f", "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    listed = json.loads(_cli(tmp_path / "d", "studies", "-f", "json").stdout)
+    (study,) = [row["study"] for row in listed if row["study"].startswith("arterial-heavy-")]
+    r = _cli(tmp_path / "d", "sql", "select distinct json_extract_string(config_json, "
+             "'$.platoon_links') as links from runs where kind = 'cacc' and share > 0",
+             "--study", study, "-f", "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert [json.loads(row["links"]) for row in json.loads(r.stdout)] == [[in_edge]]
+
+
+def test_cli_bad_sumocfg_is_one_line(grid: Path, tmp_path: Path) -> None:
+    r = _cli(tmp_path / "d", "run", "sumo", "--scenario", str(tmp_path / "missing.sumocfg"))
+    assert r.exit_code == 2 and "does not exist" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    empty = _sumocfg(tmp_path, "empty.sumocfg", "")
+    shutil.copy(grid / "grid.net.xml", tmp_path / "grid.net.xml")
+    r = _cli(tmp_path / "d", "run", "sumo", "--scenario", str(empty))
+    assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1, r.output
+    assert "Traceback" not in r.output
+    assert not (tmp_path / "d" / "store").exists() or not any(
+        p for p in (tmp_path / "d" / "store").iterdir() if not p.name.startswith(".")
+    )
