@@ -176,8 +176,14 @@ def test_vehicles_as_sumo_runs_them(
 ) -> None:
     r, _ = cacc_run
     ev = r.events.to_pylist()
-    departed = {e["veh_id"] for e in ev if e["kind"] == "depart"}
-    arrived = {e["veh_id"] for e in ev if e["kind"] == "arrive"}
+    # veh_id is an integer index; the depart event keeps SUMO's own id (sumo_id=...)
+    sumo_id = {
+        e["veh_id"]: dict(kv.split("=", 1) for kv in e["detail"].split(";"))["sumo_id"]
+        for e in ev
+        if e["kind"] == "depart"
+    }
+    departed = set(sumo_id.values())
+    arrived = {sumo_id[e["veh_id"]] for e in ev if e["kind"] == "arrive"}
     sumo_trips = sumo_reference["trips"]
     assert isinstance(sumo_trips, dict)
     cars = {v for v in sumo_trips if v != "bus0"}
