@@ -848,9 +848,17 @@ def plot(
         "figures"
     ),
     where: WhereOpt = None,
+    study: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--study",
+            help="NAME=ID: read study ID in place of NAME (e.g. arterial=arterial-north_bethesda"
+            "-repaired); repeatable.",
+        ),
+    ] = None,
 ) -> None:
     """PNG figures of the paper's plots from the stored runs."""
-    commands.plot(data_dir(ctx), name, out_dir, where, out)
+    commands.plot(data_dir(ctx), name, out_dir, where, out, studies=commands.study_map(study))
 
 
 @app.command("report")
@@ -859,9 +867,17 @@ def report(
     ctx: typer.Context,
     out_file: Annotated[Path, typer.Option("--out", help="The HTML file.")] = Path("report.html"),
     where: WhereOpt = None,
+    study: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--study",
+            help="NAME=ID: read study ID in place of NAME (e.g. arterial=arterial-north_bethesda"
+            "-repaired); repeatable.",
+        ),
+    ] = None,
 ) -> None:
     """One self-contained HTML report: the paper's tables and figures beside ours."""
-    commands.report(data_dir(ctx), out_file, where, out)
+    commands.report(data_dir(ctx), out_file, where, out, studies=commands.study_map(study))
 
 
 # ---------------------------------------------------------------- the store

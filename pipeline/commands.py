@@ -710,28 +710,58 @@ def view(
         out.print(f"no rerun viewer or display here: open it with `rerun {recording.path}`")
 
 
-def plot(data_dir: Path, name: str, out_dir: Path, where: str | None, out: Console) -> None:
+def study_map(items: list[str] | None) -> dict[str, str] | None:
+    """``--study NAME=ID`` pairs: read study ID where a figure or section reads NAME."""
+    from pipeline.studies import check_name
+
+    out: dict[str, str] = {}
+    for item in items or []:
+        name, sep, study_id = item.partition("=")
+        if not sep or not name or not study_id:
+            raise AcclabError(f"--study takes NAME=ID, not {item!r}")
+        if name in out:
+            raise AcclabError(f"--study {name} given twice")
+        out[check_name(name)] = check_name(study_id)
+    return out or None
+
+
+def plot(
+    data_dir: Path,
+    name: str,
+    out_dir: Path,
+    where: str | None,
+    out: Console,
+    studies: dict[str, str] | None = None,
+) -> None:
     from pipeline.figures import plot as draw
 
     if where is not None:
         sandbox.check_expression(where, "--where")
     target = outputs.check_directory(out_dir, "--out directory")
     with _figure_bar(name) as step:
-        result = draw(data_dir, name, target, where=where, progress=step)
+        result = draw(data_dir, name, target, where=where, progress=step, studies=studies)
     for path in result.paths:
         out.print(f"wrote {path}")
     for figure, why in result.skipped:
         out.print(f"skipped {figure}: {why}", highlight=False, markup=False)
 
 
-def report(data_dir: Path, out_file: Path, where: str | None, out: Console) -> None:
+def report(
+    data_dir: Path,
+    out_file: Path,
+    where: str | None,
+    out: Console,
+    studies: dict[str, str] | None = None,
+) -> None:
     from pipeline.report import write_report
 
     if where is not None:
         sandbox.check_expression(where, "--where")
     target = outputs.check_target(out_file, "report")
     with _figure_bar("all") as step:
-        path = write_report(readable_store(data_dir), target, where=where, progress=step)
+        path = write_report(
+            readable_store(data_dir), target, where=where, progress=step, studies=studies
+        )
     out.print(f"wrote {path}")
 
 

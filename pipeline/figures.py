@@ -653,11 +653,13 @@ def travel_times(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
 
 def draw_travel_times(tbl: pa.Table, out_dir: Path | str) -> Path:
     """Bars of travel_times.sql rows: one panel per route, groups by share, bars per
-    (ACC/CACC, class). With several scenarios or models, the first is drawn."""
+    (ACC/CACC, class). Rows of one configuration only (one study): several are an error."""
     rows = tbl.to_pylist()
-    if "scenario" in tbl.column_names:
-        first = (rows[0].get("scenario"), rows[0].get("model"))
-        rows = [r for r in rows if (r.get("scenario"), r.get("model")) == first]
+    configs = {(r.get("scenario"), r.get("model"), r.get("context_id")) for r in rows}
+    if len(configs) > 1:
+        raise FigureDataError(
+            f"travel times: the selection holds {len(configs)} configurations; a figure draws one"
+        )
     shares = sorted({r["share_pct"] for r in rows})
     classes = [c for c in ("ordinary", "equipped", "all") if any(r["class"] == c for r in rows)]
     fig = _new_figure()
@@ -691,6 +693,52 @@ def draw_travel_times(tbl: pa.Table, out_dir: Path | str) -> Path:
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=8)
     return _save(fig, out_dir, "travel_times")
+
+
+def paired_differences(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
+    """The study's same-seed differences with their 95 % intervals (paired t as bars,
+    bootstrap as whiskers' caps): CACC - ACC, extra - base links, ACC - 0 %, per route."""
+    from pipeline.paired import paired_intervals
+
+    tbl = paired_intervals(con)
+    rows = [r for r in tbl.to_pylist() if r["class"] == "all"]
+    if not rows:
+        raise FigureDataError(f"no paired SUMO runs in the catalog: run {SUMO_HINT} first")
+    if len({r["context_id"] for r in rows}) > 1:
+        raise FigureDataError("paired differences: the selection holds several studies")
+    comparisons = (
+        ("acc_vs_0", "ACC - 0 %"),
+        ("cacc_vs_acc", "CACC - ACC"),
+        ("extra_vs_base", "CACC extra - base links"),
+    )
+    fig = _new_figure()
+    axes = fig.subplots(1, 2, squeeze=False, sharey=True)[0]
+    for ax, route in zip(axes, ("A", "B"), strict=True):
+        for k, (comparison, label) in enumerate(comparisons):
+            pts = sorted(
+                (r["share_pct"], r["mean_diff_s"], r["t_low_s"], r["t_high_s"],
+                 r["boot_low_s"], r["boot_high_s"], r["n_seeds"])
+                for r in rows if r["route"] == route and r["comparison"] == comparison
+            )  # fmt: skip
+            if not pts:
+                continue
+            columns = (np.array(v, dtype=float) for v in zip(*pts, strict=True))
+            share, mean, lo, hi, blo, bhi, n = columns  # None (one seed) reads as nan
+            x = share + (k - 1) * 2.5
+            yerr = np.vstack([mean - np.where(np.isnan(lo), mean, lo),
+                              np.where(np.isnan(hi), mean, hi) - mean])  # fmt: skip
+            ax.errorbar(
+                x, mean, yerr=yerr, fmt="o", capsize=4, label=f"{label} (n = {n.min():.0f})"
+            )
+            ax.plot(x, blo, "_", color="black", ms=10)
+            ax.plot(x, bhi, "_", color="black", ms=10)
+        ax.axhline(0.0, color="black", lw=1)
+        ax.set_title(f"route {route}: mean same-seed difference, 95 % intervals")
+        ax.set_xlabel("equipped share (%)")
+        ax.set_ylabel("travel time difference (s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return _save(fig, out_dir, "paired_differences")
 
 
 # --- registry ---------------------------------------------------------------------------------
@@ -778,6 +826,14 @@ FIGURES: dict[str, FigureSpec] = {
             "tab-travel-times",
             "SUMO: mean travel time by route, vehicle class and share.",
             travel_times,
+            study="arterial",
+        ),
+        FigureSpec(
+            "paired-differences",
+            "tab-travel-times",
+            "SUMO: same-seed differences of mean travel time with 95 % intervals (paired t "
+            "bars, bootstrap ticks): the evidence behind the verdicts.",
+            paired_differences,
             study="arterial",
         ),
     )

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import duckdb
+import pyarrow as pa
 
 from pipeline import figures, tables
 from pipeline.errors import AcclabError
@@ -474,6 +475,7 @@ def _figure_file(name: str) -> str:
         "macro-contours": "macro_contours",
         "queues": "queues",
         "travel-times": "travel_times",
+        "paired-differences": "paired_differences",
     }[name]
 
 
@@ -533,6 +535,11 @@ def build_report(
             c, "table5", "Table 5 — τ and g_min per vehicle type", "micro", PAPER_TABLE5),
             "table5", "Table 5 — τ and g_min per vehicle type"),
         *section("arterial", travel_time_tables, "table6", "Tables 6 and 7 — travel times"),
+        *section("arterial", lambda c: verdict_tables(c, "arterial"), "verdicts",
+                 "Verdicts on the paper's travel-time claims"),
+        *[t for sid in _other_arterial_studies(data_dir, studies)
+          for t in section(sid, lambda c, sid=sid: verdict_tables(c, sid), f"verdicts-{sid}",
+                           f"Verdicts, study {sid}")],
         *section("penetration", share_table, "throughput_share", "Throughput against share"),
         *section("penetration", equilibrium_table, "equilibrium", "Equilibrium flows"),
     ]  # fmt: skip
@@ -548,6 +555,75 @@ def build_report(
         ReportTable("conventions", "Conventions", [], not_run=everything),
         notes_markdown=read_errata(),
     )  # fmt: skip
+
+
+def _other_arterial_studies(data_dir: Path, chosen: dict[str, str] | None) -> list[str]:
+    """Every arterial study in the store besides the one the report's arterial section
+    reads (external scenarios, variants): each gets its own verdict section."""
+    from pipeline import studies as study_records
+
+    main = (chosen or {}).get("arterial", "arterial")
+    try:
+        records = study_records.all_studies(data_dir)
+    except OSError:
+        return []
+    return sorted(
+        r.study_id for r in records
+        if r.name.startswith("arterial") and r.study_id != main
+    )  # fmt: skip
+
+
+def verdict_tables(con: duckdb.DuckDBPyConnection, study_id: str) -> list[ReportTable]:
+    """The verdicts of one arterial study (summary and every piece of evidence), computed
+    from its paired same-seed differences (pipeline.paired)."""
+    from pipeline import paired
+
+    evidence = paired.verdicts(con)
+    summary = paired.verdict_summary(evidence)
+    n = min(summary.column("n_seeds").to_pylist(), default=0)
+    key = study_id.replace("_", "-")
+    out = [
+        ReportTable(
+            f"verdicts-{key}",
+            f"Verdicts on the paper's travel-time claims — study {study_id} (n = {n} seeds)",
+            summary.column_names,
+            rows=[list(r.values()) for r in summary.to_pylist()],
+            note="supports: both 95 % intervals (paired t, bootstrap) on the claimed side; "
+            "contradicts: both on the other side; cannot tell: otherwise. "
+            + _verdict_sentence(summary),
+        ),
+        ReportTable(
+            f"evidence-{key}",
+            f"The evidence behind each verdict — study {study_id}",
+            ["claim", "route", "evidence", "n", "mean (s)", "t 95 %", "bootstrap 95 %",
+             "verdict"],
+            rows=[
+                [r["claim"], r["route"], r["evidence"], r["n_seeds"], r["mean_diff_s"],
+                 _interval(r["t_low_s"], r["t_high_s"]),
+                 _interval(r["boot_low_s"], r["boot_high_s"]), r["verdict"]]
+                for r in evidence.to_pylist()
+            ],
+        ),
+    ]  # fmt: skip
+    if summary.num_rows == 0:
+        out[0].not_run = "no paired runs in this study"
+    return out
+
+
+def _interval(low: float | None, high: float | None) -> str:
+    return "-" if low is None else f"[{low:.1f}, {high:.1f}]"
+
+
+def _verdict_sentence(summary: pa.Table) -> str:
+    """How many of the claims the study supports, computed from the table."""
+    rows = summary.to_pylist()
+    words = [r["verdict"] for r in rows]
+    n = {w: words.count(w) for w in ("supports", "contradicts", "cannot tell")}
+    rest = len(rows) - sum(n.values())
+    return (
+        f"Of {len(rows)} claim-route pairs this study supports {n['supports']}, contradicts "
+        f"{n['contradicts']} and cannot tell {n['cannot tell']} (partly or mixed: {rest})."
+    )
 
 
 def _table4(con: duckdb.DuckDBPyConnection) -> ReportTable:

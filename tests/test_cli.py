@@ -298,6 +298,13 @@ def test_reproduce_arterial_short(tmp_path):
     assert {row["class"] for row in table6} >= {"ordinary", "equipped", "all"}
     assert {row["share_pct"] for row in body["table7_platoon_links"]} == {25, 50, 75}
     assert all(row["n_runs"] == 1 for row in body["spread"])
+    # the report shows this (non-default) arterial study's verdicts in a section of its own
+    out = tmp_path / "r.html"
+    r = invoke(tmp_path, "report", "--out", str(out))
+    assert r.exit_code == 0, r.output
+    text = out.read_text()
+    assert "Verdicts on the paper&#x27;s travel-time claims — study arterial-" in text
+    assert "(n = 1 seeds)" in text and "cannot tell" in text
 
 
 def test_micro_and_sumo_runs_share_one_store(tmp_path):

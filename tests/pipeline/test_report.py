@@ -254,6 +254,6 @@ def test_travel_time_tables_from_a_hand_made_log(tmp_path: Path) -> None:
     assert rows7[(25, "[C]ACC")][3] == 675.0  # original links: c25
     assert rows7[(25, "[C]ACC")][5] == 665.0  # additional links: c25x (n = 3)
     assert rows7[(25, "ordinary")][5] == 670.0
-    for draw in (figures.queue_dynamics, figures.travel_times):
+    for draw in (figures.queue_dynamics, figures.travel_times, figures.paired_differences):
         path = draw(con, tmp_path)
         assert path.is_file() and path.stat().st_size > 10_000
