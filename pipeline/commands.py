@@ -122,9 +122,33 @@ def catalog(
     if where is not None and not checked:
         sandbox.check_expression(where, option)
     folder = readable_store(data_dir)
-    con = open_catalog(folder, where=where, **selection)
+    con = _with_index_progress(lambda: open_catalog(folder, where=where, **selection))
     sandbox.lock_down(con, [store_root(folder)])
     return con
+
+
+def _with_index_progress(open_it: Any) -> Any:
+    """Run ``open_it``; a first index build of a big store draws a progress bar (started
+    only then, so that an ordinary open prints nothing)."""
+    from pipeline import index
+
+    bars: list[Any] = []
+
+    def seen(done: int, total: int) -> None:
+        if not bars:
+            bar = progress_bar(Console(stderr=True))
+            bar.start()
+            bars.append((bar, bar.add_task("indexing the store", total=total, label="")))
+        bar, task = bars[0]
+        bar.update(task, completed=done, label=f"{done} of {total} batches verified")
+
+    index.PROGRESS = seen
+    try:
+        return open_it()
+    finally:
+        index.PROGRESS = None
+        for bar, _ in bars:
+            bar.stop()
 
 
 def selection_hint(batch_ids: Sequence[str], sweep_id: str | None = None) -> str:

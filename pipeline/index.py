@@ -21,6 +21,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -31,6 +32,10 @@ from simulators.common import current_code
 from simulators.schema import RUNS_SCHEMA
 
 INDEX_DIR = ".index"
+# An optional observer of a long index build: (batches verified, batches to verify). The CLI
+# draws a progress bar with it when a big store is opened for the first time.
+PROGRESS: Any = None
+PROGRESS_MIN_BATCHES = 200
 TABLES = ("runs", "steps", "events", "links")
 FORMAT = 2  # bump when the index layout changes
 
@@ -229,8 +234,15 @@ def scan(data_dir: Path, *, check_files: bool = True) -> StoreState:
             e.name for e in entries
             if not e.name.startswith(".") and e.name not in store.RESERVED and e.is_dir()
         )  # fmt: skip
+    unknown = sum(1 for name in names if name not in cached)
+    report = PROGRESS if PROGRESS is not None and unknown >= PROGRESS_MIN_BATCHES else None
+    verified = 0
     for name in names:
         row = cached.get(name)
+        if row is None and report is not None:
+            verified += 1
+            if verified % 50 == 0 or verified == unknown:
+                report(verified, unknown)
         if row is not None and not check_files:
             rows.append(row)
             kept_ids.add(name)
