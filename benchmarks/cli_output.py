@@ -36,7 +36,9 @@ from range({rows}) as r(i)
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--rows", type=int, default=200_000)
-    rows = parser.parse_args().rows
+    parser.add_argument("--smoke", action="store_true", help="2 000 rows (seconds)")
+    args = parser.parse_args()
+    rows = 2_000 if args.smoke else args.rows
     con = duckdb.connect()
     query = QUERY.format(rows=rows)
     print(f"## printing {rows} rows x 14 columns")

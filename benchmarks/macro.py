@@ -40,8 +40,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="passes over the sweep")
     parser.add_argument("--record-every", type=int, default=10, help="links log period")
+    parser.add_argument("--smoke", action="store_true", help="2 runs, 1 pass (seconds)")
     args = parser.parse_args()
     configs = sweep(args.record_every)
+    if args.smoke:
+        configs, args.repeat = configs[:2], 1
     updates = sum(c.n_links * c.n_steps for c in configs) * args.repeat
 
     start = time.perf_counter()

@@ -149,7 +149,10 @@ def main() -> None:
     ap.add_argument("--table", type=Path, default=None)
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--smoke", action="store_true", help="120 s of demand, once (seconds)")
     args = ap.parse_args()
+    if args.smoke:
+        args.duration_s, args.repeat = 120.0, 1
     if args.table is not None:
         sweep(args.table, [int(s) for s in args.seeds.split(",")])
         print_tables(args.table)

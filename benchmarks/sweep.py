@@ -26,11 +26,13 @@ from pipeline.catalog import open_catalog
 from simulators.micro import MicroConfig, simulate
 
 
-def engine_rate() -> None:
-    print("## micro engine, one core (100 orderings x 60 vehicles x 1200 steps, events only)")
+def engine_rate(smoke: bool = False) -> None:
+    orderings = 2 if smoke else 100
+    print(f"## micro engine, one core ({orderings} orderings x 60 vehicles x 1200 steps, "
+          "events only)")  # fmt: skip
     for engine in ("numba", "numpy"):
-        for model in ("gipps", "iidm", "helly"):
-            config = MicroConfig(model=model, kind="cacc", share=0.5, replicates=100,
+        for model in ("iidm",) if smoke else ("gipps", "iidm", "helly"):
+            config = MicroConfig(model=model, kind="cacc", share=0.5, replicates=orderings,
                                  record_every=0, engine=engine)  # fmt: skip
             simulate(config.model_copy(update={"replicates": 1}))  # load / compile
             best = float("inf")
@@ -55,7 +57,7 @@ def store_bytes(data_dir: Path, name: str) -> int:
 
 
 def queries(data_dir: Path) -> None:
-    con = open_catalog(data_dir)
+    con = open_catalog(data_dir, notice=None)
     for name in ("throughput", "headways", "penetration"):
         t0 = time.perf_counter()
         n = con.execute(f"select count(*) from {name}").fetchone()[0]
@@ -65,17 +67,19 @@ def queries(data_dir: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--skip-steps", action="store_true")
+    parser.add_argument("--smoke", action="store_true", help="2 orderings, no steps (seconds)")
     args = parser.parse_args()
+    smoke = ("--orderings", "2") if args.smoke else ()
     print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {sys.version.split()[0]}")  # fmt: skip
-    engine_rate()
+    engine_rate(args.smoke)
     root = Path(tempfile.mkdtemp(prefix="acclab-bench-"))
     try:
         events_dir = root / "events"
-        wall = cli(events_dir, "reproduce", "penetration", "--steps", "none")
+        wall = cli(events_dir, "reproduce", "penetration", "--steps", "none", *smoke)
         print(f"\n## reproduce penetration, events only: {wall:.1f} s wall")
         queries(events_dir)
-        if not args.skip_steps:
+        if not (args.skip_steps or args.smoke):
             steps_dir = root / "steps"
             wall = cli(steps_dir, "reproduce", "penetration", "--steps", "all")
             con = open_catalog(steps_dir)
