@@ -396,3 +396,17 @@ def test_sumo_acc_cacc_models(cache_dir, short, connect) -> None:
         "select count(*) from steps where cast(platoon_role as varchar) = 'follower' "
         "and cast(cf_mode as varchar) <> 'cacc_follower'"
     ).fetchone() == (0,)
+
+
+def test_vehicle_numbers_follow_the_trip_list_then_first_seen() -> None:
+    from simulators.sumo.arterial import Trip
+    from simulators.sumo.run import VehIds
+
+    trips = [Trip("main.0", 0.0, "A", ("m0",)), Trip("J2_ns.0", 1.0, "other", ("x",))]
+    trips.append(Trip("main.1", 2.0, "B", ("m0",)))
+    ids = VehIds(trips)
+    # SUMO-created vehicles (not in the list) continue the numbering when first seen
+    got = [ids(v) for v in ("main.1", "rerouted.7", "main.0", "extra", "rerouted.7", "J2_ns.0")]
+    assert got == [2, 3, 0, 4, 3, 1]
+    assert ids("") is None and ids(None) is None
+    assert ids.label("extra") == "4"
