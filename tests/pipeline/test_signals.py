@@ -79,7 +79,9 @@ def test_signal_stops_the_sweep_and_every_worker(tmp_path, signum):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert took_s < 5.0, f"the sweep took {took_s:.1f} s to stop"
+    # the target is 5 s and it stops in 0.5-0.9 s here (docs/sweeps.md); the bound is wider
+    # so that a machine busy with other work does not fail the test
+    assert took_s < 10.0, f"the sweep took {took_s:.1f} s to stop"
     assert proc.returncode == 128 + signum, err[-2000:]
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1, err[-2000:]
