@@ -68,7 +68,8 @@ class _Pending:
     """What a catalog still has to do before its first read of an event log."""
 
     data_dir: Path
-    batches: list[index.Batch]  # the batches whose files the views will read
+    state: index.StoreState
+    chosen: pa.Array  # the ids of the batches whose files the views will read
     partial: bool  # runs were filtered out of whole batches
     runs: pa.Table  # what _runs_arrow holds
     notice: Notice
@@ -121,18 +122,19 @@ def open_catalog(
             f"batch {batch_id} failed verification ({reason}); set aside in "
             "store/.quarantine; re-running the study that made it recomputes it"
         )
-    chosen = state.batches if include_stale else state.current
-    if state.stale and not include_stale:
+    chosen = state.ids() if include_stale else state.ids(current=True)
+    n_stale = state.n_stale
+    if n_stale and not include_stale:
         say(
-            f"{len(state.stale)} stale batch(es) from other code are not read "
+            f"{n_stale} stale batch(es) from other code are not read "
             "(`acclab runs --stale` lists them, `acclab prune --stale` removes them)"
         )
     if study is not None:
-        chosen = _study_batches(data_dir, study, state)
-    if len(chosen) == len(state.batches):
+        chosen = pa.array(_study_batches(data_dir, study, state), pa.string())
+    if len(chosen) == state.n_batches:
         runs = state.runs
     else:
-        runs = _runs_of(state.runs, [b.batch_id for b in chosen])
+        runs = state.runs.filter(pc.is_in(state.runs.column("batch_id"), value_set=chosen))
     if run_ids:
         found = set(runs.column("run_id").to_pylist())
         missing = [r for r in run_ids if r not in found]
@@ -152,15 +154,17 @@ def open_catalog(
     try:
         con.execute(f"create view runs as select * from _all_runs{selection}")
         if where:
-            selected = {b for (b,) in con.execute("select distinct batch_id from runs").fetchall()}
-            chosen = [b for b in chosen if b.batch_id in selected]
+            selected = con.sql("select distinct batch_id from runs").to_arrow_table()
+            chosen = selected.column("batch_id").combine_chunks()
     except duckdb.Error as exc:
         raise AcclabError(f"bad run selection {where!r}: {_first_line(exc)}") from None
     if run_ids:
-        wanted = set(runs.column("batch_id").to_pylist())
-        chosen = [b for b in chosen if b.batch_id in wanted]
+        chosen = pc.unique(runs.column("batch_id"))
+        if isinstance(chosen, pa.ChunkedArray):
+            chosen = chosen.combine_chunks()
     con.execute(CONFIG_CONTEXT_MACRO)
-    catalog = Catalog(con, _Pending(data_dir, chosen, bool(where or run_ids), runs, say))
+    pending = _Pending(data_dir, state, chosen, bool(where or run_ids), runs, say)
+    catalog = Catalog(con, pending)
     if metric_views:
         create_metric_views(catalog)
     return catalog
@@ -171,7 +175,7 @@ def _materialize(catalog: Catalog) -> None:
     read (a batch that fails is quarantined and leaves every view, runs included)."""
     pending = catalog._pending
     con = catalog.connection
-    good, bad = index.check_batches(pending.data_dir, pending.batches)
+    good, bad = index.check_batches(pending.data_dir, pending.state.batches_of(pending.chosen))
     for batch_id, reason in bad:
         pending.notice(
             f"batch {batch_id} failed verification ({reason}); set aside in "
@@ -237,17 +241,12 @@ def conform_runs(runs: pa.Table) -> pa.Table:
     return pa.Table.from_arrays(columns, schema=RUNS_SCHEMA)
 
 
-def _runs_of(runs: pa.Table, batch_ids: list[str]) -> pa.Table:
-    return runs.filter(pc.is_in(runs["batch_id"], value_set=pa.array(batch_ids, pa.string())))
-
-
-def _study_batches(data_dir: Path, study_id: str, state: index.StoreState) -> list[index.Batch]:
-    record = studies.load(data_dir, study_id)
+def _study_batches(data_dir: Path, study_id: str, state: index.StoreState) -> list[str]:
+    """The batch ids of a study that is ready (every batch present and current)."""
     status = study_status(data_dir, study_id, state)
     if not status.ready:
         raise AcclabError(status.problem(study_id))
-    by_id = {b.batch_id: b for b in state.batches}
-    return [by_id[b] for b in record.batch_ids]  # type: ignore[union-attr]
+    return status.record.batch_ids  # type: ignore[union-attr]
 
 
 def study_status(
@@ -258,8 +257,8 @@ def study_status(
     if record is None:
         return studies.StudyStatus(None, (), ())
     state = state if state is not None else index.scan(data_dir)
-    current = {b.batch_id for b in state.current}
-    stale = {b.batch_id for b in state.stale}
+    current = set(state.ids(current=True).to_pylist())
+    stale = set(state.ids(current=False).to_pylist())
     ids = record.batch_ids
     return studies.StudyStatus(
         record,
@@ -269,14 +268,16 @@ def study_status(
 
 
 def _register_tables(con: duckdb.DuckDBPyConnection, data_dir: Path, state) -> None:
+    table = state.table
+    status = pc.if_else(state.current_mask, "current", "stale")
     con.register(
         "batches",
         pa.table(
             {
-                "batch_id": [b.batch_id for b in state.batches],
-                "simulator": [b.simulator for b in state.batches],
-                "case_id": [b.case_id for b in state.batches],
-                "status": ["current" if b.current else "stale" for b in state.batches],
+                "batch_id": table.column("batch_id"),
+                "simulator": table.column("simulator"),
+                "case_id": table.column("case_id"),
+                "status": status,
             },
             schema=pa.schema(
                 [(n, pa.string()) for n in ("batch_id", "simulator", "case_id", "status")]

@@ -1,17 +1,20 @@
 """The store's index: one row per batch and the runs of every batch, cached on disk.
 
-Opening the catalog must not cost a file read per batch per view: at 10 000 batches that is
-seconds. The index keeps, in ``store/.index/``, what the catalog needs to know about each
-batch (simulator, identity parts, case, file sizes and modification times, row counts) and
-the rows of every batch's ``runs.parquet``, in two Parquet files. On open, the store
-directory is listed and every batch's files are stat-ed (sizes and mtimes must still be the
-ones verified); only batches that are new or changed since the index was written have their
-manifest read and their Parquet footers checked (``pipeline.store.verify_batch``). Batch
-directories are immutable once renamed into place, so a size or mtime change means damage.
+Opening the catalog must not cost a file read per batch: at 10 000 batches that is seconds.
+The index keeps, in ``store/.index/``, what the catalog needs to know about each batch
+(simulator, identity parts, case, the sizes and modification times of its files as
+verified, row counts) and the rows of every batch's ``runs.parquet``, as two Arrow IPC files
+read through a memory map (no copy, no decoding). On open, the store directory is listed:
+a batch that is new to the index is verified in full (``pipeline.store.verify_batch``) and
+added, a batch that is gone is dropped; the others are taken from the index as they are.
+Their files are checked again (stat against what was verified) just before a query first
+reads them (:func:`check_batches`, called by the catalog), so that opening the catalog costs
+a directory listing and a trivial query costs nothing per batch. Batch directories are
+immutable once renamed into place, so a size or mtime change means damage.
 
 The index is a cache: deleting ``.index/`` only costs one slower open; a store that cannot
 be written (read-only) is indexed in memory every time. Writes are atomic (temporary file,
-fsync, rename), so concurrent readers never see half an index.
+rename), so concurrent readers never see half an index.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ INDEX_DIR = ".index"
 PROGRESS: Any = None
 PROGRESS_MIN_BATCHES = 200
 TABLES = ("runs", "steps", "events", "links")
-FORMAT = 2  # bump when the index layout changes
+FORMAT = 3  # bump when the index layout changes
 
 BATCHES_SCHEMA = pa.schema(
     [
@@ -83,19 +86,56 @@ class Batch:
 
 @dataclass
 class StoreState:
-    """The verified batches of a store, current and stale, plus their runs."""
+    """The verified batches of a store (one row each, ``table``) and their runs."""
 
-    batches: list[Batch] = field(default_factory=list)
+    root: Path
+    table: pa.Table = field(default_factory=lambda: BATCHES_SCHEMA.empty_table())
+    current_mask: pa.Array = field(default_factory=lambda: pa.array([], pa.bool_()))
     runs: pa.Table = field(default_factory=lambda: RUNS_SCHEMA.empty_table())
     quarantined: list[tuple[str, str]] = field(default_factory=list)  # (batch_id, reason)
 
     @property
+    def n_batches(self) -> int:
+        return self.table.num_rows
+
+    @property
+    def n_stale(self) -> int:
+        return self.table.num_rows - pc.sum(self.current_mask).as_py() if self.n_batches else 0
+
+    def ids(self, *, current: bool | None = None) -> pa.Array:
+        """Batch ids: all, the current ones (``current=True``) or the stale ones."""
+        column = self.table.column("batch_id").combine_chunks()
+        if current is None:
+            return column
+        mask = self.current_mask if current else pc.invert(self.current_mask)
+        return column.filter(mask)
+
+    def batches_of(self, ids: pa.Array | list[str]) -> list[Batch]:
+        """Batch objects for these ids (in the index's order)."""
+        wanted = pa.array(ids, pa.string()) if isinstance(ids, list) else ids
+        mask = pc.is_in(self.table.column("batch_id"), value_set=wanted)
+        rows = self.table.filter(mask)
+        current = self.current_mask.filter(mask).to_pylist()
+        return [
+            Batch(bid, self.root, sim or "", case, cur, files)
+            for bid, sim, case, files, cur in zip(
+                rows.column("batch_id").to_pylist(), rows.column("simulator").to_pylist(),
+                rows.column("case_id").to_pylist(), rows.column("files").to_pylist(), current,
+                strict=True,
+            )
+        ]  # fmt: skip
+
+    @property
+    def batches(self) -> list[Batch]:
+        return self.batches_of(self.ids())
+
+    @property
     def current(self) -> list[Batch]:
-        return [b for b in self.batches if b.current]
+        return self.batches_of(self.ids(current=True))
 
     @property
     def stale(self) -> list[Batch]:
-        return [b for b in self.batches if not b.current]
+        return self.batches_of(self.ids(current=False))
 
 
 def _stat_files(path: str) -> dict[str, list[int]]:
@@ -116,38 +156,34 @@ def _stat_files(path: str) -> dict[str, list[int]]:
     return out
 
 
-def _load_cache(root: Path) -> tuple[dict[str, dict], pa.Table | None]:
+def _load_cache(root: Path) -> tuple[pa.Table | None, pa.Table | None]:
+    """(batches, runs) of the index, memory-mapped; (None, None) when there is none."""
     folder = root / INDEX_DIR
     try:
         meta = json.loads((folder / "index.json").read_text())
         if meta.get("format") != FORMAT:
-            return {}, None
-        batches = pq.read_table(folder / "batches.parquet")
-        runs = pq.read_table(folder / "runs.parquet")
-    except Exception:  # no cache, or a damaged one: rebuild
-        return {}, None
-    if runs.schema != RUNS_SCHEMA:
-        return {}, None
-    names = batches.column_names
-    columns = [batches.column(n).to_pylist() for n in names]
-    rows = (dict(zip(names, values, strict=True)) for values in zip(*columns, strict=True))
-    return {row["batch_id"]: row for row in rows}, runs
+            return None, None
+        batches = pa.ipc.open_file(pa.memory_map(str(folder / "batches.arrow"))).read_all()
+        runs = pa.ipc.open_file(pa.memory_map(str(folder / "runs.arrow"))).read_all()
+    except Exception:  # no index, or a damaged one: rebuild
+        return None, None
+    if runs.schema != RUNS_SCHEMA or batches.schema != BATCHES_SCHEMA:
+        return None, None
+    return batches, runs
 
 
-def _save_cache(root: Path, rows: list[dict], runs: pa.Table) -> None:
+def _save_cache(root: Path, batches: pa.Table, runs: pa.Table) -> None:
     folder = root / INDEX_DIR
     try:
         folder.mkdir(exist_ok=True)
         suffix = f".tmp-{store.host_name()}-{os.getpid()}"
-        for name, table in (
-            ("batches.parquet", pa.Table.from_pylist(rows, schema=BATCHES_SCHEMA)),
-            ("runs.parquet", runs),
-        ):
+        for name, table in (("batches.arrow", batches), ("runs.arrow", runs)):
             tmp = folder / (name + suffix)
-            pq.write_table(table, tmp, compression="zstd")
+            with pa.OSFile(str(tmp), "wb") as sink, pa.ipc.new_file(sink, table.schema) as w:
+                w.write_table(table)
             os.replace(tmp, folder / name)
         tmp = folder / ("index.json" + suffix)
-        tmp.write_text(json.dumps({"format": FORMAT, "batches": len(rows)}))
+        tmp.write_text(json.dumps({"format": FORMAT, "batches": batches.num_rows}))
         os.replace(tmp, folder / "index.json")
     except OSError:
         return  # a read-only store is indexed in memory each time
@@ -221,71 +257,80 @@ def scan(data_dir: Path, *, check_files: bool = True) -> StoreState:
     catalog skips this at open and checks just the batches a query reads, with
     :func:`check_batches`, so that opening 10 000 batches costs a directory listing)."""
     root = store.store_root(data_dir)
-    state = StoreState()
+    state = StoreState(root)
     if not root.is_dir():
         return state
     cached, cached_runs = _load_cache(root)
+    with os.scandir(root) as entries:
+        names = {e.name for e in entries if not e.name.startswith(".")} - store.RESERVED
+    cached_ids = cached.column("batch_id").to_pylist() if cached is not None else []
+    known = set(cached_ids)
+    keep = [b for b in cached_ids if b in names]
+    if check_files and keep:
+        files_of = dict(zip(cached_ids, cached.column("files").to_pylist(), strict=True))
+        damaged = []
+        for name in keep:
+            path_s = f"{root}/{name}"
+            if not os.path.isfile(f"{path_s}/{store.MANIFEST}"):
+                damaged.append((name, "manifest.json is missing"))
+            elif _stat_files(path_s) != json.loads(files_of[name]):
+                problem = store.verify_batch(root / name)
+                if problem:
+                    damaged.append((name, problem))
+        for name, problem in damaged:
+            _set_aside(data_dir, root / name, problem, state)
+        gone = {name for name, _ in damaged}
+        keep = [b for b in keep if b not in gone]
+    new_names = sorted(n for n in names - known if (root / n).is_dir())
+    report = PROGRESS if PROGRESS is not None and len(new_names) >= PROGRESS_MIN_BATCHES else None
     rows: list[dict] = []
     new_runs: list[pa.Table] = []
-    kept_ids: set[str] = set()
-    changed = False
-    with os.scandir(root) as entries:
-        names = sorted(
-            e.name for e in entries
-            if not e.name.startswith(".") and e.name not in store.RESERVED and e.is_dir()
-        )  # fmt: skip
-    unknown = sum(1 for name in names if name not in cached)
-    report = PROGRESS if PROGRESS is not None and unknown >= PROGRESS_MIN_BATCHES else None
-    verified = 0
-    for name in names:
-        row = cached.get(name)
-        if row is None and report is not None:
-            verified += 1
-            if verified % 50 == 0 or verified == unknown:
-                report(verified, unknown)
-        if row is not None and not check_files:
-            rows.append(row)
-            kept_ids.add(name)
-            continue
+    for i, name in enumerate(new_names):
+        if report is not None and ((i + 1) % 50 == 0 or i + 1 == len(new_names)):
+            report(i + 1, len(new_names))
         path_s = f"{root}/{name}"
         if not os.path.isfile(f"{path_s}/{store.MANIFEST}"):
             continue  # being written by hand, or a foreign copy: never read, never blocks
-        files = _stat_files(path_s)
-        if row is not None and json.loads(row["files"]) == files:
-            rows.append(row)
-            kept_ids.add(name)
-            continue
-        changed = True
-        row, runs, problem = _verify_new(data_dir, root / name, files)
+        row, runs, problem = _verify_new(data_dir, root / name, _stat_files(path_s))
         if problem is not None:
             _set_aside(data_dir, root / name, problem, state)
             continue
         rows.append(row)
         new_runs.append(runs)
-    if cached_runs is not None and len(kept_ids) != len(cached):
-        changed = True  # batches were removed
-    parts = []
-    if cached_runs is not None and kept_ids:
-        if len(kept_ids) == len(cached):
-            parts.append(cached_runs)  # nothing removed: no filter over 10 000 batches
-        else:
-            keep = pa.array(sorted(kept_ids))
-            parts.append(cached_runs.filter(pc.is_in(cached_runs["batch_id"], value_set=keep)))
-    parts.extend(new_runs)
-    runs_all = pa.concat_tables(parts) if parts else RUNS_SCHEMA.empty_table()
-    if changed or cached_runs is None:
-        _save_cache(root, rows, runs_all)
-    now: dict[str, dict[str, str]] = {}
-    for row in rows:
-        sim = row["simulator"] or ""
-        if sim not in now:
-            now[sim] = current_code(sim)
-        current = row["code"] == now[sim]["code"] and (row["engine"] or "") == now[sim]["engine"]
-        state.batches.append(
-            Batch(row["batch_id"], root, sim, row["case_id"], current, row["files"])
-        )
-    state.runs = runs_all
+    if cached is None:
+        table, runs_all = BATCHES_SCHEMA.empty_table(), RUNS_SCHEMA.empty_table()
+    else:
+        table, runs_all = cached, cached_runs
+    changed = cached is None or bool(rows) or len(keep) != len(cached_ids)
+    if len(keep) != len(cached_ids):
+        keep_set = pa.array(keep, pa.string())
+        table = table.filter(pc.is_in(table.column("batch_id"), value_set=keep_set))
+        runs_all = runs_all.filter(pc.is_in(runs_all.column("batch_id"), value_set=keep_set))
+    if rows:
+        table = pa.concat_tables([table, pa.Table.from_pylist(rows, schema=BATCHES_SCHEMA)])
+        runs_all = pa.concat_tables([runs_all, *new_runs])
+    if changed:
+        table, runs_all = table.combine_chunks(), runs_all.combine_chunks()
+        _save_cache(root, table, runs_all)
+    state.table, state.runs = table, runs_all
+    state.current_mask = _current_mask(table)
     return state
+
+
+def _current_mask(table: pa.Table) -> pa.Array:
+    """True for the batches whose code and engine are what is installed now."""
+    if table.num_rows == 0:
+        return pa.array([], pa.bool_())
+    sims = table.column("simulator")
+    mask = pa.array([False] * table.num_rows)
+    for sim in pc.unique(sims).to_pylist():
+        now = current_code(sim or "")
+        this = pc.and_(
+            pc.and_(pc.equal(sims, sim), pc.equal(table.column("code"), now["code"])),
+            pc.equal(pc.fill_null(table.column("engine"), ""), now["engine"]),
+        )
+        mask = pc.or_(mask, pc.fill_null(this, False))
+    return mask.combine_chunks() if isinstance(mask, pa.ChunkedArray) else mask
 
 
 def check_batches(

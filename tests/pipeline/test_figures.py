@@ -56,7 +56,7 @@ def test_every_figure_with_data_is_written(built, tmp_path: Path):
     assert {p.name for p in result.paths} == EXPECTED_FILES
     for p in result.paths:
         assert_png(p)
-    assert {name for name, _ in result.skipped} == {"queues", "travel-times"}
+    assert {name for name, _ in result.skipped} == {"queues", "travel-times", "paired-differences"}
     assert all("acclab reproduce arterial" in why for _, why in result.skipped)
 
 
