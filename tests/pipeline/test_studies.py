@@ -77,7 +77,8 @@ def _figure_data(data_dir: Path, study_ids: dict[str, str], monkeypatch, tmp: Pa
 
     monkeypatch.setattr(figures, "_save", save)
     result = figures.plot(data_dir, "all", tmp, studies=study_ids)
-    assert {n for n, _ in result.skipped} == {"queues", "travel-times", "paired-differences"}  # no SUMO study here
+    # no SUMO study here
+    assert {n for n, _ in result.skipped} == {"queues", "travel-times", "paired-differences"}
     return captured
 
 
