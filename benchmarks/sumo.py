@@ -50,7 +50,6 @@ from simulators.sumo import SumoConfig, simulate
 from simulators.sumo import run as sumo_run
 from simulators.sumo.run import _run_one
 
-METRICS = Path(__file__).resolve().parents[1] / "queries" / "metrics"
 MODES = ("bare", "manager", "study", "steps_getters", "steps_subscriptions", "fcd_parquet")
 DEFAULT_MODES = ("bare", "manager", "study", "steps_getters")
 
@@ -124,14 +123,17 @@ def sweep(out: Path, seeds: list[int]) -> None:
 
 
 def print_tables(out: Path) -> None:
-    con = duckdb.connect()
+    # the metric views read each other (travel_times reads vehicle_trips): connect_tables
+    # gives the catalog's views over these files
+    from pipeline.catalog import connect_tables
+
+    tables = {}
     for name in ("runs", "events"):
-        con.execute(
-            f"create view {name} as select * from read_parquet('{out}/*.{name}.parquet', "
-            "union_by_name = true)"
-        )
+        files = sorted(str(f) for f in out.glob(f"*.{name}.parquet"))
+        tables[name] = duckdb.sql(f"select * from read_parquet({files!r})").to_arrow_table()
+    con = connect_tables(tables["runs"], events=tables["events"])
     for metric in ("travel_times", "platoon_links"):
-        rel = con.execute((METRICS / f"{metric}.sql").read_text())
+        rel = con.execute(f"select * from {metric}")
         cols = [d[0] for d in rel.description]
         print(f"\n{metric}")
         print(" | ".join(cols))
