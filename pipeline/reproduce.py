@@ -362,7 +362,10 @@ def reproduce_arterial(
         roles.update(run_specs(data_dir, [arterial_baseline_spec(seeds, base)], workers=workers,
                                scheduler=scheduler, progress=progress))  # fmt: skip
         cacc_links = (auto_platoon_links(data_dir, list(roles)),)
-    specs = arterial_specs(seeds, scenario=scenario, duration_s=duration_s, cacc_links=cacc_links)
+    specs = arterial_specs(
+        seeds, scenario=scenario, duration_s=duration_s, cacc_links=cacc_links, extra=options,
+        shares=tuple(shares),
+    )  # fmt: skip
     roles.update(
         run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
     )

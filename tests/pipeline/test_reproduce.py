@@ -39,3 +39,23 @@ def test_ordering_claims(data_dir):
     assert all(r["interleave_gain_over_acc"] == 0 for r in rows)
     # at the tail, the first minute's vehicles are all ordinary: the 0 % count
     assert all(r["tail"] == r["baseline"] for r in rows)
+
+
+def test_arterial_study_options_and_shares_reach_every_run(tmp_path):
+    """--share and --set make a study of their own, and every one of its runs has them."""
+    import json
+
+    from pipeline import reproduce, studies
+    from pipeline.catalog import open_catalog
+
+    reproduce.reproduce_arterial(
+        tmp_path, seeds=(1,), duration_s=120.0, shares=(0.5,), workers=1,
+        options={"equipped_model": "sumo_acc_cacc"},
+    )  # fmt: skip
+    (record,) = studies.all_studies(tmp_path)
+    assert record.study_id.startswith("arterial-sumo_acc_cacc-")
+    assert len(record.roles) == 4  # 0 %, ACC 50 %, CACC 50 % base and extra
+    con = open_catalog(tmp_path, study=record.study_id)
+    configs = [json.loads(c) for (c,) in con.execute("select config_json from runs").fetchall()]
+    assert {c["equipped_model"] for c in configs} == {"sumo_acc_cacc"}
+    assert sorted({c["share"] for c in configs}) == [0.0, 0.5]
