@@ -1,12 +1,16 @@
--- macro_throughput: vehicles through the first signal in the counting window, per macro run, with the run's variant
--- inputs: runs (simulator = 'macro'), events (kind = 'detector', source = getvariable('macro_detector') or 'x0')
+-- macro_throughput: vehicles through the first signal in the counting window, per macro run, with
+--   the run's variant
+-- inputs: runs (simulator = 'macro'), events (kind = 'detector', source =
+--   getvariable('macro_detector') or 'x0')
 -- grain: one row per macro run
 -- units: vehicles; veh/h; s; m/s^2
 -- outputs: run_id, experiment, model, a_max (m/s^2), flux, gap_mode, iidm_close_exponent,
 --   convection, red_light_leader, detector_convention, window_start_s (s), window_s (s),
---   vehicles (veh, crossings with start <= t < start + window), flow_vph (veh/h, vehicles / window),
+-- vehicles (veh, crossings with start <= t < start + window), flow_vph (veh/h, vehicles /
+--   window),
 --   first_t_s (s, first crossing in the window), last_t_s (s, last crossing in the window)
--- notes: the count itself is the same query as for micro runs: count(*) of detector events at x0 with
+-- notes: the count itself is the same query as for micro runs: count(*) of detector events at x0
+--   with
 -- t in the window. A run with no crossing has vehicles = 0 (left join), never a missing row.
 with macro_runs as (
     select

@@ -1,10 +1,14 @@
--- platoon_links: mean travel time with platooning on the base ("P") versus the extra ("(P)") links, laid out as the paper's Table 7
--- inputs: runs (simulator = 'sumo', kind = 'cacc', share > 0; config_json $.platoon_links), vehicle_trips (the view of queries/metrics/vehicle_trips.sql)
+-- platoon_links: mean travel time with platooning on the base ("P") versus the extra ("(P)")
+--   links, laid out as the paper's Table 7
+-- inputs: runs (simulator = 'sumo', kind = 'cacc', share > 0; config_json $.platoon_links),
+--   vehicle_trips (the view of queries/metrics/vehicle_trips.sql)
 -- grain: one row per scenario x car-following model x context x CACC share x vehicle class
 --   (ordinary, cacc, all); context_id is the configuration less the axes (seed, share,
 --   platoon_links), so other configurations are rows of their own, never averaged in
 -- units: seconds; share in percent; counts in runs
--- outputs: scenario, model, context_id, share_pct (%), class, a_base_s (s), a_extra_s (s), b_base_s (s), b_extra_s (s), a_base_delay_s (s), a_extra_delay_s (s), b_base_delay_s (s), b_extra_delay_s (s), n_runs_base, n_runs_extra
+-- outputs: scenario, model, context_id, share_pct (%), class, a_base_s (s), a_extra_s (s),
+--   b_base_s (s), b_extra_s (s), a_base_delay_s (s), a_extra_delay_s (s), b_base_delay_s (s),
+--   b_extra_delay_s (s), n_runs_base, n_runs_extra
 -- Travel time and insertion delay as in travel_times.sql (arrive minus insertion; insertion minus
 -- scheduled depart); per run the mean over arrived vehicles, then the mean over runs (seeds).
 -- Runs with an explicit edge list as platoon links are left out.

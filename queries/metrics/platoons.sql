@@ -1,15 +1,18 @@
 -- platoons: number, sizes and lifetimes of CACC platoons per edge
--- inputs: steps (platoon_id, platoon_role, edge, t; needs record_every_s > 0), events (kind = 'platoon_join', detail 'edge=...'), runs (kind, share, config_json $.platoon_links)
+-- inputs: steps (platoon_id, platoon_role, edge, t; needs record_every_s > 0), events (kind =
+--   'platoon_join', detail 'edge=...'), runs (kind, share, config_json $.platoon_links)
 -- grain: one row per run x edge on which a platoon member was recorded
 -- units: vehicles; seconds
--- outputs: run_id, kind, share_pct (%), links, edge, n_platoons, n_followers (veh), mean_size_veh (veh), max_size_veh (veh), mean_lifetime_s (s), max_lifetime_s (s), follower_share (fraction)
+-- outputs: run_id, kind, share_pct (%), links, edge, n_platoons, n_followers (veh), mean_size_veh
+--   (veh), max_size_veh (veh), mean_lifetime_s (s), max_lifetime_s (s), follower_share (fraction)
 -- A platoon is a platoon id of size >= 2 (the manager gives standalone CACC vehicles no id).
 -- Rows on junction-internal edges (':J2_0') are left out: sizes and lifetimes count members on
 -- normal edges only. Edges are those where the run's platoons formed (the edges named by its
 -- platoon_join events): the manager acts once per period, so a member can be logged for one
 -- period on the edge after the last enabled one, and that edge is not a platooning edge.
 -- Its size at a recorded step is the number of steps rows with its id at that t (over all edges);
--- mean_size_veh averages that size over the platoon's rows on this edge. Lifetime = last minus first
+-- mean_size_veh averages that size over the platoon's rows on this edge. Lifetime = last minus
+--   first
 -- recorded t of the id (anywhere), so it is resolved to record_every_s. n_platoons counts ids
 -- seen on the edge; n_followers distinct vehicles recorded there as followers; follower_share
 -- is the fraction of CACC vehicle-steps on the edge that were followers.

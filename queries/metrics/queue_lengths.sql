@@ -1,8 +1,15 @@
--- queue_lengths: halting vehicles per signalized approach per signal cycle, and whether each cycle's green serves the queue (the bottleneck test of the paper's section 6)
--- inputs: events (kind = 'queue': source = approach lane, detail 'edge=m1;halting=3', written every queue_every_s; kind = 'signal': source = signal id, detail 'phase=0;state=GGrr;in=...;links=m1,m1,c2,c3'), steps (edge, v, t) for runs without queue events
--- grain: one row per run x signal x approach edge x cycle of that approach (green start to the next green start)
+-- queue_lengths: halting vehicles per signalized approach per signal cycle, and whether each
+--   cycle's green serves the queue (the bottleneck test of the paper's section 6)
+-- inputs: events (kind = 'queue': source = approach lane, detail 'edge=m1;halting=3', written
+--   every queue_every_s; kind = 'signal': source = signal id, detail
+--   'phase=0;state=GGrr;in=...;links=m1,m1,c2,c3'), steps (edge, v, t) for runs without queue
+--   events
+-- grain: one row per run x signal x approach edge x cycle of that approach (green start to the
+--   next green start)
 -- units: vehicles; seconds
--- outputs: run_id, tls, approach, cycle, cycle_start_s (s), green_end_s (s), cycle_end_s (s), max_halting_veh (veh), mean_halting_veh (veh), min_halting_veh (veh), residual_veh (veh), clears (bool), uncleared_streak (cycles), n_samples
+-- outputs: run_id, tls, approach, cycle, cycle_start_s (s), green_end_s (s), cycle_end_s (s),
+--   max_halting_veh (veh), mean_halting_veh (veh), min_halting_veh (veh), residual_veh (veh),
+--   clears (bool), uncleared_streak (cycles), n_samples
 -- Halting vehicles of an approach edge at a sample = the sum over its lanes of the 'queue' events
 -- (SUMO's lane.getLastStepHaltingNumber: speed below 0.1 m/s), every queue_every_s (1 s); a queue
 -- longer than the edge shows as the edge's storage, as in the paper's figure. Runs without queue

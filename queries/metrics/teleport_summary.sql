@@ -1,8 +1,12 @@
--- teleport_summary: per SUMO run, teleports per 1000 departed vehicles by reason, collisions, emergency braking and stops
--- inputs: runs (simulator = 'sumo'), teleports (the view of queries/metrics/teleports.sql), events (kinds depart, collision, emergency_braking, emergency_stop, sumo_statistics)
+-- teleport_summary: per SUMO run, teleports per 1000 departed vehicles by reason, collisions,
+--   emergency braking and stops
+-- inputs: runs (simulator = 'sumo'), teleports (the view of queries/metrics/teleports.sql),
+--   events (kinds depart, collision, emergency_braking, emergency_stop, sumo_statistics)
 -- grain: one row per SUMO run
 -- units: vehicles; teleports per 1000 departed vehicles; counts
--- outputs: run_id, scenario, kind, share, seed, n_departed (veh), n_teleports, teleports_per_1000_veh, jam_per_1000_veh, yield_per_1000_veh, wrong_lane_per_1000_veh, other_per_1000_veh (collision, unknown, ...), collisions, emergency_braking, emergency_stops
+-- outputs: run_id, scenario, kind, share, seed, n_departed (veh), n_teleports,
+--   teleports_per_1000_veh, jam_per_1000_veh, yield_per_1000_veh, wrong_lane_per_1000_veh,
+--   other_per_1000_veh (collision, unknown, ...), collisions, emergency_braking, emergency_stops
 -- notes: collisions count the collision events (libsumo's collision list, one per collider and
 --   step). emergency_braking / emergency_stops count SUMO's warnings of the run (a vehicle
 --   braking harder than its decel, stopping at a lane end); they are null for runs recorded

@@ -3,7 +3,8 @@
 --   $.platoon_links, $.seed)
 -- grain: one row per case (runs.case_id: one configuration over its seeds), route and class
 -- units: seconds; share in percent
--- outputs: scenario, model, case_id, kind, share_pct (%), links (platoon links: base, extra, none or
+-- outputs: scenario, model, case_id, kind, share_pct (%), links (platoon links: base, extra, none
+--   or
 --   the edge list), route (A, B), class (ordinary, equipped, all), n_runs (seeds),
 --   mean_s (s, mean of the run means), sd_s (s, sample SD of the run means, null for one
 --   run), min_s (s), max_s (s), mean_delay_s (s, insertion delay), seeds (list)

@@ -1,11 +1,14 @@
--- travel_times: mean travel time per route (A, B) x vehicle class x ACC/CACC x equipped share, laid out as the paper's Table 6
+-- travel_times: mean travel time per route (A, B) x vehicle class x ACC/CACC x equipped share,
+--   laid out as the paper's Table 6
 -- inputs: runs (simulator = 'sumo'), vehicle_trips (the view of queries/metrics/vehicle_trips.sql)
 -- grain: one row per scenario x car-following model x context x equipped share x vehicle class
 --   (ordinary, equipped, all); the context (context_id) is the configuration less the table's
 --   axes (seed, share, kind, platoon_links): runs of other durations, demand or vehicle
 --   parameters form rows of their own and are never averaged into a cell
 -- units: seconds; share in percent; runs; vehicles per run (arrived, of the class)
--- outputs: scenario, model, context_id, share_pct (%), class, a_acc_s (s), a_cacc_s (s), b_acc_s (s), b_cacc_s (s), a_acc_delay_s (s), a_cacc_delay_s (s), b_acc_delay_s (s), b_cacc_delay_s (s), n_runs_acc, n_runs_cacc, vehicles_per_run_a (veh), vehicles_per_run_b (veh)
+-- outputs: scenario, model, context_id, share_pct (%), class, a_acc_s (s), a_cacc_s (s), b_acc_s
+--   (s), b_cacc_s (s), a_acc_delay_s (s), a_cacc_delay_s (s), b_acc_delay_s (s), b_cacc_delay_s
+--   (s), n_runs_acc, n_runs_cacc, vehicles_per_run_a (veh), vehicles_per_run_b (veh)
 -- Travel time is arrive t minus depart t (insertion into the network), as SUMO's tripinfo duration;
 -- the wait to enter the network (insertion t minus the scheduled depart) is shown separately in the
 -- *_delay_s columns. Per run the mean over the route's arrived vehicles of the class, then the mean

@@ -2,7 +2,8 @@
 -- inputs: events (kind 'depart' with detail 'route=A;class=acc;scheduled_s=12.30', kind 'arrive')
 -- grain: one row per (run_id, veh_id) of an arrived vehicle
 -- units: s
--- outputs: run_id, veh_id (the int32 vehicle number), route (A, B, other, or '' without one), vtype, depart_t (s,
+-- outputs: run_id, veh_id (the int32 vehicle number), route (A, B, other, or '' without one),
+--   vtype, depart_t (s,
 --   insertion into the network), arrive_t (s, the vehicle's first arrive event), travel_s (s,
 --   arrive_t - depart_t, as SUMO's tripinfo duration), delay_s (s, insertion minus the
 --   scheduled depart: the wait to enter the network)

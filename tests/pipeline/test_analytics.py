@@ -103,7 +103,10 @@ def test_variables_are_restored(con):
 
 
 def test_metric_files_follow_the_contract():
-    for name in MY_METRICS:
+    from pipeline.catalog import metric_dependencies
+    from pipeline.queries import metric_header, metric_names
+
+    for name in metric_names():  # every SQL file of queries/metrics, not only these
         text = analytics.metric_sql(name)
         lines = text.splitlines()
         assert lines[0].startswith(f"-- {name}: "), name
@@ -116,6 +119,10 @@ def test_metric_files_follow_the_contract():
         for variable in re.findall(r"getvariable\('([a-z_0-9]+)'\)", text):
             if name != "compare" and variable != "compare_run_ids":
                 assert variable in header, (name, variable)  # every tunable is documented
+        # every metric view it reads is named in its -- inputs: header (declared inputs)
+        inputs = metric_header(name).get("inputs", "") if name != "compare" else ""
+        for dependency in metric_dependencies().get(name, ()):
+            assert dependency in inputs, (name, dependency)
 
 
 def test_shared_ctes_do_not_drift():
