@@ -417,14 +417,15 @@ def remove_stale_tmp(root: Path, *, now: float | None = None) -> list[Path]:
             mine_and_dead = False
         else:
             host, pid = owner
-            mine_and_dead = host == me and pid != os.getpid() and not _alive(pid)
+            mine_and_dead = host == me and pid != os.getpid() and not pid_alive(pid)
         if mine_and_dead or age_s > STALE_TMP_AGE_S:
             shutil.rmtree(p, ignore_errors=True)
             removed.append(p)
     return removed
 
 
-def _alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether a process of this host with this pid exists."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

@@ -27,6 +27,7 @@ import pipeline.runner  # noqa: F401  (the task's module)
 import simulators.macro
 import simulators.micro
 import simulators.sumo
+from pipeline.store import pid_alive
 
 _PR_SET_PDEATHSIG = 1
 _POLL_S = 0.5
@@ -38,20 +39,10 @@ def _warm_micro_kernel() -> None:
     )
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def _watch(sweep_pid: int) -> None:
     while True:
         time.sleep(_POLL_S)
-        if not _alive(sweep_pid):
+        if not pid_alive(sweep_pid):
             os._exit(1)
 
 
@@ -61,7 +52,7 @@ def init_worker(sweep_pid: int) -> None:
     with contextlib.suppress(OSError, AttributeError):
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    if not _alive(sweep_pid):  # it died before prctl took effect
+    if not pid_alive(sweep_pid):  # it died before prctl took effect
         os._exit(1)
     threading.Thread(target=_watch, args=(sweep_pid,), daemon=True, name="sweep-watch").start()
 
