@@ -12,8 +12,16 @@ Choices recorded here (each one is a field so that a user can take the other rea
   ``"repaired"`` runs the variant that :mod:`simulators.sumo.repair` builds from it at run
   time with a netconvert overlay (North Bethesda: a left-turn pocket on Towne Rd's one-lane
   westbound approach, whose shared lane blocked the through traffic, spilled back and caused
-  nearly all teleports: 69 per hour before, 2 after). It changes the geometry, so the
-  authors' network stays the default and both are offered; the arterial has no variant.
+  nearly all teleports: 69 per hour before, 2 after; plus a second straight lane at
+  Montrose Pkwy & Towne Rd and a missing lane connection on E Jefferson, REPAIR_VERSION 3).
+  It changes the geometry, so the authors' network stays the default and both are offered;
+  the arterial has no variant. Both variants run the routes jtrrouter draws on the authors'
+  network (the same demand); runs of the repaired one are named ``<directory>-repaired``.
+- ``signals``: ``"fixed"`` (default) runs the network's fixed-time programs, as the paper
+  did; ``"actuated"`` loads the scenario directory's ``actuated_signals_cfg.xml`` (the
+  authors' actuation table) as SUMO actuated programs (:mod:`simulators.sumo.actuated`
+  records how the table is read); ``actuated_max_gap_from`` picks which of the table's two
+  per-intersection numbers is SUMO's ``max-gap``: ``"extension"`` (default) or ``"gap"``.
 - ``equipped_model``: ``"paper_idm"`` (default) drives the equipped vehicles with
   ``car_follow_model`` and the paper's ACC/CACC time gaps, as the paper did.
   ``"sumo_acc_cacc"`` gives them SUMO's field-calibrated models instead (Milanés &
@@ -154,6 +162,8 @@ class SumoConfig(FrozenConfig):
     demand_scale: float = Field(default=1.0, gt=0)
     time_to_teleport_s: float = Field(default=300.0)
     network: Literal["authors", "repaired"] = "authors"
+    signals: Literal["fixed", "actuated"] = "fixed"
+    actuated_max_gap_from: Literal["extension", "gap"] = "extension"
     arterial: ArterialConfig = ArterialConfig()
     cache_dir: Path = Field(default=DEFAULT_CACHE_DIR, exclude=True)
 
@@ -206,6 +216,10 @@ class SumoConfig(FrozenConfig):
             self.scenario == "arterial" or str(self.scenario).endswith(".sumocfg")
         ):
             raise ValueError("network 'repaired' needs an external scenario directory")
+        if self.signals == "actuated" and (
+            self.scenario == "arterial" or str(self.scenario).endswith(".sumocfg")
+        ):
+            raise ValueError("signals 'actuated' needs an external scenario directory")
         if self.platoon_links == "auto" and self.kind == "cacc" and self.share > 0:
             raise ValueError(
                 "platoon_links 'auto' must be resolved to an edge list before a CACC run "

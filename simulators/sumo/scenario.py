@@ -215,12 +215,20 @@ def _external(config: SumoConfig, seed: int) -> Scenario:
     directory = Path(config.scenario).expanduser()
     if not directory.is_dir():
         raise ScenarioError(f"scenario directory not found: {directory}")
-    net_file, flows_file, turns_file = _external_files(directory)
-    authors_net_name = net_file.name  # the routes of SOURCE.md go with the authors' network
+    authors_net, flows_file, turns_file = _external_files(directory)
+    authors_net_name = authors_net.name  # the routes of SOURCE.md go with the authors' network
+    name, net_file = directory.name, authors_net
     if config.network == "repaired":
         from simulators.sumo.repair import repair_network
 
-        net_file = repair_network(directory, Path(config.cache_dir).expanduser()).net_file
+        # Routes stay drawn on the authors' network (below): jtrrouter draws some routes
+        # differently on any netconvert rebuild, while the repair keeps every edge and
+        # edge-to-edge connection, so both variants run the same demand. The repair needs
+        # no SUMO or jtrrouter option (RepairedNetwork.sumo_options is empty, checked).
+        repaired = repair_network(directory, Path(config.cache_dir).expanduser())
+        if repaired.sumo_options or repaired.jtrrouter_options:
+            raise ScenarioError("the repaired network needs options this scenario cannot pass")
+        name, net_file = f"{directory.name}-repaired", repaired.net_file
     edges, signals = _read_net(net_file)
     meta_file = directory / "acclab.json"
     if meta_file.exists():
@@ -239,7 +247,7 @@ def _external(config: SumoConfig, seed: int) -> Scenario:
             "--flows",
             str(flows),
             "--net",
-            str(net_file),
+            str(authors_net),
             "--turns",
             str(turns_file),
             "--output-file",
@@ -258,13 +266,26 @@ def _external(config: SumoConfig, seed: int) -> Scenario:
         trips = [tr for tr in _parse_routes(out, labels) if tr.depart_s < config.duration_s]
     if not trips:
         raise ScenarioError(f"scenario {directory} generated no vehicles")
+    additional: tuple[Path, ...] = ()
+    if config.signals == "actuated":
+        from simulators.sumo.actuated import actuated_additional
+
+        additional = (
+            actuated_additional(
+                directory,
+                net_file,
+                Path(config.cache_dir).expanduser(),
+                config.actuated_max_gap_from,
+            ),
+        )
     return Scenario(
-        name=directory.name,
+        name=name,
         net_file=net_file,
         trips=tuple(trips),
         signals=signals,
         edges=edges,
         link_sets=link_sets,
+        additional_files=additional,
     )
 
 
@@ -305,6 +326,8 @@ def scenario_input_files(config: SumoConfig) -> list[Path]:
     if not directory.is_dir():
         raise ScenarioError(f"scenario directory not found: {directory}")
     files = list(_external_files(directory))
+    if config.signals == "actuated" and (directory / "actuated_signals_cfg.xml").exists():
+        files.append(directory / "actuated_signals_cfg.xml")
     if (directory / "acclab.json").exists():
         files.append(directory / "acclab.json")
     return [f.resolve() for f in files]
