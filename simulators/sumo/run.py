@@ -368,92 +368,160 @@ def _table(cols: dict[str, list[Any]], schema: pa.Schema, run_id: str) -> pa.Tab
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
 
-def _run_one(
-    config: SumoConfig, replicate: int, extra_args: tuple[str, ...] = ()
-) -> tuple[dict[str, Any], pa.Table, pa.Table]:
-    """One run; ``extra_args`` (extra SUMO options) is for the benchmark only."""
+STEP_COLUMNS = (
+    "t",
+    "veh_id",
+    "vtype",
+    "edge",
+    "lane",
+    "x",
+    "v",
+    "a",
+    "gap",
+    "leader_id",
+    "cf_mode",
+    "platoon_id",
+    "platoon_role",
+)
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """Everything one run needs before SUMO starts (the scenario builder's value).
+
+    ``enabled`` is the set of platoon edges the manager acts on, ``None`` when the run has no
+    manager (ACC runs, ``platoon_links="none"``). ``classes`` is the class of every vehicle
+    of the trip list; the loop adds vehicles SUMO creates itself (as ``ordinary``), which is
+    why it is a (mutable) dict inside the frozen value. The ``*_every`` and ``period`` fields
+    are in steps (0 = never). ``cmd`` is SUMO's command line; the files it names live in
+    ``tmp_dir``, which the caller owns."""
+
+    config: SumoConfig
+    replicate: int
+    seed: int
+    run_id: str
+    scenario: Scenario
+    enabled: list[str] | None
+    trips: dict[str, Trip]
+    classes: dict[str, str]
+    dt_s: float
+    record_every: int
+    queue_every: int
+    period: int
+    queue_lanes: list[tuple[str, str]]
+    det_out: Path
+    det_where: dict[str, str]
+    errors_log: Path
+    stats_file: Path
+    cmd: tuple[str, ...]
+
+
+def _build_setup(
+    config: SumoConfig, replicate: int, tmp_dir: Path, extra_args: tuple[str, ...] = ()
+) -> RunSetup:
+    """Network, routes, detectors and SUMO's command line of one run; writes the route and
+    detector files into ``tmp_dir``."""
     seed = config.seed + replicate
     scenario = build_scenario(config, seed)
     links = scenario.platoon_edges(config.platoon_links)  # validated for every kind
     # No manager at all for ACC runs and for platoon_links "none" (the bare run).
     enabled = links if config.kind == "cacc" and links else None
-    trips = {tr.veh_id: tr for tr in scenario.trips}
     classes = vehicle_classes(scenario.trips, seed, config.share, config.kind)
-    run_id = run_id_for("sumo", config.identity_digest(), replicate)
-    ids = VehIds(scenario.trips)
-    log = _Log(ids)
-    steps: dict[str, list[Any]] = {
-        k: []
-        for k in (
-            "t",
-            "veh_id",
-            "vtype",
-            "edge",
-            "lane",
-            "x",
-            "v",
-            "a",
-            "gap",
-            "leader_id",
-            "cf_mode",
-            "platoon_id",
-            "platoon_role",
-        )
-    }
-    L = _libsumo()
-    tc = _constants()
     dt = config.step_length_s
-    record_every = round(config.record_every_s / dt) if config.record_every_s > 0 else 0
-    period = config.manager_period_steps
-    queue_every = round(config.queue_every_s / dt) if config.queue_every_s > 0 else 0
-    # approach lanes of every signal, with their edge (the queue events' detail)
-    queue_lanes = sorted(
-        {lane: _edge_of(lane) for sig in scenario.signals for lane, _ in sig.in_lanes}.items()
+    routes = tmp_dir / "routes.rou.xml"
+    routes.write_text(_route_xml(config, scenario.trips, classes))
+    det_out = tmp_dir / "detectors.out.xml"
+    det_xml, det_where = _detector_xml(scenario, det_out)
+    add = tmp_dir / "detectors.add.xml"
+    add.write_text(det_xml)
+    errors_log = tmp_dir / "errors.log"
+    stats_file = tmp_dir / "statistics.xml"
+    cmd = (
+        "sumo",
+        "-n",
+        str(scenario.net_file),
+        "-r",
+        str(routes),
+        "-a",
+        ",".join([str(add), *(str(f) for f in scenario.additional_files)]),
+        "--step-length",
+        f"{dt}",
+        "--begin",
+        "0",
+        "--end",
+        f"{config.max_time_s}",
+        "--seed",
+        str(seed),
+        "--time-to-teleport",
+        f"{config.time_to_teleport_s}",
+        "--ignore-junction-blocker",
+        "10",
+        "--lanechange.overtake-right",
+        "true",
+        "--no-step-log",
+        "true",
+        "--no-warnings",
+        "true",
+        "--duration-log.disable",
+        "true",
+        "--error-log",
+        str(errors_log),
+        "--statistic-output",
+        str(stats_file),
+        *extra_args,
     )
-    with tempfile.TemporaryDirectory(prefix="acclab-sumo-") as tmp:
-        tmp_dir = Path(tmp)
-        routes = tmp_dir / "routes.rou.xml"
-        routes.write_text(_route_xml(config, scenario.trips, classes))
-        det_out = tmp_dir / "detectors.out.xml"
-        det_xml, det_where = _detector_xml(scenario, det_out)
-        add = tmp_dir / "detectors.add.xml"
-        add.write_text(det_xml)
-        cmd = [
-            "sumo",
-            "-n",
-            str(scenario.net_file),
-            "-r",
-            str(routes),
-            "-a",
-            ",".join([str(add), *(str(f) for f in scenario.additional_files)]),
-            "--step-length",
-            f"{dt}",
-            "--begin",
-            "0",
-            "--end",
-            f"{config.max_time_s}",
-            "--seed",
-            str(seed),
-            "--time-to-teleport",
-            f"{config.time_to_teleport_s}",
-            "--ignore-junction-blocker",
-            "10",
-            "--lanechange.overtake-right",
-            "true",
-            "--no-step-log",
-            "true",
-            "--no-warnings",
-            "true",
-            "--duration-log.disable",
-            "true",
-            "--error-log",
-            str(tmp_dir / "errors.log"),
-            "--statistic-output",
-            str(tmp_dir / "statistics.xml"),
-            *extra_args,
-        ]
-        full = record_every > 0
-        watch = full or enabled is not None
+    return RunSetup(
+        config=config,
+        replicate=replicate,
+        seed=seed,
+        run_id=run_id_for("sumo", config.identity_digest(), replicate),
+        scenario=scenario,
+        enabled=enabled,
+        trips={tr.veh_id: tr for tr in scenario.trips},
+        classes=classes,
+        dt_s=dt,
+        record_every=round(config.record_every_s / dt) if config.record_every_s > 0 else 0,
+        queue_every=round(config.queue_every_s / dt) if config.queue_every_s > 0 else 0,
+        period=config.manager_period_steps,
+        # approach lanes of every signal, with their edge (the queue events' detail)
+        queue_lanes=sorted(
+            {lane: _edge_of(lane) for sig in scenario.signals for lane, _ in sig.in_lanes}.items()
+        ),
+        det_out=det_out,
+        det_where=det_where,
+        errors_log=errors_log,
+        stats_file=stats_file,
+        cmd=cmd,
+    )
+
+
+def _start(L: Any, setup: RunSetup) -> None:
+    """``L.start`` or :class:`ScenarioError` with the first line of SUMO's error log."""
+    try:
+        L.start(list(setup.cmd))
+    except Exception as exc:  # libsumo raises TraCIException / FatalTraCIError
+        errors = setup.errors_log
+        lines = errors.read_text().strip().splitlines() if errors.exists() else []
+        first = lines[0] if lines else (str(exc).splitlines() or [type(exc).__name__])[0]
+        with contextlib.suppress(Exception):
+            L.close()
+        raise ScenarioError(f"SUMO cannot load the scenario: {first}") from exc
+
+
+class _Loop:
+    """The simulation loop of one run: one handler per kind of thing a step produces.
+
+    The handlers run in a fixed order within a step (departures, arrivals, teleport starts,
+    teleport ends, the manager's membership update, collisions, queue samples, signal
+    changes, then reading vehicle state for the steps table and the manager's tick); the
+    events table is ordered by (t, insertion order), so that order is part of the output."""
+
+    def __init__(self, L: Any, tc: Any, setup: RunSetup, log: _Log) -> None:
+        self.L, self.tc, self.s, self.log = L, tc, setup, log
+        self.classes = setup.classes
+        self.steps: dict[str, list[Any]] = {k: [] for k in STEP_COLUMNS}
+        self.full = setup.record_every > 0
+        self.watch = self.full or setup.enabled is not None
         var_ids = [
             tc.VAR_ROAD_ID,
             tc.VAR_LANE_ID,
@@ -462,179 +530,209 @@ def _run_one(
             tc.VAR_LEADER,
             tc.VAR_ROUTE_INDEX,
         ]
-        if full:
+        if self.full:
             var_ids += [tc.VAR_DISTANCE, tc.VAR_TYPE]
-        leader_param = {tc.VAR_LEADER: LEADER_RANGE_M}
-        with _LOCK:
-            try:
-                L.start(cmd)
-            except Exception as exc:  # libsumo raises TraCIException / FatalTraCIError
-                errors = tmp_dir / "errors.log"
-                lines = errors.read_text().strip().splitlines() if errors.exists() else []
-                first = lines[0] if lines else (str(exc).splitlines() or [type(exc).__name__])[0]
-                with contextlib.suppress(Exception):
-                    L.close()
-                raise ScenarioError(f"SUMO cannot load the scenario: {first}") from exc
-            try:
-                manager = None
-                if enabled is not None:
-                    manager = PlatoonManager(
-                        L,
-                        enabled,
-                        config.join_range_m,
-                        config.relay_braking_m_s2,
-                        period * dt,
-                        lambda t, k, s, v, sp, g, d: log.add(
-                            t, k, s, v, classes.get(v) if v else None, sp, g, d
-                        ),
-                        relay_max_m_s2=config.decel_m_s2,
-                        label=ids.label,
-                    )
-                teleport_rows: list[int] = []  # event rows of teleport starts, in order
-                teleport_open: dict[str, int] = {}  # vehicle -> its teleport's event row
-                teleport_end: dict[int, tuple[float, str]] = {}  # row -> (t, lane)
-                halting_of = L._libsumo.lane_getLastStepHaltingNumber
-                tls_next: dict[str, float] = {}
-                tls_state: dict[str, tuple[int, str]] = {}
-                tls_in = {
-                    sig.tls_id: f"in={','.join(sig.in_edges)};links={','.join(sig.link_edges)}"
-                    for sig in scenario.signals
-                }
-                for tls in sorted(tls_in):
-                    _signal_event(L, log, 0.0, tls, tls_in[tls], tls_state)
-                    tls_next[tls] = L.trafficlight.getNextSwitch(tls)
-                next_switch = min(tls_next.values(), default=float("inf"))
-                watched: dict[str, None] = {}  # insertion-ordered set (getters reader)
-                enabled_edges = sorted(enabled) if enabled is not None else []
-                step = 0
-                end_t = 0.0
-                end_demand = max((tr.depart_s for tr in scenario.trips), default=0.0)
-                while True:
-                    L.simulationStep()
-                    step += 1
-                    t = round(step * dt, 6)
-                    if PROGRESS is not None and step % 600 == 0:
-                        PROGRESS(t, config.duration_s)
-                    for v in L.simulation.getDepartedIDList():
-                        tr = trips.get(v)
-                        cls = classes.setdefault(v, "ordinary")  # not in the trips: ordinary
-                        if tr is None:
-                            src, detail = L.vehicle.getRoadID(v), f"class={cls};sumo_id={v}"
-                        else:
-                            src = tr.edges[0]
-                            detail = (
-                                f"route={tr.route};class={cls};scheduled_s={tr.depart_s:.2f};"
-                                f"sumo_id={v}"
-                            )
-                        log.add(t, "depart", src, v, cls, L.vehicle.getSpeed(v), None, detail)
-                        if READER == "subscriptions" and (full or (watch and cls == "cacc")):
-                            L.vehicle.subscribe(v, var_ids, 0, 2**31 - 1, leader_param)
-                        elif full:
-                            watched[v] = None
-                        if manager is not None and cls == "cacc":
-                            manager.add(v)
-                    changed = False
-                    for v in L.simulation.getArrivedIDList():
-                        watched.pop(v, None)
-                        tr = trips.get(v)
-                        cls = classes.get(v, "ordinary")
-                        log.add(
-                            t,
-                            "arrive",
-                            tr.edges[-1] if tr is not None else None,
-                            v,
-                            cls,
-                            None,
-                            None,
-                            f"route={tr.route};class={cls}" if tr is not None else f"class={cls}",
-                        )
-                        teleport_open.pop(v, None)
-                        if manager is not None and cls == "cacc":
-                            manager.remove(t, v, "arrived")
-                            changed = True
-                    for v in L.simulation.getStartingTeleportIDList():
-                        cls = classes.get(v, "ordinary")
-                        row = log.add(t, "teleport", None, v, cls, None, None, None)
-                        teleport_rows.append(row)
-                        teleport_open[v] = row
-                        if manager is not None and cls == "cacc":
-                            manager.remove(t, v, "teleport")
-                            changed = True
-                    for v in L.simulation.getEndingTeleportIDList():
-                        row = teleport_open.pop(v, -1)
-                        if row >= 0:
-                            teleport_end[row] = (t, L.vehicle.getLaneID(v))
-                        if manager is not None and classes.get(v) == "cacc":
-                            manager.add(v)
-                    if changed:
-                        assert manager is not None
-                        manager.apply()
-                    for c in L.simulation.getCollisions():
-                        log.add(
-                            t,
-                            "collision",
-                            c.lane,
-                            c.collider,
-                            classes.get(c.collider),
-                            c.colliderSpeed,
-                            None,
-                            f"victim={ids.label(c.victim)};type={c.type}",
-                        )
-                    if queue_every and step % queue_every == 0:
-                        for lane, edge in queue_lanes:
-                            log.add(
-                                t,
-                                "queue",
-                                lane,
-                                None,
-                                None,
-                                None,
-                                None,
-                                f"edge={edge};halting={halting_of(lane)}",
-                            )
-                    if t + 1e-9 >= next_switch:
-                        for tls, ts in tls_next.items():
-                            if t + 1e-9 >= ts:
-                                _signal_event(L, log, t, tls, tls_in[tls], tls_state)
-                                tls_next[tls] = L.trafficlight.getNextSwitch(tls)
-                        next_switch = min(tls_next.values())
-                    tick = manager is not None and step % period == 0
-                    rec = record_every > 0 and step % record_every == 0
-                    if tick or rec:
-                        if READER == "subscriptions":
-                            res = L.vehicle.getAllSubscriptionResults()
-                        elif rec:
-                            res = _fetch(L, tc, watched, full)
-                        else:  # manager only: CACC vehicles on the enabled edges and members
-                            assert manager is not None
-                            res = _fetch_for_manager(L, tc, manager, enabled_edges, classes)
-                        if rec:  # before the tick: roles as in force during this step
-                            _record(steps, t, res, classes, manager, tc, ids)
-                        if tick:
-                            assert manager is not None
-                            manager.tick(t, _states(res, classes, trips, tc))
-                    end_t = t
-                    if t >= config.max_time_s - 1e-9:
-                        break
-                    if t >= end_demand and L.simulation.getMinExpectedNumber() == 0:
-                        break
-            finally:
-                L.close()
-        if det_out.exists():
-            _detector_events(log, det_out, det_where, classes)
-        errors = tmp_dir / "errors.log"
-        entries = parse_message_log(errors.read_text()) if errors.exists() else []
-        _teleport_details(log, entries, teleport_rows, teleport_end)
-        _emergency_events(log, entries, classes, dt)
-        stats_file = tmp_dir / "statistics.xml"
-        if stats_file.exists():
-            stats = parse_statistics(stats_file.read_text())
-            detail = ";".join(f"{k}={v}" for k, v in stats.items())
-            log.add(end_t, "sumo_statistics", "statistic-output", None, None, None, None, detail)
-    run = {
-        "run_id": run_id,
+        self.var_ids = var_ids
+        self.leader_param = {tc.VAR_LEADER: LEADER_RANGE_M}
+        self.manager = self._make_manager()
+        self.changed = False  # manager membership changed this step (apply() pending)
+        self.teleport_rows: list[int] = []  # event rows of teleport starts, in order
+        self.teleport_open: dict[str, int] = {}  # vehicle -> its teleport's event row
+        self.teleport_end: dict[int, tuple[float, str]] = {}  # row -> (t, lane)
+        self.halting_of = L._libsumo.lane_getLastStepHaltingNumber
+        self.tls_next: dict[str, float] = {}
+        self.tls_state: dict[str, tuple[int, str]] = {}
+        self.tls_in = {
+            sig.tls_id: f"in={','.join(sig.in_edges)};links={','.join(sig.link_edges)}"
+            for sig in setup.scenario.signals
+        }
+        self.next_switch = float("inf")
+        self.watched: dict[str, None] = {}  # insertion-ordered set (getters reader)
+        self.enabled_edges = sorted(setup.enabled) if setup.enabled is not None else []
+        self.end_t = 0.0
+
+    def _make_manager(self) -> PlatoonManager | None:
+        s, log, classes = self.s, self.log, self.classes
+        if s.enabled is None:
+            return None
+        return PlatoonManager(
+            self.L,
+            s.enabled,
+            s.config.join_range_m,
+            s.config.relay_braking_m_s2,
+            s.period * s.dt_s,
+            lambda t, k, src, v, sp, g, d: log.add(
+                t, k, src, v, classes.get(v) if v else None, sp, g, d
+            ),
+            relay_max_m_s2=s.config.decel_m_s2,
+            label=log.ids.label,
+        )
+
+    def run(self) -> float:
+        """Step SUMO until the demand is over and the network empty (or ``max_time_s``);
+        returns the simulated end time."""
+        L, s = self.L, self.s
+        self.initial_signals()
+        end_demand = max((tr.depart_s for tr in s.scenario.trips), default=0.0)
+        step = 0
+        while True:
+            L.simulationStep()
+            step += 1
+            t = round(step * s.dt_s, 6)
+            if PROGRESS is not None and step % 600 == 0:
+                PROGRESS(t, s.config.duration_s)
+            self.step(step, t)
+            self.end_t = t
+            if t >= s.config.max_time_s - 1e-9:
+                break
+            if t >= end_demand and L.simulation.getMinExpectedNumber() == 0:
+                break
+        return self.end_t
+
+    def step(self, step: int, t: float) -> None:
+        """Every handler of one step, in the order the events table relies on."""
+        sim = self.L.simulation
+        self.changed = False
+        for v in sim.getDepartedIDList():
+            self.on_depart(t, v)
+        for v in sim.getArrivedIDList():
+            self.on_arrive(t, v)
+        for v in sim.getStartingTeleportIDList():
+            self.on_teleport_start(t, v)
+        for v in sim.getEndingTeleportIDList():
+            self.on_teleport_end(t, v)
+        if self.changed:
+            assert self.manager is not None
+            self.manager.apply()
+        for c in sim.getCollisions():
+            self.on_collision(t, c)
+        if self.s.queue_every and step % self.s.queue_every == 0:
+            self.sample_queues(t)
+        if t + 1e-9 >= self.next_switch:
+            self.poll_signals(t)
+        self.read_state(step, t)
+
+    def on_depart(self, t: float, v: str) -> None:
+        """``depart`` event; start watching the vehicle; hand CACC vehicles to the manager."""
+        L = self.L
+        tr = self.s.trips.get(v)
+        cls = self.classes.setdefault(v, "ordinary")  # not in the trips: ordinary
+        if tr is None:
+            src, detail = L.vehicle.getRoadID(v), f"class={cls};sumo_id={v}"
+        else:
+            src = tr.edges[0]
+            detail = f"route={tr.route};class={cls};scheduled_s={tr.depart_s:.2f};sumo_id={v}"
+        self.log.add(t, "depart", src, v, cls, L.vehicle.getSpeed(v), None, detail)
+        if READER == "subscriptions" and (self.full or (self.watch and cls == "cacc")):
+            L.vehicle.subscribe(v, self.var_ids, 0, 2**31 - 1, self.leader_param)
+        elif self.full:
+            self.watched[v] = None
+        if self.manager is not None and cls == "cacc":
+            self.manager.add(v)
+
+    def on_arrive(self, t: float, v: str) -> None:
+        """``arrive`` event; CACC vehicles leave the manager."""
+        self.watched.pop(v, None)
+        tr = self.s.trips.get(v)
+        cls = self.classes.get(v, "ordinary")
+        src = tr.edges[-1] if tr is not None else None
+        detail = f"route={tr.route};class={cls}" if tr is not None else f"class={cls}"
+        self.log.add(t, "arrive", src, v, cls, None, None, detail)
+        self.teleport_open.pop(v, None)
+        if self.manager is not None and cls == "cacc":
+            self.manager.remove(t, v, "arrived")
+            self.changed = True
+
+    def on_teleport_start(self, t: float, v: str) -> None:
+        """``teleport`` event (source and detail filled from SUMO's log after the run); a
+        CACC vehicle leaves its platoon."""
+        cls = self.classes.get(v, "ordinary")
+        row = self.log.add(t, "teleport", None, v, cls, None, None, None)
+        self.teleport_rows.append(row)
+        self.teleport_open[v] = row
+        if self.manager is not None and cls == "cacc":
+            self.manager.remove(t, v, "teleport")
+            self.changed = True
+
+    def on_teleport_end(self, t: float, v: str) -> None:
+        """Note where the teleport ended; a CACC vehicle is managed again (standalone)."""
+        row = self.teleport_open.pop(v, -1)
+        if row >= 0:
+            self.teleport_end[row] = (t, self.L.vehicle.getLaneID(v))
+        if self.manager is not None and self.classes.get(v) == "cacc":
+            self.manager.add(v)
+
+    def on_collision(self, t: float, c: Any) -> None:
+        """``collision`` event (source = lane, veh = collider)."""
+        detail = f"victim={self.log.ids.label(c.victim)};type={c.type}"
+        cls = self.classes.get(c.collider)
+        self.log.add(t, "collision", c.lane, c.collider, cls, c.colliderSpeed, None, detail)
+
+    def sample_queues(self, t: float) -> None:
+        """One ``queue`` event per approach lane of every signal."""
+        for lane, edge in self.s.queue_lanes:
+            detail = f"edge={edge};halting={self.halting_of(lane)}"
+            self.log.add(t, "queue", lane, None, None, None, None, detail)
+
+    def initial_signals(self) -> None:
+        """The phase of every signal in force at t=0, and each one's next switch time."""
+        for tls in sorted(self.tls_in):
+            _signal_event(self.L, self.log, 0.0, tls, self.tls_in[tls], self.tls_state)
+            self.tls_next[tls] = self.L.trafficlight.getNextSwitch(tls)
+        self.next_switch = min(self.tls_next.values(), default=float("inf"))
+
+    def poll_signals(self, t: float) -> None:
+        """``signal`` events of the signals whose switch time has come."""
+        for tls, ts in self.tls_next.items():
+            if t + 1e-9 >= ts:
+                _signal_event(self.L, self.log, t, tls, self.tls_in[tls], self.tls_state)
+                self.tls_next[tls] = self.L.trafficlight.getNextSwitch(tls)
+        self.next_switch = min(self.tls_next.values())
+
+    def read_state(self, step: int, t: float) -> None:
+        """At recorded and manager steps: read vehicle state, record it in the steps table
+        (before the tick: roles as in force during this step), then tick the manager."""
+        s, manager = self.s, self.manager
+        tick = manager is not None and step % s.period == 0
+        rec = s.record_every > 0 and step % s.record_every == 0
+        if not (tick or rec):
+            return
+        if READER == "subscriptions":
+            res = self.L.vehicle.getAllSubscriptionResults()
+        elif rec:
+            res = _fetch(self.L, self.tc, self.watched, self.full)
+        else:  # manager only: CACC vehicles on the enabled edges and members
+            assert manager is not None
+            res = _fetch_for_manager(self.L, self.tc, manager, self.enabled_edges, self.classes)
+        if rec:
+            _record(self.steps, t, res, self.classes, manager, self.tc, self.log.ids)
+        if tick:
+            assert manager is not None
+            manager.tick(t, _states(res, self.classes, s.trips, self.tc))
+
+
+def _after_run_events(log: _Log, setup: RunSetup, loop: _Loop) -> None:
+    """Events read from SUMO's files after the run: detectors, teleport details, emergency
+    braking/stops, and the ``sumo_statistics`` total at the run's end time."""
+    if setup.det_out.exists():
+        _detector_events(log, setup.det_out, setup.det_where, setup.classes)
+    errors = setup.errors_log
+    entries = parse_message_log(errors.read_text()) if errors.exists() else []
+    _teleport_details(log, entries, loop.teleport_rows, loop.teleport_end)
+    _emergency_events(log, entries, setup.classes, setup.dt_s)
+    if setup.stats_file.exists():
+        stats = parse_statistics(setup.stats_file.read_text())
+        detail = ";".join(f"{k}={v}" for k, v in stats.items())
+        log.add(loop.end_t, "sumo_statistics", "statistic-output", None, None, None, None, detail)
+
+
+def _runs_row(setup: RunSetup, end_t: float) -> dict[str, Any]:
+    """The run's row of the runs table."""
+    config = setup.config
+    return {
+        "run_id": setup.run_id,
         "simulator": "sumo",
-        "scenario": scenario.name,
+        "scenario": setup.scenario.name,
         "experiment": "arterial",
         "model": (
             config.car_follow_model
@@ -646,17 +744,38 @@ def _run_one(
         "share": config.share,
         "placement": "uniform_draw",
         "pattern": None,
-        "seed": seed,
-        "replicate": replicate,
-        "dt_s": dt,
+        "seed": setup.seed,
+        "replicate": setup.replicate,
+        "dt_s": setup.dt_s,
         "duration_s": end_t,  # simulated time until empty (or max_time_s); demand hour in config
         "count_window_start_s": None,
         "count_window_s": None,
         "config_json": config.canonical_json(),
     }
+
+
+def _run_one(
+    config: SumoConfig, replicate: int, extra_args: tuple[str, ...] = ()
+) -> tuple[dict[str, Any], pa.Table, pa.Table]:
+    """One run; ``extra_args`` (extra SUMO options) is for the benchmark only."""
+    L = _libsumo()
+    tc = _constants()
+    with tempfile.TemporaryDirectory(prefix="acclab-sumo-") as tmp:
+        setup = _build_setup(config, replicate, Path(tmp), extra_args)
+        log = _Log(VehIds(setup.scenario.trips))
+        with _LOCK:
+            _start(L, setup)
+            try:
+                loop = _Loop(L, tc, setup, log)
+                loop.run()
+            finally:
+                L.close()
+        _after_run_events(log, setup, loop)
     order = sorted(range(len(log.cols["t"])), key=lambda i: (log.cols["t"][i], i))
     ev_cols = {k: [v[i] for i in order] for k, v in log.cols.items()}
-    return run, _table(steps, steps_schema(), run_id), _table(ev_cols, events_schema(), run_id)
+    run_id = setup.run_id
+    steps = _table(loop.steps, steps_schema(), run_id)
+    return _runs_row(setup, loop.end_t), steps, _table(ev_cols, events_schema(), run_id)
 
 
 def _fetch(L: Any, tc: Any, watched: dict[str, None], full: bool) -> dict[str, dict[int, Any]]:
