@@ -11,11 +11,12 @@ Choices:
 - Two runs are logged into one recording under their own ``/run/{id}`` roots and shown
   side by side on the same ``sim_time`` timeline. With ``align_start=True`` each run's time
   is shifted so that its first step is 0 (useful for SUMO runs that begin later).
-- SUMO steps give ``x`` as the position along the route, taken as measured from the start
-  of the route's first edge. The position on the current lane is recovered per (vehicle,
-  edge) visit: on the first edge it is ``x`` itself, on every later edge ``x`` minus ``x``
-  at the first step on that edge. The error is at most one step of travel; it only places
-  points for display. If the SUMO steps gain a lane-position column, use it instead.
+- SUMO steps give ``odometer_m`` (distance driven since insertion; SUMO's ``x`` is null),
+  taken as measured from the start of the route's first edge. The position on the current
+  lane is recovered per (vehicle, edge) visit: on the first edge it is ``odometer_m``
+  itself, on every later edge ``odometer_m`` minus its value at the first step on that
+  edge. The error is at most one step of travel; it only places points for display. If
+  the SUMO steps gain a lane-position column, use it instead.
 - Micro and macro colours: ordinary blue, ACC green, CACC orange. SUMO: ordinary blue,
   standalone [C]ACC green, platoon leader cyan, follower white (the paper's screenshot).
 """
@@ -398,7 +399,7 @@ def log_sumo_run(
     steps = _arrow(
         con,
         "select t, cast(veh_id as varchar) as veh_id, cast(edge as varchar) as edge, "
-        "cast(lane as varchar) as lane, x, cast(vtype as varchar) as vtype, "
+        "cast(lane as varchar) as lane, odometer_m, cast(vtype as varchar) as vtype, "
         "cast(platoon_role as varchar) as platoon_role from steps where run_id = ? "
         "order by veh_id, t",
         [run_id],
@@ -419,7 +420,7 @@ def log_sumo_run(
     )
     veh = np.asarray(steps.column("veh_id").to_pylist(), dtype=object)
     lane = np.asarray(steps.column("lane").to_pylist(), dtype=object)
-    t_s, x_m = _np(steps, "t"), _np(steps, "x")
+    t_s, x_m = _np(steps, "t"), _np(steps, "odometer_m")
     lane_len = np.array([lanes[ln].getLength() if ln in lanes else np.inf for ln in lane])
     pos = lane_positions_m(veh, edge, x_m, lane_len)
     # keep one row every sample_s of simulated time

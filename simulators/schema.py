@@ -48,6 +48,13 @@ _DICT_WIDE = pa.dictionary(pa.int32(), pa.string())  # edges and lanes of a SUMO
 def steps_schema() -> pa.Schema:
     """One row per vehicle per recorded step.
 
+    Two position columns, never both filled: ``x`` is the position along the corridor in
+    metres (micro and macro: the coordinate of the first signal is 0, upstream negative);
+    ``odometer_m`` is the distance the vehicle has driven since it entered the network
+    (SUMO's ``vehicle.getDistance``), which is not a corridor coordinate (vehicles of
+    different routes, or entering from a cross street, share no origin). SUMO writes
+    ``x`` = null, micro and macro write ``odometer_m`` = null.
+
     ``run_id`` is dictionary-encoded here (it repeats for every row of a run: building it as
     plain strings costs more than simulating); Parquet and the catalog see a string.
     """
@@ -60,6 +67,7 @@ def steps_schema() -> pa.Schema:
             pa.field("edge", _DICT_WIDE),
             pa.field("lane", _DICT_WIDE),
             pa.field("x", pa.float64()),
+            pa.field("odometer_m", pa.float64()),
             pa.field("v", pa.float64()),
             pa.field("a", pa.float64()),
             pa.field("gap", pa.float64()),

@@ -16,7 +16,8 @@
 --   the interval to the link's next row, dx = distance to the next link's start (the last
 --   link takes its upstream neighbour's length): pick fd_window_m as a multiple of dx.
 --   Cells are anchored at x = 0 (the micro signal) and t = 0; a cell's end is cut at the
---   run's duration_s. SUMO x is the path coordinate, so SUMO cells are split by edge.
+--   run's duration_s. SUMO has no x: its odometer_m (distance driven) stands in, so SUMO
+--   cells are split by edge.
 --   Equilibrium: in Gipps, IIDM and Helly a = 0 at v = v_l with gap g_min + v tau (v <= v_max)
 --   (the CACC blend adds nothing at equilibrium: a_CAH = 0 = a_IIDM), so every model has
 --   the same curve q(k) = min(v_max k, (1 - k (g_min + l)) / tau), for k from 0 to the jam
@@ -41,9 +42,9 @@ step_intervals as (
         cast(veh_id as varchar) as veh_id,
         coalesce(cast(edge as varchar), 'main') as edge,
         t,
-        x,
+        coalesce(x, odometer_m) as x,
         lead(t) over w - t as dt_s,
-        lead(x) over w - x as dx_m
+        lead(coalesce(x, odometer_m)) over w - coalesce(x, odometer_m) as dx_m
     from steps
     window w as (partition by run_id, veh_id order by t)
 ),

@@ -1,12 +1,16 @@
 -- stg_steps: one row per vehicle per recorded step, every simulator.
 -- inputs: {source} (steps.parquet of every complete batch)
 -- grain: (run_id, veh_id, t)
--- units: t s, x m, v m/s, a m/s^2, gap m
+-- units: t s, x m, odometer_m m, v m/s, a m/s^2, gap m
 -- outputs: run_id, t, veh_id (integer in every simulator; a batch of older code with SUMO's
 --   string ids reads as null there), vtype, edge, lane,
---   x, v, a, gap, leader_id, cf_mode, platoon_id, platoon_role
+--   x (corridor position: micro, macro), odometer_m (distance driven: SUMO), v, a, gap,
+--   leader_id, cf_mode, platoon_id, platoon_role
 with source as (
+    -- union by name with no rows: a batch written before odometer_m existed reads it as null
     select * from {source}
+    union all by name
+    select cast(null as double) as odometer_m where false
 ),
 renamed as (
     select
@@ -17,6 +21,7 @@ renamed as (
         cast(edge as varchar) as edge,
         cast(lane as varchar) as lane,
         cast(x as double) as x,
+        cast(odometer_m as double) as odometer_m,
         cast(v as double) as v,
         cast(a as double) as a,
         cast(gap as double) as gap,

@@ -124,6 +124,7 @@ def _steps_table(
         "edge": _dict(np.zeros(n, np.int32), ["main"], pa.int32()),
         "lane": _dict(np.zeros(n, np.int32), ["main"], pa.int32()),
         "x": pa.array(quantize(trace.x.reshape(-1), q)),
+        "odometer_m": pa.nulls(n, pa.float64()),
         "v": pa.array(quantize(trace.v.reshape(-1), q)),
         "a": pa.array(quantize(trace.a.reshape(-1), q)),
         "gap": pa.array(gap, mask=np.isnan(gap)),

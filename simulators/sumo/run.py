@@ -25,7 +25,8 @@ Choices recorded:
   (identical tables, but SUMO evaluates them at every step: 5x the recording cost) and
   SUMO's native FCD Parquet output (cheaper for the kinematic columns, but SUMO 1.28
   aborts when asked for the leader, and it has no platoon columns): docs/sumo.md.
-  ``x`` is SUMO's odometer (``vehicle.getDistance``: metres driven since insertion);
+  ``odometer_m`` is SUMO's odometer (``vehicle.getDistance``: metres driven since
+  insertion) and ``x`` (the corridor coordinate of micro/macro) is null;
   ``cf_mode`` is the SUMO vType in effect (``ordinary``, ``acc``, ``cacc`` or
   ``cacc_follower``), i.e. which parameter set drives the vehicle; ``gap`` and
   ``leader_id`` are null without a leader within ``LEADER_RANGE_M``. A step is recorded
@@ -375,6 +376,7 @@ STEP_COLUMNS = (
     "edge",
     "lane",
     "x",
+    "odometer_m",
     "v",
     "a",
     "gap",
@@ -953,12 +955,13 @@ def _record(
     for col, key in (
         ("edge", tc.VAR_ROAD_ID),
         ("lane", tc.VAR_LANE_ID),
-        ("x", tc.VAR_DISTANCE),
+        ("odometer_m", tc.VAR_DISTANCE),
         ("v", tc.VAR_SPEED),
         ("a", tc.VAR_ACCELERATION),
         ("cf_mode", tc.VAR_TYPE),
     ):
         steps[col].extend([r[key] for r in rows])
+    steps["x"].extend([None] * len(ids))  # no corridor coordinate in SUMO (schema.py)
     steps["gap"].extend([g if lead else None for lead, g in leaders])
     steps["leader_id"].extend([num(lead) for lead, _ in leaders])
     if manager is None:

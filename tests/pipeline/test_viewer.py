@@ -261,7 +261,8 @@ def test_sumo_recording(tmp_path: Path) -> None:
                     vtype=vt,
                     edge="e1" if x < 100 else "e2",
                     lane="e1_0" if x < 100 else "e2_0",
-                    x=x,
+                    x=None,  # SUMO has no corridor coordinate: the odometer places it
+                    odometer_m=x,
                     v=20.0,
                     a=0.0,
                     gap=None,
