@@ -29,7 +29,6 @@ is moved there too when its batch is written again, so it never blocks a re-run.
 from __future__ import annotations
 
 import datetime as dt
-import hashlib
 import itertools
 import json
 import os
@@ -45,6 +44,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.errors import AcclabError
+from simulators.common import sha256_file as _sha256
 from simulators.schema import RUNS_SCHEMA, SimulationResult
 
 MANIFEST = "manifest.json"
@@ -359,14 +359,6 @@ def _stored_runs(
     text = "; ".join(warnings) if warnings else None
     columns["warnings"] = pa.array([text] * n, pa.string())
     return pa.table({f.name: columns[f.name] for f in RUNS_SCHEMA}, schema=RUNS_SCHEMA)
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _fsync_file(path: Path) -> None:

@@ -120,13 +120,19 @@ def code_digest(package: str, root: Path = _SIMULATORS_DIR) -> str:
     return h.hexdigest()[:16]
 
 
-@cache
-def _file_digest(path: Path, size: int, mtime_ns: int) -> str:
+def sha256_file(path: Path) -> str:
+    """SHA-256 (64 hex digits) of a file's bytes, read in 1 MiB chunks; never cached (the
+    store's deep verification relies on reading the bytes again)."""
     h = hashlib.sha256()
     with path.open("rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+@cache
+def _file_digest(path: Path, size: int, mtime_ns: int) -> str:
+    return sha256_file(path)
 
 
 def file_digest(path: Path) -> str:

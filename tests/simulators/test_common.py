@@ -41,3 +41,22 @@ def test_identity_parts() -> None:
     assert other.identity_digest() != micro.identity_digest()
     assert other.case_digest() == micro.case_digest()
     assert MicroConfig(model="gipps").case_digest() != micro.case_digest()
+
+
+def test_sha256_file_reads_the_bytes_every_time(tmp_path: Path) -> None:
+    """The store's checksum helper: hashlib over the whole file (several 1 MiB chunks), and
+    not cached: a change that keeps size and mtime is still seen (deep verification)."""
+    import hashlib
+    import os
+
+    from simulators.common import sha256_file
+
+    f = tmp_path / "blob.bin"
+    data = bytes(range(256)) * (5 * 4096 + 3)  # 5 MiB + 768 bytes
+    f.write_bytes(data)
+    assert sha256_file(f) == hashlib.sha256(data).hexdigest()
+    st = f.stat()
+    flipped = b"\x00" + data[1:]
+    f.write_bytes(flipped)
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert sha256_file(f) == hashlib.sha256(flipped).hexdigest()
