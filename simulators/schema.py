@@ -26,7 +26,14 @@ from dataclasses import dataclass, field
 
 import pyarrow as pa
 
+# The closed vocabularies of the tables: exactly the values the simulators write (checked
+# both ways by tests/simulators/test_vocabulary.py).
+# steps.vtype / events.vtype: the vehicle's class (micro: its pattern letter; SUMO: its
+# draw, never the SUMO type id, which changes for platoon followers; macro writes none).
 VTYPES = ("ordinary", "acc", "cacc")
+# events.kind. micro and macro: detector, signal. SUMO: all of them (platoon_* from the
+# platoon manager, emergency_* and the teleport details from SUMO's warning log,
+# sumo_statistics from its --statistic-output, queue from lane halting counts).
 EVENT_KINDS = (
     "detector",
     "signal",
@@ -38,7 +45,12 @@ EVENT_KINDS = (
     "arrive",
     "teleport",
     "collision",
+    "emergency_braking",
+    "emergency_stop",
+    "queue",
+    "sumo_statistics",
 )
+# steps.platoon_role: SUMO's platoon manager only (null elsewhere, and for non-CACC cars).
 PLATOON_ROLES = ("standalone", "leader", "follower")
 
 _DICT_STR = pa.dictionary(pa.int8(), pa.string())  # a handful of values (vtype, cf_mode)

@@ -346,11 +346,12 @@ class _Log:
 
 
 def _dict_array(values: list[Any], typ: pa.DataType) -> pa.Array:
-    arr = pa.array(values, pa.string()).dictionary_encode()
-    try:
-        return arr.cast(typ)
-    except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
-        return arr  # more distinct values than the schema's int8 index holds (int32 index)
+    """Dictionary-encode ``values`` with the schema's index type. No fallback: the int8
+    columns hold a handful of values (vtype: 3 classes, platoon_role: 3 roles, cf_mode: the
+    4 vType ids of acclab's route file, as a scenario's own vTypes and demand are not
+    kept), edges and lanes have int32 indices; a failing cast is a bug to see, not a
+    schema to change silently."""
+    return pa.array(values, pa.string()).dictionary_encode().cast(typ)
 
 
 def _table(cols: dict[str, list[Any]], schema: pa.Schema, run_id: str) -> pa.Table:
