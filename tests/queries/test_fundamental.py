@@ -88,6 +88,30 @@ def test_edie_on_a_uniform_stream(log):
         )
 
 
+def test_sumo_cells_use_the_odometer(log):
+    # SUMO writes x = null and odometer_m: the same uniform stream as above, on one edge,
+    # gives the same interior cells (the odometer stands in for x, cells split by edge)
+    rows = []
+    for n in range(40):
+        for step in range(61):
+            odo = 50.0 * n + 10.0 * float(step)
+            rows.append(
+                log.step_row("s1", float(step), n, edge="e1", x=None, odometer_m=odo, v=10.0)
+            )
+    runs = log.runs_table([{"run_id": "s1", "simulator": "sumo", "dt_s": 1.0, "duration_s": 60.0}])
+    con = log.connect(runs, steps=rows)
+    cells = [
+        r
+        for r in log.query(con, "fundamental", fd_window_m=100.0, fd_window_s=10.0)
+        if r["source"] == "sumo"
+    ]
+    interior = [r for r in cells if 1000 <= r["x_start_m"] < 1500 and r["t_start_s"] < 50]
+    assert len(interior) == 25 and {r["edge"] for r in cells} == {"e1"}
+    for r in interior:
+        assert r["flow_veh_per_h"] == pytest.approx(720.0)
+        assert r["density_veh_per_km"] == pytest.approx(20.0)
+
+
 def test_edie_on_macro_links(log):
     # 20 links of 10 m, uniform rho = 0.05 veh/m and f = 0.5 veh/s, every 0.5 s
     links = [
