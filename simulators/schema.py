@@ -26,7 +26,14 @@ from dataclasses import dataclass, field
 
 import pyarrow as pa
 
+# The closed vocabularies of the tables: exactly the values the simulators write (checked
+# both ways by tests/simulators/test_vocabulary.py).
+# steps.vtype / events.vtype: the vehicle's class (micro: its pattern letter; SUMO: its
+# draw, never the SUMO type id, which changes for platoon followers; macro writes none).
 VTYPES = ("ordinary", "acc", "cacc")
+# events.kind. micro and macro: detector, signal. SUMO: all of them (platoon_* from the
+# platoon manager, emergency_* and the teleport details from SUMO's warning log,
+# sumo_statistics from its --statistic-output, queue from lane halting counts).
 EVENT_KINDS = (
     "detector",
     "signal",
@@ -38,7 +45,12 @@ EVENT_KINDS = (
     "arrive",
     "teleport",
     "collision",
+    "emergency_braking",
+    "emergency_stop",
+    "queue",
+    "sumo_statistics",
 )
+# steps.platoon_role: SUMO's platoon manager only (null elsewhere, and for non-CACC cars).
 PLATOON_ROLES = ("standalone", "leader", "follower")
 
 _DICT_STR = pa.dictionary(pa.int8(), pa.string())  # a handful of values (vtype, cf_mode)
@@ -47,6 +59,13 @@ _DICT_WIDE = pa.dictionary(pa.int32(), pa.string())  # edges and lanes of a SUMO
 
 def steps_schema() -> pa.Schema:
     """One row per vehicle per recorded step.
+
+    Two position columns, never both filled: ``x`` is the position along the corridor in
+    metres (micro and macro: the coordinate of the first signal is 0, upstream negative);
+    ``odometer_m`` is the distance the vehicle has driven since it entered the network
+    (SUMO's ``vehicle.getDistance``), which is not a corridor coordinate (vehicles of
+    different routes, or entering from a cross street, share no origin). SUMO writes
+    ``x`` = null, micro and macro write ``odometer_m`` = null.
 
     ``run_id`` is dictionary-encoded here (it repeats for every row of a run: building it as
     plain strings costs more than simulating); Parquet and the catalog see a string.
@@ -60,6 +79,7 @@ def steps_schema() -> pa.Schema:
             pa.field("edge", _DICT_WIDE),
             pa.field("lane", _DICT_WIDE),
             pa.field("x", pa.float64()),
+            pa.field("odometer_m", pa.float64()),
             pa.field("v", pa.float64()),
             pa.field("a", pa.float64()),
             pa.field("gap", pa.float64()),
