@@ -18,8 +18,8 @@ from rich.console import Console
 
 from pipeline import commands
 from pipeline.errors import AcclabError, one_line
-from pipeline.sweep import SweepInterrupted
-from simulators.micro.config import MicroConfig
+from pipeline.run.engines import MicroConfig
+from pipeline.run.sweep import SweepInterrupted
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -24,12 +24,15 @@ from typing import Any
 import polars as pl
 import pyarrow as pa
 
-from pipeline import commands, index, reproduce, sandbox, studies
-from pipeline.catalog import Catalog, ensure_views, open_catalog, study_status
+from pipeline import commands
+from pipeline.commands import reproduce
 from pipeline.errors import AcclabError
-from pipeline.queries import metric_names, run_sql
-from pipeline.runner import build_config, run_batch
-from pipeline.sweep import SweepSpec, run_sweep
+from pipeline.run.runner import build_config, run_batch
+from pipeline.run.sweep import SweepSpec, run_sweep
+from pipeline.sql import sandbox
+from pipeline.sql.catalog import Catalog, ensure_views, open_catalog, study_status
+from pipeline.sql.loader import metric_names, run_sql
+from pipeline.store import index, studies
 
 __all__ = ["AcclabError", "RunResult", "Store", "SweepResult"]
 

@@ -24,9 +24,9 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pipeline import store
-from pipeline.catalog import open_catalog
-from pipeline.runner import build_config, run_batch
+from pipeline.run.runner import build_config, run_batch
+from pipeline.sql.catalog import open_catalog
+from pipeline.store import store
 
 
 def build_store(data_dir: Path, n_batches: int) -> None:

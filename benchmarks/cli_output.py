@@ -20,7 +20,7 @@ import duckdb
 from rich.console import Console
 
 from pipeline.commands import export
-from pipeline.present import render, write_csv, write_json
+from pipeline.outputs.present import render, write_csv, write_json
 
 QUERY = """
 select 'micro-0123456789ab-r' || lpad((i % 100)::varchar, 3, '0') as run_id,

@@ -125,7 +125,7 @@ def sweep(out: Path, seeds: list[int]) -> None:
 def print_tables(out: Path) -> None:
     # the metric views read each other (travel_times reads vehicle_trips): connect_tables
     # gives the catalog's views over these files
-    from pipeline.catalog import connect_tables
+    from pipeline.sql.catalog import connect_tables
 
     tables = {}
     for name in ("runs", "events"):

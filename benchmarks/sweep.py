@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from pipeline.catalog import open_catalog
+from pipeline.sql.catalog import open_catalog
 from simulators.micro import MicroConfig, simulate
 
 

@@ -8,7 +8,7 @@ them gives new ids and the store computes the experiment again instead of servin
 that older code made.
 
 The code part is a digest of the simulator's package (``simulators/<name>/**.py``) and of
-the shared contract (``simulators/schema.py`` and this file), taken over each file's
+the shared contract (``eventlog/*.py``: the schemas and this file), taken over each file's
 syntax tree with docstrings removed: a change of code, constants or defaults changes the
 identity; a change of comments, docstrings, blank lines or formatting does not. That is
 acceptable because none of those can change a number, and it keeps documentation work from
@@ -27,8 +27,8 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict
 
-_SIMULATORS_DIR = Path(__file__).resolve().parent
-_CONTRACT_FILES = ("schema.py", "common.py")
+_EVENTLOG_DIR = Path(__file__).resolve().parent
+_SIMULATORS_DIR = _EVENTLOG_DIR.parent / "simulators"
 
 
 class FrozenConfig(BaseModel):
@@ -109,13 +109,15 @@ def source_digest(text: str) -> str:
 
 
 @cache
-def code_digest(package: str, root: Path = _SIMULATORS_DIR) -> str:
-    """16 hex digits over the code of ``simulators/<package>`` and the shared contract."""
+def code_digest(package: str, root: Path = _SIMULATORS_DIR, contract: Path = _EVENTLOG_DIR) -> str:
+    """16 hex digits over the code of ``simulators/<package>`` and the shared contract
+    (``eventlog/*.py``, named ``eventlog/<file>`` in the digest)."""
     files = sorted((root / package).rglob("*.py")) if (root / package).is_dir() else []
-    files += [root / name for name in _CONTRACT_FILES]
+    named = [(path.relative_to(root).as_posix(), path) for path in files]
+    named += [(f"eventlog/{path.name}", path) for path in sorted(contract.glob("*.py"))]
     h = hashlib.sha256()
-    for path in files:
-        h.update(path.relative_to(root).as_posix().encode())
+    for name, path in named:
+        h.update(name.encode())
         h.update(source_digest(path.read_text()).encode())
     return h.hexdigest()[:16]
 

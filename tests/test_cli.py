@@ -387,7 +387,7 @@ def test_an_unwritable_data_directory(tmp_path, data_dir):
 
 
 def test_failed_scheduler_and_bad_seed_write_nothing(tmp_path, monkeypatch):
-    from pipeline import sweep as sweep_module
+    from pipeline.run import sweep as sweep_module
 
     monkeypatch.setitem(sweep_module.run_sweep.__kwdefaults__, "connect_timeout_s", 0.5)
     d = tmp_path / "data"
@@ -466,8 +466,7 @@ def test_penetration_title_keeps_brackets():
     import pyarrow as pa
     from rich.console import Console
 
-    from pipeline import reproduce
-    from pipeline.commands import show_penetration
+    from pipeline.commands import reproduce, show_penetration
 
     rows = [
         {"experiment": "red_light", "kind": "acc", "share": 0.5, "model": m, "median": 20.0,
@@ -505,7 +504,7 @@ def test_list_cells_stay_on_one_line():
     import pyarrow as pa
     from rich.console import Console
 
-    from pipeline.present import render
+    from pipeline.outputs.present import render
 
     table = pa.table({"run_id": ["r1"], "headways_s": [[1.25 + i / 100 for i in range(40)]]})
     buf = io.StringIO()

@@ -15,7 +15,7 @@ The lead's CLI calls:
 - ``acclab analyze safety``     -> :func:`safety` (tables ``safety``, ``braking``;
   ``safety_vehicles`` with ``include_vehicles=True``)
 - ``acclab compare``            -> :func:`pipeline.compare.compare_runs`
-- recording a run's config      -> :func:`step_length_warning`
+- recording a run's config      -> :func:`pipeline.run.runner.step_length_warning`
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import duckdb
 import pyarrow as pa
 
 from pipeline.errors import AcclabError
-from pipeline.queries import run_sql
+from pipeline.sql.loader import run_sql
 
 METRICS_DIR = Path(str(resources.files("queries"))) / "metrics"
 
@@ -41,13 +41,6 @@ ANALYSES: dict[str, tuple[str, ...]] = {
     "fundamental": ("fundamental",),
     "safety": ("safety", "braking"),
 }
-
-# Step length above which models designed for fine steps are flagged (s). ACC/CACC
-# controllers and the IDM family (IDM, IIDM, EIDM, the CACC blend built on IIDM) are
-# formulated in continuous time and are usually run at 0.1 s or finer; the paper uses 0.05 s.
-MAX_FINE_STEP_S = 0.1
-# Models that need the fine step even when no vehicle is equipped (lower-case names).
-FINE_STEP_MODELS = frozenset({"idm", "iidm", "eidm", "acc", "cacc", "cacc_blend"})
 
 VariableValue = bool | int | float | str | Sequence[str]
 
@@ -222,34 +215,6 @@ def safety(
     }
     names = [*ANALYSES["safety"], *(["safety_vehicles"] if include_vehicles else [])]
     return {name: run_metric(con, name, variables) for name in names}
-
-
-def step_length_warning(model: str, dt_s: float, has_equipped: bool) -> str | None:
-    """A warning when the step is too coarse for the models of a run, else None.
-
-    ACC/CACC controllers and the IDM family (IDM, IIDM, EIDM and the CACC blend, which is
-    built on IIDM) are continuous-time models, designed and calibrated for steps of at most
-    about 0.1 s (Treiber & Kesting; SUMO's own ACC/CACC models warn above 0.1 s); the paper
-    runs the micro experiments at 0.05 s and SUMO at 0.1 s. Gipps and Helly without equipped
-    vehicles are discrete-time models whose step is part of the model, so they get no
-    warning. ``model`` is matched case-insensitively; a run with ACC/CACC vehicles is flagged
-    whatever its model.
-    """
-    if not math.isfinite(dt_s) or dt_s <= 0:
-        raise ValueError(f"dt_s must be a positive number of seconds, got {dt_s!r}")
-    fine_model = model.strip().lower() in FINE_STEP_MODELS
-    if dt_s <= MAX_FINE_STEP_S + 1e-9 or not (fine_model or has_equipped):
-        return None
-    why = []
-    if fine_model:
-        why.append(f"model {model!r} (IDM family / ACC-CACC)")
-    if has_equipped:
-        why.append("ACC/CACC vehicles")
-    verb = "are" if has_equipped or len(why) > 1 else "is"
-    return (
-        f"step length {dt_s:g} s is coarser than the {MAX_FINE_STEP_S:g} s that "
-        f"{' and '.join(why)} {verb} designed for; results may depend on the step"
-    )
 
 
 # the axes along which a metric table's rows already differ (they are its columns)

@@ -24,9 +24,9 @@ import duckdb
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from pipeline.analytics import VariableValue, metric_path, metric_sql, variables_set
+from pipeline.analysis.analytics import VariableValue, metric_path, metric_sql, variables_set
 from pipeline.errors import AcclabError
-from pipeline.queries import run_sql
+from pipeline.sql.loader import run_sql
 
 Selection = str | Sequence[str]
 

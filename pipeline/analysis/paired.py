@@ -27,7 +27,7 @@ import duckdb
 import numpy as np
 import pyarrow as pa
 
-from pipeline.queries import run_sql
+from pipeline.sql.loader import run_sql
 
 LEVEL = 0.95
 BOOTSTRAP_RESAMPLES = 10_000

@@ -12,7 +12,7 @@ from __future__ import annotations
 import duckdb
 import pyarrow as pa
 
-from pipeline.queries import run_sql
+from pipeline.sql.loader import run_sql
 
 MODELS = ("gipps", "iidm", "helly")
 EXPERIMENTS = ("free_road", "red_light")
@@ -223,7 +223,7 @@ def macro_table(con: duckdb.DuckDBPyConnection, study_id: str = "macro") -> pa.T
 def arterial_tables(con: duckdb.DuckDBPyConnection) -> dict[str, pa.Table]:
     """Tables 6 and 7, the spread, the bottleneck test, the paired differences and the
     verdicts from a catalog over one arterial study."""
-    from pipeline import paired
+    from pipeline.analysis import paired
 
     out = _arterial_sql_tables(con)
     out["paired"] = paired.paired_intervals(con)

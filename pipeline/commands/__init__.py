@@ -16,10 +16,11 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from pipeline import outputs, reproduce, sandbox, tables
-from pipeline.catalog import ensure_views, open_catalog
+from pipeline.analysis import tables
+from pipeline.commands import reproduce
 from pipeline.errors import AcclabError
-from pipeline.present import (
+from pipeline.outputs import files as outputs
+from pipeline.outputs.present import (
     DEFAULT_LIMIT,
     MORE_HINT,
     check_format,
@@ -28,9 +29,11 @@ from pipeline.present import (
     write_csv,
     write_json,
 )
-from pipeline.queries import metric_sql, run_metric, run_sql
-from pipeline.runner import build_config, run_batch
-from pipeline.store import BatchInfo, store_root
+from pipeline.run.runner import build_config, run_batch
+from pipeline.sql import sandbox
+from pipeline.sql.catalog import ensure_views, open_catalog
+from pipeline.sql.loader import metric_sql, run_metric, run_sql
+from pipeline.store.store import BatchInfo, store_root
 
 _STEPS_RE = re.compile(r"^(all|none|every=([1-9][0-9]*))$")
 
@@ -130,7 +133,7 @@ def catalog(
 def _with_index_progress(open_it: Any) -> Any:
     """Run ``open_it``; a first index build of a big store draws a progress bar (started
     only then, so that an ordinary open prints nothing)."""
-    from pipeline import index
+    from pipeline.store import index
 
     bars: list[Any] = []
 
@@ -294,7 +297,7 @@ def analyze(
     table = run_metric(con, metric, variables=variables)
     render(table, fmt, title=metric, console=out, limit=limit)
     if fmt == "table":
-        from pipeline.analytics import configuration_note
+        from pipeline.analysis.analytics import configuration_note
 
         note = configuration_note(con, table)
         if note:
@@ -454,7 +457,7 @@ def sweep(
     out: Console,
     err: Console,
 ) -> None:
-    from pipeline.sweep import run_sweep, spec_from
+    from pipeline.run.sweep import run_sweep, spec_from
 
     check_format(fmt)
     if workers is not None and workers < 1:
@@ -491,7 +494,8 @@ def sweep(
         }
     )
     if spec.name:
-        from pipeline import reproduce, studies
+        from pipeline.commands import reproduce
+        from pipeline.store import studies
 
         studies.check_name(spec.name)
         roles = {
@@ -629,7 +633,7 @@ def reproduce_ordering(
 def parse_sets(assignments: list[str] | None, option: str = "--set") -> dict[str, Any]:
     """``--set FIELD=VALUE`` pairs (VALUE read as JSON when it parses, else as text).
     A field given twice is refused (the last one would silently win)."""
-    from pipeline.sweep import _value
+    from pipeline.run.sweep import _value
 
     values: dict[str, Any] = {}
     for item in assignments or []:
@@ -665,9 +669,9 @@ def run_macro(
     writable_store(data_dir)
     overrides: dict[str, Any] = {}
     if paper_literal:
-        from simulators.macro.config import PAPER_LITERAL
+        from pipeline.run.engines import paper_literal
 
-        overrides.update(PAPER_LITERAL)
+        overrides.update(paper_literal())
     overrides.update({k: v for k, v in flags.items() if v is not None})
     overrides.update(parse_sets(sets))
     record_every = parse_steps(steps)
@@ -710,7 +714,7 @@ def view(
     align_start: bool,
     out: Console,
 ) -> None:
-    from pipeline.viewer import record_runs
+    from pipeline.outputs.viewer import record_runs
 
     if not 1 <= len(run_ids) <= 2:
         raise AcclabError("give one run id, or two to see them side by side")
@@ -736,7 +740,7 @@ def view(
 
 def study_map(items: list[str] | None) -> dict[str, str] | None:
     """``--study NAME=ID`` pairs: read study ID where a figure or section reads NAME."""
-    from pipeline.studies import check_name
+    from pipeline.store.studies import check_name
 
     out: dict[str, str] = {}
     for item in items or []:
@@ -757,7 +761,7 @@ def plot(
     out: Console,
     studies: dict[str, str] | None = None,
 ) -> None:
-    from pipeline.figures import plot as draw
+    from pipeline.outputs.figures import plot as draw
 
     if where is not None:
         sandbox.check_expression(where, "--where")
@@ -777,7 +781,7 @@ def report(
     out: Console,
     studies: dict[str, str] | None = None,
 ) -> None:
-    from pipeline.report import write_report
+    from pipeline.outputs.report import write_report
 
     if where is not None:
         sandbox.check_expression(where, "--where")
@@ -792,7 +796,7 @@ def report(
 @contextmanager
 def _figure_bar(name: str) -> Any:
     """A progress bar over the figures being drawn (one step each)."""
-    from pipeline.figures import FIGURES
+    from pipeline.outputs.figures import FIGURES
 
     with progress_bar(Console(stderr=True)) as bar:
         task = bar.add_task("figures", total=len(FIGURES) if name == "all" else 1, label="")
@@ -814,7 +818,7 @@ def analyze_topic(
     limit: int | None = 50,
 ) -> None:
     """``acclab analyze discharge|fundamental|safety``: the topic's tables, one after another."""
-    from pipeline import analytics
+    from pipeline.analysis import analytics
 
     check_format(fmt)
     functions = {
@@ -842,7 +846,7 @@ def compare(
     limit: int | None = 50,
 ) -> None:
     """``acclab compare``: two run selections side by side, difference b - a, Welch 95 % CI."""
-    from pipeline.compare import compare_runs
+    from pipeline.analysis.compare import compare_runs
 
     check_format(fmt)
     selection_a = run_a or a
@@ -876,7 +880,9 @@ def scenario_path(path: Path) -> str:
 
 def _sumo_with_progress(data_dir: Path, config: Any) -> BatchInfo:
     """One SUMO batch with a bar of simulated time (the demand period as its total)."""
-    from simulators.sumo import run as sumo_run
+    from pipeline.run.engines import sumo_run_module
+
+    sumo_run = sumo_run_module()
 
     with progress_bar(Console(stderr=True)) as bar:
         task = bar.add_task("SUMO", total=float(config.duration_s), label="simulated s")
@@ -985,9 +991,9 @@ def reproduce_arterial(
 
 def list_studies(data_dir: Path, fmt: str, out: Console) -> None:
     """Every study record with its size and whether it can be read now."""
-    from pipeline import index, studies
-    from pipeline.catalog import study_status
-    from pipeline.store import require_data_dir
+    from pipeline.sql.catalog import study_status
+    from pipeline.store import index, studies
+    from pipeline.store.store import require_data_dir
 
     check_format(fmt)
     require_data_dir(data_dir)
@@ -1018,7 +1024,7 @@ def list_studies(data_dir: Path, fmt: str, out: Console) -> None:
 
 def verify(data_dir: Path, out: Console) -> None:
     """SHA-256 of every file of every batch; quarantine what fails. Exit 2 if any failed."""
-    from pipeline import store
+    from pipeline.store import store
 
     store.require_data_dir(data_dir)
     batches = store.complete_batches(data_dir)
@@ -1042,7 +1048,7 @@ def verify(data_dir: Path, out: Console) -> None:
 
 
 def prune(data_dir: Path, stale: bool, out: Console) -> None:
-    from pipeline import index, store
+    from pipeline.store import index, store
 
     if not stale:
         raise AcclabError("say what to remove: --stale (the batches computed by other code)")

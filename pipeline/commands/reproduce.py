@@ -18,14 +18,7 @@ from pathlib import Path
 
 import pyarrow as pa
 
-from pipeline import studies
-from pipeline.catalog import open_catalog
-from pipeline.errors import AcclabError
-from pipeline.queries import run_sql
-from pipeline.runner import build_config, run_batch
-from pipeline.sweep import Progress as SweepProgress
-from pipeline.sweep import SweepSpec, run_sweep
-from pipeline.tables import (
+from pipeline.analysis.tables import (
     A_MAX_VALUES,
     EXPERIMENTS,
     MODELS,
@@ -35,6 +28,13 @@ from pipeline.tables import (
     penetration_table,
     table3,
 )
+from pipeline.errors import AcclabError
+from pipeline.run.runner import build_config, run_batch
+from pipeline.run.sweep import Progress as SweepProgress
+from pipeline.run.sweep import SweepSpec, run_sweep
+from pipeline.sql.catalog import open_catalog
+from pipeline.sql.loader import run_sql
+from pipeline.store import studies
 
 Progress = Callable[[str], None]
 
@@ -241,8 +241,9 @@ def reproduce_ordering(
 
 def macro_configs() -> list[tuple[str, dict]]:
     """(variant, overrides) of every macro run of the comparison."""
-    from simulators.macro.config import PAPER_LITERAL
+    from pipeline.run.engines import paper_literal
 
+    PAPER_LITERAL = paper_literal()
     out = []
     for a_max in A_MAX_VALUES:
         for model in MODELS:
@@ -377,7 +378,7 @@ def reproduce_arterial(
 
 def auto_platoon_links(data_dir: Path, baseline_batches: list[str]) -> tuple[str, ...]:
     """The approach edges of the most saturated signal in the 0 % runs' queue table."""
-    from simulators.sumo.sumocfg import select_platoon_links
+    from pipeline.run.engines import select_platoon_links
 
     where = "batch_id in (" + ", ".join(f"'{b}'" for b in baseline_batches) + ")"
     con = open_catalog(data_dir, where=where, notice=None)

@@ -53,8 +53,8 @@ import pyarrow.compute as pc
 from matplotlib.figure import Figure
 
 from pipeline.errors import AcclabError
-from pipeline.outputs import atomic_target
-from pipeline.queries import metric_names, metric_sql, run_sql
+from pipeline.outputs.files import atomic_target
+from pipeline.sql.loader import metric_names, metric_sql, run_sql
 
 FIG_SIZE_IN = (15.0, 10.0)
 DPI = 100
@@ -698,7 +698,7 @@ def draw_travel_times(tbl: pa.Table, out_dir: Path | str) -> Path:
 def paired_differences(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
     """The study's same-seed differences with their 95 % intervals (paired t as bars,
     bootstrap as whiskers' caps): CACC - ACC, extra - base links, ACC - 0 %, per route."""
-    from pipeline.paired import paired_intervals
+    from pipeline.analysis.paired import paired_intervals
 
     tbl = paired_intervals(con)
     rows = [r for r in tbl.to_pylist() if r["class"] == "all"]
@@ -867,7 +867,7 @@ def plot(
     "penetration-1a2b3c4d"}``, a study run with other parameters).
     For ``all`` a figure whose study is missing or whose data is incomplete is skipped with
     one line saying why and which command produces it; a single named figure raises."""
-    from pipeline.catalog import open_catalog
+    from pipeline.sql.catalog import open_catalog
 
     opener = catalog or open_catalog
     if name != "all" and name not in FIGURES:

@@ -36,11 +36,12 @@ from typing import Any
 import duckdb
 import pyarrow as pa
 
-from pipeline import figures, tables
+from pipeline.analysis import tables
 from pipeline.errors import AcclabError
-from pipeline.outputs import write_text
-from pipeline.queries import metric_names, metric_sql, run_sql
-from pipeline.store import code_version
+from pipeline.outputs import figures
+from pipeline.outputs.files import write_text
+from pipeline.sql.loader import metric_names, metric_sql, run_sql
+from pipeline.store.store import code_version
 
 NOT_RUN = "not run"
 MODELS = tables.MODELS
@@ -500,7 +501,7 @@ def build_report(
 ) -> Report:
     """Everything the report shows, as data, each section from its study (``studies`` maps
     a study name to a variant's id, as in :func:`pipeline.figures.plot`)."""
-    from pipeline.catalog import open_catalog
+    from pipeline.sql.catalog import open_catalog
 
     opener = catalog or open_catalog
     cons: dict[str | None, duckdb.DuckDBPyConnection | str] = {}
@@ -560,7 +561,7 @@ def build_report(
 def _other_arterial_studies(data_dir: Path, chosen: dict[str, str] | None) -> list[str]:
     """Every arterial study in the store besides the one the report's arterial section
     reads (external scenarios, variants): each gets its own verdict section."""
-    from pipeline import studies as study_records
+    from pipeline.store import studies as study_records
 
     main = (chosen or {}).get("arterial", "arterial")
     try:
@@ -576,7 +577,7 @@ def _other_arterial_studies(data_dir: Path, chosen: dict[str, str] | None) -> li
 def verdict_tables(con: duckdb.DuckDBPyConnection, study_id: str) -> list[ReportTable]:
     """The verdicts of one arterial study (summary and every piece of evidence), computed
     from its paired same-seed differences (pipeline.paired)."""
-    from pipeline import paired
+    from pipeline.analysis import paired
 
     evidence = paired.verdicts(con)
     summary = paired.verdict_summary(evidence)

@@ -38,8 +38,9 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 
-from pipeline import blueprint, outputs
 from pipeline.errors import AcclabError
+from pipeline.outputs import blueprint
+from pipeline.outputs import files as outputs
 
 VTYPE_RGB: dict[str, tuple[int, int, int]] = {
     "ordinary": (40, 110, 255),

@@ -1,4 +1,4 @@
-"""Run simulations and store them: the only pipeline module that imports simulators.
+"""Run simulations and store them (stage ``pipeline.run``, the only one that imports simulators).
 
 ``build_config`` turns CLI flags and an optional TOML file into a validated, frozen config
 (any validation error becomes one AcclabError line); ``run_batch`` simulates it and writes
@@ -8,6 +8,7 @@ the batch atomically, or answers from the store when that exact config is alread
 from __future__ import annotations
 
 import importlib
+import math
 import time
 import tomllib
 from collections.abc import Callable
@@ -17,10 +18,10 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from pipeline import store
+from eventlog.identity import FrozenConfig
+from eventlog.schema import SimulationResult
 from pipeline.errors import AcclabError, one_line
-from simulators.common import FrozenConfig
-from simulators.schema import SimulationResult
+from pipeline.store import store
 
 
 @dataclass(frozen=True)
@@ -73,10 +74,44 @@ def build_config(
         raise AcclabError(one_line(exc)) from None
 
 
+# Step length above which models designed for fine steps are flagged (s). ACC/CACC
+# controllers and the IDM family (IDM, IIDM, EIDM, the CACC blend built on IIDM) are
+# formulated in continuous time and are usually run at 0.1 s or finer; the paper uses 0.05 s.
+MAX_FINE_STEP_S = 0.1
+# Models that need the fine step even when no vehicle is equipped (lower-case names).
+FINE_STEP_MODELS = frozenset({"idm", "iidm", "eidm", "acc", "cacc", "cacc_blend"})
+
+
+def step_length_warning(model: str, dt_s: float, has_equipped: bool) -> str | None:
+    """A warning when the step is too coarse for the models of a run, else None.
+
+    ACC/CACC controllers and the IDM family (IDM, IIDM, EIDM and the CACC blend, which is
+    built on IIDM) are continuous-time models, designed and calibrated for steps of at most
+    about 0.1 s (Treiber & Kesting; SUMO's own ACC/CACC models warn above 0.1 s); the paper
+    runs the micro experiments at 0.05 s and SUMO at 0.1 s. Gipps and Helly without equipped
+    vehicles are discrete-time models whose step is part of the model, so they get no
+    warning. ``model`` is matched case-insensitively; a run with ACC/CACC vehicles is flagged
+    whatever its model.
+    """
+    if not math.isfinite(dt_s) or dt_s <= 0:
+        raise ValueError(f"dt_s must be a positive number of seconds, got {dt_s!r}")
+    fine_model = model.strip().lower() in FINE_STEP_MODELS
+    if dt_s <= MAX_FINE_STEP_S + 1e-9 or not (fine_model or has_equipped):
+        return None
+    why = []
+    if fine_model:
+        why.append(f"model {model!r} (IDM family / ACC-CACC)")
+    if has_equipped:
+        why.append("ACC/CACC vehicles")
+    verb = "are" if has_equipped or len(why) > 1 else "is"
+    return (
+        f"step length {dt_s:g} s is coarser than the {MAX_FINE_STEP_S:g} s that "
+        f"{' and '.join(why)} {verb} designed for; results may depend on the step"
+    )
+
+
 def step_warnings(simulator: str, config: FrozenConfig) -> list[str]:
     """Issue 7's guard: a step too coarse for the models of the run (recorded, not fatal)."""
-    from pipeline.analytics import step_length_warning
-
     if simulator == "micro":
         equipped = config.share > 0 or bool(config.pattern and set(config.pattern) - {"O"})
         found = step_length_warning(config.model, config.dt_s, equipped)

@@ -42,10 +42,10 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from pipeline import store
+from eventlog.identity import FrozenConfig
 from pipeline.errors import AcclabError, one_line
-from pipeline.runner import SIMULATORS, batch_id_for, build_config, read_toml, run_batch
-from simulators.common import FrozenConfig
+from pipeline.run.runner import SIMULATORS, batch_id_for, build_config, read_toml, run_batch
+from pipeline.store import store
 
 SWEEPS_DIR = store.SWEEPS_DIR
 
@@ -292,10 +292,10 @@ def _run_local(data_dir: Path, spec: SweepSpec, todo: list, workers: int | None)
             yield batch_id, _task(str(data_dir), spec.simulator, config, spec.sweep_id)
         return
     # workers fork from a fresh server that has loaded the simulators (sweep_worker)
-    from pipeline.sweep_worker import init_worker
+    from pipeline.run.sweep_worker import init_worker
 
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["pipeline.sweep_worker"])
+    context.set_forkserver_preload(["pipeline.run.sweep_worker"])
     pool = cf.ProcessPoolExecutor(
         max_workers=n_workers, mp_context=context, initializer=init_worker,
         initargs=(os.getpid(),),

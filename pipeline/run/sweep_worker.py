@@ -23,11 +23,11 @@ import signal
 import threading
 import time
 
-import pipeline.runner  # noqa: F401  (the task's module)
+import pipeline.run.runner  # noqa: F401  (the task's module)
 import simulators.macro
 import simulators.micro
 import simulators.sumo
-from pipeline.store import pid_alive
+from pipeline.store.store import pid_alive
 
 _PR_SET_PDEATHSIG = 1
 _POLL_S = 0.5

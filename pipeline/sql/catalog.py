@@ -35,12 +35,12 @@ import duckdb
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from pipeline import index, studies
+from eventlog.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
 from pipeline.errors import AcclabError
-from pipeline.queries import is_view, metric_names, metric_sql, staging_sql
-from pipeline.sandbox import lock_down
-from pipeline.store import require_data_dir, store_root, sweep_batches
-from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
+from pipeline.sql.loader import is_view, metric_names, metric_sql, staging_sql
+from pipeline.sql.sandbox import lock_down
+from pipeline.store import index, studies
+from pipeline.store.store import require_data_dir, store_root, sweep_batches
 
 _EMPTY = {
     "runs": RUNS_SCHEMA,

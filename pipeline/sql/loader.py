@@ -74,7 +74,7 @@ def run_sql(
     ``params`` are bound parameters (``$name`` or ``?``), never pasted into the text;
     ``variables`` are the metric files' tunables (``getvariable('name')``), set for this
     query and reset afterwards so that they do not leak into the next one."""
-    from pipeline.catalog import ensure_views
+    from pipeline.sql.catalog import ensure_views
 
     try:
         ensure_views(con, sql)

@@ -30,9 +30,9 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from pipeline import store
-from simulators.common import current_code
-from simulators.schema import RUNS_SCHEMA
+from eventlog.identity import current_code
+from eventlog.schema import RUNS_SCHEMA
+from pipeline.store import store
 
 INDEX_DIR = ".index"
 # An optional observer of a long index build: (batches verified, batches to verify). The CLI

@@ -44,8 +44,8 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from eventlog.schema import RUNS_SCHEMA, SimulationResult
 from pipeline.errors import AcclabError
-from simulators.schema import RUNS_SCHEMA, SimulationResult
 
 MANIFEST = "manifest.json"
 SWEEPS_DIR = "sweeps"

@@ -51,7 +51,7 @@ from typing import Any, Literal
 
 from pydantic import Field, model_validator
 
-from simulators.common import FrozenConfig
+from eventlog.identity import FrozenConfig
 
 Model = Literal["gipps", "iidm", "helly"]
 Experiment = Literal["free_road", "red_light"]

@@ -29,16 +29,16 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 
-from simulators.common import run_id_for
-from simulators.macro.config import MacroConfig
-from simulators.macro.kernel import Trajectory, integrate
-from simulators.schema import (
+from eventlog.identity import run_id_for
+from eventlog.schema import (
     LINKS_SCHEMA,
     SIM_RUNS_SCHEMA,
     SimulationResult,
     events_schema,
     steps_schema,
 )
+from simulators.macro.config import MacroConfig
+from simulators.macro.kernel import Trajectory, integrate
 
 STEPS_SCHEMA = steps_schema()
 EVENTS_SCHEMA = events_schema()

@@ -43,7 +43,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from simulators.common import FrozenConfig
+from eventlog.identity import FrozenConfig
 
 Model = Literal["gipps", "iidm", "helly"]
 Experiment = Literal["free_road", "red_light"]

@@ -14,17 +14,17 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 
-from simulators.common import run_id_for
-from simulators.micro import models, placement
-from simulators.micro.config import MicroConfig
-from simulators.micro.engine import Crossings, Trace, run_batch
-from simulators.schema import (
+from eventlog.identity import run_id_for
+from eventlog.schema import (
     SIM_RUNS_SCHEMA,
     VTYPES,
     SimulationResult,
     events_schema,
     steps_schema,
 )
+from simulators.micro import models, placement
+from simulators.micro.config import MicroConfig
+from simulators.micro.engine import Crossings, Trace, run_batch
 
 STEPS_SCHEMA = steps_schema()
 EVENTS_SCHEMA = events_schema()

@@ -66,7 +66,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from simulators.common import FrozenConfig, engine_version
+from eventlog.identity import FrozenConfig, engine_version
 
 DEFAULT_CACHE_DIR = Path("~/.cache/acclab/sumo")
 

@@ -75,8 +75,8 @@ from typing import Any
 
 import pyarrow as pa
 
-from simulators.common import run_id_for
-from simulators.schema import SIM_RUNS_SCHEMA, SimulationResult, events_schema, steps_schema
+from eventlog.identity import run_id_for
+from eventlog.schema import SIM_RUNS_SCHEMA, SimulationResult, events_schema, steps_schema
 from simulators.sumo.arterial import Trip
 from simulators.sumo.config import SumoConfig
 from simulators.sumo.errors import ScenarioError

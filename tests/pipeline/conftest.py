@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import reproduce, studies
+from pipeline.commands import reproduce
+from pipeline.store import studies
 
 ORDERINGS = 3  # a small penetration study, read in place of the default one
 

@@ -17,8 +17,8 @@ import duckdb
 import pyarrow as pa
 import pytest
 
-from pipeline.catalog import create_metric_views
-from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
+from eventlog.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
+from pipeline.sql.catalog import create_metric_views
 
 METRICS_DIR = Path(__file__).resolve().parents[2] / "queries" / "metrics"
 
@@ -183,8 +183,8 @@ def micro_con() -> Callable[..., duckdb.DuckDBPyConnection]:
     """Connection over real micro runs: ``micro_con(MicroConfig(...), ...)``."""
     if not _micro_available():
         pytest.skip("simulators.micro.simulate is not available: no real-run tests")
-    from pipeline.runner import batch_id_for, case_id_for
-    from pipeline.store import _stored_runs
+    from pipeline.run.runner import batch_id_for, case_id_for
+    from pipeline.store.store import _stored_runs
     from simulators.micro import simulate
 
     def build(*configs: Any) -> duckdb.DuckDBPyConnection:

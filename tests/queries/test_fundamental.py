@@ -2,7 +2,7 @@
 
 import pytest
 
-from pipeline.catalog import connect_tables
+from pipeline.sql.catalog import connect_tables
 from simulators.micro.config import MicroConfig
 
 

@@ -4,7 +4,7 @@ import itertools
 
 import pytest
 
-from pipeline.catalog import connect_tables
+from pipeline.sql.catalog import connect_tables
 from simulators.micro.config import MicroConfig
 
 HEADWAYS_S = [3.0, 2.5, 2.2, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0]

@@ -4,10 +4,10 @@ import re
 
 import pytest
 
-from pipeline import analytics
-from pipeline.catalog import open_catalog
+from pipeline.analysis import analytics
 from pipeline.errors import AcclabError
-from pipeline.runner import run_batch
+from pipeline.run.runner import run_batch
+from pipeline.sql.catalog import open_catalog
 from simulators.micro.config import MicroConfig
 
 MY_METRICS = (
@@ -30,33 +30,6 @@ def con(tmp_path_factory):
     for model in ("iidm", "helly"):
         run_batch(d, "micro", MicroConfig(model=model, experiment="red_light", n_vehicles=30))
     return open_catalog(d)
-
-
-@pytest.mark.parametrize(
-    ("model", "dt_s", "equipped", "warns"),
-    [
-        ("iidm", 0.05, False, False),
-        ("iidm", 0.1, True, False),
-        ("IIDM", 0.2, False, True),
-        ("idm", 0.5, False, True),
-        ("eidm", 1.0, False, True),
-        ("gipps", 0.5, False, False),
-        ("helly", 1.0, False, False),
-        ("gipps", 0.2, True, True),
-        ("helly", 0.1000000001, True, False),
-    ],
-)
-def test_step_length_warning(model, dt_s, equipped, warns):
-    message = analytics.step_length_warning(model, dt_s, equipped)
-    assert (message is not None) == warns
-    if message:
-        assert f"{dt_s:g} s" in message and "0.1 s" in message
-
-
-def test_step_length_warning_rejects_nonsense():
-    for dt_s in (0.0, -0.1, float("nan"), float("inf")):
-        with pytest.raises(ValueError):
-            analytics.step_length_warning("iidm", dt_s, False)
 
 
 def test_discharge_tables(con):
@@ -103,8 +76,8 @@ def test_variables_are_restored(con):
 
 
 def test_metric_files_follow_the_contract():
-    from pipeline.catalog import metric_dependencies
-    from pipeline.queries import metric_header, metric_names
+    from pipeline.sql.catalog import metric_dependencies
+    from pipeline.sql.loader import metric_header, metric_names
 
     for name in metric_names():  # every SQL file of queries/metrics, not only these
         text = analytics.metric_sql(name)
@@ -139,9 +112,9 @@ def test_configuration_note_names_what_tells_rows_apart():
 
     import pyarrow as pa
 
-    from pipeline.analytics import configuration_note
-    from pipeline.catalog import connect_tables
-    from simulators.schema import RUNS_SCHEMA
+    from eventlog.schema import RUNS_SCHEMA
+    from pipeline.analysis.analytics import configuration_note
+    from pipeline.sql.catalog import connect_tables
 
     def run(run_id, case_id, **config):
         row = {f.name: None for f in RUNS_SCHEMA}

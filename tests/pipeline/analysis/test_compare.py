@@ -2,11 +2,11 @@
 
 import pytest
 
-from pipeline.catalog import create_metric_views, open_catalog
-from pipeline.compare import compare_runs, resolve_selection, run_metrics_table
+from pipeline.analysis.compare import compare_runs, resolve_selection, run_metrics_table
 from pipeline.errors import AcclabError
-from pipeline.queries import run_metric
-from pipeline.runner import run_batch
+from pipeline.run.runner import run_batch
+from pipeline.sql.catalog import create_metric_views, open_catalog
+from pipeline.sql.loader import run_metric
 from simulators.micro.config import MicroConfig
 
 BASE = {"model": "iidm", "experiment": "free_road", "share": 0.5, "n_vehicles": 40}
@@ -103,7 +103,7 @@ def test_travel_times_of_sumo_like_runs():
     import duckdb
     import pyarrow as pa
 
-    from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
+    from eventlog.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
 
     travel = {"a-r000": 100.0, "a-r001": 110.0, "b-r000": 80.0, "b-r001": 84.0}
     runs = pa.Table.from_pylist(

@@ -9,10 +9,10 @@ import pyarrow as pa
 import pytest
 from scipy import stats
 
-from pipeline import paired
-from pipeline.catalog import connect_tables
-from pipeline.queries import run_sql
-from simulators.schema import RUNS_SCHEMA, events_schema
+from eventlog.schema import RUNS_SCHEMA, events_schema
+from pipeline.analysis import paired
+from pipeline.sql.catalog import connect_tables
+from pipeline.sql.loader import run_sql
 
 
 @pytest.mark.parametrize("df", [1, 2, 3, 5, 9, 29, 200])

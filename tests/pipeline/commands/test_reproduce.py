@@ -2,7 +2,7 @@
 
 import pytest
 
-from pipeline.reproduce import reproduce_ordering, reproduce_penetration
+from pipeline.commands.reproduce import reproduce_ordering, reproduce_penetration
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +45,9 @@ def test_arterial_study_options_and_shares_reach_every_run(tmp_path):
     """--share and --set make a study of their own, and every one of its runs has them."""
     import json
 
-    from pipeline import reproduce, studies
-    from pipeline.catalog import open_catalog
+    from pipeline.commands import reproduce
+    from pipeline.sql.catalog import open_catalog
+    from pipeline.store import studies
 
     reproduce.reproduce_arterial(
         tmp_path, seeds=(1,), duration_s=120.0, shares=(0.5,), workers=1,

@@ -8,12 +8,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline import figures, report, reproduce, studies, tables
-from pipeline.catalog import open_catalog
+from pipeline.analysis import tables
+from pipeline.commands import reproduce
 from pipeline.errors import AcclabError
-from pipeline.queries import run_sql
-from pipeline.runner import build_config, run_batch
-from pipeline.sweep import SweepSpec, run_sweep
+from pipeline.outputs import figures, report
+from pipeline.run.runner import build_config, run_batch
+from pipeline.run.sweep import SweepSpec, run_sweep
+from pipeline.sql.catalog import open_catalog
+from pipeline.sql.loader import run_sql
+from pipeline.store import studies
 
 
 def pollute(data_dir: Path) -> None:

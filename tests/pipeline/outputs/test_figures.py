@@ -10,8 +10,9 @@ import pyarrow as pa
 import pytest
 from PIL import Image
 
-from pipeline import figures, studies
-from pipeline.catalog import open_catalog
+from pipeline.outputs import figures
+from pipeline.sql.catalog import open_catalog
+from pipeline.store import studies
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SIZE_PX = (int(figures.FIG_SIZE_IN[0] * figures.DPI), int(figures.FIG_SIZE_IN[1] * figures.DPI))

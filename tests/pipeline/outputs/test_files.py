@@ -7,8 +7,8 @@ import pytest
 from typer.testing import CliRunner
 
 from cli import app
-from pipeline import outputs
 from pipeline.errors import AcclabError
+from pipeline.outputs import files as outputs
 
 runner = CliRunner()
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import duckdb
 import pytest
 
-from pipeline import figures, report
-from pipeline.catalog import connect_tables
+from pipeline.outputs import figures, report
+from pipeline.sql.catalog import connect_tables
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +139,7 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
 
     import pyarrow as pa
 
-    from simulators.schema import RUNS_SCHEMA, events_schema, steps_schema
+    from eventlog.schema import RUNS_SCHEMA, events_schema, steps_schema
 
     runs, events, steps = [], [], []
     cases = (

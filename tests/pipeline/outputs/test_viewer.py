@@ -12,8 +12,8 @@ import pyarrow.compute as pc
 import pytest
 from rerun.chunk import RrdReader
 
-from pipeline import viewer
-from simulators.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
+from eventlog.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
+from pipeline.outputs import viewer
 
 
 def _runs(rows: list[dict]) -> pa.Table:
@@ -302,8 +302,8 @@ def test_recording_of_stored_runs_equals_their_parquet(tmp_path: Path) -> None:
     """Micro and macro runs through the real store and catalog, side by side."""
     import pyarrow.parquet as pq
 
-    from pipeline.catalog import open_catalog
-    from pipeline.runner import build_config, run_batch
+    from pipeline.run.runner import build_config, run_batch
+    from pipeline.sql.catalog import open_catalog
 
     micro = run_batch(tmp_path, "micro", build_config("micro", dict(n_vehicles=4, duration_s=8.0)))
     macro = run_batch(

@@ -10,10 +10,10 @@ import time
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline.catalog import open_catalog
 from pipeline.errors import AcclabError
-from pipeline.store import complete_batches, read_manifest
-from pipeline.sweep import SweepSpec, parse_assignments, run_sweep, spec_from
+from pipeline.run.sweep import SweepSpec, parse_assignments, run_sweep, spec_from
+from pipeline.sql.catalog import open_catalog
+from pipeline.store.store import complete_batches, read_manifest
 
 SMALL = {"n_vehicles": 12, "duration_s": 8.0, "record_every": 5}
 

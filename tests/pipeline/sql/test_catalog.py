@@ -4,10 +4,10 @@ import itertools
 
 import pytest
 
-from pipeline.catalog import open_catalog
 from pipeline.errors import AcclabError
-from pipeline.queries import metric_header, metric_names, run_metric, run_sql
-from pipeline.runner import build_config, run_batch
+from pipeline.run.runner import build_config, run_batch
+from pipeline.sql.catalog import open_catalog
+from pipeline.sql.loader import metric_header, metric_names, run_metric, run_sql
 
 RUN_COLUMNS = [
     "run_id",

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from pipeline.catalog import open_catalog
-from pipeline.runner import build_config, run_batch
+from pipeline.run.runner import build_config, run_batch
+from pipeline.sql.catalog import open_catalog
 
 EVENT_KINDS = {
     "detector", "signal", "platoon_join", "platoon_leave", "platoon_split",

@@ -13,9 +13,9 @@ import pytest
 from typer.testing import CliRunner
 
 from cli import app
-from pipeline import sandbox
-from pipeline.catalog import open_catalog
 from pipeline.errors import AcclabError
+from pipeline.sql import sandbox
+from pipeline.sql.catalog import open_catalog
 
 runner = CliRunner()
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline import store
-from pipeline.catalog import open_catalog
-from pipeline.runner import batch_id_for, build_config, run_batch
+from pipeline.run.runner import batch_id_for, build_config, run_batch
+from pipeline.sql.catalog import open_catalog
+from pipeline.store import store
 from simulators.micro.config import MicroConfig
 
 SMALL = {"n_vehicles": 10, "duration_s": 5.0, "replicates": 2, "share": 0.5, "kind": "cacc"}
@@ -124,7 +124,7 @@ def test_warning_has_its_own_column_and_config_json_stays_canonical(tmp_path):
 
 def test_identity_covers_code_and_engine(tmp_path, monkeypatch):
     """Changing a simulator's code gives a new batch id; the old batch is stale, not read."""
-    from simulators import common
+    from eventlog import identity as common
 
     config = build_config("micro", SMALL)
     old = run_batch(tmp_path, "micro", config)
@@ -141,7 +141,7 @@ def test_identity_covers_code_and_engine(tmp_path, monkeypatch):
 
 
 def test_source_digest_ignores_comments_and_docstrings_only():
-    from simulators.common import source_digest
+    from eventlog.identity import source_digest
 
     base = 'def f(x):\n    """Doc."""\n    return x + 1\n'
     assert source_digest(base) == source_digest(
@@ -154,10 +154,10 @@ def test_code_digest_follows_a_changed_source_file(tmp_path):
     """A copy of the micro package: editing one source file changes the digest."""
     import shutil
 
-    from simulators import common
+    from eventlog import identity as common
 
     root = tmp_path / "simulators"
-    shutil.copytree(Path(common.__file__).parent, root)
+    shutil.copytree(Path(common.__file__).parent.parent / "simulators", root)
     digest = common.code_digest.__wrapped__  # uncached: a process caches its own code's digest
     before = {pkg: digest(pkg, root) for pkg in ("micro", "macro")}
     kernel = root / "micro" / "models.py"

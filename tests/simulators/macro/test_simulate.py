@@ -8,10 +8,10 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from simulators.common import run_id_for
+from eventlog.identity import run_id_for
+from eventlog.schema import LINKS_SCHEMA, SIM_RUNS_SCHEMA, events_schema, steps_schema
 from simulators.macro import MacroConfig, detector_crossings, integrate, simulate
 from simulators.macro.kernel import Trajectory
-from simulators.schema import LINKS_SCHEMA, SIM_RUNS_SCHEMA, events_schema, steps_schema
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from pipeline.catalog import connect_tables
+from pipeline.sql.catalog import connect_tables
 from simulators.macro import MacroConfig, simulate
 
 METRICS = Path(__file__).resolve().parents[3] / "queries" / "metrics"

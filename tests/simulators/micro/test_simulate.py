@@ -4,9 +4,9 @@ import numpy as np
 import pyarrow.compute as pc
 import pytest
 
+from eventlog.schema import SIM_RUNS_SCHEMA
 from simulators.micro import MicroConfig, simulate
 from simulators.micro.simulate import EVENTS_SCHEMA, STEPS_SCHEMA
-from simulators.schema import SIM_RUNS_SCHEMA
 
 PAPER_TABLE3 = {
     (0.8, "free_road"): (23, 20, 20),

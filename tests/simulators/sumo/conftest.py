@@ -9,8 +9,8 @@ import duckdb
 import pyarrow as pa
 import pytest
 
-from pipeline.catalog import connect_tables
-from simulators.schema import SimulationResult
+from eventlog.schema import SimulationResult
+from pipeline.sql.catalog import connect_tables
 from simulators.sumo import SumoConfig, simulate
 
 SHARED_SCENARIO = Path(__file__).resolve().parents[4] / "shared" / "data" / "north_bethesda"

@@ -9,8 +9,8 @@ import duckdb
 import pyarrow as pa
 import pytest
 
-from pipeline.catalog import connect_tables
-from simulators.schema import SIM_RUNS_SCHEMA, events_schema, steps_schema
+from eventlog.schema import SIM_RUNS_SCHEMA, events_schema, steps_schema
+from pipeline.sql.catalog import connect_tables
 
 METRICS = Path(__file__).resolve().parents[3] / "queries" / "metrics"
 

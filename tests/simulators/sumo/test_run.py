@@ -8,8 +8,8 @@ from pathlib import Path
 import pyarrow as pa
 import pytest
 
-from simulators.schema import SIM_RUNS_SCHEMA
-from simulators.schema import SimulationResult as Result
+from eventlog.schema import SIM_RUNS_SCHEMA
+from eventlog.schema import SimulationResult as Result
 from simulators.sumo import SumoConfig, build_scenario, simulate, vehicle_classes
 
 ENABLED = ("m1", "m2")

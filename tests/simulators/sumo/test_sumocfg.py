@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 import sumolib
 
-from simulators.schema import SimulationResult
+from eventlog.schema import SimulationResult
 from simulators.sumo import ScenarioError, SumoConfig, build_scenario, simulate
 from simulators.sumo.scenario import scenario_input_files
 from simulators.sumo.sumocfg import first_error, select_platoon_links
