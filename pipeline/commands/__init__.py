@@ -201,7 +201,7 @@ def run_micro(
         overrides["placement"] = "pattern"  # a pattern implies the pattern placement
     for name, (tau, g_min) in classes.items():
         if tau is not None or g_min is not None:
-            from simulators.micro.config import MicroConfig
+            from pipeline.run.engines import MicroConfig
 
             default = MicroConfig.model_fields[name].default
             overrides[name] = {
