@@ -14,7 +14,7 @@ The lead's CLI calls:
 - ``acclab analyze fundamental`` -> :func:`fundamental`
 - ``acclab analyze safety``     -> :func:`safety` (tables ``safety``, ``braking``;
   ``safety_vehicles`` with ``include_vehicles=True``)
-- ``acclab compare``            -> :func:`pipeline.compare.compare_runs`
+- ``acclab compare``            -> :func:`pipeline.analysis.compare.compare_runs`
 - recording a run's config      -> :func:`pipeline.run.runner.step_length_warning`
 """
 

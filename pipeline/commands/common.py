@@ -110,7 +110,7 @@ def catalog(
     **selection: Any,
 ) -> Any:
     """The sandboxed catalog: ``where`` checked as one expression (unless ``checked``), the
-    connection locked (pipeline.sandbox.lock_down; a no-op when open_catalog has locked it
+    connection locked (pipeline.sql.sandbox.lock_down; a no-op when open_catalog has locked it
     already); ``selection`` goes to open_catalog (study, run_ids, include_stale, notice)."""
     if where is not None and not checked:
         sandbox.check_expression(where, option)

@@ -102,7 +102,7 @@ def sql(
 
 def export(reader: pa.RecordBatchReader, out_file: Path) -> int:
     """Write every row of ``reader`` to ``out_file`` (.parquet, .csv or .json by suffix),
-    atomically (pipeline.outputs); returns the number of rows."""
+    atomically (pipeline.outputs.files); returns the number of rows."""
     import pyarrow.parquet as pq
 
     suffix = out_file.suffix.lower()

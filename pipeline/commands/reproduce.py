@@ -1,6 +1,6 @@
 """Reproductions of the paper's tables: run what is missing, then read the metric SQL.
 
-Each reproduction is a *study* (``pipeline.studies``): it runs (or finds) its batches,
+Each reproduction is a *study* (``pipeline.store.studies``): it runs (or finds) its batches,
 records exactly which batches it consists of, and reads its tables through a catalog
 restricted to that study, so no run of another experiment can enter its numbers.
 

@@ -1,6 +1,6 @@
 """The layout of the rerun viewer for acclab recordings, built in code (STYLE.md, rerun).
 
-Entity paths (``{root}`` is ``/run/{run_id}``), written by :mod:`pipeline.viewer`:
+Entity paths (``{root}`` is ``/run/{run_id}``), written by :mod:`pipeline.outputs.viewer`:
 
 micro
     ``{root}/info`` run metadata (TextDocument, static);

@@ -1,6 +1,6 @@
 """PNG figures of the paper's plots, from the catalog only (``acclab plot NAME --out DIR``).
 
-Every figure reads one study (``FigureSpec.study``, see ``pipeline.studies``): ``plot``
+Every figure reads one study (``FigureSpec.study``, see ``pipeline.store.studies``): ``plot``
 opens a catalog restricted to exactly that study's batches, and a figure whose study is
 missing, incomplete or stale is skipped with one line naming the command that produces
 it. Within its study every panel has exactly one run or case; a figure never picks "the
@@ -82,7 +82,7 @@ def _save(fig: Figure, out_dir: Path | str, name: str) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}.png"
-    with atomic_target(path, "figure") as tmp:  # pipeline.outputs: temp file, then rename
+    with atomic_target(path, "figure") as tmp:  # pipeline.outputs.files: temp file, then rename
         fig.savefig(tmp, dpi=DPI, format="png")
     return path
 

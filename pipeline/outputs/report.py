@@ -1,10 +1,10 @@
 """One self-contained HTML report of the whole reproduction (``acclab report --out f.html``).
 
-Reads the catalog only, one study per section (``pipeline.studies``): every table of the
+Reads the catalog only, one study per section (``pipeline.store.studies``): every table of the
 paper with the paper's numbers beside ours, each computed from exactly the batches of the
 study it names (Table 3 and Tables 1-2 from ``table3``, Table 4 and the macro comparison
 from ``macro``, Table 5, the throughput-share and equilibrium tables from ``penetration``,
-Tables 6-7 from ``arterial``); every figure of :mod:`pipeline.figures` embedded as a base64
+Tables 6-7 from ``arterial``); every figure of :mod:`pipeline.outputs.figures` embedded as a base64
 PNG; the conventions recorded in the run configs; the errata (``pipeline/errata.md``); the
 studies and runs it came from. A section whose study is missing, incomplete or stale shows
 the command that produces it in its place. Every sentence that states a result is computed
@@ -160,7 +160,7 @@ def _fmt(value: Any) -> str:
 
 def table3(con: duckdb.DuckDBPyConnection) -> ReportTable:
     """Paper Table 3 (veh/min through the first signal in 60 s) with ours: the ``table3``
-    study's table (``pipeline.tables.table3``), its note computed from it."""
+    study's table (``pipeline.analysis.tables.table3``), its note computed from it."""
     computed = tables.table3(con)
     rows = computed.to_pylist()
     ours = {(r["a_max"], r["experiment"], r["model"]): r for r in rows}
@@ -500,7 +500,7 @@ def build_report(
     progress: Callable[[str], None] | None = None,
 ) -> Report:
     """Everything the report shows, as data, each section from its study (``studies`` maps
-    a study name to a variant's id, as in :func:`pipeline.figures.plot`)."""
+    a study name to a variant's id, as in :func:`pipeline.outputs.figures.plot`)."""
     from pipeline.sql.catalog import open_catalog
 
     opener = catalog or open_catalog
@@ -778,5 +778,5 @@ def write_report(
     text = render_html(
         built or build_report(data_dir, where=where, studies=studies, progress=progress)
     )
-    write_text(out, text, "report")  # pipeline.outputs: temp file, fsync, rename
+    write_text(out, text, "report")  # pipeline.outputs.files: temp file, fsync, rename
     return out

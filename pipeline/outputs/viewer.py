@@ -2,7 +2,7 @@
 
 Reads the catalog only (a DuckDB connection with the views ``runs``, ``steps``,
 ``events``, ``links``), never a simulator. Entity paths and layout: see
-:mod:`pipeline.blueprint`.
+:mod:`pipeline.outputs.blueprint`.
 
 Choices:
 - Bulk data goes through ``send_columns`` with a ``sim_time`` duration timeline (seconds of

@@ -1,7 +1,8 @@
 """One DuckDB connection with the views ``runs``, ``steps``, ``events``, ``links``.
 
 The views read the Parquet files of the store's *verified, current* batches (see
-``pipeline.store`` and ``pipeline.index``) through the staging SQL in ``queries/staging``.
+``pipeline.store.store`` and ``pipeline.store.index``) through the staging SQL in
+``queries/staging``.
 A batch that fails verification is quarantined with one notice line; batches computed by
 other code (stale) are left out, with one notice line saying how many there are and how to
 list or remove them (``include_stale=True`` reads them too). A table no batch has yet
@@ -10,7 +11,7 @@ sees the store as it was when it was opened.
 
 Selections restrict every view to a set of runs:
 
-- ``study``: exactly the batches of one study (``pipeline.studies``); a missing, incomplete
+- ``study``: exactly the batches of one study (``pipeline.store.studies``); a missing, incomplete
   or stale study is an error naming the command that produces it;
 - ``where``: an SQL predicate on the columns of ``runs`` (``model = 'iidm'``);
 - ``run_ids``: explicit runs.
@@ -18,7 +19,7 @@ Selections restrict every view to a set of runs:
 Also there: ``batches`` (batch_id, simulator, case_id, status current/stale),
 ``study_batches`` (study_id, name, batch_id, role) and ``sweep_batches`` (sweep_id,
 batch_id). Every metric file in ``queries/metrics`` is a view of its own name, created
-when a query first reads it (:func:`ensure_views`, called by ``pipeline.queries.run_sql``),
+when a query first reads it (:func:`ensure_views`, called by ``pipeline.sql.loader.run_sql``),
 so that opening a store of 10 000 batches does not bind 25 views over 10 000 files each.
 """
 
@@ -146,7 +147,7 @@ def open_catalog(
     con.execute("set enable_progress_bar = false")  # it would write into our tables
     if threads:
         con.execute(f"set threads = {int(threads)}")
-    lock_down(con, [store_root(data_dir)])  # pipeline.sandbox: reads the store, writes nowhere
+    lock_down(con, [store_root(data_dir)])  # pipeline.sql.sandbox: reads the store, writes nowhere
     _register_tables(con, data_dir, state)
     con.register("_runs_arrow", runs)
     con.execute(f"create view _all_runs as {staging_sql('runs', '_runs_arrow')}")

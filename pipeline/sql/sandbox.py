@@ -24,7 +24,7 @@ runs on a catalog connection that :func:`lock_down` has closed, after a check of
 * :func:`check_variables` accepts only the variable names some metric file reads with
   ``getvariable('name')``: the name is pasted into ``set variable <name> = ?``.
 
-Export is acclab's job (``acclab sql ... --out FILE``, see pipeline.outputs), never DuckDB's.
+Export is acclab's job (``acclab sql ... --out FILE``, see pipeline.outputs.files), never DuckDB's.
 """
 
 from __future__ import annotations

@@ -3,11 +3,11 @@
 Layout: ``<data-dir>/store/<batch_id>/{runs,steps,events[,links]}.parquet`` plus
 ``manifest.json`` (identity, full config, seed, code version, versions of the libraries,
 timings, row counts, sizes and SHA-256 of every file). Beside the batches:
-``sweeps/`` (what every sweep asked for), ``studies/`` (pipeline.studies), ``.index/`` (the
-catalog's cache, pipeline.index) and ``.quarantine/`` (batches that failed verification).
+``sweeps/`` (what every sweep asked for), ``studies/`` (pipeline.store.studies), ``.index/`` (the
+catalog's cache, pipeline.store.index) and ``.quarantine/`` (batches that failed verification).
 
 Identity. A batch id is ``<simulator>-<identity digest>``: the digest covers the full config,
-the code of the simulator and the engine version (``simulators.common``), so the same
+the code of the simulator and the engine version (``eventlog.identity``), so the same
 experiment at the same code is stored once and a second request for it is answered from
 the store. A batch whose manifest records other code or another engine is *stale*: it stays
 in the store, listed by ``acclab runs --stale``, removed by ``acclab prune --stale``, and

@@ -1,4 +1,4 @@
-"""pipeline.analytics: the analyze entry points, tunables, the step-length guard, the SQL files."""
+"""pipeline.analysis.analytics: the analyze entry points, tunables, the SQL files."""
 
 import re
 

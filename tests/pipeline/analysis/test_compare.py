@@ -1,4 +1,4 @@
-"""pipeline.compare: two run selections side by side, through the real store and catalog."""
+"""pipeline.analysis.compare: two run selections side by side, via the real store and catalog."""
 
 import pytest
 

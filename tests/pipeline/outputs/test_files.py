@@ -1,4 +1,4 @@
-"""pipeline.outputs: one rule for every file the CLI writes, checked through the CLI too."""
+"""pipeline.outputs.files: one rule for every file the CLI writes, checked through the CLI too."""
 
 import os
 from pathlib import Path
