@@ -6,7 +6,8 @@ SQL/analysis/outputs, above the store, and the CLI glue (pipeline.commands, cli.
 ``acclab`` Python API) on top. Every ``import`` and ``from ... import`` is checked,
 including the lazy ones inside functions, and so is every ``importlib.import_module`` and
 forkserver preload of a literal module name. Third-party and standard-library modules are
-not stages and are ignored.
+not stages and are ignored; a project module name that names no file (an import of a module
+that moved, such as ``simulators.common``, now ``eventlog.identity``) is reported too.
 
 Benchmarks may import every stage and the simulators: several of them time a simulator's
 own kernel (benchmarks/macro.py, benchmarks/sumo.py), which no stage of the pipeline
@@ -102,6 +103,13 @@ def _imported(tree: ast.AST, module: str, is_package: bool) -> list[tuple[int, s
     return found
 
 
+def module_exists(module: str) -> bool:
+    """A dotted name of the project names a file or package (``simulators.common``, moved to
+    ``eventlog.identity``, does not)."""
+    path = ROOT.joinpath(*module.split("."))
+    return path.with_suffix(".py").is_file() or path.is_dir()
+
+
 def violations(label: str, source: str, module: str, is_package: bool = False) -> list[str]:
     """``label:line: ...`` for every import of ``source`` (module ``module``) against the
     flow."""
@@ -110,11 +118,13 @@ def violations(label: str, source: str, module: str, is_package: bool = False) -
     out = []
     for line, target in _imported(ast.parse(source), module, is_package):
         target_stage = stage_of(target)
-        if target_stage is None or target_stage == stage:
+        if target_stage is None:
             continue
         if target_stage not in ALLOWED:
             out.append(f"{label}:{line}: imports {target} ({target_stage})")
-        elif target_stage not in ALLOWED[stage]:
+        elif not module_exists(target):
+            out.append(f"{label}:{line}: imports {target}, which is no module of the tree")
+        elif target_stage != stage and target_stage not in ALLOWED[stage]:
             out.append(f"{label}:{line}: {stage} imports {target} (stage {target_stage})")
     return out
 
@@ -191,6 +201,8 @@ def test_only_the_run_stage_imports_simulators():
         ("pipeline.run.bad", "import importlib\nimportlib.import_module('pipeline.outputs')\n",
          2, "run imports pipeline.outputs"),
         ("pipeline.analysis.bad", "import pipeline.loose\n", 1, "unknown pipeline module"),
+        ("simulators.sumo.bad", "from simulators.common import FrozenConfig\n", 1,
+         "imports simulators.common, which is no module"),
     ],
 )  # fmt: skip
 def test_the_checker_fails_on_a_bad_module(module, source, line, words):
