@@ -41,3 +41,23 @@ def test_identity_parts() -> None:
     assert other.identity_digest() != micro.identity_digest()
     assert other.case_digest() == micro.case_digest()
     assert MicroConfig(model="gipps").case_digest() != micro.case_digest()
+
+
+def test_code_digest_covers_the_eventlog_contract(tmp_path: Path) -> None:
+    """A code change in a copy of eventlog/ changes every simulator's code digest; a comment
+    does not; the simulators' code is still read from simulators/<package>."""
+    from eventlog import identity
+
+    contract = tmp_path / "eventlog"
+    shutil.copytree(Path(identity.__file__).parent, contract)
+    digest = identity.code_digest.__wrapped__  # uncached
+    packages = ("micro", "macro", "sumo")
+    before = {pkg: digest(pkg, contract=contract) for pkg in packages}
+    assert before == {pkg: identity.code_digest(pkg) for pkg in packages}  # the copy is equal
+    schema = contract / "schema.py"
+    schema.write_text(schema.read_text() + "# a comment\n")
+    assert {pkg: digest(pkg, contract=contract) for pkg in packages} == before
+    schema.write_text(schema.read_text() + "EXTRA_CONSTANT = 1\n")
+    after = {pkg: digest(pkg, contract=contract) for pkg in packages}
+    assert all(after[pkg] != before[pkg] for pkg in packages)
+    assert len(set(before.values())) == 3  # the packages' own code differs
