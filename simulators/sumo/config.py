@@ -74,7 +74,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from simulators.common import FrozenConfig, engine_version
+from eventlog.identity import FrozenConfig, engine_version
 
 DEFAULT_CACHE_DIR = Path("~/.cache/acclab/sumo")
 
@@ -227,7 +227,7 @@ class SumoConfig(FrozenConfig):
             )
         return self
 
-    # -- identity (simulators.common.FrozenConfig): SUMO version and scenario content ----
+    # -- identity (eventlog.identity.FrozenConfig): SUMO version and scenario content ----
 
     def engine_version(self) -> str:
         """The SUMO release that runs the config (eclipse-sumo and libsumo wheels)."""

@@ -7,7 +7,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.queries import staging_sql
-from simulators.schema import steps_schema
+from eventlog.schema import steps_schema
 
 ROW = {"run_id": "r", "t": 1.0, "veh_id": 0, "vtype": "ordinary"}
 

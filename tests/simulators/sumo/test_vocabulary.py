@@ -16,7 +16,7 @@ from simulators.macro import MacroConfig
 from simulators.macro import simulate as macro_simulate
 from simulators.micro import MicroConfig
 from simulators.micro import simulate as micro_simulate
-from simulators.schema import EVENT_KINDS, PLATOON_ROLES, VTYPES, SimulationResult
+from eventlog.schema import EVENT_KINDS, PLATOON_ROLES, VTYPES, SimulationResult
 
 HAND_EVENT_KINDS = {
     "detector", "signal", "depart", "arrive", "teleport", "collision", "queue",

@@ -1,0 +1,95 @@
+"""What each CLI command does, one function per command, so that cli.py stays flags-only.
+
+Split by verb group: ``run`` (run, sweep, reproduce), ``query`` (analyze, sql, runs,
+compare, studies, verify, prune) and ``show`` (view, plot, report); ``common`` holds what
+they share, ``reproduce`` the paper's studies. This module re-exports the commands for
+cli.py and the ``acclab`` Python API.
+"""
+
+from __future__ import annotations
+
+from pipeline.commands import reproduce
+from pipeline.commands.common import (
+    RunSummary,
+    catalog,
+    check_limit,
+    check_repeated_axes,
+    parse_sets,
+    parse_steps,
+    progress_bar,
+    readable_store,
+    scenario_path,
+    selection_hint,
+    show_run_summary,
+    study_map,
+    writable_store,
+)
+from pipeline.commands.query import (
+    analyze,
+    analyze_topic,
+    compare,
+    export,
+    list_runs,
+    list_studies,
+    prune,
+    sql,
+    verify,
+)
+from pipeline.commands.run import (
+    reproduce_arterial,
+    reproduce_macro,
+    reproduce_ordering,
+    reproduce_penetration,
+    reproduce_throughput,
+    run_macro,
+    run_micro,
+    run_sumo,
+    show_penetration,
+    sweep,
+    sweep_bar,
+)
+from pipeline.commands.show import (
+    plot,
+    report,
+    view,
+)
+
+__all__ = [
+    "RunSummary",
+    "analyze",
+    "analyze_topic",
+    "catalog",
+    "check_limit",
+    "check_repeated_axes",
+    "compare",
+    "export",
+    "list_runs",
+    "list_studies",
+    "parse_sets",
+    "parse_steps",
+    "plot",
+    "progress_bar",
+    "prune",
+    "readable_store",
+    "report",
+    "reproduce",
+    "reproduce_arterial",
+    "reproduce_macro",
+    "reproduce_ordering",
+    "reproduce_penetration",
+    "reproduce_throughput",
+    "run_macro",
+    "run_micro",
+    "run_sumo",
+    "scenario_path",
+    "selection_hint",
+    "show_penetration",
+    "show_run_summary",
+    "sql",
+    "study_map",
+    "sweep",
+    "sweep_bar",
+    "verify",
+    "view",
+    "writable_store",
+]

@@ -1,0 +1,898 @@
+"""PNG figures of the paper's plots, from the catalog only (``acclab plot NAME --out DIR``).
+
+Every figure reads one study (``FigureSpec.study``, see ``pipeline.store.studies``): ``plot``
+opens a catalog restricted to exactly that study's batches, and a figure whose study is
+missing, incomplete or stale is skipped with one line naming the command that produces
+it. Within its study every panel has exactly one run or case; a figure never picks "the
+first run that matches" (two candidates for one panel are an error).
+
+Every figure function takes a DuckDB connection with the catalog views (``runs``,
+``steps``, ``events``, ``links``) and an output directory, writes one PNG and returns its
+path. A figure that shows a metric reads it through the metric's SQL file in
+``queries/metrics`` (throughput, headways, penetration, equilibrium, macro_contours,
+queue_lengths, travel_times);
+raw data (trajectories, macro fields, the acceleration at a crossing) comes from small
+SELECTs over the views. A figure whose runs are missing raises :class:`FigureDataError`
+with a one-line message naming the runs it needs.
+
+Choices (docs/figures.md has the list of figures):
+- The paper's default case is a_max = 1.5 m/s² and no equipped vehicle (share 0), from
+  the ``table3`` study.
+- The ACC-portion figures draw, from the ``penetration`` study, the 0 % and 100 % runs
+  and ordering 0 (replicate 0) of the 50 % random-placement case: one realization, as the
+  paper's figure shows one.
+- "First ten vehicles" are veh_id 0-9 (0 is the head of the queue).
+- Point-measurement gap panels leave out the first vehicle across the detector: its leader
+  is the virtual blocking vehicle 304 m ahead (red light) or none (free road).
+- The acceleration at a detector crossing is the vehicle's acceleration at the last
+  recorded step at or before the crossing time (an ASOF join on ``steps``); runs stored
+  without a steps log (the penetration sweep's default) leave that panel empty, with a note.
+- Throughput against share is ``penetration.sql``'s median over the orderings of each
+  case of the ``penetration`` study (n = orderings in the caption); share 0 is drawn in both
+  the ACC and the CACC panels (it has no equipped vehicle).
+- Macro contours: the ``default`` variant of the ``macro`` study (its role says so).
+- Queues: per case of the ``arterial`` study, the run of the study's first seed with
+  platoons on the base links (the study holds every seed; the figure shows one each).
+- The equilibrium curve is ``equilibrium.sql`` over the figure's study (one parameter set).
+- Macro speed contours leave empty links blank (``macro_contours.sql``: speed_mps is null).
+- Every figure is drawn at a fixed size (``FIG_SIZE_IN`` at ``DPI``) so its pixel size is
+  known: 1500 x 1000 px.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import duckdb
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+from matplotlib.figure import Figure
+
+from pipeline.errors import AcclabError
+from pipeline.outputs.files import atomic_target
+from pipeline.sql.loader import metric_names, metric_sql, run_sql
+
+FIG_SIZE_IN = (15.0, 10.0)
+DPI = 100
+MODELS = ("gipps", "iidm", "helly")
+MODEL_COLORS = {"gipps": "tab:blue", "iidm": "tab:orange", "helly": "tab:green"}
+EXPERIMENTS = ("free_road", "red_light")
+EXPERIMENT_TITLES = {"free_road": "free road ahead", "red_light": "red light ahead"}
+A_MAX_VALUES = (0.8, 1.5, 2.5)
+DEFAULT_A_MAX = 1.5
+FIRST_VEHICLES = 10
+EQUILIBRIUM_SQL = "equilibrium"
+MACRO_HINT = "`acclab reproduce macro`"
+SUMO_HINT = "`acclab reproduce arterial`"
+
+
+class FigureDataError(AcclabError, ValueError):
+    """The runs a figure needs are not in the catalog (one-line message says which)."""
+
+
+def _new_figure() -> Figure:
+    return Figure(figsize=FIG_SIZE_IN, dpi=DPI)
+
+
+def _save(fig: Figure, out_dir: Path | str, name: str) -> Path:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.png"
+    with atomic_target(path, "figure") as tmp:  # pipeline.outputs.files: temp file, then rename
+        fig.savefig(tmp, dpi=DPI, format="png")
+    return path
+
+
+def _sql(con: duckdb.DuckDBPyConnection, sql: str, params: list | None = None) -> pa.Table:
+    return run_sql(con, sql, params=params or None)
+
+
+def _metric(name: str, needed_by: str) -> str:
+    """The SQL text of a metric, or a FigureDataError when the file does not exist yet."""
+    if name not in metric_names():
+        raise FigureDataError(f"{needed_by}: queries/metrics/{name}.sql is not written yet")
+    return metric_sql(name).rstrip().rstrip(";")
+
+
+def _require_columns(tbl: pa.Table, columns: tuple[str, ...], source: str) -> None:
+    missing = [c for c in columns if c not in tbl.column_names]
+    if missing:
+        raise FigureDataError(f"{source} has no column(s) {', '.join(missing)}")
+
+
+def _col(tbl: pa.Table, name: str) -> np.ndarray:
+    return np.asarray(tbl.column(name).to_pylist(), dtype=np.float64)
+
+
+def baseline_runs(
+    con: duckdb.DuckDBPyConnection, experiment: str, a_max: float = DEFAULT_A_MAX
+) -> dict[str, str]:
+    """{model: run_id} of the micro runs without equipped vehicles for one experiment and
+    a_max: exactly one per model in the study, else a FigureDataError."""
+    tbl = _sql(
+        con,
+        "select model, list(run_id order by run_id) as run_ids from runs "
+        "where simulator = 'micro' and experiment = ? and abs(a_max - ?) < 1e-9 "
+        "and coalesce(share, 0) = 0 group by model order by model",
+        [experiment, a_max],
+    )
+    return _unique(tbl, "model", f"{experiment}, a_max {a_max}, share 0")
+
+
+def _unique(tbl: pa.Table, key: str, what: str) -> dict:
+    """{key: the one run id} from rows (key, run_ids); two runs for one panel is an error."""
+    out = {}
+    for row in tbl.to_pylist():
+        if len(row["run_ids"]) != 1:
+            raise FigureDataError(
+                f"{what}, {key} {row[key]}: {len(row['run_ids'])} runs for one panel "
+                f"({', '.join(row['run_ids'][:3])}); a figure draws one"
+            )
+        out[row[key]] = row["run_ids"][0]
+    return out
+
+
+def _need_models(found: dict[str, str], what: str, experiment: str, hint: str) -> list[str]:
+    models = [m for m in MODELS if m in found]
+    if not models:
+        raise FigureDataError(
+            f"no {experiment} micro runs ({what}) in the catalog: run `acclab reproduce {hint}` "
+            "first"
+        )
+    return models
+
+
+# --- trajectories, speeds, accelerations of the first ten vehicles -----------------------
+
+
+def trajectories(
+    con: duckdb.DuckDBPyConnection, out_dir: Path | str, experiment: str = "free_road"
+) -> Path:
+    """Paper figs. trajectories-free / -stop: x, v, a of the first ten vehicles, per model."""
+    runs = baseline_runs(con, experiment)
+    models = _need_models(runs, "a_max 1.5, no ACC/CACC", experiment, "throughput")
+    fig = _new_figure()
+    axes = fig.subplots(3, len(models), sharex=True, squeeze=False)
+    for j, model in enumerate(models):
+        tbl = _sql(
+            con,
+            # veh_id is VARCHAR when SUMO runs share the store: compare as numbers
+            "select cast(veh_id as integer) as veh_id, t, x, v, a from steps "
+            "where run_id = ? and cast(veh_id as integer) < ? order by 1, t",
+            [runs[model], FIRST_VEHICLES],
+        )
+        if tbl.num_rows == 0:
+            raise FigureDataError(f"run {runs[model]} has no steps log (record_every = 0?)")
+        veh = np.asarray(tbl.column("veh_id").to_pylist())
+        t_s = _col(tbl, "t")
+        for i, (q, label) in enumerate((("x", "x (m)"), ("v", "v (m/s)"), ("a", "a (m/s²)"))):
+            values = _col(tbl, q)
+            ax = axes[i][j]
+            for vid in np.unique(veh):
+                sel = veh == vid
+                ax.plot(t_s[sel], values[sel], lw=1.0, label=f"veh {vid}")
+            if q == "x":
+                ax.axhline(0.0, color="black", lw=1.5)
+                ax.set_title(f"{model} — {EXPERIMENT_TITLES.get(experiment, experiment)}")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[-1][j].set_xlabel("t (s)")
+    axes[0][0].legend(fontsize=7, ncol=2)
+    return _save(fig, out_dir, f"trajectories_{experiment}")
+
+
+# --- point measurements at the detector ----------------------------------------------------
+
+
+def _crossings(
+    con: duckdb.DuckDBPyConnection, run_ids: list[str], detector: str = "x0"
+) -> pa.Table:
+    """headways.sql rows of the given runs, with the acceleration at the crossing (ASOF)."""
+    if not run_ids:
+        return pa.table({})
+    con.register("_fig_runs", pa.table({"run_id": run_ids}))
+    sql = """
+        with sel as (
+            select h.* from headways h join _fig_runs using (run_id) where h.detector = $detector
+        ),
+        s as (
+            select run_id, veh_id, t, a from steps where run_id in (select run_id from _fig_runs)
+        ),
+        final as (
+            select sel.run_id, sel.position, sel.veh_id, sel.vtype, sel.t, sel.headway_s,
+                   sel.flow_vph, sel.v, sel.gap, sel.in_window, s.a
+            from sel asof left join s
+              on sel.run_id = s.run_id and sel.veh_id = s.veh_id and s.t <= sel.t + 1e-9
+        )
+        select * from final order by run_id, position
+    """
+    try:
+        return run_sql(con, sql, params={"detector": detector})
+    finally:
+        con.unregister("_fig_runs")
+
+
+def equilibrium_curve(con: duckdb.DuckDBPyConnection) -> pa.Table:
+    """The equilibrium flow against share, from ``equilibrium.sql`` over one study.
+
+    That query has one curve per parameter set (tau, g_min, v_max, l, Delta) of the runs it
+    sees; a study has one, and two are an error rather than a choice. Output: experiment,
+    kind, share, headway_s, free_flow_veh_per_min, storage_veh, veh_per_min, veh_per_h.
+    """
+    tbl = run_sql(
+        con,
+        """with sets as (
+            select *, count(distinct (tau_s, g_min_m, tau_equipped_s, g_min_equipped_m,
+                                      v_max_mps, length_m, link_m))
+                over (partition by experiment, kind) as parameter_sets
+            from equilibrium
+        ),
+        final as (
+            select experiment, kind, share, theta_s as headway_s,
+                   flow_free_vpm as free_flow_veh_per_min, capacity_vpm as storage_veh,
+                   flow_vpm as veh_per_min, 60.0 * flow_vpm as veh_per_h, parameter_sets
+            from sets
+        )
+        select * from final order by experiment, kind, share""",
+    )
+    if tbl.num_rows and max(tbl.column("parameter_sets").to_pylist()) > 1:
+        raise FigureDataError(
+            "equilibrium curve: the runs hold several parameter sets (tau, g_min, ...); "
+            "select one study"
+        )
+    return tbl
+
+
+def equilibrium_flow_vph(
+    con: duckdb.DuckDBPyConnection, kind: str = "acc", share: float = 0.0
+) -> float | None:
+    """Free-road equilibrium flow (veh/h) at one share, from the equilibrium SQL."""
+    for r in equilibrium_curve(con).to_pylist():
+        if r["experiment"] == "free_road" and r["kind"] == kind and abs(r["share"] - share) < 1e-9:
+            return float(r["veh_per_h"])
+    return None
+
+
+def _point_panels(fig: Figure) -> list:
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    for ax, label in zip(
+        axes,
+        ("flow (veh/h)", "gap to leader (m)", "speed (m/s)", "acceleration (m/s²)"),
+        strict=True,
+    ):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    for ax in axes[2:]:
+        ax.set_xlabel("crossing time t (s)")
+    return list(axes)
+
+
+def _plot_points(axes: list, tbl: pa.Table, label: str, color: str | None, marker: str) -> None:
+    t_s = _col(tbl, "t")
+    head = _col(tbl, "position") == 1
+    for ax, q in zip(axes, ("flow_vph", "gap", "v", "a"), strict=True):
+        values = _col(tbl, q)
+        if q == "gap":  # the head's leader is the virtual blocking vehicle (or none)
+            values = np.where(head, np.nan, values)
+        ax.plot(t_s, values, marker=marker, ms=4, lw=0.6, color=color, label=label)
+
+
+def _note_missing_accel(ax: Any, tbl: pa.Table) -> None:
+    if tbl.num_rows and tbl.column("a").null_count == tbl.num_rows:
+        ax.text(
+            0.5,
+            0.5,
+            "no steps log: acceleration unknown",
+            ha="center",
+            transform=ax.transAxes,
+            color="gray",
+        )
+
+
+def detector_points(
+    con: duckdb.DuckDBPyConnection, out_dir: Path | str, experiment: str = "free_road"
+) -> Path:
+    """Paper figs. model-comparison-free / -stop: flow, gap, speed, a per crossing at x0."""
+    runs = baseline_runs(con, experiment)
+    models = _need_models(runs, "a_max 1.5, no ACC/CACC", experiment, "throughput")
+    data = _crossings(con, [runs[m] for m in models])
+    fig = _new_figure()
+    axes = _point_panels(fig)
+    for model in models:
+        sel = data.filter(pc.equal(data["run_id"], runs[model]))
+        _plot_points(axes, sel, model, MODEL_COLORS[model], "o")
+    _note_missing_accel(axes[3], data)
+    f_eq = equilibrium_flow_vph(con)
+    if f_eq is not None:
+        axes[0].axhline(f_eq, color="red", lw=1.5, label=f"equilibrium {f_eq:.0f} veh/h")
+    axes[0].legend()
+    fig.suptitle(f"Detector at the first signal — {EXPERIMENT_TITLES.get(experiment)}")
+    return _save(fig, out_dir, f"detector_{experiment}")
+
+
+def amax_comparison(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
+    """Paper fig. acceleration-comparison: flow per crossing for a_max 0.8, 1.5, 2.5."""
+    found = {(exp, a): baseline_runs(con, exp, a) for exp in EXPERIMENTS for a in A_MAX_VALUES}
+    if not any(found.values()):
+        raise FigureDataError(
+            "no micro runs for a_max 0.8/1.5/2.5 in the catalog: run `acclab reproduce "
+            "throughput` first"
+        )
+    all_runs = [r for runs in found.values() for r in runs.values()]
+    data = _crossings(con, all_runs)
+    fig = _new_figure()
+    axes = fig.subplots(2, 3, sharex=True, sharey=True, squeeze=False)
+    f_eq = equilibrium_flow_vph(con)
+    for i, exp in enumerate(EXPERIMENTS):
+        for j, model in enumerate(MODELS):
+            ax = axes[i][j]
+            for a_max, marker in zip(A_MAX_VALUES, ("o", "s", "^"), strict=True):
+                run = found[(exp, a_max)].get(model)
+                if run is None:
+                    continue
+                sel = data.filter(pc.equal(data["run_id"], run))
+                ax.plot(
+                    _col(sel, "t"),
+                    _col(sel, "flow_vph"),
+                    marker=marker,
+                    ms=4,
+                    lw=0.6,
+                    label=f"a_max {a_max} m/s²",
+                )
+            if f_eq is not None:
+                ax.axhline(f_eq, color="red", lw=1.2)
+            ax.set_title(f"{model} — {EXPERIMENT_TITLES[exp]}")
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("flow (veh/h)")
+            if i == 1:
+                ax.set_xlabel("crossing time t (s)")
+    axes[0][0].legend()
+    return _save(fig, out_dir, "amax_comparison")
+
+
+def acc_portion_points(
+    con: duckdb.DuckDBPyConnection,
+    out_dir: Path | str,
+    experiment: str = "free_road",
+    model: str = "iidm",
+) -> Path:
+    """Paper figs. acc-portion-free / -stop: point measurements at 0, 50, 100 % ACC / CACC."""
+    tbl = _sql(
+        con,
+        "select coalesce(case when share = 0 then 'none' else kind end, 'none') || ' ' || "
+        "cast(coalesce(share, 0) as varchar) as case_label, "
+        "list(run_id order by run_id) as run_ids from runs "
+        "where simulator = 'micro' and experiment = ? and model = ? and abs(a_max - ?) < 1e-9 "
+        "and (coalesce(share, 0) = 0 or abs(share - 0.5) < 1e-9 or abs(share - 1) < 1e-9) "
+        "and (placement = 'random' or coalesce(share, 0) = 0) and replicate = 0 "
+        "group by all order by case_label",
+        [experiment, model, DEFAULT_A_MAX],
+    )
+    chosen = _unique(tbl, "case_label", f"{experiment} {model}")
+    cases = []
+    for label, run_id in chosen.items():
+        kind, share = label.split(" ")
+        cases.append({"kind": kind, "share": float(share), "run_id": run_id})
+    if len(cases) < 2:
+        raise FigureDataError(
+            f"no {experiment} {model} runs with 50/100 % ACC or CACC in the catalog: run "
+            "`acclab reproduce penetration` first"
+        )
+    data = _crossings(con, [c["run_id"] for c in cases])
+    fig = _new_figure()
+    axes = _point_panels(fig)
+    markers = {"none": "o", "acc": "s", "cacc": "^"}
+    for case in cases:
+        sel = data.filter(pc.equal(data["run_id"], case["run_id"]))
+        label = "0 %" if case["kind"] == "none" else f"{case['share']:.0%} {case['kind'].upper()}"
+        _plot_points(axes, sel, label, None, markers.get(case["kind"], "o"))
+    _note_missing_accel(axes[3], data)
+    for kind, share in (("acc", 0.0), ("acc", 1.0), ("cacc", 1.0)):
+        f_eq = equilibrium_flow_vph(con, kind, share)
+        if f_eq is not None:
+            axes[0].axhline(f_eq, color="red", lw=1.0)
+    axes[0].legend()
+    fig.suptitle(f"{model}, {EXPERIMENT_TITLES.get(experiment)}: detector at the first signal")
+    return _save(fig, out_dir, f"acc_portion_{experiment}")
+
+
+# --- throughput against share ----------------------------------------------------------------
+
+
+def throughput_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
+    """Median, quartiles and n (orderings) of veh/min per (experiment, model, kind, share)
+    at a_max 1.5, from the ``penetration`` view over one study: one case per cell (random
+    placements and the share-0 baseline), else a FigureDataError."""
+    tbl = run_sql(
+        con,
+        f"""
+        with chosen as (
+            select * from penetration
+            where abs(a_max - {DEFAULT_A_MAX}) < 1e-9 and (placement = 'random' or share = 0)
+        ),
+        final as (
+            select experiment, model, kind, share,
+                   median * 60.0 / window_s as median_veh_per_min,
+                   q1 * 60.0 / window_s as q1_veh_per_min, q3 * 60.0 / window_s as q3_veh_per_min,
+                   orderings, count(*) over (partition by experiment, model, kind, share)
+                       as cases_in_cell
+            from chosen
+        )
+        select * from final order by experiment, model, kind, share""",
+    )
+    if tbl.num_rows and max(tbl.column("cases_in_cell").to_pylist()) > 1:
+        raise FigureDataError(
+            "throughput against share: the selection holds several configurations for one "
+            "cell (see `acclab analyze metric penetration`); a figure draws one"
+        )
+    return tbl
+
+
+def throughput_share(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
+    """Paper fig. acc-cacc-per-model: throughput against ACC / CACC share, four panels.
+
+    Lines are the medians over orderings, bands the quartiles (q1-q3)."""
+    data = throughput_by_share(con)
+    if data.num_rows == 0:
+        raise FigureDataError(
+            "no micro runs with a_max 1.5 in the catalog: run `acclab reproduce penetration` first"
+        )
+    eq = equilibrium_curve(con)
+    fig = _new_figure()
+    axes = fig.subplots(2, 2, sharex=True, sharey=True, squeeze=False)
+    rows = data.to_pylist()
+    eq_rows = eq.to_pylist()
+    for i, kind in enumerate(("acc", "cacc")):
+        for j, exp in enumerate(EXPERIMENTS):
+            ax = axes[i][j]
+            for model in MODELS:
+                pts = sorted(
+                    (r["share"], r["median_veh_per_min"], r["q1_veh_per_min"], r["q3_veh_per_min"])
+                    for r in rows
+                    if r["experiment"] == exp and r["kind"] == kind and r["model"] == model
+                )
+                if pts:
+                    s, v, q1, q3 = zip(*pts, strict=True)
+                    ax.plot(
+                        np.array(s) * 100, v, marker="o", color=MODEL_COLORS[model], label=model
+                    )
+                    # the spread over orderings: quartiles of the vehicle count
+                    ax.fill_between(
+                        np.array(s) * 100, q1, q3, color=MODEL_COLORS[model], alpha=0.15, lw=0
+                    )
+            curve = [
+                (r["share"], r["veh_per_min"])
+                for r in eq_rows
+                if r["experiment"] == exp and r["kind"] == kind
+            ]
+            if curve:
+                s, v = zip(*curve, strict=True)
+                ax.plot(np.array(s) * 100, v, color="red", lw=1.5, ls="--", label="equilibrium")
+            ax.set_title(f"{kind.upper()} — {EXPERIMENT_TITLES[exp]}")
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("throughput (veh/min)")
+            if i == 1:
+                ax.set_xlabel(f"{kind.upper()} share (%)")
+            ax.legend(fontsize=8)
+    return _save(fig, out_dir, "throughput_share")
+
+
+# --- macro contours --------------------------------------------------------------------------
+
+
+def macro_contours(
+    con: duckdb.DuckDBPyConnection, out_dir: Path | str, model: str = "iidm"
+) -> Path:
+    """Paper fig. macro-contours: flow (top) and speed (bottom), red light, three a_max.
+
+    Reads ``macro_contours.sql`` (flow_vph, speed_mps: null where a link is empty).
+    """
+    candidates = _sql(
+        con,
+        "select r.a_max, list(distinct r.run_id order by r.run_id) as run_ids "
+        "from runs r join study_batches sb on sb.batch_id = r.batch_id "
+        "where sb.name = 'macro' and split_part(sb.role, '/', 1) = 'default' "
+        "and r.simulator = 'macro' and r.experiment = 'red_light' and r.model = ? "
+        "group by r.a_max order by r.a_max",
+        [model],
+    )
+    chosen = _unique(candidates, "a_max", f"macro {model} red light (default variant)")
+    con.register("_fig_runs", pa.table({"run_id": list(chosen.values())}))
+    try:
+        tbl = run_sql(
+            con,
+            """select c.a_max, c.run_id, c.t, c.x_m, c.flow_vph, c.speed_mps
+            from macro_contours c join _fig_runs using (run_id)
+            order by c.a_max, c.x_m, c.t""",
+        )
+    finally:
+        con.unregister("_fig_runs")
+    if tbl.num_rows == 0:
+        raise FigureDataError(
+            f"no red_light {model} macro runs in the catalog: run {MACRO_HINT} first"
+        )
+    a_values = sorted(set(tbl.column("a_max").to_pylist()))
+    fig = _new_figure()
+    axes = fig.subplots(2, len(a_values), squeeze=False, sharex=True, sharey=True)
+    for j, a_max in enumerate(a_values):
+        sel = tbl.filter(pc.equal(tbl["a_max"], a_max))
+        t_s, x_m = _col(sel, "t"), _col(sel, "x_m")
+        tu, ti = np.unique(t_s, return_inverse=True)
+        xu, xi = np.unique(x_m, return_inverse=True)
+        for i, (q, label) in enumerate(
+            (("flow_vph", "flow (veh/h)"), ("speed_mps", "speed (m/s)"))
+        ):
+            grid = np.full((len(xu), len(tu)), np.nan)
+            grid[xi, ti] = _col(sel, q)
+            ax = axes[i][j]
+            mesh = ax.pcolormesh(tu, xu, grid, shading="nearest", cmap="jet")
+            fig.colorbar(mesh, ax=ax, label=label)
+            ax.set_title(f"{label.split(' ')[0]}, a_max {a_max} m/s²")
+            if j == 0:
+                ax.set_ylabel("x (m from the first signal)")
+            if i == 1:
+                ax.set_xlabel("t (s)")
+    return _save(fig, out_dir, "macro_contours")
+
+
+# --- SUMO: queues and travel times -------------------------------------------------------------
+
+QUEUE_COLUMNS = ("run_id", "approach", "cycle_start_s", "max_halting_veh", "residual_veh")
+TRAVEL_TIME_COLUMNS = ("share_pct", "class", "a_acc_s", "a_cacc_s", "b_acc_s", "b_cacc_s")
+
+
+def _run_label(kind: str | None, share: float | None) -> str:
+    if not share:
+        return "0 %"
+    return f"{share:.0%} {(kind or '').upper()}"
+
+
+def queue_dynamics(
+    con: duckdb.DuckDBPyConnection, out_dir: Path | str, approach: str | None = None
+) -> Path:
+    """Paper fig. queues: halting vehicles per signal cycle at the bottleneck approach.
+
+    Reads ``queue_lengths.sql``. Without ``approach`` the bottleneck is the approach with the
+    longest run of cycles whose green does not serve the queue (``uncleared_streak``), the
+    paper's test.
+    """
+    tbl = _sql(
+        con,
+        """with q as (select * from queue_lengths),
+        worst as (
+            select approach from q group by approach
+            order by max(uncleared_streak) desc, max(max_halting_veh) desc, approach limit 1
+        )
+        select q.*, r.kind, r.share
+        from q join runs r using (run_id)
+        where q.approach = coalesce(?, (select approach from worst))
+          -- one line per case: the study's first seed, platoons on the base links
+          and r.seed = (select min(seed) from runs where simulator = 'sumo')
+          and coalesce(json_extract_string(r.config_json, '$.platoon_links'), 'none')
+              in ('base', 'none')
+        order by r.kind, r.share, q.run_id, q.cycle_start_s""",
+        [approach],
+    )
+    _require_columns(tbl, QUEUE_COLUMNS, "queue_lengths.sql")
+    if tbl.num_rows == 0:
+        raise FigureDataError(
+            f"no SUMO runs with queue lengths in the catalog: run {SUMO_HINT} first"
+        )
+    return draw_queue_dynamics(tbl, out_dir)
+
+
+def draw_queue_dynamics(tbl: pa.Table, out_dir: Path | str) -> Path:
+    """Draw queue_lengths rows (run_id, approach, cycle_start_s, max_halting_veh,
+    residual_veh, kind, share): per cycle the most halting vehicles and those still halting
+    when the green ends (not served), one line per run."""
+    fig = _new_figure()
+    ax_max, ax_min = fig.subplots(2, 1, sharex=True)
+    rows = tbl.to_pylist()
+    seen: set[str] = set()
+    for run_id in dict.fromkeys(r["run_id"] for r in rows):
+        sel = [r for r in rows if r["run_id"] == run_id]
+        label = _run_label(sel[0].get("kind"), sel[0].get("share"))
+        t_s = [r["cycle_start_s"] for r in sel]
+        lines = ax_max.step(
+            t_s,
+            [r["max_halting_veh"] for r in sel],
+            where="post",
+            lw=0.9,
+            label=None if label in seen else label,
+        )
+        ax_min.step(
+            t_s,
+            [r["residual_veh"] for r in sel],
+            where="post",
+            lw=0.9,
+            color=lines[0].get_color(),
+        )
+        seen.add(label)
+    approach = rows[0]["approach"] if rows else ""
+    ax_max.set_title(f"queue at approach {approach}: most halting vehicles per cycle")
+    ax_min.set_title("halting vehicles when the green ends (> 0: the queue is not served)")
+    for ax in (ax_max, ax_min):
+        ax.set_ylabel("halting vehicles")
+        ax.grid(alpha=0.3)
+    ax_max.legend(fontsize=8)
+    ax_min.set_xlabel("cycle start t (s)")
+    return _save(fig, out_dir, "queues")
+
+
+def travel_times_table(
+    con: duckdb.DuckDBPyConnection, platoon_links: str | None = None
+) -> pa.Table:
+    """``travel_times.sql`` rows (paper Table 6 layout), optionally for other platoon links."""
+    sql = "select * from travel_times"
+    if platoon_links is None:
+        tbl = run_sql(con, sql)
+    else:
+        try:
+            tbl = run_sql(con, sql, variables={"platoon_links": platoon_links})
+        finally:
+            con.execute("reset variable platoon_links")
+    _require_columns(tbl, TRAVEL_TIME_COLUMNS, "travel_times.sql")
+    return tbl
+
+
+def travel_times(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
+    """Paper table travel-times as bars: mean travel time by route, class and share."""
+    tbl = travel_times_table(con)
+    if tbl.num_rows == 0:
+        raise FigureDataError(
+            f"no SUMO runs with travel times in the catalog: run {SUMO_HINT} first"
+        )
+    return draw_travel_times(tbl, out_dir)
+
+
+def draw_travel_times(tbl: pa.Table, out_dir: Path | str) -> Path:
+    """Bars of travel_times.sql rows: one panel per route, groups by share, bars per
+    (ACC/CACC, class). Rows of one configuration only (one study): several are an error."""
+    rows = tbl.to_pylist()
+    configs = {(r.get("scenario"), r.get("model"), r.get("context_id")) for r in rows}
+    if len(configs) > 1:
+        raise FigureDataError(
+            f"travel times: the selection holds {len(configs)} configurations; a figure draws one"
+        )
+    shares = sorted({r["share_pct"] for r in rows})
+    classes = [c for c in ("ordinary", "equipped", "all") if any(r["class"] == c for r in rows)]
+    fig = _new_figure()
+    axes = fig.subplots(1, 2, squeeze=False, sharey=True)[0]
+    bars = [(k, c) for k in ("acc", "cacc") for c in classes]
+    width = 0.8 / max(len(bars), 1)
+    for ax, route in zip(axes, ("a", "b"), strict=True):
+        for b_idx, (kind, vclass) in enumerate(bars):
+            heights = [
+                next(
+                    (
+                        r[f"{route}_{kind}_s"]
+                        for r in rows
+                        if r["share_pct"] == s and r["class"] == vclass
+                    ),
+                    None,
+                )
+                for s in shares
+            ]
+            ax.bar(
+                np.arange(len(shares)) + b_idx * width,
+                [np.nan if h is None else h for h in heights],
+                width=width,
+                label=f"{kind.upper()} {vclass}",
+            )
+        ax.set_xticks(np.arange(len(shares)) + 0.4 - width / 2)
+        ax.set_xticklabels([f"{s:.0f} %" for s in shares])
+        ax.set_title(f"route {route.upper()}")
+        ax.set_xlabel("[C]ACC share")
+        ax.set_ylabel("mean travel time (s)")
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=8)
+    return _save(fig, out_dir, "travel_times")
+
+
+def paired_differences(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
+    """The study's same-seed differences with their 95 % intervals (paired t as bars,
+    bootstrap as whiskers' caps): CACC - ACC, extra - base links, ACC - 0 %, per route."""
+    from pipeline.analysis.paired import paired_intervals
+
+    tbl = paired_intervals(con)
+    rows = [r for r in tbl.to_pylist() if r["class"] == "all"]
+    if not rows:
+        raise FigureDataError(f"no paired SUMO runs in the catalog: run {SUMO_HINT} first")
+    if len({r["context_id"] for r in rows}) > 1:
+        raise FigureDataError("paired differences: the selection holds several studies")
+    comparisons = (
+        ("acc_vs_0", "ACC - 0 %"),
+        ("cacc_vs_acc", "CACC - ACC"),
+        ("extra_vs_base", "CACC extra - base links"),
+    )
+    fig = _new_figure()
+    axes = fig.subplots(1, 2, squeeze=False, sharey=True)[0]
+    for ax, route in zip(axes, ("A", "B"), strict=True):
+        for k, (comparison, label) in enumerate(comparisons):
+            pts = sorted(
+                (r["share_pct"], r["mean_diff_s"], r["t_low_s"], r["t_high_s"],
+                 r["boot_low_s"], r["boot_high_s"], r["n_seeds"])
+                for r in rows if r["route"] == route and r["comparison"] == comparison
+            )  # fmt: skip
+            if not pts:
+                continue
+            columns = (np.array(v, dtype=float) for v in zip(*pts, strict=True))
+            share, mean, lo, hi, blo, bhi, n = columns  # None (one seed) reads as nan
+            x = share + (k - 1) * 2.5
+            yerr = np.vstack([mean - np.where(np.isnan(lo), mean, lo),
+                              np.where(np.isnan(hi), mean, hi) - mean])  # fmt: skip
+            ax.errorbar(
+                x, mean, yerr=yerr, fmt="o", capsize=4, label=f"{label} (n = {n.min():.0f})"
+            )
+            ax.plot(x, blo, "_", color="black", ms=10)
+            ax.plot(x, bhi, "_", color="black", ms=10)
+        ax.axhline(0.0, color="black", lw=1)
+        ax.set_title(f"route {route}: mean same-seed difference, 95 % intervals")
+        ax.set_xlabel("equipped share (%)")
+        ax.set_ylabel("travel time difference (s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return _save(fig, out_dir, "paired_differences")
+
+
+# --- registry ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    name: str
+    paper_label: str
+    caption: str
+    draw: Callable[[duckdb.DuckDBPyConnection, Path], Path]
+    study: str = "table3"  # the study whose batches the figure reads
+
+
+FIGURES: dict[str, FigureSpec] = {
+    spec.name: spec
+    for spec in (
+        FigureSpec(
+            "trajectories-free",
+            "fig-trajectories-free",
+            "Free road: trajectories, speeds and accelerations of the first ten vehicles.",
+            lambda con, out: trajectories(con, out, "free_road"),
+        ),
+        FigureSpec(
+            "trajectories-red",
+            "fig-trajectories-stop",
+            "Red light ahead: trajectories, speeds and accelerations of the first ten vehicles.",
+            lambda con, out: trajectories(con, out, "red_light"),
+        ),
+        FigureSpec(
+            "detector-free",
+            "fig-model-comparison-free",
+            "Free road: flow, gap, speed and acceleration at the detector per crossing.",
+            lambda con, out: detector_points(con, out, "free_road"),
+        ),
+        FigureSpec(
+            "detector-red",
+            "fig-model-comparison-stop",
+            "Red light ahead: flow, gap, speed and acceleration at the detector.",
+            lambda con, out: detector_points(con, out, "red_light"),
+        ),
+        FigureSpec(
+            "amax",
+            "fig-acceleration-comparison",
+            "Flow at the detector for a_max 0.8, 1.5 and 2.5 m/s².",
+            amax_comparison,
+        ),
+        FigureSpec(
+            "acc-portion-free",
+            "fig-acc-portion-free",
+            "Free road: point measurements at 0, 50 and 100 % ACC / CACC (IIDM).",
+            lambda con, out: acc_portion_points(con, out, "free_road"),
+            study="penetration",
+        ),
+        FigureSpec(
+            "acc-portion-red",
+            "fig-acc-portion-stop",
+            "Red light ahead: point measurements at 0, 50 and 100 % ACC / CACC (IIDM).",
+            lambda con, out: acc_portion_points(con, out, "red_light"),
+            study="penetration",
+        ),
+        FigureSpec(
+            "throughput-share",
+            "fig-acc-cacc-per-model",
+            "Throughput against ACC / CACC share with the equilibrium curve.",
+            throughput_share,
+            study="penetration",
+        ),
+        FigureSpec(
+            "macro-contours",
+            "fig-macro-contours",
+            "IIDM macro model, red light: flow and speed contours for three a_max.",
+            macro_contours,
+            study="macro",
+        ),
+        FigureSpec(
+            "queues",
+            "fig-queues",
+            "SUMO: queue dynamics at the bottleneck approach.",
+            queue_dynamics,
+            study="arterial",
+        ),
+        FigureSpec(
+            "travel-times",
+            "tab-travel-times",
+            "SUMO: mean travel time by route, vehicle class and share.",
+            travel_times,
+            study="arterial",
+        ),
+        FigureSpec(
+            "paired-differences",
+            "tab-travel-times",
+            "SUMO: same-seed differences of mean travel time with 95 % intervals (paired t "
+            "bars, bootstrap ticks): the evidence behind the verdicts.",
+            paired_differences,
+            study="arterial",
+        ),
+    )
+}
+
+
+def figure_names() -> list[str]:
+    return list(FIGURES)
+
+
+@dataclass(frozen=True)
+class PlotResult:
+    paths: list[Path]
+    skipped: list[tuple[str, str]]  # (figure, why), one line each
+
+
+def plot(
+    data_dir: Path,
+    name: str,
+    out_dir: Path | str,
+    *,
+    where: str | None = None,
+    studies: dict[str, str] | None = None,
+    catalog: Callable[..., duckdb.DuckDBPyConnection] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> PlotResult:
+    """``acclab plot NAME --out DIR``: one figure, or ``all``.
+
+    Each figure reads its study (``FigureSpec.study``), optionally narrowed by ``where``;
+    ``studies`` maps a study name to the id of a variant to read instead (``{"penetration":
+    "penetration-1a2b3c4d"}``, a study run with other parameters).
+    For ``all`` a figure whose study is missing or whose data is incomplete is skipped with
+    one line saying why and which command produces it; a single named figure raises."""
+    from pipeline.sql.catalog import open_catalog
+
+    opener = catalog or open_catalog
+    if name != "all" and name not in FIGURES:
+        raise FigureDataError(f"unknown figure {name!r} (known: all, {', '.join(FIGURES)})")
+    specs = list(FIGURES.values()) if name == "all" else [FIGURES[name]]
+    out = Path(out_dir)
+    paths: list[Path] = []
+    skipped: list[tuple[str, str]] = []
+    connections: dict[str, duckdb.DuckDBPyConnection | AcclabError] = {}
+    for spec in specs:
+        study_id = (studies or {}).get(spec.study, spec.study)
+        if study_id not in connections:
+            try:
+                connections[study_id] = opener(data_dir, study=study_id, where=where)
+            except AcclabError as exc:
+                connections[study_id] = exc
+        con = connections[study_id]
+        if progress:
+            progress(spec.name)
+        try:
+            if isinstance(con, AcclabError):
+                raise FigureDataError(str(con))
+            paths.append(spec.draw(con, out))
+        except FigureDataError as exc:
+            if name != "all":
+                raise
+            skipped.append((spec.name, str(exc)))
+    return PlotResult(paths, skipped)

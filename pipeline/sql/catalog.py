@@ -1,0 +1,440 @@
+"""One DuckDB connection with the views ``runs``, ``steps``, ``events``, ``links``.
+
+The views read the Parquet files of the store's *verified, current* batches (see
+``pipeline.store.store`` and ``pipeline.store.index``) through the staging SQL in
+``queries/staging``.
+A batch that fails verification is quarantined with one notice line; batches computed by
+other code (stale) are left out, with one notice line saying how many there are and how to
+list or remove them (``include_stale=True`` reads them too). A table no batch has yet
+(``links`` before any macro run) is an empty view with the right columns. The connection
+sees the store as it was when it was opened.
+
+Selections restrict every view to a set of runs:
+
+- ``study``: exactly the batches of one study (``pipeline.store.studies``); a missing, incomplete
+  or stale study is an error naming the command that produces it;
+- ``where``: an SQL predicate on the columns of ``runs`` (``model = 'iidm'``);
+- ``run_ids``: explicit runs.
+
+Also there: ``batches`` (batch_id, simulator, case_id, status current/stale),
+``study_batches`` (study_id, name, batch_id, role) and ``sweep_batches`` (sweep_id,
+batch_id). Every metric file in ``queries/metrics`` is a view of its own name, created
+when a query first reads it (:func:`ensure_views`, called by ``pipeline.sql.loader.run_sql``),
+so that opening a store of 10 000 batches does not bind 25 views over 10 000 files each.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import duckdb
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from eventlog.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
+from pipeline.errors import AcclabError
+from pipeline.sql.loader import is_view, metric_names, metric_sql, staging_sql
+from pipeline.sql.sandbox import lock_down
+from pipeline.store import index, studies
+from pipeline.store.store import require_data_dir, store_root, sweep_batches
+
+_EMPTY = {
+    "runs": RUNS_SCHEMA,
+    "steps": steps_schema(),
+    "events": events_schema(),
+    "links": LINKS_SCHEMA,
+}
+
+Notice = Callable[[str], None]
+_shown: set[str] = set()
+
+
+def stderr_notice(message: str) -> None:
+    """The default: one line on stderr, once per process for the same message."""
+    if message not in _shown:
+        _shown.add(message)
+        print(f"acclab: {message}", file=sys.stderr)
+
+
+BASE_TABLES = ("steps", "events", "links")
+
+
+@dataclass
+class _Pending:
+    """What a catalog still has to do before its first read of an event log."""
+
+    data_dir: Path
+    state: index.StoreState
+    chosen: pa.Array  # the ids of the batches whose files the views will read
+    partial: bool  # runs were filtered out of whole batches
+    runs: pa.Table  # what _runs_arrow holds
+    notice: Notice
+    done: bool = False
+
+
+class Catalog:
+    """A DuckDB connection over the store (``open_catalog``). It behaves as the connection
+    (every attribute is the connection's) and creates each view the first time a query
+    reads it: the metric views, and the views over the Parquet event logs, whose batches are
+    checked against what was verified just before they are first read."""
+
+    def __init__(self, con: duckdb.DuckDBPyConnection, pending: _Pending) -> None:
+        self.connection = con
+        self._pending = pending
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.connection, name)
+
+    def execute(self, query: str, parameters: Any = None) -> duckdb.DuckDBPyConnection:
+        ensure_views(self, query)
+        if parameters is None:
+            return self.connection.execute(query)
+        return self.connection.execute(query, parameters)
+
+    def sql(self, query: str, **kwargs: Any) -> duckdb.DuckDBPyRelation:
+        ensure_views(self, query)
+        return self.connection.sql(query, **kwargs)
+
+    query = sql
+
+
+def open_catalog(
+    data_dir: Path,
+    *,
+    where: str | None = None,
+    study: str | None = None,
+    run_ids: list[str] | None = None,
+    include_stale: bool = False,
+    threads: int | None = None,
+    metric_views: bool = False,
+    notice: Notice | None = stderr_notice,
+) -> Catalog:
+    """A fresh in-memory DuckDB connection with the views over ``data_dir``'s store."""
+    require_data_dir(data_dir)
+    say = notice or (lambda _m: None)
+    state = index.scan(data_dir, check_files=False)
+    for batch_id, reason in state.quarantined:
+        say(
+            f"batch {batch_id} failed verification ({reason}); set aside in "
+            "store/.quarantine; re-running the study that made it recomputes it"
+        )
+    chosen = state.ids() if include_stale else state.ids(current=True)
+    n_stale = state.n_stale
+    if n_stale and not include_stale:
+        say(
+            f"{n_stale} stale batch(es) from other code are not read "
+            "(`acclab runs --stale` lists them, `acclab prune --stale` removes them)"
+        )
+    if study is not None:
+        chosen = pa.array(_study_batches(data_dir, study, state), pa.string())
+    if len(chosen) == state.n_batches:
+        runs = state.runs
+    else:
+        runs = state.runs.filter(pc.is_in(state.runs.column("batch_id"), value_set=chosen))
+    if run_ids:
+        found = set(runs.column("run_id").to_pylist())
+        missing = [r for r in run_ids if r not in found]
+        if missing:
+            raise AcclabError(f"no run {missing[0]!r} in the store (see `acclab runs`)")
+        runs = runs.filter(pc.is_in(runs["run_id"], value_set=pa.array(run_ids, pa.string())))
+
+    con = duckdb.connect(":memory:")
+    con.execute("set enable_progress_bar = false")  # it would write into our tables
+    if threads:
+        con.execute(f"set threads = {int(threads)}")
+    lock_down(con, [store_root(data_dir)])  # pipeline.sql.sandbox: reads the store, writes nowhere
+    _register_tables(con, data_dir, state)
+    con.register("_runs_arrow", runs)
+    con.execute(f"create view _all_runs as {staging_sql('runs', '_runs_arrow')}")
+    selection = f" where ({where})" if where else ""
+    try:
+        con.execute(f"create view runs as select * from _all_runs{selection}")
+        if where:
+            selected = con.sql("select distinct batch_id from runs").to_arrow_table()
+            chosen = selected.column("batch_id").combine_chunks()
+    except duckdb.Error as exc:
+        raise AcclabError(f"bad run selection {where!r}: {_first_line(exc)}") from None
+    if run_ids:
+        chosen = pc.unique(runs.column("batch_id"))
+        if isinstance(chosen, pa.ChunkedArray):
+            chosen = chosen.combine_chunks()
+    con.execute(CONFIG_CONTEXT_MACRO)
+    pending = _Pending(data_dir, state, chosen, bool(where or run_ids), runs, say)
+    catalog = Catalog(con, pending)
+    if metric_views:
+        create_metric_views(catalog)
+    return catalog
+
+
+def _materialize(catalog: Catalog) -> None:
+    """Create the views over the event logs, after checking the files of the batches they
+    read (a batch that fails is quarantined and leaves every view, runs included)."""
+    pending = catalog._pending
+    con = catalog.connection
+    good, bad = index.check_batches(pending.data_dir, pending.state.batches_of(pending.chosen))
+    for batch_id, reason in bad:
+        pending.notice(
+            f"batch {batch_id} failed verification ({reason}); set aside in "
+            "store/.quarantine; re-running the study that made it recomputes it"
+        )
+    if bad:
+        gone = pa.array([b for b, _ in bad], pa.string())
+        pending.runs = pending.runs.filter(
+            pc.invert(pc.is_in(pending.runs["batch_id"], value_set=gone))
+        )
+        con.register("_runs_arrow", pending.runs)
+    for table in BASE_TABLES:
+        files = [str(b.path / f"{table}.parquet") for b in good if table in b.tables]
+        if files:
+            listed = ", ".join("'" + f.replace("'", "''") + "'" for f in files)
+            source = f"read_parquet([{listed}])"
+        else:
+            source = f"_empty_{table}"
+            con.register(source, pa.Table.from_batches([], schema=_EMPTY[table]))
+        con.execute(f"create or replace view _all_{table} as {staging_sql(table, source)}")
+        rows = " where run_id in (select run_id from runs)" if pending.partial or bad else ""
+        con.execute(f"create or replace view {table} as select * from _all_{table}{rows}")
+    pending.done = True
+
+
+def connect_tables(
+    runs: pa.Table | None = None,
+    steps: pa.Table | None = None,
+    events: pa.Table | None = None,
+    links: pa.Table | None = None,
+) -> duckdb.DuckDBPyConnection:
+    """A connection over in-memory tables instead of a store (tests, notebooks): the same
+    views and metric views as :func:`open_catalog`. ``runs`` may be what a simulator
+    returns: missing store columns are filled (``batch_id`` and ``case_id`` = the run id
+    less ``-rNNN``, so the replicates of one batch form one case)."""
+    con = duckdb.connect(":memory:")
+    con.execute("set enable_progress_bar = false")
+    con.register("runs", conform_runs(runs if runs is not None else RUNS_SCHEMA.empty_table()))
+    given = {"steps": steps, "events": events, "links": links}
+    for name, table in given.items():
+        con.register(name, table if table is not None else _EMPTY[name].empty_table())
+    create_metric_views(con)
+    return con
+
+
+def conform_runs(runs: pa.Table) -> pa.Table:
+    """``runs`` in RUNS_SCHEMA, filling the columns the store adds when they are absent."""
+    import re
+
+    n = runs.num_rows
+    ids = runs.column("run_id").to_pylist()
+    configs = [re.sub(r"-r[0-9]+$", "", r) for r in ids]
+    fill = {"batch_id": configs, "case_id": configs, "created_at": [""] * n,
+            "code_version": [""] * n}  # fmt: skip
+    columns = []
+    for f in RUNS_SCHEMA:
+        if f.name in runs.column_names:
+            columns.append(runs.column(f.name).cast(f.type))
+        elif f.name in fill:
+            columns.append(pa.array(fill[f.name], f.type))
+        else:
+            columns.append(pa.nulls(n, f.type))
+    return pa.Table.from_arrays(columns, schema=RUNS_SCHEMA)
+
+
+def _study_batches(data_dir: Path, study_id: str, state: index.StoreState) -> list[str]:
+    """The batch ids of a study that is ready (every batch present and current)."""
+    status = study_status(data_dir, study_id, state)
+    if not status.ready:
+        raise AcclabError(status.problem(study_id))
+    return status.record.batch_ids  # type: ignore[union-attr]
+
+
+def study_status(
+    data_dir: Path, study_id: str, state: index.StoreState | None = None
+) -> studies.StudyStatus:
+    """Whether every batch of a study is in the store, verified and current."""
+    record = studies.load(data_dir, study_id)
+    if record is None:
+        return studies.StudyStatus(None, (), ())
+    state = state if state is not None else index.scan(data_dir)
+    current = set(state.ids(current=True).to_pylist())
+    stale = set(state.ids(current=False).to_pylist())
+    ids = record.batch_ids
+    return studies.StudyStatus(
+        record,
+        missing=tuple(b for b in ids if b not in current and b not in stale),
+        stale=tuple(b for b in ids if b in stale),
+    )
+
+
+def _register_tables(con: duckdb.DuckDBPyConnection, data_dir: Path, state) -> None:
+    table = state.table
+    status = pc.if_else(state.current_mask, "current", "stale")
+    con.register(
+        "batches",
+        pa.table(
+            {
+                "batch_id": table.column("batch_id"),
+                "simulator": table.column("simulator"),
+                "case_id": table.column("case_id"),
+                "status": status,
+            },
+            schema=pa.schema(
+                [(n, pa.string()) for n in ("batch_id", "simulator", "case_id", "status")]
+            ),
+        ),
+    )
+    records = studies.all_studies(data_dir)
+    rows = [(r.study_id, r.name, b, role) for r in records for b, role in r.roles.items()]
+    con.register(
+        "study_batches",
+        pa.table(
+            {name: [row[i] for row in rows] for i, name in
+             enumerate(("study_id", "name", "batch_id", "role"))},
+            schema=pa.schema([(n, pa.string()) for n in ("study_id", "name", "batch_id", "role")]),
+        ),
+    )  # fmt: skip
+    pairs = sweep_batches(data_dir)
+    con.register(
+        "sweep_batches",
+        pa.table(
+            {"sweep_id": [p[0] for p in pairs], "batch_id": [p[1] for p in pairs]},
+            schema=pa.schema([("sweep_id", pa.string()), ("batch_id", pa.string())]),
+        ),
+    )
+
+
+# config_context(config_json, keys): 12 hex digits naming the configuration less ``keys``
+# (a table's axes), so that a table groups by everything else and never averages runs of
+# different configurations into one cell.
+CONFIG_CONTEXT_MACRO = """
+create or replace macro config_context(config_json, drop_keys) as left(md5(cast(map_from_entries(
+    list_sort(list_filter(
+        map_entries(json_transform(config_json, '"MAP(VARCHAR, JSON)"')),
+        lambda e: not list_contains(drop_keys, e.key)
+    ))) as varchar)), 12)
+"""
+
+
+def create_metric_views(con: Any) -> None:
+    """Every metric file as a view of its own name, in dependency order (a view is created
+    after the views it reads). Usually not needed: :func:`ensure_views` creates just the
+    views a query reads, which keeps opening a big store cheap."""
+    if isinstance(con, Catalog) and not con._pending.done:
+        _materialize(con)
+    raw = con.connection if isinstance(con, Catalog) else con
+    raw.execute(CONFIG_CONTEXT_MACRO)
+    for name in metric_order():
+        _create_view(raw, name)
+
+
+def ensure_views(con: Any, sql: str) -> None:
+    """Create the views that ``sql`` reads (the metric views and the event-log views they
+    read), once. ``con`` is a :class:`Catalog` or a plain connection over tables."""
+    names = referenced_names(sql)
+    wanted = [n for n in names if n in metric_dependencies()]
+    needs_logs = bool(names & set(BASE_TABLES)) or any(
+        metric_base_tables()[n] for n in _closure(wanted)
+    )
+    raw = con.connection if isinstance(con, Catalog) else con
+    if isinstance(con, Catalog) and needs_logs and not con._pending.done:
+        _materialize(con)
+    if not wanted:
+        return
+    existing = {v for (v,) in raw.execute("select view_name from duckdb_views()").fetchall()}
+    todo = _closure(wanted) - existing
+    if not todo:
+        return
+    raw.execute(CONFIG_CONTEXT_MACRO)
+    for name in metric_order():
+        if name in todo:
+            _create_view(raw, name)
+
+
+@cache
+def metric_base_tables() -> dict[str, frozenset[str]]:
+    """{metric view: the event-log tables (steps, events, links) it reads directly}."""
+    return {
+        name: frozenset(referenced_names(metric_sql(name)) & set(BASE_TABLES))
+        for name in metric_dependencies()
+    }
+
+
+def _create_view(con: duckdb.DuckDBPyConnection, name: str) -> None:
+    try:
+        con.execute(f'create or replace view "{name}" as {metric_sql(name)}')
+    except duckdb.Error as exc:
+        raise AcclabError(f"queries/metrics/{name}.sql: {_first_line(exc)}") from None
+
+
+def referenced_names(sql: str) -> set[str]:
+    """Table names a query reads: DuckDB's own answer, or, where it cannot bind the query
+    without the tables (joins with USING), every identifier token (a superset: creating a
+    view too many costs nothing)."""
+    try:
+        return set(duckdb.get_table_names(sql, qualified=False))
+    except duckdb.Error:
+        pass
+    try:
+        tokens = duckdb.tokenize(sql)
+    except duckdb.Error:
+        return set()
+    names = set()
+    for i, (start, kind) in enumerate(tokens):
+        if kind == duckdb.token_type.identifier:
+            end = tokens[i + 1][0] if i + 1 < len(tokens) else len(sql)
+            names.add(sql[start:end].strip().strip('"').lower())
+    return names
+
+
+@cache
+def metric_dependencies() -> dict[str, frozenset[str]]:
+    """{metric view: the metric views it reads}, from each file's SQL (DuckDB's parser)."""
+    names = [n for n in metric_names() if n not in _EMPTY and is_view(n)]
+    deps = {}
+    for name in names:
+        tables = referenced_names(metric_sql(name))
+        deps[name] = frozenset(t for t in tables if t in names and t != name)
+    return deps
+
+
+@cache
+def metric_order() -> tuple[str, ...]:
+    """The metric views in an order where each comes after what it reads; a cycle is an
+    error naming a file on it."""
+    deps = metric_dependencies()
+    order: list[str] = []
+    state: dict[str, int] = {}  # 1 visiting, 2 done
+
+    def visit(name: str, path: tuple[str, ...]) -> None:
+        if state.get(name) == 2:
+            return
+        if state.get(name) == 1:
+            cycle = " -> ".join((*path[path.index(name) :], name))
+            raise AcclabError(f"queries/metrics/{name}.sql: views read each other ({cycle})")
+        state[name] = 1
+        for dep in sorted(deps[name]):
+            visit(dep, (*path, name))
+        state[name] = 2
+        order.append(name)
+
+    for name in sorted(deps):
+        visit(name, ())
+    return tuple(order)
+
+
+def _closure(names: list[str]) -> set[str]:
+    deps = metric_dependencies()
+    out: set[str] = set()
+    todo = list(names)
+    while todo:
+        name = todo.pop()
+        if name not in out:
+            out.add(name)
+            todo.extend(deps[name])
+    return out
+
+
+def _first_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())

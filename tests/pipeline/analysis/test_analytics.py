@@ -1,0 +1,141 @@
+"""pipeline.analysis.analytics: the analyze entry points, tunables, the SQL files."""
+
+import re
+
+import pytest
+
+from pipeline.analysis import analytics
+from pipeline.errors import AcclabError
+from pipeline.run.runner import run_batch
+from pipeline.sql.catalog import open_catalog
+from simulators.micro.config import MicroConfig
+
+MY_METRICS = (
+    "discharge_headways",
+    "saturation",
+    "discharge",
+    "discharge_pairs",
+    "fundamental",
+    "safety",
+    "safety_vehicles",
+    "braking",
+    "run_travel_times",
+    "compare",
+)
+
+
+@pytest.fixture(scope="module")
+def con(tmp_path_factory):
+    d = tmp_path_factory.mktemp("analytics")
+    for model in ("iidm", "helly"):
+        run_batch(d, "micro", MicroConfig(model=model, experiment="red_light", n_vehicles=30))
+    return open_catalog(d)
+
+
+def test_discharge_tables(con):
+    tables = analytics.discharge(con)
+    assert list(tables) == ["saturation", "discharge", "discharge_pairs"]
+    sat = tables["saturation"].to_pylist()
+    assert {r["model"] for r in sat} == {"iidm", "helly"}
+    assert all(r["detector"] == "x0" and r["n_cycles"] == 1 for r in sat)
+    with_rows = analytics.discharge(con, include_headways=True, lost_time_positions=3)
+    assert with_rows["discharge_headways"].num_rows == sum(r["n_vehicles"] for r in sat)
+    for a, b in zip(sat, with_rows["saturation"].to_pylist(), strict=True):
+        assert len(b["mean_first_headways_s"]) == 3
+        assert b["start_up_lost_time_s"] != a["start_up_lost_time_s"]
+    with pytest.raises(AcclabError):
+        analytics.discharge(con, saturation_from_position=1)
+
+
+def test_fundamental_and_safety_tables(con):
+    fd = analytics.fundamental(con, window_s=5.0, window_m=25.0).to_pylist()
+    assert {r["source"] for r in fd} == {"micro", "equilibrium"}
+    assert {r["x_end_m"] - r["x_start_m"] for r in fd if r["source"] == "micro"} == {25.0}
+    with pytest.raises(AcclabError):
+        analytics.fundamental(con, window_s=0.0)
+    tables = analytics.safety(con, include_vehicles=True)
+    assert list(tables) == ["safety", "braking", "safety_vehicles"]
+    braking = {r["model"]: r for r in tables["braking"].to_pylist() if r["vtype"] == "all"}
+    assert braking["helly"]["max_decel_m_per_s2"] > braking["iidm"]["max_decel_m_per_s2"]
+    assert tables["safety_vehicles"].num_rows == 60
+    assert set(analytics.analyze(con, "safety")) == {"safety", "braking"}
+    with pytest.raises(AcclabError):
+        analytics.analyze(con, "nonsense")
+
+
+def test_variables_are_restored(con):
+    con.execute("set variable lost_time_positions = 2")
+    analytics.discharge(con, lost_time_positions=4)
+    assert con.execute("select getvariable('lost_time_positions')").fetchone()[0] == 2
+    assert con.execute("select getvariable('saturation_from_position')").fetchone()[0] is None
+    con.execute("reset variable lost_time_positions")
+    with pytest.raises(AcclabError):
+        analytics.run_metric(con, "saturation", {"bad name": 1})
+    with pytest.raises(AcclabError):
+        analytics.run_metric(con, "no_such_metric")
+
+
+def test_metric_files_follow_the_contract():
+    from pipeline.sql.catalog import metric_dependencies
+    from pipeline.sql.loader import metric_header, metric_names
+
+    for name in metric_names():  # every SQL file of queries/metrics, not only these
+        text = analytics.metric_sql(name)
+        lines = text.splitlines()
+        assert lines[0].startswith(f"-- {name}: "), name
+        header = "\n".join(line for line in lines if line.startswith("--"))
+        for field in ("inputs", "grain", "units", "outputs"):
+            assert re.search(rf"^-- {field}: ", header, re.M), (name, field)
+        assert re.search(r"\nfinal as \(\n", text), name
+        assert re.search(r"\nselect \* from final\norder by", text), name
+        assert max(len(line) for line in lines) <= 100, name
+        for variable in re.findall(r"getvariable\('([a-z_0-9]+)'\)", text):
+            if name != "compare" and variable != "compare_run_ids":
+                assert variable in header, (name, variable)  # every tunable is documented
+        # every metric view it reads is named in its -- inputs: header (declared inputs)
+        inputs = metric_header(name).get("inputs", "") if name != "compare" else ""
+        for dependency in metric_dependencies().get(name, ()):
+            assert dependency in inputs, (name, dependency)
+
+
+def test_shared_ctes_do_not_drift():
+    # the discharge tables build on the discharging queue of discharge_headways.sql, the
+    # safety tables on the per-row surrogates of safety_steps.sql (views): one copy of each
+    for name in ("saturation", "discharge", "discharge_pairs"):
+        assert "from discharge_headways" in analytics.metric_sql(name), name
+    for name in ("safety", "safety_vehicles", "braking"):
+        assert "from safety_steps" in analytics.metric_sql(name), name
+
+
+def test_configuration_note_names_what_tells_rows_apart():
+    import json
+
+    import pyarrow as pa
+
+    from eventlog.schema import RUNS_SCHEMA
+    from pipeline.analysis.analytics import configuration_note
+    from pipeline.sql.catalog import connect_tables
+
+    def run(run_id, case_id, **config):
+        row = {f.name: None for f in RUNS_SCHEMA}
+        row.update(run_id=run_id, batch_id=case_id, case_id=case_id, simulator="micro",
+                   created_at="", code_version="", config_json=json.dumps(config))  # fmt: skip
+        return row
+
+    base = {"model": "iidm", "share": 0.5, "seed": 0, "ordinary": {"tau_s": 2.05}}
+    runs = pa.Table.from_pylist(
+        [
+            run("a-r000", "a", **base),
+            run("a-r001", "a", **{**base, "seed": 1}),  # another seed: the same case
+            run("b-r000", "b", **{**base, "share": 0.25}),  # an axis of the table: not named
+            run("c-r000", "c", **{**base, "ordinary": {"tau_s": 1.8}}),
+        ],
+        schema=RUNS_SCHEMA,
+    )
+    con = connect_tables(runs)
+    table = pa.table({"case_id": ["a", "b", "c"]})
+    note = configuration_note(con, table)
+    assert note == (
+        "the rows come from 3 configurations that also differ in: ordinary.tau_s (1.8, 2.05)"
+    )
+    assert configuration_note(con, pa.table({"x": [1]})) is None
