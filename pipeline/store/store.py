@@ -43,9 +43,9 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from eventlog.identity import sha256_file as _sha256
 from eventlog.schema import RUNS_SCHEMA, SimulationResult
 from pipeline.errors import AcclabError
-from eventlog.identity import sha256_file as _sha256
 
 MANIFEST = "manifest.json"
 SWEEPS_DIR = "sweeps"

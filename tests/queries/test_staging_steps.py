@@ -6,8 +6,8 @@ import duckdb
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pipeline.queries import staging_sql
 from eventlog.schema import steps_schema
+from pipeline.sql.loader import staging_sql
 
 ROW = {"run_id": "r", "t": 1.0, "veh_id": 0, "vtype": "ordinary"}
 

@@ -12,11 +12,11 @@ from pathlib import Path
 import pyarrow as pa
 import pytest
 
+from eventlog.schema import EVENT_KINDS, PLATOON_ROLES, VTYPES, SimulationResult
 from simulators.macro import MacroConfig
 from simulators.macro import simulate as macro_simulate
 from simulators.micro import MicroConfig
 from simulators.micro import simulate as micro_simulate
-from eventlog.schema import EVENT_KINDS, PLATOON_ROLES, VTYPES, SimulationResult
 
 HAND_EVENT_KINDS = {
     "detector", "signal", "depart", "arrive", "teleport", "collision", "queue",
