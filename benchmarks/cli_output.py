@@ -1,4 +1,5 @@
-"""CLI output benchmark (issue 14): prints figures, asserts nothing.
+"""CLI output benchmark (issue 14): prints figures, asserts nothing (the rows of each written
+file, read back, are printed for the test of --smoke).
 
     python benchmarks/cli_output.py [--rows 200000]
 
@@ -11,12 +12,14 @@ reader: as CSV and as JSON into /dev/null, as a rich table (cut at 50 rows), and
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import tempfile
 import time
 from pathlib import Path
 
 import duckdb
+import pyarrow.parquet as pq
 from rich.console import Console
 
 from pipeline.commands import export
@@ -31,6 +34,16 @@ select 'micro-0123456789ab-r' || lpad((i % 100)::varchar, 3, '0') as run_id,
        'follow' as cf_mode, null::int as platoon_id, null::varchar as platoon_role
 from range({rows}) as r(i)
 """
+
+
+def _rows_in(path: Path) -> int:
+    """Data rows of a written file, read back without acclab (the --smoke test compares
+    them with the rows asked for): Parquet footer, CSV lines less the header, JSON list."""
+    if path.suffix == ".parquet":
+        return pq.read_metadata(path).num_rows
+    if path.suffix == ".csv":
+        return len(path.read_text().splitlines()) - 1
+    return len(json.loads(path.read_text()))
 
 
 def main() -> None:
@@ -53,8 +66,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         for suffix in ("parquet", "csv", "json"):
             started = time.perf_counter()
-            export(con.sql(query).to_arrow_reader(65536), Path(folder) / f"out.{suffix}")
-            print(f"--out .{suffix}: {time.perf_counter() - started:6.2f} s")
+            path = Path(folder) / f"out.{suffix}"
+            export(con.sql(query).to_arrow_reader(65536), path)
+            took_s = time.perf_counter() - started
+            print(f"--out .{suffix}: {took_s:6.2f} s ({_rows_in(path)} rows read back)")
 
 
 if __name__ == "__main__":

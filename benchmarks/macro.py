@@ -60,10 +60,20 @@ def main() -> None:
         wall = time.perf_counter() - start
         rows.append((name, wall, updates / wall, args.repeat))
     start = time.perf_counter()
-    for config in configs:
-        reference.run(config)
+    refs = [reference.run(config) for config in configs]
     wall = time.perf_counter() - start
     rows.append(("numpy reference", wall, updates / args.repeat / wall, 1))
+    # checks of the timed work (the test of --smoke reads them): the loop and the numpy
+    # transcription agree, and no vehicle is created or lost (stored now - stored at the
+    # start = inflow - outflow)
+    diff = balance = 0.0
+    for config, (rho_ref, _, det_ref) in zip(configs, refs, strict=True):
+        tr = integrate(config)
+        diff = max(
+            diff, float(abs(tr.rho_final - rho_ref).max()), float(abs(tr.det_f - det_ref).max())
+        )
+        stored_change = (tr.rho_final.sum() - tr.rho_initial.sum()) * config.dx_m
+        balance = max(balance, abs(stored_change - (tr.inflow_veh - tr.outflow_veh)))
 
     print(f"macro sweep: {len(configs)} runs, 240 links x 1200 steps each")
     print(f"first call (numba compile or cache load): {first:.2f} s")
@@ -71,6 +81,8 @@ def main() -> None:
     for name, wall, rate, passes in rows:
         runs_per_s = len(configs) * passes / wall
         print(f"{name:<24}{passes:>7}{wall:>10.3f}{runs_per_s:>10.1f}{rate:>18.3e}")
+    print(f"max |loop - numpy| of final density and detector flux: {diff:.1e}")
+    print(f"max vehicle balance error: {balance:.1e} veh")
 
 
 if __name__ == "__main__":
