@@ -2,6 +2,7 @@
 
 import json
 
+import polars as pl
 import pytest
 from typer.testing import CliRunner
 
@@ -298,6 +299,46 @@ def test_reproduce_arterial_short(tmp_path):
     assert {row["class"] for row in table6} >= {"ordinary", "equipped", "all"}
     assert {row["share_pct"] for row in body["table7_platoon_links"]} == {25, 50, 75}
     assert all(row["n_runs"] == 1 for row in body["spread"])
+    # cells recomputed from the store's Parquet files with polars (not the project's SQL):
+    # travel time = arrive t - depart t, mean over the route's arrived vehicles of the class
+    trips = _sumo_trips(tmp_path)
+    assert len(trips["run_id"].unique()) == 10  # 0 % + (ACC, CACC) x 3 shares + 3 extra
+    cells = {(row["share_pct"], row["class"]): row for row in table6}
+    checked = 0
+    for share, kind, links, column in [
+        (0.0, None, None, "a_acc_s"),
+        (0.0, None, None, "b_cacc_s"),  # a 0 % run fills both columns
+        (0.5, "acc", None, "a_acc_s"),  # ACC runs have no platoon links
+        (0.5, "cacc", "base", "b_cacc_s"),
+        (0.75, "cacc", "base", "a_cacc_s"),
+    ]:
+        run = trips.filter(
+            (pl.col("share") == share)
+            & (pl.col("kind").is_null() if kind is None else pl.col("kind") == kind)
+            & (True if links is None else pl.col("links") == links)
+        )
+        assert run["run_id"].n_unique() == 1
+        on_route = run.filter(pl.col("route") == column[0].upper())
+        pct = round(share * 100)
+        for cls, rows in (
+            ("all", on_route),
+            ("ordinary", on_route.filter(pl.col("vtype") == "ordinary")),
+            ("equipped", on_route.filter(pl.col("vtype") != "ordinary")),
+        ):
+            if rows.is_empty() or (pct, cls) not in cells:
+                continue
+            assert cells[(pct, cls)][column] == pytest.approx(rows["travel_s"].mean(), abs=0.051), (
+                share,
+                kind,
+                cls,
+                column,
+            )  # the table rounds to 0.1 s
+            checked += 1
+    assert checked >= 8
+    # conservation, against SUMO's own statistic-output of each run: departed = arrived +
+    # teleported (the runs go on until the network is empty)
+    for run_id, n_dep, n_arr, teleports in _departed_arrived(tmp_path):
+        assert n_dep == n_arr + teleports > 0, run_id
     # the report shows this (non-default) arterial study's verdicts in a section of its own
     out = tmp_path / "r.html"
     r = invoke(tmp_path, "report", "--out", str(out))
@@ -305,6 +346,50 @@ def test_reproduce_arterial_short(tmp_path):
     text = out.read_text()
     assert "Verdicts on the paper&#x27;s travel-time claims — study arterial-" in text
     assert "(n = 1 seeds)" in text and "cannot tell" in text
+
+
+def _store(data_dir, name: str) -> pl.DataFrame:
+    """One table of every batch in the store, read with polars from the Parquet files."""
+    files = sorted((data_dir / "store").glob(f"*/{name}.parquet"))
+    return pl.concat([pl.read_parquet(f) for f in files], how="diagonal_relaxed")
+
+
+def _sumo_trips(data_dir) -> pl.DataFrame:
+    """Arrived SUMO vehicles: route (depart detail), vtype, travel_s = arrive t - depart t,
+    with their run's share, kind and platoon links (from config_json)."""
+    events = _store(data_dir, "events")
+    departs = events.filter(pl.col("kind") == "depart").select(
+        "run_id", "veh_id", "vtype", pl.col("t").alias("depart_t"),
+        pl.col("detail").str.extract(r"route=([^;]*)").alias("route"),
+    )  # fmt: skip
+    arrives = (
+        events.filter(pl.col("kind") == "arrive")
+        .group_by("run_id", "veh_id")
+        .agg(pl.col("t").min().alias("arrive_t"))
+    )
+    runs = _store(data_dir, "runs").select(
+        "run_id", "share", "kind",
+        pl.col("config_json").str.json_path_match("$.platoon_links").alias("links"),
+    )  # fmt: skip
+    runs = runs.with_columns(
+        pl.when(pl.col("share") == 0).then(None).otherwise(pl.col("kind")).alias("kind")
+    )
+    trips = departs.join(arrives, on=["run_id", "veh_id"]).join(runs, on="run_id")
+    return trips.with_columns((pl.col("arrive_t") - pl.col("depart_t")).alias("travel_s"))
+
+
+def _departed_arrived(data_dir) -> list[tuple[str, int, int, int]]:
+    """Per run: departed and arrived vehicles (events), teleports (SUMO's statistic-output)."""
+    events = _store(data_dir, "events")
+    out = []
+    for (run_id,), ev in events.group_by("run_id"):
+        stats = ev.filter(pl.col("kind") == "sumo_statistics")["detail"].to_list()
+        assert len(stats) == 1, run_id
+        fields = dict(item.split("=") for item in stats[0].split(";"))
+        n_dep = ev.filter(pl.col("kind") == "depart")["veh_id"].n_unique()
+        n_arr = ev.filter(pl.col("kind") == "arrive")["veh_id"].n_unique()
+        out.append((run_id, n_dep, n_arr, int(fields["teleports"])))
+    return out
 
 
 def test_micro_and_sumo_runs_share_one_store(tmp_path):
