@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import polars as pl
 import pytest
 from typer.testing import CliRunner
@@ -104,7 +105,12 @@ def test_reproduce_throughput_json(tmp_path):
 def test_runs_lists_the_catalog(data_dir):
     r = invoke(data_dir, "runs", "--format", "csv")
     assert r.exit_code == 0
-    assert r.stdout.splitlines()[0].startswith("run_id,simulator")
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("run_id,simulator")
+    # every run of the store's runs.parquet files (read with polars), once each
+    listed = sorted(line.split(",")[0] for line in lines[1:])
+    assert listed == sorted(_store(data_dir, "runs")["run_id"].to_list())
+    assert len(listed) >= 3  # the fixture's 3 replicates, and what earlier tests added
 
 
 def test_sql_query_and_file(data_dir, tmp_path):
@@ -116,15 +122,30 @@ def test_sql_query_and_file(data_dir, tmp_path):
     q.write_text("select kind, count(*) as n from events group by kind order by kind")
     r = invoke(data_dir, "sql", "--file", str(q), "-f", "csv")
     assert r.exit_code == 0 and r.stdout.startswith("kind,n\ndetector,")
+    counted = dict(line.split(",") for line in r.stdout.splitlines()[1:])
+    expected = _store(data_dir, "events")["kind"].value_counts()
+    assert {k: int(n) for k, n in counted.items()} == dict(expected.iter_rows())
 
 
 def test_analyze_throughput_and_headways(data_dir):
     r = invoke(data_dir, "analyze", "throughput", "--where", "model = 'gipps'", "-f", "json")
     assert r.exit_code == 0 and len(json.loads(r.stdout)) == 3
+    # vehicles = detector x0 events with 0 <= t < 60 s, counted with polars from the store
+    events = _store(data_dir, "events")
+    x0 = events.filter((pl.col("kind") == "detector") & (pl.col("source") == "x0"))
+    for row in json.loads(r.stdout):
+        t = x0.filter(pl.col("run_id") == row["run_id"])["t"]
+        assert row["vehicles"] == int(((t >= 0) & (t < 60)).sum()) > 20, row
     run_id = json.loads(r.stdout)[0]["run_id"]
     r = invoke(data_dir, "analyze", "headways", "--run", run_id, "-f", "json")
     rows = json.loads(r.stdout)
     assert r.exit_code == 0 and {row["run_id"] for row in rows} == {run_id}
+    # headways: differences of the sorted crossing times of that run
+    t = np.sort(x0.filter(pl.col("run_id") == run_id)["t"].to_numpy())
+    x0_rows = [row for row in rows if row["detector"] == "x0"]
+    assert [row["position"] for row in x0_rows] == list(range(1, len(t) + 1))
+    assert x0_rows[0]["headway_s"] is None
+    np.testing.assert_allclose([row["headway_s"] for row in x0_rows[1:]], np.diff(t), rtol=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -180,7 +201,9 @@ def test_help_texts():
 def test_run_macro_and_paper_literal(tmp_path):
     r = invoke(tmp_path, "run", "macro", "--model", "iidm", "-f", "json")
     assert r.exit_code == 0, r.output
-    assert json.loads(r.stdout)[0]["vehicles"] == 19  # docs/macro.md, default variant
+    # regression pin (docs/macro.md's table, this code's count; the equations are checked by
+    # hand in tests/simulators/macro/test_kernel.py): default variant, IIDM, red light
+    assert json.loads(r.stdout)[0]["vehicles"] == 19
     r = invoke(tmp_path, "run", "macro", "--model", "iidm", "--paper-literal", "-f", "json")
     assert json.loads(r.stdout)[0]["vehicles"] == 0  # as printed, IIDM never leaves the jam
     r = invoke(tmp_path, "run", "macro", "--set", "flux=bogus")
@@ -192,8 +215,19 @@ def test_reproduce_macro_json(tmp_path):
     assert r.exit_code == 0, r.output
     rows = {(row["model"], row["a_max"]): row for row in json.loads(r.stdout)}
     assert len(rows) == 9
+    # micro: 21 where the paper's Table 3 prints 22 (pipeline/errata.md); macro_default 22 is
+    # a regression pin of docs/macro.md's table (this code's count)
     assert rows[("gipps", 1.5)]["micro"] == 21 and rows[("gipps", 1.5)]["macro_default"] == 22
     assert rows[("iidm", 1.5)]["macro_paper_literal"] == 0
+    # the paper's Table 3, red light (a_max 0.8, 1.5, 2.5), but for the erratum cell
+    paper = {"gipps": (20, 22, 22), "iidm": (19, 21, 22), "helly": (20, 21, 22)}
+    for model, counts in paper.items():
+        for a_max, count in zip((0.8, 1.5, 2.5), counts, strict=True):
+            want = 21 if (model, a_max) == ("gipps", 1.5) else count
+            assert rows[(model, a_max)]["micro"] == want, (model, a_max)
+        # as printed, IIDM's a = a_max (1 - g_d/g) = 0 at V = 0, g = g_min: no vehicle moves
+        if model == "iidm":
+            assert {rows[(model, a)]["macro_paper_literal"] for a in (0.8, 1.5, 2.5)} == {0}
 
 
 @pytest.fixture(scope="module")
@@ -210,6 +244,21 @@ def test_view_writes_a_recording(table3_dir, tmp_path):
     r = invoke(table3_dir, "view", a, b, "--out", str(out_file))
     assert r.exit_code == 0, r.output
     assert out_file.stat().st_size > 10_000
+    # read back: an entity tree per run, and the clock spans the runs' steps (read with
+    # polars from the store's steps.parquet)
+    from rerun.chunk import RrdReader
+
+    paths, times = set(), []
+    for chunk in RrdReader(out_file).stream():
+        paths.add(chunk.entity_path)
+        batch = chunk.to_record_batch()
+        if "sim_time" in batch.schema.names:
+            ns = batch.column("sim_time").cast("int64").drop_null()
+            times += [n / 1e9 for n in ns.to_pylist()]
+    for run_id in (a, b):
+        assert any(run_id in p for p in paths), (run_id, sorted(paths)[:10])
+    steps = _store(table3_dir, "steps").filter(pl.col("run_id").is_in([a, b]))
+    assert max(times) == pytest.approx(steps["t"].max(), abs=1e-6)
     r = invoke(table3_dir, "view", "micro-nope-r000")
     assert r.exit_code == 2 and "no run" in r.stderr
 
@@ -224,7 +273,11 @@ def test_plot_and_report(table3_dir, tmp_path):
     html = tmp_path / "report.html"
     r = invoke(table3_dir, "report", "--out", str(html))
     assert r.exit_code == 0, r.output
-    assert "Table 3" in html.read_text()
+    text = html.read_text()
+    assert "Table 3" in text
+    # the paper's Table 3 (17 of its 18 cells, pipeline/errata.md: Gipps red light a_max 1.5
+    # gives 21 where the paper prints 22), as the report's note states it
+    assert "17 of 18 cells equal the paper" in text
 
 
 def test_analyze_discharge_fundamental_safety_compare(table3_dir):

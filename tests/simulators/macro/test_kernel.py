@@ -210,3 +210,76 @@ def test_initial_state_must_be_valid() -> None:
         integrate(config, np.full(n, -0.1), np.zeros(n))
     with pytest.raises(ValueError, match="v_max"):
         integrate(config, np.zeros(n), np.full(n, 25.0))
+
+
+# ---------------------------------------------------------------- one step by hand
+# Three links of 5 m, one step of 0.05 s from a hand-made state, against the paper's
+# equations evaluated by hand (section 3: eq. macro_rho, macro_speed, macro_gipps,
+# macro_iidm0 .. macro_iidm_desired_gap, macro_helly; Tables 1, 2, 4): these numbers were
+# worked out with a calculator from the printed formulas, not by running this code.
+#   link 1: rho = 1/11 (g = 6 m),  V = 10 m/s;  its leader is link 2
+#   link 2: rho = 1/20 (g = 15 m), V = 5 m/s;   its leader is link 3
+#   link 3: rho = 1/25 (g = 20 m), V = 8 m/s;   its leader V_4 = v_max = 20 m/s
+# f_0 = 0.2 veh/s given; f_i = rho_i V_i = (10/11, 1/4, 8/25) veh/s (the printed flux);
+# convection (upwind, V_0 = V_1): V_i (V_i - V_{i-1}) / dx = (0, -5, 4.8) m/s^2.
+HAND_RHO = [1 / 11, 1 / 20, 1 / 25]
+HAND_V = [10.0, 5.0, 8.0]
+# rho_i + dt/dx (f_{i-1} - f_i), dt/dx = 0.01 s/m
+HAND_RHO_NEXT = [1 / 11 + 0.01 * (0.2 - 10 / 11), 0.05 + 0.01 * (10 / 11 - 0.25), 0.0393]
+HAND_A = {
+    # Gipps: min(a_max, (v_max - V)/dt, (-V - b tau + sqrt((b tau)^2 + V_l^2 + 2 b (g - g_min)))/dt)
+    #   link 1: sqrt(16.81 + 25 + 8) = 7.057620; (-10 - 4.1 + 7.057620)/0.05 = -140.8476
+    #   links 2, 3: the safe term is 41.4 and 341.7 m/s^2: a_max binds
+    "gipps": [(-14.1 + 49.81**0.5) / 0.05, 1.5, 1.5],
+    # IIDM as printed (close branch without delta1): g_d = g_min + max(0, V tau + V (V - V_l) /
+    # (2 sqrt(a_max b))), 2 sqrt(3) = 3.464102
+    #   link 1: g_d = 4 + 20.5 + 50/3.464102 = 38.93376 > g = 6: 1.5 (1 - 38.93376/6) = -8.23344
+    #   link 2: g_d = 4 + 10.25 - 15/3.464102 = 9.919873; z = 0.661325; a* = 1.5 (1 - 1/256)
+    #     = 1.494141; 12/a* = 8.031373; z^8.031373 = exp(8.031373 ln 0.661325) = 0.0361149;
+    #     a = 1.494141 (1 - 0.0361149) = 1.440180
+    #   link 3: g_d = 4 (the max term is negative); z = 0.2; a* = 1.5 (1 - 0.4^4) = 1.4616;
+    #     a = 1.4616 (1 - 0.2^8.210181) = 1.461597
+    "iidm": [-8.23344, 1.440180, 1.461597],
+    # Helly: min(a_max, (v_max - V)/dt, alpha1 (V_l - V) + alpha2 (g - g_min - V tau))
+    #   link 1: 0.5 (5 - 10) + 0.25 (6 - 4 - 20.5) = -7.125; links 2, 3: 1.6875, 5.9 -> 1.5
+    "helly": [-7.125, 1.5, 1.5],
+}
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_one_step_from_a_hand_made_state_is_the_printed_equations(model: str) -> None:
+    config = MacroConfig.paper_literal(
+        model=model, experiment="free_road", n_links=3, signal_link=2, inflow_vps=0.2,
+        duration_s=0.05, record_every=0,
+    )  # fmt: skip
+    tr = integrate(config, np.array(HAND_RHO), np.array(HAND_V))
+    conv = np.array([0.0, -5.0, 4.8])
+    expected_v = np.array(HAND_V) + 0.05 * (np.array(HAND_A[model]) - conv)
+    np.testing.assert_allclose(tr.v_final, expected_v, rtol=0, atol=1e-6)  # a to 2e-5
+    np.testing.assert_allclose(tr.rho_final, HAND_RHO_NEXT, rtol=1e-12)
+    # the detector sits at the upstream end of link 2: it sees f_1 = 10/11 veh/s
+    assert tr.det_f[0] == pytest.approx(10 / 11, rel=1e-12)
+    assert (tr.inflow_veh, tr.outflow_veh) == pytest.approx((0.2 * 0.05, 0.32 * 0.05))
+
+
+def test_supply_limited_flux_is_the_cell_transmission_minimum() -> None:
+    """The default flux: f_i = min(rho_i V_i, w (rho_J - rho_{i+1})), w = (g_min + l)/tau =
+    9/2.05 m/s (docs/macro.md), by hand: link 2 is nearly jammed (rho = 0.1 veh/m), so its
+    supply 9/2.05 (1/9 - 0.1) = 0.0487805 veh/s holds back link 1's demand 10/11 veh/s;
+    link 3's supply 9/2.05 (1/9 - 1/25) = 0.312195 exceeds link 2's demand 0.1 * 2 = 0.2.
+    Helly with the averaged gap (default gap_mode mean_next): link 1 sees
+    g = (6 + 5)/2 = 5.5 m (link 2: 1/0.1 - 5), a = 0.5 (2 - 10) + 0.25 (5.5 - 4 - 20.5) =
+    -8.75 m/s^2; convection off."""
+    config = MacroConfig(
+        model="helly", experiment="free_road", n_links=3, signal_link=2, inflow_vps=0.0,
+        convection="none", duration_s=0.05, record_every=0,
+    )  # fmt: skip
+    assert (config.flux, config.gap_mode) == ("supply_limited", "mean_next")
+    rho0, v0 = np.array([1 / 11, 0.1, 1 / 25]), np.array([10.0, 2.0, 8.0])
+    tr = integrate(config, rho0, v0)
+    w = 9 / 2.05
+    f = [0.0, w * (1 / 9 - 0.1), 0.2, 8 / 25]  # f_0 .. f_3 (f_3 leaves the road: no supply)
+    assert tr.det_f[0] == pytest.approx(0.0487805, abs=1e-7)
+    expected_rho = [rho0[i] + 0.01 * (f[i] - f[i + 1]) for i in range(3)]
+    np.testing.assert_allclose(tr.rho_final, expected_rho, rtol=1e-12)
+    assert tr.v_final[0] == pytest.approx(10.0 + 0.05 * -8.75, abs=1e-12)

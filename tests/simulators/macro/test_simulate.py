@@ -137,8 +137,12 @@ def test_free_road_has_one_signal_event_and_no_links_log_when_asked() -> None:
     ("model", "expected"),
     [("gipps", (20, 22, 23)), ("iidm", (16, 19, 21)), ("helly", (16, 17, 18))],
 )
-def test_red_light_throughput_in_60_s_default_variant(model: str, expected: tuple) -> None:
-    # the numbers of docs/macro.md (default variant, red light, a_max 0.8 / 1.5 / 2.5)
+def test_red_light_throughput_regression_pins(model: str, expected: tuple) -> None:
+    """Regression pins, not an independent expectation: the counts this code gave when
+    docs/macro.md's table was written (default variant, red light, a_max 0.8 / 1.5 / 2.5).
+    A change means that table must be re-measured. The equations themselves are checked by
+    hand in test_kernel.py (one step from a hand-made state, per model, and the
+    supply-limited flux); the macro_throughput SQL against the flux integral in test_sql.py."""
     got = []
     for a_max in (0.8, 1.5, 2.5):
         ev = simulate(MacroConfig(model=model, a_max_mps2=a_max, record_every=0)).events

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import duckdb
@@ -10,7 +11,7 @@ import pyarrow as pa
 import pytest
 
 from pipeline.sql.catalog import connect_tables
-from simulators.macro import MacroConfig, simulate
+from simulators.macro import MacroConfig, integrate, simulate
 
 METRICS = Path(__file__).resolve().parents[3] / "queries" / "metrics"
 
@@ -48,6 +49,13 @@ def test_throughput_counts_crossings_in_the_window(con) -> None:
     rows = con.sql(_sql("macro_throughput")).to_arrow_table().to_pylist()
     by = {(r["model"], r["experiment"], r["flux"]): r for r in rows}
     assert len(rows) == 4
+    # the count is floor(N(60)) + 1 (front convention, docs/macro.md), N(60) the integral
+    # of the flux across x = 0 that the kernel returns (not the events the SQL counts)
+    for model in ("gipps", "iidm"):
+        tr = integrate(MacroConfig(model=model, record_every=0))
+        n_60 = tr.det_f.sum() * 0.05
+        assert by[(model, "red_light", "supply_limited")]["vehicles"] == math.floor(n_60) + 1
+    # regression pins: the counts of docs/macro.md's table, produced by this code
     assert by[("gipps", "red_light", "supply_limited")]["vehicles"] == 22
     assert by[("iidm", "red_light", "supply_limited")]["vehicles"] == 19
     assert by[("iidm", "red_light", "supply_limited")]["flow_vph"] == pytest.approx(19 * 60)
