@@ -410,3 +410,58 @@ def test_vehicle_numbers_follow_the_trip_list_then_first_seen() -> None:
     assert got == [2, 3, 0, 4, 3, 1]
     assert ids("") is None and ids(None) is None
     assert ids.label("extra") == "4"
+
+
+# ---------------------------------------------------------------- against SUMO's tripinfo
+
+
+@pytest.fixture(scope="module")
+def with_tripinfo(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path, short):
+    """A 3-minute 50 % CACC run with SUMO's own --tripinfo-output of the same run (the
+    benchmark hook of _run_one), and the project's vehicle_trips view over its events."""
+    import re
+    import xml.etree.ElementTree as ET
+
+    from pipeline.sql.catalog import connect_tables
+    from simulators.sumo.run import _run_one
+
+    out = tmp_path_factory.mktemp("tripinfo") / "ti.xml"
+    config = short(cache_dir, share=0.5, kind="cacc", platoon_links="base")
+    row, _steps, events = _run_one(config, 0, extra_args=("--tripinfo-output", str(out)))
+    runs = pa.Table.from_pylist([row], schema=SIM_RUNS_SCHEMA)
+    con = connect_tables(runs, events=events)
+    query = (
+        "select v.*, e.detail from vehicle_trips v join events e "
+        "on e.run_id = v.run_id and e.veh_id = v.veh_id and e.kind = 'depart' order by v.veh_id"
+    )
+    trips = con.sql(query).to_arrow_table().to_pylist()
+    for trip in trips:
+        trip["sumo_id"] = re.search(r"sumo_id=([^;]*)", trip["detail"]).group(1)
+    tripinfo = {t.get("id"): t.attrib for t in ET.parse(out).getroot().iter("tripinfo")}
+    return trips, tripinfo
+
+
+def test_vehicle_trips_equal_sumos_tripinfo(with_tripinfo) -> None:
+    """Every vehicle SUMO reports as arrived is a vehicle_trips row, with SUMO's duration as
+    its travel time and SUMO's vType (no platoon follower type: the class) as its vtype."""
+    trips, tripinfo = with_tripinfo
+    assert len(tripinfo) > 200
+    assert sorted(t["sumo_id"] for t in trips) == sorted(tripinfo)
+    for trip in trips:
+        sumo = tripinfo[trip["sumo_id"]]
+        assert trip["travel_s"] == pytest.approx(float(sumo["duration"]), abs=1e-6), trip
+        assert trip["vtype"] == sumo["vType"].removesuffix("_follower"), trip
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="bug: events carry the clock after simulationStep(), so a depart event is one step "
+    "(0.1 s) after SUMO's depart and delay_s = t - scheduled_s overstates SUMO's departDelay by "
+    "one step for every vehicle (Table 6's *_delay_s columns show 0.1 s where SUMO says 0)",
+)
+def test_insertion_delay_equals_sumos_depart_delay(with_tripinfo) -> None:
+    trips, tripinfo = with_tripinfo
+    for trip in trips:
+        sumo = tripinfo[trip["sumo_id"]]
+        assert trip["depart_t"] == pytest.approx(float(sumo["depart"]), abs=1e-6), trip
+        assert trip["delay_s"] == pytest.approx(float(sumo["departDelay"]), abs=1e-6), trip
