@@ -100,10 +100,10 @@ def test_equilibrium_curve_matches_the_paper(con: duckdb.DuckDBPyConnection) -> 
     assert at[("red_light", "cacc", 1.0)] == pytest.approx(37.5 * 60)
 
 
-def test_queue_and_travel_time_drawings(tmp_path: Path) -> None:
+def _queue_rows() -> pa.Table:
     t = np.arange(0.0, 3600.0, 90.0)
     n = len(t)
-    queues = pa.table(
+    return pa.table(
         {
             "run_id": ["a"] * n + ["b"] * n,
             "approach": ["e1"] * (2 * n),
@@ -114,7 +114,49 @@ def test_queue_and_travel_time_drawings(tmp_path: Path) -> None:
             "share": [0.0] * n + [0.5] * n,
         }
     )
-    assert_png(figures.draw_queue_dynamics(queues, tmp_path))
+
+
+def test_queue_and_travel_time_figures_plot_their_rows(tmp_path: Path, monkeypatch) -> None:
+    """The plotted numbers (not the PNG): each run's queue line is its rows, each bar the
+    hand-made travel time of its (route, ACC/CACC, class, share)."""
+    drawn = {}
+
+    def save(fig, out_dir, name):
+        drawn[name] = fig
+        return Path(out_dir) / f"{name}.png"
+
+    monkeypatch.setattr(figures, "_save", save)
+    figures.draw_queue_dynamics(_queue_rows(), tmp_path)
+    ax_max, ax_min = drawn["queues"].axes
+    t = np.arange(0.0, 3600.0, 90.0)
+    lines = ax_max.get_lines()
+    assert len(lines) == 2
+    np.testing.assert_array_equal(lines[0].get_xdata(), t)
+    np.testing.assert_array_equal(lines[0].get_ydata(), np.minimum(t / 60, 36))
+    np.testing.assert_array_equal(lines[1].get_ydata(), np.minimum(t / 120, 36))
+    np.testing.assert_array_equal(ax_min.get_lines()[0].get_ydata(), np.minimum(t / 200, 10))
+    shares = (0, 25, 50, 75)
+    rows = [
+        {"scenario": "nb", "model": "idm", "share_pct": float(s), "class": c,
+         "a_acc_s": 1000.0 * k + s, "a_cacc_s": 1000.0 * k + 500 + s,
+         "b_acc_s": 100.0 * k + s, "b_cacc_s": 100.0 * k + 50 + s}
+        for s in shares for k, c in enumerate(("ordinary", "equipped", "all"))
+    ]  # fmt: skip
+    figures.draw_travel_times(pa.Table.from_pylist(rows), tmp_path)
+    for ax, (scale, cacc) in zip(drawn["travel_times"].axes, ((1000, 500), (100, 50)), strict=True):
+        heights = [p.get_height() for p in ax.patches]
+        # bars in order (ACC, CACC) x (ordinary, equipped, all), each over the four shares
+        expected = [
+            scale * k + (cacc if kind == "cacc" else 0) + s
+            for kind in ("acc", "cacc")
+            for k in range(3)
+            for s in shares
+        ]
+        assert heights == expected
+
+
+def test_queue_and_travel_time_drawings(tmp_path: Path) -> None:
+    assert_png(figures.draw_queue_dynamics(_queue_rows(), tmp_path))
     rows = [
         dict(
             scenario="nb",
