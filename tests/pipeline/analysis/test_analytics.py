@@ -2,6 +2,7 @@
 
 import re
 
+import polars as pl
 import pytest
 
 from pipeline.analysis import analytics
@@ -25,11 +26,21 @@ MY_METRICS = (
 
 
 @pytest.fixture(scope="module")
-def con(tmp_path_factory):
+def data_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("analytics")
     for model in ("iidm", "helly"):
         run_batch(d, "micro", MicroConfig(model=model, experiment="red_light", n_vehicles=30))
-    return open_catalog(d)
+    return d
+
+
+@pytest.fixture(scope="module")
+def con(data_dir):
+    return open_catalog(data_dir)
+
+
+def _parquet(data_dir, name: str) -> pl.DataFrame:
+    """A table of every batch, read with polars from the Parquet files (not through SQL)."""
+    return pl.concat([pl.read_parquet(f) for f in sorted(data_dir.glob(f"store/*/{name}.parquet"))])
 
 
 def test_discharge_tables(con):
@@ -37,6 +48,8 @@ def test_discharge_tables(con):
     assert list(tables) == ["saturation", "discharge", "discharge_pairs"]
     sat = tables["saturation"].to_pylist()
     assert {r["model"] for r in sat} == {"iidm", "helly"}
+    for r in sat:  # one lane: saturation flow = 3600 s/h / saturation headway
+        assert r["saturation_flow_veh_per_h"] == pytest.approx(3600 / r["saturation_headway_s"])
     assert all(r["detector"] == "x0" and r["n_cycles"] == 1 for r in sat)
     with_rows = analytics.discharge(con, include_headways=True, lost_time_positions=3)
     assert with_rows["discharge_headways"].num_rows == sum(r["n_vehicles"] for r in sat)
@@ -47,7 +60,7 @@ def test_discharge_tables(con):
         analytics.discharge(con, saturation_from_position=1)
 
 
-def test_fundamental_and_safety_tables(con):
+def test_fundamental_and_safety_tables(con, data_dir):
     fd = analytics.fundamental(con, window_s=5.0, window_m=25.0).to_pylist()
     assert {r["source"] for r in fd} == {"micro", "equilibrium"}
     assert {r["x_end_m"] - r["x_start_m"] for r in fd if r["source"] == "micro"} == {25.0}
@@ -57,6 +70,14 @@ def test_fundamental_and_safety_tables(con):
     assert list(tables) == ["safety", "braking", "safety_vehicles"]
     braking = {r["model"]: r for r in tables["braking"].to_pylist() if r["vtype"] == "all"}
     assert braking["helly"]["max_decel_m_per_s2"] > braking["iidm"]["max_decel_m_per_s2"]
+    # the largest deceleration is -min(a) over the model's steps rows (polars, from Parquet)
+    steps = _parquet(data_dir, "steps").with_columns(pl.col("run_id").cast(pl.String))
+    steps = steps.join(_parquet(data_dir, "runs"), on="run_id")
+    for model, row in braking.items():
+        min_a = steps.filter(pl.col("model") == model)["a"].min()
+        assert row["max_decel_m_per_s2"] == pytest.approx(-min_a, rel=1e-12), model
+    # Helly brakes harder than the paper's comfortable b = 2 m/s^2 (its complaint), IIDM not
+    assert braking["helly"]["max_decel_m_per_s2"] > 2.0 > braking["iidm"]["max_decel_m_per_s2"]
     assert tables["safety_vehicles"].num_rows == 60
     assert set(analytics.analyze(con, "safety")) == {"safety", "braking"}
     with pytest.raises(AcclabError):
