@@ -301,6 +301,23 @@ def test_analyze_discharge_fundamental_safety_compare(table3_dir):
     assert braking[("helly", 1.5)] > braking[("gipps", 1.5)] + 1.5
     r = invoke(table3_dir, "analyze", "fundamental", "--where", "model = 'iidm'", "-f", "csv")
     assert r.exit_code == 0 and r.stdout.count("\n") > 10
+    import csv
+    import io
+
+    rows = list(csv.DictReader(io.StringIO(r.stdout)))
+    # the equilibrium curve against the paper's closed form q(k) = min(v_max k, (1 - k (g_min
+    # + l)) / tau) (l = 5 m, v_max = 20 m/s; Tables 1 and 5), and its capacity 1 / theta_e:
+    # 1440 veh/h for ordinary vehicles (theta_e = 2.5 s), 2400 ACC, 3000 CACC
+    params = {"ordinary": (2.05, 4.0), "acc": (1.1, 3.0), "cacc": (0.8, 3.0)}
+    for vtype, (tau_s, g_min_m) in params.items():
+        eq = [row for row in rows if row["source"] == "equilibrium" and row["vtype"] == vtype]
+        assert len(eq) > 10, vtype
+        for row in eq:
+            k = float(row["density_veh_per_km"]) / 1000
+            q = 3600 * min(20.0 * k, (1 - k * (g_min_m + 5.0)) / tau_s)
+            assert float(row["flow_veh_per_h"]) == pytest.approx(q, abs=1e-6), row
+        top = max(float(row["flow_veh_per_h"]) for row in eq)
+        assert top == pytest.approx({"ordinary": 1440, "acc": 2400, "cacc": 3000}[vtype])
     r = invoke(table3_dir, "compare", "--a", "model = 'gipps'", "--b", "model = 'iidm'", "-f",
                "json")  # fmt: skip
     assert r.exit_code == 0, r.output
@@ -452,7 +469,9 @@ def test_micro_and_sumo_runs_share_one_store(tmp_path):
     r = invoke(tmp_path, "sql", "select distinct simulator from runs order by 1", "-f", "csv")
     assert r.stdout == "simulator\nmicro\nsumo\n"
     r = invoke(tmp_path, "analyze", "throughput", "--where", "simulator = 'micro'", "-f", "json")
-    assert sum(row["vehicles"] for row in json.loads(r.stdout)) > 18 * 19
+    # the paper's Table 3 sums to 397 vehicles (red light 189, free road 208); ours has the
+    # one erratum cell (Gipps, red light, a_max 1.5: 21, not 22): SUMO runs add nothing here
+    assert sum(row["vehicles"] for row in json.loads(r.stdout)) == 397 - 1
     r = invoke(tmp_path, "plot", "trajectories-red", "--out", str(tmp_path / "figs"))
     assert r.exit_code == 0, r.output
 
