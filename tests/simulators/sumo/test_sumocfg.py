@@ -429,6 +429,9 @@ def test_cli_runs_a_sumocfg_and_its_study_with_automatic_links(grid: Path, tmp_p
     assert r.exit_code == 0, r.output
     rows = json.loads(r.stdout)
     assert {row["route"] for row in rows} >= {"all"} and all(row["n_arrived"] > 0 for row in rows)
+    # the hand-written demand of the grid (see N_CARS): every car departs and arrives
+    every = {row["route"]: row for row in rows if row["vtype"] == "all"}
+    assert every["all"]["n_departed"] == every["all"]["n_arrived"] == N_CARS
     net = sumolib.net.readNet(str(grid / "grid.net.xml"))
     b1 = next(t for t in net.getTrafficLights() if t.getID() == "B1")
     in_edge, out_edge = sorted(
