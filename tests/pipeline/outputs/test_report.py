@@ -235,6 +235,21 @@ def _sumo_con() -> duckdb.DuckDBPyConnection:
     )
 
 
+def test_travel_time_figure_bars_are_the_hand_made_cells(tmp_path: Path, monkeypatch) -> None:
+    """The travel-times figure of the log above plots the hand-computed means (run n: 700 -
+    10 n on route A, 600 - 10 n on B, 5 s less for an equipped vehicle)."""
+    drawn = {}
+    monkeypatch.setattr(figures, "_save", lambda fig, out, name: drawn.setdefault(name, fig))
+    figures.travel_times(_sumo_con(), tmp_path)
+    route_a, route_b = drawn["travel_times"].axes
+    # bars: (ACC, CACC) x (ordinary, equipped, all), each over the shares (0, 25) %
+    heights_a = [p.get_height() for p in route_a.patches]
+    assert heights_a[:2] == [700.0, 690.0]  # ACC ordinary: run s0, run a25
+    assert heights_a[3] == 685.0 and heights_a[5] == 687.5  # ACC equipped, all at 25 %
+    assert heights_a[6:8] == [700.0, 680.0]  # CACC ordinary: s0, c25 (base links)
+    assert [p.get_height() for p in route_b.patches][:2] == [600.0, 590.0]
+
+
 def test_travel_time_tables_from_a_hand_made_log(tmp_path: Path) -> None:
     """Expected cells computed by hand from the log above: run n has travel times
     700 - 10 n (route A) and 600 - 10 n (route B), 5 s less for an equipped vehicle."""
