@@ -483,9 +483,24 @@ def test_analyze_any_metric_with_a_tunable(table3_dir):
     rows = json.loads(r.stdout)
     at_half = [row for row in rows if row["share"] == 0.5 and row["experiment"] == "red_light"]
     assert at_half and all(row["lanes"] == 1 for row in at_half)
+    # the paper's eqs. modified_headway and modified_max_flow2 at lambda = 0.5 (Tables 1, 5;
+    # Delta = 300 m, k = 1 lane), worked by hand: ACC theta = 0.5 1.1 + 0.5 2.05 + (1.5 + 2 +
+    # 5)/20 = 2.0 s, 60/theta = 30 veh/min < 300/8.5 = 35.29; CACC theta = 0.4 + 1.025 + 0.425
+    # = 1.85 s, 60/1.85 = 32.43 veh/min < 35.29
+    by_kind = {row["kind"]: row for row in at_half}
+    assert by_kind["acc"]["theta_s"] == pytest.approx(2.0)
+    assert by_kind["acc"]["flow_vpm"] == pytest.approx(30.0)
+    assert by_kind["cacc"]["theta_s"] == pytest.approx(1.85)
+    assert by_kind["cacc"]["flow_vpm"] == pytest.approx(60 / 1.85)
+    assert by_kind["cacc"]["capacity_vpm"] == pytest.approx(300 / 8.5)
     r = invoke(table3_dir, "analyze", "metric", "equilibrium", "--var", "equilibrium_lanes=2",
                "-f", "json")  # fmt: skip
-    assert all(row["lanes"] == 2 for row in json.loads(r.stdout))
+    two = json.loads(r.stdout)
+    assert all(row["lanes"] == 2 for row in two)
+    # k = 2 lanes doubles the link's capacity term only: 2 x 300/8.5 = 70.59 veh/min
+    red = [row for row in two if (row["experiment"], row["kind"], row["share"])
+           == ("red_light", "cacc", 0.5)]  # fmt: skip
+    assert red and red[0]["capacity_vpm"] == pytest.approx(600 / 8.5)
     r = invoke(table3_dir, "analyze", "metric", "no_such_metric")
     assert r.exit_code == 2 and "unknown metric" in r.stderr
 
