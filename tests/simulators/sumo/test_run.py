@@ -438,19 +438,34 @@ def with_tripinfo(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path, sho
     for trip in trips:
         trip["sumo_id"] = re.search(r"sumo_id=([^;]*)", trip["detail"]).group(1)
     tripinfo = {t.get("id"): t.attrib for t in ET.parse(out).getroot().iter("tripinfo")}
-    return trips, tripinfo
+    return trips, tripinfo, con
 
 
 def test_vehicle_trips_equal_sumos_tripinfo(with_tripinfo) -> None:
     """Every vehicle SUMO reports as arrived is a vehicle_trips row, with SUMO's duration as
     its travel time and SUMO's vType (no platoon follower type: the class) as its vtype."""
-    trips, tripinfo = with_tripinfo
+    trips, tripinfo, con = with_tripinfo
     assert len(tripinfo) > 200
     assert sorted(t["sumo_id"] for t in trips) == sorted(tripinfo)
     for trip in trips:
         sumo = tripinfo[trip["sumo_id"]]
         assert trip["travel_s"] == pytest.approx(float(sumo["duration"]), abs=1e-6), trip
         assert trip["vtype"] == sumo["vType"].removesuffix("_follower"), trip
+    # Table 6's cells (travel_times.sql) are the means of SUMO's durations per route and class
+    cells = {
+        r["class"]: r for r in con.sql("select * from travel_times").to_arrow_table().to_pylist()
+    }
+    for route in ("A", "B"):
+        on_route = [t for t in trips if t["route"] == route]
+        for cls, members in (
+            ("all", on_route),
+            ("ordinary", [t for t in on_route if t["vtype"] == "ordinary"]),
+            ("equipped", [t for t in on_route if t["vtype"] != "ordinary"]),
+        ):
+            durations = [float(tripinfo[t["sumo_id"]]["duration"]) for t in members]
+            assert len(durations) >= 3, (route, cls)
+            mean = sum(durations) / len(durations)
+            assert cells[cls][f"{route.lower()}_cacc_s"] == pytest.approx(mean, abs=0.051)
 
 
 @pytest.mark.xfail(
@@ -460,7 +475,7 @@ def test_vehicle_trips_equal_sumos_tripinfo(with_tripinfo) -> None:
     "one step for every vehicle (Table 6's *_delay_s columns show 0.1 s where SUMO says 0)",
 )
 def test_insertion_delay_equals_sumos_depart_delay(with_tripinfo) -> None:
-    trips, tripinfo = with_tripinfo
+    trips, tripinfo, _ = with_tripinfo
     for trip in trips:
         sumo = tripinfo[trip["sumo_id"]]
         assert trip["depart_t"] == pytest.approx(float(sumo["depart"]), abs=1e-6), trip
