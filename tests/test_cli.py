@@ -1,6 +1,7 @@
 """CliRunner tests of every command, including the error paths (one line, exit 2)."""
 
 import json
+import re
 
 import numpy as np
 import polars as pl
@@ -85,6 +86,17 @@ def test_run_micro_table_output_names_the_batch(data_dir):
         "every=10",
     )
     assert "already in the store" in again.stdout
+    # the summary counts the detector events of the run (polars, from the store's Parquet);
+    # no vehicle reaches x = 100 m without crossing x = 0 first
+    (line,) = [ln for ln in again.stdout.splitlines() if "already in the store" in ln]
+    batch_id = re.search(r"micro-[0-9a-f]+", line)[0]
+    events = pl.read_parquet(data_dir / "store" / batch_id / "events.parquet")
+    det = events.filter(pl.col("kind") == "detector")
+    counts = {src: int(((g["t"] >= 0) & (g["t"] < 60)).sum())
+              for (src,), g in det.group_by("source")}  # fmt: skip
+    assert set(counts) == {"x0", "x100"} and 0 < counts["x100"] <= counts["x0"]
+    for src, n in counts.items():
+        assert re.search(rf"\b{src}\b.*\b{n}\b", again.stdout), (src, n, again.stdout)
 
 
 def test_reproduce_throughput_json(tmp_path):
