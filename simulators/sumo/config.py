@@ -6,7 +6,7 @@ Choices recorded here (each one is a field so that a user can take the other rea
   patched SUMO 0.30 with their own IIDM, which SUMO 1.28 does not have. ``EIDM`` with its
   extras (reaction time, estimation errors, jerk limit) switched off is SUMO's closest
   Improved IDM; ``IDM`` is kept as the default because it has no hidden driver extras,
-  it is what the NOTES measurements on the authors' network used, and it is faster
+  it is what the measurements on the authors' network in pipeline/errata.md used, and it is faster
   (docs/sumo.md reports the measured difference).
 - ``network``: for an external scenario directory, ``"authors"`` runs its network as given;
   ``"repaired"`` runs the variant that :mod:`simulators.sumo.repair` builds from it at run

@@ -77,7 +77,7 @@ def test_table3_matches_the_paper_in_17_of_18_cells():
             )
     mismatches = {k: v for k, v in ours.items() if v[0] != v[1]}
     # the one known difference: Gipps, red light, a_max 1.5 gives 21 (paper 22), as the
-    # authors' own code of the time does (NOTES.md)
+    # authors' own code of the time does (pipeline/errata.md)
     assert mismatches == {(1.5, "red_light", "gipps"): (21, 22)}
 
 
