@@ -1,6 +1,6 @@
 """Traffic-engineering analytics of the event log (issue 7): discharge, fundamental diagram, safety.
 
-Every number comes from one SQL file in ``queries/metrics/`` run over the catalog views
+Every number comes from one SQL file of ``queries/final/`` run over the catalog views
 (``runs``, ``steps``, ``events``, ``links``); this module only loads the files, sets their
 tunables (DuckDB ``SET VARIABLE``) and returns Arrow tables. Python never recomputes a
 metric. The conventions (position 1 timed from green, HCM saturation from position 5, lost
@@ -20,20 +20,14 @@ The lead's CLI calls:
 
 from __future__ import annotations
 
-import math
 import re
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
-from importlib import resources
-from pathlib import Path
+from collections.abc import Mapping
 
 import duckdb
 import pyarrow as pa
 
 from pipeline.errors import AcclabError
-from pipeline.sql.loader import run_sql
-
-METRICS_DIR = Path(str(resources.files("queries"))) / "metrics"
+from pipeline.sql.loader import VariableValue, load_queries, run_sql
 
 # The metric files of each ``acclab analyze`` topic, in the order they are shown.
 ANALYSES: dict[str, tuple[str, ...]] = {
@@ -42,57 +36,15 @@ ANALYSES: dict[str, tuple[str, ...]] = {
     "safety": ("safety", "braking"),
 }
 
-VariableValue = bool | int | float | str | Sequence[str]
-
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
-def metric_path(name: str) -> Path:
-    """Path of ``queries/metrics/<name>.sql`` (which may not exist)."""
+def metric_sql(name: str) -> str:
+    """The text of a view or analysis file (one SELECT, header comment first); an unknown
+    name is an error."""
     if not _NAME.match(name):
         raise AcclabError(f"not a metric name: {name!r}")
-    return METRICS_DIR / f"{name}.sql"
-
-
-def metric_sql(name: str) -> str:
-    """The text of a metric query (one SELECT, header comment first); missing is an error."""
-    path = metric_path(name)
-    if not path.is_file():
-        raise AcclabError(f"no metric query {path}")
-    return path.read_text()
-
-
-def _check_value(value: VariableValue) -> VariableValue:
-    if isinstance(value, float) and math.isnan(value):
-        raise AcclabError("a tunable cannot be NaN")
-    if isinstance(value, bool | int | float | str):
-        return value
-    if isinstance(value, Sequence):
-        return [str(v) for v in value]
-    raise TypeError(f"unsupported tunable value {value!r}")
-
-
-@contextmanager
-def variables_set(
-    con: duckdb.DuckDBPyConnection, variables: Mapping[str, VariableValue] | None
-) -> Iterator[None]:
-    """Set DuckDB variables for the duration of the block, then restore the previous values."""
-    previous: dict[str, object] = {}
-    for name, value in (variables or {}).items():
-        if not _NAME.match(name):
-            raise AcclabError(f"not a variable name: {name!r}")
-        row = con.execute(f"select getvariable('{name}')").fetchone()
-        if row is not None and row[0] is not None:
-            previous[name] = row[0]
-        con.execute(f"set variable {name} = ?", [_check_value(value)])
-    try:
-        yield
-    finally:
-        for name in variables or {}:
-            if name in previous:
-                con.execute(f"set variable {name} = ?", [previous[name]])
-            else:
-                con.execute(f"reset variable {name}")
+    return load_queries().get(name).text
 
 
 def run_metric(
@@ -100,10 +52,9 @@ def run_metric(
     name: str,
     variables: Mapping[str, VariableValue] | None = None,
 ) -> pa.Table:
-    """Run ``queries/metrics/<name>.sql`` over the catalog with the given tunables."""
-    sql = metric_sql(name)
-    with variables_set(con, variables):
-        return run_sql(con, sql)
+    """Run one SQL file of ``queries/`` over the catalog with the given tunables (the one
+    runner, :func:`pipeline.sql.loader.run_sql`: tunables restored afterwards)."""
+    return run_sql(con, metric_sql(name), variables=variables)
 
 
 def analyze(

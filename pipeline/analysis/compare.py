@@ -5,7 +5,7 @@
 for the selected runs, e.g. safety without a steps log or travel times of micro runs, is
 left out) over the catalog, keeps the rows of the selected runs, stacks them into one long
 table ``run_metrics(side, run_id, source, metric, key, value)`` (reshaping only) and runs
-``queries/metrics/compare.sql`` on it, which computes the means, the difference ``b - a``
+``queries/analyses/compare.sql`` on it, which computes the means, the difference ``b - a``
 and, where both sides have at least two runs (replicates), Welch's 95 % confidence
 interval. Each run is one sample: cycles and vehicles are averaged inside the metric
 queries first.
@@ -24,13 +24,11 @@ import duckdb
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from pipeline.analysis.analytics import VariableValue, metric_path, metric_sql, variables_set
 from pipeline.errors import AcclabError
-from pipeline.sql.loader import run_sql
+from pipeline.sql.loader import VariableValue, load_queries, metric_sql, run_sql
 
 Selection = str | Sequence[str]
 
-_RUN_IDS_VARIABLE = "compare_run_ids"
 _RUN_METRICS_VIEW = "run_metrics"
 
 
@@ -94,12 +92,10 @@ def resolve_selection(con: duckdb.DuckDBPyConnection, selection: Selection) -> l
     wanted = [str(r) for r in selection]
     if not wanted:
         raise AcclabError("an empty list of run ids")
-    with variables_set(con, {_RUN_IDS_VARIABLE: wanted}):
-        table = run_sql(
-            con,
-            f"select run_id from runs where list_contains(getvariable('{_RUN_IDS_VARIABLE}'), "
-            "run_id)",
-        )
+    table = run_sql(
+        con, "select run_id from runs where list_contains($run_ids, run_id)",
+        params={"run_ids": wanted},
+    )  # fmt: skip
     found = set(table.column("run_id").to_pylist())
     missing = [r for r in wanted if r not in found]
     if missing:
@@ -113,23 +109,18 @@ def _selected_rows(
     run_ids: list[str],
     variables: Mapping[str, VariableValue] | None,
 ) -> pa.Table | None:
-    path = metric_path(source.name)
-    if not path.is_file():
+    if source.name not in load_queries().views:
         if source.optional:
             return None
-        raise AcclabError(f"no metric query {path}")
-    sql = path.read_text()
-    wrapped = (
-        f"select * from (\n{sql}\n) as m\n"
-        f"where list_contains(getvariable('{_RUN_IDS_VARIABLE}'), m.run_id)"
-    )
-    with variables_set(con, {**(variables or {}), _RUN_IDS_VARIABLE: run_ids}):
-        try:
-            return run_sql(con, wrapped)
-        except AcclabError:
-            if source.optional:
-                return None
-            raise
+        raise AcclabError(f"no view {source.name!r} in queries/")
+    # the view itself (created with what it reads by run_sql), never its SQL pasted in here
+    sql = f'select * from "{source.name}" where list_contains($run_ids, run_id)'
+    try:
+        return run_sql(con, sql, variables=variables, params={"run_ids": run_ids})
+    except AcclabError:
+        if source.optional:
+            return None
+        raise
 
 
 def _long_form(table: pa.Table, source: MetricSource) -> pa.Table | None:

@@ -189,7 +189,7 @@ def _config_file(path: Path | None, what: str = "config file") -> Path | None:
 
 
 def _stored(data_dir: Path, info: BatchInfo, metric: str = "throughput") -> RunSummary:
-    con = catalog(data_dir, f"batch_id = '{info.batch_id}'")
+    con = catalog(data_dir, batch_ids=[info.batch_id])
     return RunSummary(info, run_metric(con, metric))
 
 

@@ -380,8 +380,7 @@ def auto_platoon_links(data_dir: Path, baseline_batches: list[str]) -> tuple[str
     """The approach edges of the most saturated signal in the 0 % runs' queue table."""
     from pipeline.run.engines import select_platoon_links
 
-    where = "batch_id in (" + ", ".join(f"'{b}'" for b in baseline_batches) + ")"
-    con = open_catalog(data_dir, where=where, notice=None)
+    con = open_catalog(data_dir, batch_ids=baseline_batches, notice=None)
     rows = run_sql(con, "select * from queue_lengths").to_pylist()
     links = tuple(select_platoon_links(rows))
     if not links:

@@ -389,7 +389,7 @@ def run_sumo(
     writable_store(data_dir)
     config = build_config("sumo", overrides, _config_file(config_file))
     info = _sumo_with_progress(data_dir, config)
-    con = catalog(data_dir, f"batch_id = '{info.batch_id}'")
+    con = catalog(data_dir, batch_ids=[info.batch_id])
     table = run_sql(
         con,
         """select t.run_id, t.route, t.vtype, t.n_departed, t.n_arrived,

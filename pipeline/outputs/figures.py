@@ -8,9 +8,8 @@ first run that matches" (two candidates for one panel are an error).
 
 Every figure function takes a DuckDB connection with the catalog views (``runs``,
 ``steps``, ``events``, ``links``) and an output directory, writes one PNG and returns its
-path. A figure that shows a metric reads it through the metric's SQL file in
-``queries/metrics`` (throughput, headways, penetration, equilibrium, macro_contours,
-queue_lengths, travel_times);
+path. A figure that shows a metric reads its view (``queries/final``: throughput, headways,
+penetration, equilibrium, macro_contours, queue_lengths, travel_times), never its SQL text;
 raw data (trajectories, macro fields, the acceleration at a crossing) comes from small
 SELECTs over the views. A figure whose runs are missing raises :class:`FigureDataError`
 with a one-line message naming the runs it needs.
@@ -54,7 +53,7 @@ from matplotlib.figure import Figure
 
 from pipeline.errors import AcclabError
 from pipeline.outputs.files import atomic_target
-from pipeline.sql.loader import metric_names, metric_sql, run_sql
+from pipeline.sql.loader import run_sql
 
 FIG_SIZE_IN = (15.0, 10.0)
 DPI = 100
@@ -89,13 +88,6 @@ def _save(fig: Figure, out_dir: Path | str, name: str) -> Path:
 
 def _sql(con: duckdb.DuckDBPyConnection, sql: str, params: list | None = None) -> pa.Table:
     return run_sql(con, sql, params=params or None)
-
-
-def _metric(name: str, needed_by: str) -> str:
-    """The SQL text of a metric, or a FigureDataError when the file does not exist yet."""
-    if name not in metric_names():
-        raise FigureDataError(f"{needed_by}: queries/metrics/{name}.sql is not written yet")
-    return metric_sql(name).rstrip().rstrip(";")
 
 
 def _require_columns(tbl: pa.Table, columns: tuple[str, ...], source: str) -> None:
@@ -410,10 +402,10 @@ def throughput_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
     placements and the share-0 baseline), else a FigureDataError."""
     tbl = run_sql(
         con,
-        f"""
+        """
         with chosen as (
             select * from penetration
-            where abs(a_max - {DEFAULT_A_MAX}) < 1e-9 and (placement = 'random' or share = 0)
+            where abs(a_max - $a_max) < 1e-9 and (placement = 'random' or share = 0)
         ),
         final as (
             select experiment, model, kind, share,
@@ -424,6 +416,7 @@ def throughput_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
             from chosen
         )
         select * from final order by experiment, model, kind, share""",
+        params={"a_max": DEFAULT_A_MAX},
     )
     if tbl.num_rows and max(tbl.column("cases_in_cell").to_pylist()) > 1:
         raise FigureDataError(
@@ -629,14 +622,8 @@ def travel_times_table(
     con: duckdb.DuckDBPyConnection, platoon_links: str | None = None
 ) -> pa.Table:
     """``travel_times.sql`` rows (paper Table 6 layout), optionally for other platoon links."""
-    sql = "select * from travel_times"
-    if platoon_links is None:
-        tbl = run_sql(con, sql)
-    else:
-        try:
-            tbl = run_sql(con, sql, variables={"platoon_links": platoon_links})
-        finally:
-            con.execute("reset variable platoon_links")
+    variables = None if platoon_links is None else {"platoon_links": platoon_links}
+    tbl = run_sql(con, "select * from travel_times", variables=variables)  # restores it after
     _require_columns(tbl, TRAVEL_TIME_COLUMNS, "travel_times.sql")
     return tbl
 

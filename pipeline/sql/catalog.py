@@ -14,7 +14,8 @@ Selections restrict every view to a set of runs:
 - ``study``: exactly the batches of one study (``pipeline.store.studies``); a missing, incomplete
   or stale study is an error naming the command that produces it;
 - ``where``: an SQL predicate on the columns of ``runs`` (``model = 'iidm'``);
-- ``run_ids``: explicit runs.
+- ``run_ids``: explicit runs;
+- ``batch_ids``: explicit batches (the one just run).
 
 Also there: ``batches`` (batch_id, simulator, case_id, status current/stale),
 ``study_batches`` (study_id, name, batch_id, role) and ``sweep_batches`` (sweep_id,
@@ -28,7 +29,6 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,7 @@ import pyarrow.compute as pc
 
 from eventlog.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
 from pipeline.errors import AcclabError
-from pipeline.sql.loader import is_view, metric_names, metric_sql, staging_sql
+from pipeline.sql.loader import BASE_TABLES, SqlFile, load_queries, staging_sql
 from pipeline.sql.sandbox import lock_down
 from pipeline.store import index, studies
 from pipeline.store.store import require_data_dir, store_root, sweep_batches
@@ -59,9 +59,6 @@ def stderr_notice(message: str) -> None:
     if message not in _shown:
         _shown.add(message)
         print(f"acclab: {message}", file=sys.stderr)
-
-
-BASE_TABLES = ("steps", "events", "links")
 
 
 @dataclass
@@ -109,6 +106,7 @@ def open_catalog(
     where: str | None = None,
     study: str | None = None,
     run_ids: list[str] | None = None,
+    batch_ids: list[str] | None = None,
     include_stale: bool = False,
     threads: int | None = None,
     metric_views: bool = False,
@@ -132,6 +130,12 @@ def open_catalog(
         )
     if study is not None:
         chosen = pa.array(_study_batches(data_dir, study, state), pa.string())
+    if batch_ids is not None:  # explicit batches: a list, never ids pasted into a predicate
+        known = set(chosen.to_pylist())
+        missing = [b for b in batch_ids if b not in known]
+        if missing:
+            raise AcclabError(f"no batch {missing[0]!r} in the store (see `acclab runs`)")
+        chosen = pa.array(list(dict.fromkeys(batch_ids)), pa.string())
     if len(chosen) == state.n_batches:
         runs = state.runs
     else:
@@ -191,8 +195,13 @@ def _materialize(catalog: Catalog) -> None:
     for table in BASE_TABLES:
         files = [str(b.path / f"{table}.parquet") for b in good if table in b.tables]
         if files:
+            # Hand-quoted: CREATE VIEW cannot be prepared (DuckDB 2.0: "Unexpected prepared
+            # parameter. This type of statement can't be prepared!"), so the list is pasted.
+            # steps changed schema (odometer_m): union_by_name reads a batch written before
+            # it beside a new one in either order, the old one's rows null there.
             listed = ", ".join("'" + f.replace("'", "''") + "'" for f in files)
-            source = f"read_parquet([{listed}])"
+            by_name = ", union_by_name = true" if table == "steps" else ""
+            source = f"read_parquet([{listed}]{by_name})"
         else:
             source = f"_empty_{table}"
             con.register(source, pa.Table.from_batches([], schema=_EMPTY[table]))
@@ -318,60 +327,51 @@ create or replace macro config_context(config_json, drop_keys) as left(md5(cast(
 
 
 def create_metric_views(con: Any) -> None:
-    """Every metric file as a view of its own name, in dependency order (a view is created
-    after the views it reads). Usually not needed: :func:`ensure_views` creates just the
-    views a query reads, which keeps opening a big store cheap."""
+    """Every view of ``queries/intermediate`` and ``queries/final``, in the order their
+    declared inputs give. Usually not needed: :func:`ensure_views` creates just the views a
+    query reads, which keeps opening a big store cheap."""
     if isinstance(con, Catalog) and not con._pending.done:
         _materialize(con)
     raw = con.connection if isinstance(con, Catalog) else con
     raw.execute(CONFIG_CONTEXT_MACRO)
-    for name in metric_order():
-        _create_view(raw, name)
+    queries = load_queries()
+    for name in queries.order:
+        _create_view(raw, queries.views[name])
 
 
 def ensure_views(con: Any, sql: str) -> None:
-    """Create the views that ``sql`` reads (the metric views and the event-log views they
-    read), once. ``con`` is a :class:`Catalog` or a plain connection over tables."""
+    """Create the views that ``sql`` reads (the views of the SQL files, with the views they
+    declare as inputs, and the event-log views they read), once. ``con`` is a
+    :class:`Catalog` or a plain connection over tables."""
+    queries = load_queries()
     names = referenced_names(sql)
-    wanted = [n for n in names if n in metric_dependencies()]
-    needs_logs = bool(names & set(BASE_TABLES)) or any(
-        metric_base_tables()[n] for n in _closure(wanted)
-    )
+    wanted = queries.closure(sorted(names & set(queries.views)))
+    needs_logs = bool(names & BASE_TABLES) or bool(queries.base_tables(wanted))
     raw = con.connection if isinstance(con, Catalog) else con
     if isinstance(con, Catalog) and needs_logs and not con._pending.done:
         _materialize(con)
     if not wanted:
         return
     existing = {v for (v,) in raw.execute("select view_name from duckdb_views()").fetchall()}
-    todo = _closure(wanted) - existing
+    todo = [n for n in wanted if n not in existing]
     if not todo:
         return
     raw.execute(CONFIG_CONTEXT_MACRO)
-    for name in metric_order():
-        if name in todo:
-            _create_view(raw, name)
+    for name in todo:
+        _create_view(raw, queries.views[name])
 
 
-@cache
-def metric_base_tables() -> dict[str, frozenset[str]]:
-    """{metric view: the event-log tables (steps, events, links) it reads directly}."""
-    return {
-        name: frozenset(referenced_names(metric_sql(name)) & set(BASE_TABLES))
-        for name in metric_dependencies()
-    }
-
-
-def _create_view(con: duckdb.DuckDBPyConnection, name: str) -> None:
+def _create_view(con: duckdb.DuckDBPyConnection, sql: SqlFile) -> None:
     try:
-        con.execute(f'create or replace view "{name}" as {metric_sql(name)}')
+        con.execute(f'create or replace view "{sql.name}" as {sql.text}')
     except duckdb.Error as exc:
-        raise AcclabError(f"queries/metrics/{name}.sql: {_first_line(exc)}") from None
+        raise AcclabError(f"{sql.label}: {_first_line(exc)}") from None
 
 
 def referenced_names(sql: str) -> set[str]:
-    """Table names a query reads: DuckDB's own answer, or, where it cannot bind the query
-    without the tables (joins with USING), every identifier token (a superset: creating a
-    view too many costs nothing)."""
+    """Table names a user's query reads: DuckDB's own answer, or, where it cannot bind the
+    query without the tables (joins with USING), every identifier token (a superset: creating
+    a view too many costs nothing). The SQL files themselves declare their inputs."""
     try:
         return set(duckdb.get_table_names(sql, qualified=False))
     except duckdb.Error:
@@ -386,54 +386,6 @@ def referenced_names(sql: str) -> set[str]:
             end = tokens[i + 1][0] if i + 1 < len(tokens) else len(sql)
             names.add(sql[start:end].strip().strip('"').lower())
     return names
-
-
-@cache
-def metric_dependencies() -> dict[str, frozenset[str]]:
-    """{metric view: the metric views it reads}, from each file's SQL (DuckDB's parser)."""
-    names = [n for n in metric_names() if n not in _EMPTY and is_view(n)]
-    deps = {}
-    for name in names:
-        tables = referenced_names(metric_sql(name))
-        deps[name] = frozenset(t for t in tables if t in names and t != name)
-    return deps
-
-
-@cache
-def metric_order() -> tuple[str, ...]:
-    """The metric views in an order where each comes after what it reads; a cycle is an
-    error naming a file on it."""
-    deps = metric_dependencies()
-    order: list[str] = []
-    state: dict[str, int] = {}  # 1 visiting, 2 done
-
-    def visit(name: str, path: tuple[str, ...]) -> None:
-        if state.get(name) == 2:
-            return
-        if state.get(name) == 1:
-            cycle = " -> ".join((*path[path.index(name) :], name))
-            raise AcclabError(f"queries/metrics/{name}.sql: views read each other ({cycle})")
-        state[name] = 1
-        for dep in sorted(deps[name]):
-            visit(dep, (*path, name))
-        state[name] = 2
-        order.append(name)
-
-    for name in sorted(deps):
-        visit(name, ())
-    return tuple(order)
-
-
-def _closure(names: list[str]) -> set[str]:
-    deps = metric_dependencies()
-    out: set[str] = set()
-    todo = list(names)
-    while todo:
-        name = todo.pop()
-        if name not in out:
-            out.add(name)
-            todo.extend(deps[name])
-    return out
 
 
 def _first_line(exc: BaseException) -> str:

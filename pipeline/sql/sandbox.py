@@ -140,36 +140,27 @@ def check_expression(text: str, option: str = "--where") -> str:
     return text
 
 
-def _metric_dir() -> Any:
-    from importlib import resources
-
-    return resources.files("queries") / "metrics"
-
-
 @cache
 def metric_variables() -> dict[str, frozenset[str]]:
-    """{metric name: the variable names its file reads with getvariable('name')}."""
-    found: dict[str, frozenset[str]] = {}
-    for path in _metric_dir().iterdir():
-        if path.name.endswith(".sql"):
-            found[path.name[:-4]] = frozenset(_GETVARIABLE_RE.findall(path.read_text()))
-    return found
+    """{view or analysis name: the variable names its file reads with getvariable('name')}."""
+    from pipeline.sql.loader import load_queries
+
+    queries = load_queries()
+    return {
+        sql.name: frozenset(_GETVARIABLE_RE.findall(sql.text))
+        for sql in (*queries.views.values(), *queries.analyses.values())
+    }
 
 
-@cache
 def _metric_uses() -> dict[str, frozenset[str]]:
-    """{metric name: the other metric views its SQL names (identifier tokens)}."""
-    names = set(metric_variables())
-    uses: dict[str, frozenset[str]] = {}
-    for path in _metric_dir().iterdir():
-        if path.name.endswith(".sql"):
-            idents = {
-                tok.strip('"').lower()
-                for tok, kind in _tokens(path.read_text())
-                if kind == duckdb.token_type.identifier
-            }
-            uses[path.name[:-4]] = frozenset((idents & names) - {path.name[:-4]})
-    return uses
+    """{name: the views its file declares as inputs} (checked against its SQL at load)."""
+    from pipeline.sql.loader import load_queries
+
+    queries = load_queries()
+    return {
+        sql.name: frozenset(i for i in sql.inputs if i in queries.views)
+        for sql in (*queries.views.values(), *queries.analyses.values())
+    }
 
 
 def variables_read_by(metric: str | None) -> frozenset[str]:

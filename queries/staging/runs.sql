@@ -1,8 +1,10 @@
 -- stg_runs: one row per stored run, every simulator.
 -- inputs: {source} (runs.parquet of every complete batch)
 -- grain: run_id
--- outputs: run_id, batch_id, case_id (batch identity without the seed), sweep_id, simulator, scenario, experiment, model, a_max (m/s^2),
---   kind, share (0-1), placement, pattern, seed, replicate, dt_s (s), duration_s (s),
+-- units: a_max m/s^2, share 0-1, dt_s / duration_s / count_window_* s
+-- outputs: run_id, batch_id, case_id (batch identity without the seed), sweep_id, simulator,
+--   scenario, experiment, model, a_max (m/s^2), kind, share (0-1), placement, pattern, seed,
+--   replicate, dt_s (s), duration_s (s),
 --   count_window_start_s (s), count_window_s (s), created_at, config_json, code_version,
 --   warnings
 with source as (

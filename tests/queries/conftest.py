@@ -10,7 +10,6 @@ from __future__ import annotations
 import itertools
 import re
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import duckdb
@@ -19,8 +18,7 @@ import pytest
 
 from eventlog.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
 from pipeline.sql.catalog import create_metric_views
-
-METRICS_DIR = Path(__file__).resolve().parents[2] / "queries" / "metrics"
+from pipeline.sql.loader import load_queries
 
 RUN_DEFAULTS: dict[str, Any] = {
     "batch_id": "batch",
@@ -137,19 +135,20 @@ def connect(
 
 
 def query(con: duckdb.DuckDBPyConnection, name: str, **variables: Any) -> list[dict[str, Any]]:
-    """Rows of ``queries/metrics/<name>.sql`` with the given DuckDB variables set."""
+    """Rows of the SQL file ``name`` (any layer of ``queries/``) with the given DuckDB
+    variables set."""
     for key, value in variables.items():
         con.execute(f"set variable {key} = ?", [value])
     try:
-        return con.sql((METRICS_DIR / f"{name}.sql").read_text()).to_arrow_table().to_pylist()
+        return con.sql(sql(name)).to_arrow_table().to_pylist()
     finally:
         for key in variables:
             con.execute(f"reset variable {key}")
 
 
 def sql(name: str) -> str:
-    """The text of ``queries/metrics/<name>.sql``."""
-    return (METRICS_DIR / f"{name}.sql").read_text()
+    """The text of the SQL file ``name`` (any layer of ``queries/``)."""
+    return load_queries().get(name).text
 
 
 class Log:

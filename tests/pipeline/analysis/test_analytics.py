@@ -76,26 +76,21 @@ def test_variables_are_restored(con):
 
 
 def test_metric_files_follow_the_contract():
-    from pipeline.sql.catalog import metric_dependencies
-    from pipeline.sql.loader import metric_header, metric_names
+    # the full contract of every SQL file (every layer) is tests/queries/test_contract.py
+    from pipeline.sql.loader import load_queries, metric_names
 
-    for name in metric_names():  # every SQL file of queries/metrics, not only these
+    for name in metric_names():  # every view and analysis of queries/, not only these
         text = analytics.metric_sql(name)
         lines = text.splitlines()
         assert lines[0].startswith(f"-- {name}: "), name
         header = "\n".join(line for line in lines if line.startswith("--"))
-        for field in ("inputs", "grain", "units", "outputs"):
-            assert re.search(rf"^-- {field}: ", header, re.M), (name, field)
         assert re.search(r"\nfinal as \(\n", text), name
         assert re.search(r"\nselect \* from final\norder by", text), name
-        assert max(len(line) for line in lines) <= 100, name
         for variable in re.findall(r"getvariable\('([a-z_0-9]+)'\)", text):
-            if name != "compare" and variable != "compare_run_ids":
-                assert variable in header, (name, variable)  # every tunable is documented
-        # every metric view it reads is named in its -- inputs: header (declared inputs)
-        inputs = metric_header(name).get("inputs", "") if name != "compare" else ""
-        for dependency in metric_dependencies().get(name, ()):
-            assert dependency in inputs, (name, dependency)
+            assert variable in header, (name, variable)  # every tunable is documented
+        # every view it builds on is a declared input (load_queries checks the SQL against it)
+        assert set(load_queries().get(name).inputs) <= {*load_queries().views, "runs",
+            "steps", "events", "links", "run_metrics"}, name  # fmt: skip
 
 
 def test_shared_ctes_do_not_drift():

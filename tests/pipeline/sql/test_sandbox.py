@@ -193,7 +193,7 @@ def test_check_expression_refuses(text, message):
 
 
 def test_variables_come_from_the_metric_files():
-    # read by hand from queries/metrics: safety_steps.sql reads these two thresholds,
+    # read by hand from queries/: safety_steps.sql reads these two thresholds,
     # saturation.sql reads lost_time_positions, and builds on discharge_headways.sql
     assert {"ttc_threshold_s", "time_gap_threshold_s"} <= sandbox.variables_read_by("safety_steps")
     assert "lost_time_positions" in sandbox.variables_read_by("saturation")

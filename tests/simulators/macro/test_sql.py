@@ -1,8 +1,6 @@
-"""queries/metrics/macro_throughput.sql and macro_contours.sql on macro runs."""
+"""queries/final/macro_throughput.sql and macro_contours.sql on macro runs."""
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import duckdb
 import numpy as np
@@ -10,9 +8,8 @@ import pyarrow as pa
 import pytest
 
 from pipeline.sql.catalog import connect_tables
+from pipeline.sql.loader import load_queries
 from simulators.macro import MacroConfig, simulate
-
-METRICS = Path(__file__).resolve().parents[3] / "queries" / "metrics"
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +29,7 @@ def con() -> duckdb.DuckDBPyConnection:
 
 
 def _sql(name: str) -> str:
-    return (METRICS / f"{name}.sql").read_text()
+    return load_queries().get(name).text  # any layer of queries/
 
 
 def test_headers_name_inputs_grain_units_outputs() -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import duckdb
 import pyarrow as pa
@@ -11,12 +10,11 @@ import pytest
 
 from eventlog.schema import SIM_RUNS_SCHEMA, events_schema, steps_schema
 from pipeline.sql.catalog import connect_tables
-
-METRICS = Path(__file__).resolve().parents[3] / "queries" / "metrics"
+from pipeline.sql.loader import load_queries
 
 
 def sql(name: str) -> str:
-    return (METRICS / f"{name}.sql").read_text()
+    return load_queries().get(name).text  # any layer of queries/
 
 
 def runs_table(rows: list[dict]) -> pa.Table:

@@ -1,46 +1,19 @@
 -- run_travel_times: mean travel time and insertion delay per run, route and vehicle type
--- inputs: events (kind 'depart' with detail 'route=A;class=acc;scheduled_s=12.3', kind
---   'arrive'), runs
+-- inputs: vehicle_trips (queries/intermediate/vehicle_trips.sql: the one parser of depart
+--   and arrive events), runs
 -- grain: one row per (run_id, route, vtype); 'all' in route and/or vtype pools that column
 -- units: seconds, vehicles
 -- outputs: run_id, simulator, scenario, model, kind, share, replicate, route, vtype,
 --   n_departed, n_arrived, mean_travel_time_s (s, arrive t - depart t over arrived
 --   vehicles), mean_insertion_delay_s (s, depart t - scheduled_s)
 -- notes: the per-run input of compare (travel_times.sql is the paper's Table 6 layout, one
---   row per share and class over runs). A vehicle's first arrive event counts; vehicles that
---   have not arrived count in n_departed only. Route 'none' when the depart detail has none.
+--   row per share and class over runs). Vehicles that have not arrived count in n_departed
+--   only. Route, vtype, first depart and first arrive: the rules of vehicle_trips.sql.
 with
-departs as (
-    select
-        run_id,
-        cast(veh_id as varchar) as veh_id,
-        min(t) as depart_t,
-        any_value(coalesce(vtype, 'unknown')) as vtype,
-        any_value(coalesce(nullif(regexp_extract(detail, '(^|;)route=([^;]*)', 2), ''), 'none'))
-            as route,
-        any_value(try_cast(regexp_extract(detail, '(^|;)scheduled_s=([^;]*)', 2) as double))
-            as scheduled_s
-    from events
-    where kind = 'depart'
-    group by run_id, cast(veh_id as varchar)
-),
-
-arrives as (
-    select run_id, cast(veh_id as varchar) as veh_id, min(t) as arrive_t
-    from events
-    where kind = 'arrive'
-    group by run_id, cast(veh_id as varchar)
-),
-
 trips as (
-    select
-        d.run_id,
-        d.route,
-        d.vtype,
-        a.arrive_t - d.depart_t as travel_time_s,
-        d.depart_t - d.scheduled_s as insertion_delay_s
-    from departs as d
-    left join arrives as a on d.run_id = a.run_id and d.veh_id = a.veh_id
+    -- every departed vehicle, parsed once: queries/intermediate/vehicle_trips.sql
+    select run_id, route, vtype, travel_s as travel_time_s, delay_s as insertion_delay_s
+    from vehicle_trips
 ),
 
 grouped as (

@@ -2,8 +2,8 @@
 --   cycle's green serves the queue (the bottleneck test of the paper's section 6)
 -- inputs: events (kind = 'queue': source = approach lane, detail 'edge=m1;halting=3', written
 --   every queue_every_s; kind = 'signal': source = signal id, detail
---   'phase=0;state=GGrr;in=...;links=m1,m1,c2,c3'), steps (edge, v, t) for runs without queue
---   events
+--   'phase=0;state=GGrr;in=...;links=m1,m1,c2,c3'), steps (edge, v, t; for runs without queue
+--   events)
 -- grain: one row per run x signal x approach edge x cycle of that approach (green start to the
 --   next green start)
 -- units: vehicles; seconds

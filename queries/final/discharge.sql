@@ -1,5 +1,5 @@
 -- discharge: mean discharge headway by queue position after green, across the runs of a config
--- inputs: discharge_headways (the view of queries/metrics/discharge_headways.sql), runs
+-- inputs: discharge_headways (the view of queries/intermediate/discharge_headways.sql), runs
 -- grain: one row per (case_id, detector, position); case_id is runs.case_id (one
 --   configuration over its orderings and seeds)
 -- units: seconds, vehicles per hour per lane
@@ -14,7 +14,7 @@
 -- tunables: discharge_max_headway_s (10), discharge_signal ('signal_1')
 with
 headways as (
-    -- the discharging queue, one row per crossing: queries/metrics/discharge_headways.sql
+    -- the discharging queue, one row per crossing: queries/intermediate/discharge_headways.sql
     select
         run_id,
         case_id,

@@ -1,5 +1,5 @@
 -- paired_travel_times: same-seed differences of mean travel time between the arms of the SUMO study
--- inputs: run_travel_times (queries/metrics/run_travel_times.sql), runs (config_json
+-- inputs: run_travel_times (queries/intermediate/run_travel_times.sql), runs (config_json
 --   $.platoon_links, seed, kind, share)
 -- grain: one row per (comparison, context_id, share_pct, route, class, seed)
 -- units: seconds; share in percent

@@ -1,8 +1,9 @@
 -- macro_contours: flow, speed and density over time and space (the paper's contour figure), per
 --   macro run
--- inputs: runs (simulator = 'macro'), links; tunables macro_x_min_m, macro_x_max_m (space window,
---   default the whole road), macro_t_max_s (default the whole run), macro_min_density_vpkm
---   (below it a link counts as empty: default 0.01 veh/km)
+-- inputs: runs (simulator = 'macro'), links
+-- tunables: macro_x_min_m, macro_x_max_m (space window, default the whole road), macro_t_max_s
+--   (default the whole run), macro_min_density_vpkm (below it a link counts as empty: default
+--   0.01 veh/km)
 -- grain: one row per (run_id, t, link) recorded
 -- units: s, m (from the first signal, downstream positive), veh/h, m/s, veh/km
 -- outputs: run_id, experiment, model, a_max (m/s^2), t (s), link (1-based), x_m (m, link start),

@@ -1,5 +1,5 @@
 -- saturation: saturation headway, saturation flow and start-up lost time per run and detector
--- inputs: discharge_headways (the view of queries/metrics/discharge_headways.sql), runs
+-- inputs: discharge_headways (the view of queries/intermediate/discharge_headways.sql), runs
 -- grain: one row per (run_id, detector); SUMO cycles of one run are pooled
 -- units: seconds, vehicles per hour per lane (a detector covers one lane)
 -- outputs: run_id, case_id, simulator, scenario, experiment, model, a_max (m/s2), kind,
@@ -18,7 +18,7 @@
 --   saturation_from_position (5), lost_time_positions (4)
 with
 headways as (
-    -- the discharging queue, one row per crossing: queries/metrics/discharge_headways.sql
+    -- the discharging queue, one row per crossing: queries/intermediate/discharge_headways.sql
     select
         run_id,
         case_id,

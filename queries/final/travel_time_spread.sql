@@ -1,5 +1,5 @@
 -- travel_time_spread: the seed-to-seed spread behind every cell of Tables 6 and 7 (SUMO).
--- inputs: run_travel_times (queries/metrics/run_travel_times.sql), runs (config_json
+-- inputs: run_travel_times (queries/intermediate/run_travel_times.sql), runs (config_json
 --   $.platoon_links, $.seed)
 -- grain: one row per case (runs.case_id: one configuration over its seeds), route and class
 -- units: seconds; share in percent

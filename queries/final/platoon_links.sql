@@ -1,7 +1,7 @@
 -- platoon_links: mean travel time with platooning on the base ("P") versus the extra ("(P)")
 --   links, laid out as the paper's Table 7
 -- inputs: runs (simulator = 'sumo', kind = 'cacc', share > 0; config_json $.platoon_links),
---   vehicle_trips (the view of queries/metrics/vehicle_trips.sql)
+--   vehicle_trips (the view of queries/intermediate/vehicle_trips.sql)
 -- grain: one row per scenario x car-following model x context x CACC share x vehicle class
 --   (ordinary, cacc, all); context_id is the configuration less the axes (seed, share,
 --   platoon_links), so other configurations are rows of their own, never averaged in
@@ -25,7 +25,7 @@ with sumo_runs as (
 ),
 
 trips as (
-    -- arrived vehicles with travel time and insertion delay: queries/metrics/vehicle_trips.sql
+    -- arrived vehicles with travel time and insertion delay: queries/intermediate/vehicle_trips.sql
     select
         run_id,
         route,
@@ -33,7 +33,7 @@ trips as (
         travel_s,
         delay_s
     from vehicle_trips
-    where route in ('A', 'B')
+    where route in ('A', 'B') and arrive_t is not null
 ),
 
 classed as (

@@ -1,5 +1,5 @@
 -- penetration: vehicles through the first signal per case, over its orderings (paper sec. 4).
--- inputs: runs (micro), throughput (queries/metrics/throughput.sql, detector 'x0')
+-- inputs: runs (micro), throughput (queries/final/throughput.sql, detector 'x0')
 -- grain: one row per case (runs.case_id: one configuration, all its orderings and seeds) and kind;
 --   two configurations never share a row, even when the descriptor columns are equal
 -- units: vehicles in the counting window (veh; veh/min for the default 60 s window)

@@ -1,9 +1,8 @@
 -- compare: two run selections side by side, per metric: means, difference, Welch 95 % CI
--- inputs: run_metrics (side 'a' or 'b', run_id, source, metric, key, value): the per-run
---   outputs of saturation.sql, throughput.sql, safety.sql and a travel-time query in long
---   form, registered by pipeline.analysis.compare.compare_runs (not a catalog view: run it through
+-- inputs: run_metrics (side 'a' or 'b', run_id, source, metric, key, value: the per-run
+--   outputs of saturation, throughput, safety and run_travel_times in long form, registered
+--   by pipeline.analysis.compare.compare_runs; not a catalog view: run it through
 --   compare_runs, not on the bare catalog)
--- view: no (needs run_metrics, which only compare_runs registers)
 -- grain: one row per (source, metric, key)
 -- units: those of each metric (named in the metric); ci95 in the same unit
 -- outputs: source, metric, key, n_a, mean_a, sd_a, n_b, mean_b, sd_b, diff (mean_b - mean_a),

@@ -1,5 +1,5 @@
 -- braking: maximum deceleration and jerk per model and experiment (Helly's "unacceptable" braking)
--- inputs: safety_steps (the view of queries/metrics/safety_steps.sql), runs
+-- inputs: safety_steps (the view of queries/intermediate/safety_steps.sql), runs
 -- grain: one row per (simulator, experiment, model, a_max, kind, share, vtype); vtype 'all'
 --   pools every vehicle type
 -- units: m/s2, m/s3, s
@@ -20,7 +20,7 @@
 --   time_gap_threshold_s are read by the shared CTEs but do not change this table
 with
 flagged as (
-    -- every steps row with its surrogates: queries/metrics/safety_steps.sql
+    -- every steps row with its surrogates: queries/intermediate/safety_steps.sql
     select * from safety_steps
 ),
 

@@ -1,6 +1,6 @@
 -- teleport_summary: per SUMO run, teleports per 1000 departed vehicles by reason, collisions,
 --   emergency braking and stops
--- inputs: runs (simulator = 'sumo'), teleports (the view of queries/metrics/teleports.sql),
+-- inputs: runs (simulator = 'sumo'), teleports (the view of queries/final/teleports.sql),
 --   events (kinds depart, collision, emergency_braking, emergency_stop, sumo_statistics)
 -- grain: one row per SUMO run
 -- units: vehicles; teleports per 1000 departed vehicles; counts

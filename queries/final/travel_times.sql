@@ -1,6 +1,6 @@
 -- travel_times: mean travel time per route (A, B) x vehicle class x ACC/CACC x equipped share,
 --   laid out as the paper's Table 6
--- inputs: runs (simulator = 'sumo'), vehicle_trips (the view of queries/metrics/vehicle_trips.sql)
+-- inputs: runs (simulator = 'sumo'), vehicle_trips (the view of queries/intermediate/vehicle_trips.sql)
 -- grain: one row per scenario x car-following model x context x equipped share x vehicle class
 --   (ordinary, equipped, all); the context (context_id) is the configuration less the table's
 --   axes (seed, share, kind, platoon_links): runs of other durations, demand or vehicle
@@ -35,7 +35,7 @@ with sumo_runs as (
 ),
 
 trips as (
-    -- arrived vehicles with travel time and insertion delay: queries/metrics/vehicle_trips.sql
+    -- arrived vehicles with travel time and insertion delay: queries/intermediate/vehicle_trips.sql
     select
         run_id,
         route,
@@ -43,7 +43,7 @@ trips as (
         travel_s,
         delay_s
     from vehicle_trips
-    where route in ('A', 'B')
+    where route in ('A', 'B') and arrive_t is not null
 ),
 
 classed as (

@@ -1,5 +1,5 @@
 -- discharge_pairs: discharge headways by vehicle type and type of the vehicle in front
--- inputs: discharge_headways (the view of queries/metrics/discharge_headways.sql), runs
+-- inputs: discharge_headways (the view of queries/intermediate/discharge_headways.sql), runs
 -- grain: one row per (case_id, detector, vtype, leader_vtype); 'all' in vtype and/or
 --   leader_vtype marks the rows that pool over that column (case_id as in discharge.sql)
 -- units: seconds, vehicles per hour per lane
@@ -17,7 +17,7 @@
 --   saturation_from_position (5)
 with
 headways as (
-    -- the discharging queue, one row per crossing: queries/metrics/discharge_headways.sql
+    -- the discharging queue, one row per crossing: queries/intermediate/discharge_headways.sql
     select
         run_id,
         case_id,
