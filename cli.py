@@ -34,7 +34,7 @@ app = typer.Typer(
 run_app = typer.Typer(help="Run one simulation batch and store it.", no_args_is_help=True)
 reproduce_app = typer.Typer(help="Reproduce the paper's tables.", no_args_is_help=True)
 analyze_app = typer.Typer(
-    help="Metric tables over stored runs (SQL in queries/metrics).", no_args_is_help=True
+    help="Metric tables over stored runs (SQL in queries/final).", no_args_is_help=True
 )
 app.add_typer(run_app, name="run")
 app.add_typer(reproduce_app, name="reproduce")
@@ -523,7 +523,7 @@ def analyze_headways(
 @guarded
 def analyze_metric(
     ctx: typer.Context,
-    name: Annotated[str, typer.Argument(help="Any file of queries/metrics, without .sql.")],
+    name: Annotated[str, typer.Argument(help="Any file of queries/final or queries/intermediate, without .sql.")],
     where: WhereOpt = None,
     run: RunIdsOpt = None,
     var: Annotated[

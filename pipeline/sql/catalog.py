@@ -19,7 +19,8 @@ Selections restrict every view to a set of runs:
 
 Also there: ``batches`` (batch_id, simulator, case_id, status current/stale),
 ``study_batches`` (study_id, name, batch_id, role) and ``sweep_batches`` (sweep_id,
-batch_id). Every metric file in ``queries/metrics`` is a view of its own name, created
+batch_id). Every file of ``queries/intermediate`` and ``queries/final`` is a view of its
+own name (``pipeline.sql.loader``: the order comes from each file's declared inputs), created
 when a query first reads it (:func:`ensure_views`, called by ``pipeline.sql.loader.run_sql``),
 so that opening a store of 10 000 batches does not bind 25 views over 10 000 files each.
 """
