@@ -196,13 +196,7 @@ def _materialize(catalog: Catalog) -> None:
     for table in BASE_TABLES:
         files = [str(b.path / f"{table}.parquet") for b in good if table in b.tables]
         if files:
-            # Hand-quoted: CREATE VIEW cannot be prepared (DuckDB 2.0: "Unexpected prepared
-            # parameter. This type of statement can't be prepared!"), so the list is pasted.
-            # steps changed schema (odometer_m): union_by_name reads a batch written before
-            # it beside a new one in either order, the old one's rows null there.
-            listed = ", ".join("'" + f.replace("'", "''") + "'" for f in files)
-            by_name = ", union_by_name = true" if table == "steps" else ""
-            source = f"read_parquet([{listed}]{by_name})"
+            source = parquet_source(table, files)
         else:
             source = f"_empty_{table}"
             con.register(source, pa.Table.from_batches([], schema=_EMPTY[table]))
@@ -210,6 +204,19 @@ def _materialize(catalog: Catalog) -> None:
         rows = " where run_id in (select run_id from runs)" if pending.partial or bad else ""
         con.execute(f"create or replace view {table} as select * from _all_{table}{rows}")
     pending.done = True
+
+
+def parquet_source(table: str, files: list[str]) -> str:
+    """The reader of one table's Parquet files, for its staging view.
+
+    The file list is hand-quoted: CREATE VIEW cannot be prepared (DuckDB 2.0: "Unexpected
+    prepared parameter. This type of statement can't be prepared!"), so it cannot be bound.
+    steps changed schema (``odometer_m``): ``union_by_name`` reads a batch written before it
+    beside a new one in either file order, the old one's rows null there; without it DuckDB
+    takes the first file's columns (dropping the column, or failing on the old file)."""
+    listed = ", ".join("'" + f.replace("'", "''") + "'" for f in files)
+    by_name = ", union_by_name = true" if table == "steps" else ""
+    return f"read_parquet([{listed}]{by_name})"
 
 
 def connect_tables(

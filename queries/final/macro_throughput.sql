@@ -6,7 +6,7 @@
 -- units: vehicles; veh/h; s; m/s^2
 -- outputs: run_id, experiment, model, a_max (m/s^2), flux, gap_mode, iidm_close_exponent,
 --   convection, red_light_leader, detector_convention, window_start_s (s), window_s (s),
--- vehicles (veh, crossings with start <= t < start + window), flow_vph (veh/h, vehicles /
+--   vehicles (veh, crossings with start <= t < start + window), flow_vph (veh/h, vehicles /
 --   window),
 --   first_t_s (s, first crossing in the window), last_t_s (s, last crossing in the window)
 -- notes: the count itself is the same query as for micro runs: count(*) of detector events at x0
