@@ -39,7 +39,14 @@ import pyarrow.compute as pc
 
 from eventlog.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
 from pipeline.errors import AcclabError
-from pipeline.sql.loader import BASE_TABLES, SqlFile, load_queries, staging_sql
+from pipeline.sql.loader import (
+    BASE_TABLE_ORDER,
+    BASE_TABLES,
+    Queries,
+    SqlFile,
+    load_queries,
+    staging_sql,
+)
 from pipeline.sql.sandbox import lock_down
 from pipeline.store import index, studies
 from pipeline.store.store import require_data_dir, store_root, sweep_batches
@@ -193,7 +200,9 @@ def _materialize(catalog: Catalog) -> None:
             pc.invert(pc.is_in(pending.runs["batch_id"], value_set=gone))
         )
         con.register("_runs_arrow", pending.runs)
-    for table in BASE_TABLES:
+    # steps first, as always: its CREATE VIEW completes a result the caller left unfetched
+    # (DuckDB 2 refuses register() while one is pending; execute() finishes it)
+    for table in BASE_TABLE_ORDER:
         files = [str(b.path / f"{table}.parquet") for b in good if table in b.tables]
         if files:
             source = parquet_source(table, files)
@@ -334,15 +343,16 @@ create or replace macro config_context(config_json, drop_keys) as left(md5(cast(
 """
 
 
-def create_metric_views(con: Any) -> None:
+def create_metric_views(con: Any, queries: Queries | None = None) -> None:
     """Every view of ``queries/intermediate`` and ``queries/final``, in the order their
-    declared inputs give. Usually not needed: :func:`ensure_views` creates just the views a
-    query reads, which keeps opening a big store cheap."""
+    declared inputs give (``queries``: another folder's files, for tests). Usually not
+    needed: :func:`ensure_views` creates just the views a query reads, which keeps opening a
+    big store cheap."""
     if isinstance(con, Catalog) and not con._pending.done:
         _materialize(con)
     raw = con.connection if isinstance(con, Catalog) else con
     raw.execute(CONFIG_CONTEXT_MACRO)
-    queries = load_queries()
+    queries = queries or load_queries()
     for name in queries.order:
         _create_view(raw, queries.views[name])
 

@@ -51,7 +51,8 @@ from pipeline.errors import AcclabError
 LAYERS = ("staging", "intermediate", "final", "analyses", "tests")
 VIEW_LAYERS = ("intermediate", "final")  # the layers whose files are catalog views
 HEADER_FIELDS = ("inputs", "grain", "units", "outputs")  # required in every file
-BASE_TABLES = frozenset({"steps", "events", "links"})  # the event-log tables (Parquet)
+BASE_TABLE_ORDER = ("steps", "events", "links")  # the event-log tables (Parquet)
+BASE_TABLES = frozenset(BASE_TABLE_ORDER)
 # every table a catalog has besides the views of the SQL files (pipeline.sql.catalog)
 CATALOG_TABLES = BASE_TABLES | {"runs", "batches", "study_batches", "sweep_batches"}
 

@@ -1,6 +1,7 @@
 -- travel_times: mean travel time per route (A, B) x vehicle class x ACC/CACC x equipped share,
 --   laid out as the paper's Table 6
--- inputs: runs (simulator = 'sumo'), vehicle_trips (the view of queries/intermediate/vehicle_trips.sql)
+-- inputs: runs (simulator = 'sumo'), vehicle_trips (the view of
+--   queries/intermediate/vehicle_trips.sql)
 -- grain: one row per scenario x car-following model x context x equipped share x vehicle class
 --   (ordinary, equipped, all); the context (context_id) is the configuration less the table's
 --   axes (seed, share, kind, platoon_links): runs of other durations, demand or vehicle
