@@ -151,28 +151,39 @@ def body_tables(sql: str, label: str) -> frozenset[str]:
     """The tables a query reads (its FROM and JOIN names less its CTEs), from DuckDB's parser
     without binding; a syntax error is an AcclabError naming ``label``. A CTE named like a
     table hides that table everywhere in the file (the files never do this)."""
-    with duckdb.connect(":memory:") as con:  # its own: never the caller's default connection
-        rows = con.execute("select json_serialize_sql(?)", [sql]).fetchall()
-    tree = json.loads(rows[0][0]) if rows else {}
-    if tree.get("error"):
+    return _bodies_tables({label: sql})[label]
+
+
+def _bodies_tables(sql_by_label: dict[str, str]) -> dict[str, frozenset[str]]:
+    """:func:`body_tables` of many files in one query on a connection of its own (never a
+    user's): one parse of a folder costs ~0.1 s, one connection per file would be 1 s."""
+    labels = list(sql_by_label)
+    with duckdb.connect(":memory:") as con:
+        rows = con.execute(
+            "select i, json_serialize_sql(s) from unnest(?) with ordinality as t(s, i)",
+            [list(sql_by_label.values())],
+        ).fetchall()
+    out: dict[str, frozenset[str]] = {}
+    for i, text in sorted(rows):
+        out[labels[i - 1]] = _tables_of(text, labels[i - 1])
+    return out
+
+
+# In DuckDB's JSON form of a statement a table reference is {"type":"BASE_TABLE", ...,
+# "table_name":"events", ...} ("table_name" is a key of table references only) and a CTE is an
+# entry {"key":"name","value":{"aliases":...}} of a "cte_map". Scanning the text for these is
+# ~10x faster than walking the parsed tree (56 000 nodes for queries/);
+# tests/pipeline/sql/test_loader.py checks it against a full walk for every file.
+_TABLE_REF = re.compile(r'"type":"BASE_TABLE",.*?"table_name":"((?:[^"\\]|\\.)*)"')
+_CTE_KEY = re.compile(r'\{"key":"((?:[^"\\]|\\.)*)","value":\{"aliases"')
+
+
+def _tables_of(serialized: str, label: str) -> frozenset[str]:
+    if serialized.startswith('{"error":true'):
+        tree = json.loads(serialized)
         raise AcclabError(f"{label}: {tree.get('error_message', 'cannot parse the SQL')}")
-    found: set[str] = set()
-    ctes: set[str] = set()
-
-    def walk(node: object) -> None:
-        if isinstance(node, dict):
-            if node.get("type") == "BASE_TABLE" and "table_name" in node:
-                found.add(str(node["table_name"]).lower())
-            cte_map = node.get("cte_map")
-            if isinstance(cte_map, dict):
-                ctes.update(str(e["key"]).lower() for e in cte_map.get("map", []))
-            for value in node.values():
-                walk(value)
-        elif isinstance(node, list):
-            for value in node:
-                walk(value)
-
-    walk(tree)
+    found = {json.loads(f'"{m}"').lower() for m in _TABLE_REF.findall(serialized)}
+    ctes = {json.loads(f'"{m}"').lower() for m in _CTE_KEY.findall(serialized)}
     return frozenset(found - ctes)
 
 
@@ -255,8 +266,13 @@ def _load(root: Traversable | Path) -> Queries:
                     f"{sql.label}: declared input {name!r} is neither a view of queries/ nor "
                     f"a catalog table ({', '.join(sorted(CATALOG_TABLES))})"
                 )
-    for sql in (*views.values(), *by_layer["analyses"].values(), *by_layer["tests"].values()):
-        read = body_tables(sql.text, sql.label)
+    checked = (*views.values(), *by_layer["analyses"].values(), *by_layer["tests"].values())
+    texts = {sql.label: sql.text for sql in checked}
+    for sql in by_layer["staging"].values():  # syntax only: a staging file is a template
+        texts[sql.label] = sql.text.replace("{source}", "_source")
+    read_by = _bodies_tables(texts)
+    for sql in checked:
+        read = read_by[sql.label]
         undeclared = sorted(read - set(sql.inputs))
         if undeclared:
             raise AcclabError(
@@ -269,8 +285,6 @@ def _load(root: Traversable | Path) -> Queries:
                 f"{sql.label}: its -- inputs: header declares {', '.join(unread)}, which the "
                 "SQL does not read"
             )
-    for sql in by_layer["staging"].values():
-        body_tables(sql.text.replace("{source}", "_source"), sql.label)  # syntax only
     return Queries(
         staging=by_layer["staging"],
         views=views,

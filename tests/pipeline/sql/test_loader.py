@@ -128,3 +128,36 @@ def test_run_sql_restores_the_tunables_it_sets():
     with pytest.raises(AcclabError):  # a failing query restores them too
         run_sql(con, "select * from no_such_table", variables={"ttc_threshold_s": 2.0})
     assert con.execute("select getvariable('ttc_threshold_s')").fetchone()[0] == 9.0
+
+
+def _walk_tables(sql: str) -> set[str]:
+    """The tables of a query by walking DuckDB's whole parse tree (slow, independent)."""
+    import json
+
+    tree = json.loads(duckdb.execute("select json_serialize_sql(?)", [sql]).fetchall()[0][0])
+    found, ctes = set(), set()
+
+    def walk(node):
+        if isinstance(node, dict):
+            if node.get("type") == "BASE_TABLE":
+                found.add(node["table_name"].lower())
+            if isinstance(node.get("cte_map"), dict):
+                ctes.update(e["key"].lower() for e in node["cte_map"]["map"])
+            for value in node.values():
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+
+    walk(tree)
+    return found - ctes
+
+
+def test_the_fast_table_scan_agrees_with_a_full_parse_tree_walk():
+    from pipeline.sql.loader import body_tables
+
+    for sql in load_queries().files():
+        text = sql.text.replace("{source}", "_source")
+        assert body_tables(text, sql.label) == _walk_tables(text), sql.label
+    tricky = 'with a as (select 1 from "We""ird") select * from a join t2 tablesample 10% using (x)'
+    assert body_tables(tricky, "x") == _walk_tables(tricky) == {'we"ird', "t2"}
