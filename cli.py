@@ -523,7 +523,7 @@ def analyze_headways(
 @guarded
 def analyze_metric(
     ctx: typer.Context,
-    name: Annotated[str, typer.Argument(help="Any file of queries/final or queries/intermediate, without .sql.")],
+    name: Annotated[str, typer.Argument(help="A file of queries/final or intermediate, no .sql.")],
     where: WhereOpt = None,
     run: RunIdsOpt = None,
     var: Annotated[

@@ -57,7 +57,7 @@ BASE_TABLES = frozenset(BASE_TABLE_ORDER)
 CATALOG_TABLES = BASE_TABLES | {"runs", "batches", "study_batches", "sweep_batches"}
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_FIELD = re.compile(r"^(inputs|grain|units|outputs|tunables|notes?|view):\s*(.*)$")
+_FIELD = re.compile(r"^(inputs|grain|units|outputs|tunables|notes?):\s*(.*)$")
 
 
 @dataclass(frozen=True)
