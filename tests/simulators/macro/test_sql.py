@@ -10,12 +10,8 @@ import pyarrow as pa
 import pytest
 
 from pipeline.sql.catalog import connect_tables
-<<<<<<< HEAD
-from simulators.macro import MacroConfig, integrate, simulate
-=======
 from pipeline.sql.loader import load_queries
-from simulators.macro import MacroConfig, simulate
->>>>>>> sql-layers
+from simulators.macro import MacroConfig, integrate, simulate
 
 
 @pytest.fixture(scope="module")
