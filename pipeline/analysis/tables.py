@@ -1,5 +1,5 @@
 """The tables of each study, read from a catalog restricted to that study, and the
-paper's published numbers they are shown beside (their one home in the code).
+paper's published numbers they are shown beside (from ``pipeline.analysis.paper``).
 
 Each function takes a DuckDB connection whose views hold exactly one study's runs
 (``open_catalog(data_dir, study=...)``) and returns an Arrow table; the sentences that state
@@ -12,51 +12,8 @@ from __future__ import annotations
 import duckdb
 import pyarrow as pa
 
+from pipeline.analysis import paper
 from pipeline.sql.loader import run_sql
-
-MODELS = ("gipps", "iidm", "helly")
-EXPERIMENTS = ("free_road", "red_light")
-A_MAX_VALUES = (0.8, 1.5, 2.5)
-
-# paper Table 3 (vehicles per minute through the first signal)
-PAPER_TABLE3: dict[tuple[float, str, str], int] = {}
-for _a, _exp, _vals in [
-    (0.8, "free_road", (23, 20, 20)),
-    (0.8, "red_light", (20, 19, 20)),
-    (1.5, "free_road", (26, 23, 22)),
-    (1.5, "red_light", (22, 21, 21)),
-    (2.5, "free_road", (27, 24, 23)),
-    (2.5, "red_light", (22, 22, 22)),
-]:
-    for _m, _v in zip(MODELS, _vals, strict=True):
-        PAPER_TABLE3[(_a, _exp, _m)] = _v
-
-# paper Table 6: (share %, class) -> (route A ACC, route A CACC, route B ACC, route B CACC)
-PAPER_TRAVEL_TIMES: dict[tuple[int, str], tuple[int, int, int, int]] = {
-    (0, "ordinary"): (711, 711, 622, 622),
-    (25, "ordinary"): (696, 696, 608, 607),
-    (25, "[C]ACC"): (691, 688, 604, 598),
-    (25, "all"): (695, 694, 607, 605),
-    (50, "ordinary"): (671, 670, 553, 547),
-    (50, "[C]ACC"): (665, 646, 539, 523),
-    (50, "all"): (671, 658, 546, 535),
-    (75, "ordinary"): (661, 646, 526, 516),
-    (75, "[C]ACC"): (660, 642, 526, 509),
-    (75, "all"): (660, 643, 526, 511),
-}
-
-# paper Table 7 (CACC): (share %, class) -> (A original, A additional, B original, B additional)
-PAPER_TRAVEL_TIMES_EXTRA: dict[tuple[int, str], tuple[int, int, int, int]] = {
-    (25, "ordinary"): (696, 695, 607, 607),
-    (25, "[C]ACC"): (688, 686, 598, 599),
-    (25, "all"): (694, 693, 605, 605),
-    (50, "ordinary"): (670, 672, 547, 548),
-    (50, "[C]ACC"): (646, 644, 523, 520),
-    (50, "all"): (658, 658, 535, 534),
-    (75, "ordinary"): (646, 646, 516, 515),
-    (75, "[C]ACC"): (642, 641, 509, 506),
-    (75, "all"): (643, 642, 511, 508),
-}
 
 
 def table3(con: duckdb.DuckDBPyConnection) -> pa.Table:
@@ -82,10 +39,10 @@ def _register_paper_table3(con: duckdb.DuckDBPyConnection) -> None:
         "_paper_table3",
         pa.table(
             {
-                "a_max": [k[0] for k in PAPER_TABLE3],
-                "experiment": [k[1] for k in PAPER_TABLE3],
-                "model": [k[2] for k in PAPER_TABLE3],
-                "paper": list(PAPER_TABLE3.values()),
+                "a_max": [k[0] for k in paper.TABLE3],
+                "experiment": [k[1] for k in paper.TABLE3],
+                "model": [k[2] for k in paper.TABLE3],
+                "paper": list(paper.TABLE3.values()),
             }
         ),
     )

@@ -18,10 +18,9 @@ from pathlib import Path
 
 import pyarrow as pa
 
+from pipeline.analysis import paper
+from pipeline.analysis.paper import A_MAX_VALUES, EXPERIMENTS, MODELS
 from pipeline.analysis.tables import (
-    A_MAX_VALUES,
-    EXPERIMENTS,
-    MODELS,
     arterial_tables,
     macro_table,
     ordering_table,
@@ -91,12 +90,15 @@ def reproduce_throughput(data_dir: Path, progress: Progress | None = None) -> pa
 
 # ---------------------------------------------------------------- penetration (section 4)
 
-SHARES = (0.1, 0.25, 0.5, 0.75, 0.9)
-KINDS = ("acc", "cacc")
+SHARES = paper.PENETRATION_SHARES
+KINDS = paper.EQUIPPED_KINDS
 
 
 def penetration_specs(
-    orderings: int = 100, seed: int = 0, record_every: int = 0, a_max: float = 1.5
+    orderings: int = paper.ORDERINGS_PER_CASE,
+    seed: int = 0,
+    record_every: int = 0,
+    a_max: float = paper.DEFAULT_A_MAX_MPS2,
 ) -> list[SweepSpec]:
     """The paper's 72 cases (random orderings below 100 %, one run at 100 %) + 0 % baseline."""
     base = {"record_every": record_every, "seed": seed, "a_max_mps2": a_max}
@@ -147,13 +149,18 @@ def run_specs(
     return roles
 
 
-PENETRATION_DEFAULTS = {"orderings": 100, "seed": 0, "record_every": 0, "a_max": 1.5}
+PENETRATION_DEFAULTS = {
+    "orderings": paper.ORDERINGS_PER_CASE,
+    "seed": 0,
+    "record_every": 0,
+    "a_max": paper.DEFAULT_A_MAX_MPS2,
+}
 
 
 def reproduce_penetration(
     data_dir: Path,
     *,
-    orderings: int = 100,
+    orderings: int = paper.ORDERINGS_PER_CASE,
     seed: int = 0,
     record_every: int = 0,
     workers: int | None = None,
@@ -162,7 +169,12 @@ def reproduce_penetration(
 ) -> pa.Table:
     """Median and quartiles per case beside the equilibrium curve f(lambda) (study
     ``penetration``, or ``penetration-<digest>`` with other parameters)."""
-    params = {"orderings": orderings, "seed": seed, "record_every": record_every, "a_max": 1.5}
+    params = {
+        "orderings": orderings,
+        "seed": seed,
+        "record_every": record_every,
+        "a_max": paper.DEFAULT_A_MAX_MPS2,
+    }
     specs = penetration_specs(orderings, seed, record_every)
     roles = run_specs(data_dir, specs, workers=workers, scheduler=scheduler, progress=progress)
     command = _command("penetration", params, PENETRATION_DEFAULTS)
@@ -184,11 +196,11 @@ def _command(name: str, params: dict, defaults: dict) -> str:
 
 # ---------------------------------------------------------------- ordering (section 4)
 
-ORDERING_SHARES = (0.25, 0.5)
+ORDERING_SHARES = paper.ORDERING_SHARES
 PLACEMENTS = ("head", "tail", "interleave", "random")
 
 
-def ordering_specs(orderings: int = 100, seed: int = 0) -> list[SweepSpec]:
+def ordering_specs(orderings: int = paper.ORDERINGS_PER_CASE, seed: int = 0) -> list[SweepSpec]:
     base = {"record_every": 0, "seed": seed}
     common = {
         "model": list(MODELS),
@@ -209,18 +221,19 @@ def ordering_specs(orderings: int = 100, seed: int = 0) -> list[SweepSpec]:
             grid=common,
             replicates=orderings,
         ),
-        SweepSpec(name="penetration-0", base={**base, "share": 0.0, "a_max_mps2": 1.5},
+        SweepSpec(name="penetration-0", base={**base, "share": 0.0,
+                  "a_max_mps2": paper.DEFAULT_A_MAX_MPS2},
                   grid={"model": list(MODELS), "experiment": list(EXPERIMENTS)}, replicates=1),
     ]  # fmt: skip
 
 
-ORDERING_DEFAULTS = {"orderings": 100, "seed": 0}
+ORDERING_DEFAULTS = {"orderings": paper.ORDERINGS_PER_CASE, "seed": 0}
 
 
 def reproduce_ordering(
     data_dir: Path,
     *,
-    orderings: int = 100,
+    orderings: int = paper.ORDERINGS_PER_CASE,
     seed: int = 0,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -272,7 +285,7 @@ def reproduce_macro(data_dir: Path, progress: Progress | None = None) -> pa.Tabl
 
 # ---------------------------------------------------------------- SUMO arterial (sections 5-6)
 
-ARTERIAL_SHARES = (0.25, 0.5, 0.75)
+ARTERIAL_SHARES = paper.ARTERIAL_SHARES
 ARTERIAL_SEEDS = tuple(range(1, 11))  # 10 seeds: 3 cannot resolve the paper's differences
 
 
@@ -391,7 +404,7 @@ def auto_platoon_links(data_dir: Path, baseline_batches: list[str]) -> tuple[str
 
 ARTERIAL_DEFAULTS = {
     "seeds": list(ARTERIAL_SEEDS),
-    "duration_s": 3600.0,
+    "duration_s": paper.ARTERIAL_DURATION_S,
     "shares": list(ARTERIAL_SHARES),
 }
 

@@ -52,18 +52,15 @@ import pyarrow as pa
 import pyarrow.compute as pc
 from matplotlib.figure import Figure
 
+from pipeline.analysis import paper
 from pipeline.errors import AcclabError
 from pipeline.outputs.files import atomic_target
 from pipeline.sql.loader import metric_names, metric_sql, run_sql
 
 FIG_SIZE_IN = (15.0, 10.0)
 DPI = 100
-MODELS = ("gipps", "iidm", "helly")
 MODEL_COLORS = {"gipps": "tab:blue", "iidm": "tab:orange", "helly": "tab:green"}
-EXPERIMENTS = ("free_road", "red_light")
 EXPERIMENT_TITLES = {"free_road": "free road ahead", "red_light": "red light ahead"}
-A_MAX_VALUES = (0.8, 1.5, 2.5)
-DEFAULT_A_MAX = 1.5
 FIRST_VEHICLES = 10
 EQUILIBRIUM_SQL = "equilibrium"
 MACRO_HINT = "`acclab reproduce macro`"
@@ -109,7 +106,7 @@ def _col(tbl: pa.Table, name: str) -> np.ndarray:
 
 
 def baseline_runs(
-    con: duckdb.DuckDBPyConnection, experiment: str, a_max: float = DEFAULT_A_MAX
+    con: duckdb.DuckDBPyConnection, experiment: str, a_max: float = paper.DEFAULT_A_MAX_MPS2
 ) -> dict[str, str]:
     """{model: run_id} of the micro runs without equipped vehicles for one experiment and
     a_max: exactly one per model in the study, else a FigureDataError."""
@@ -137,7 +134,7 @@ def _unique(tbl: pa.Table, key: str, what: str) -> dict:
 
 
 def _need_models(found: dict[str, str], what: str, experiment: str, hint: str) -> list[str]:
-    models = [m for m in MODELS if m in found]
+    models = [m for m in paper.MODELS if m in found]
     if not models:
         raise FigureDataError(
             f"no {experiment} micro runs ({what}) in the catalog: run `acclab reproduce {hint}` "
@@ -316,7 +313,11 @@ def detector_points(
 
 def amax_comparison(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
     """Paper fig. acceleration-comparison: flow per crossing for a_max 0.8, 1.5, 2.5."""
-    found = {(exp, a): baseline_runs(con, exp, a) for exp in EXPERIMENTS for a in A_MAX_VALUES}
+    found = {
+        (exp, a): baseline_runs(con, exp, a)
+        for exp in paper.EXPERIMENTS
+        for a in paper.A_MAX_VALUES
+    }
     if not any(found.values()):
         raise FigureDataError(
             "no micro runs for a_max 0.8/1.5/2.5 in the catalog: run `acclab reproduce "
@@ -327,10 +328,10 @@ def amax_comparison(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path
     fig = _new_figure()
     axes = fig.subplots(2, 3, sharex=True, sharey=True, squeeze=False)
     f_eq = equilibrium_flow_vph(con)
-    for i, exp in enumerate(EXPERIMENTS):
-        for j, model in enumerate(MODELS):
+    for i, exp in enumerate(paper.EXPERIMENTS):
+        for j, model in enumerate(paper.MODELS):
             ax = axes[i][j]
-            for a_max, marker in zip(A_MAX_VALUES, ("o", "s", "^"), strict=True):
+            for a_max, marker in zip(paper.A_MAX_VALUES, ("o", "s", "^"), strict=True):
                 run = found[(exp, a_max)].get(model)
                 if run is None:
                     continue
@@ -371,7 +372,7 @@ def acc_portion_points(
         "and (coalesce(share, 0) = 0 or abs(share - 0.5) < 1e-9 or abs(share - 1) < 1e-9) "
         "and (placement = 'random' or coalesce(share, 0) = 0) and replicate = 0 "
         "group by all order by case_label",
-        [experiment, model, DEFAULT_A_MAX],
+        [experiment, model, paper.DEFAULT_A_MAX_MPS2],
     )
     chosen = _unique(tbl, "case_label", f"{experiment} {model}")
     cases = []
@@ -408,12 +409,13 @@ def throughput_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
     """Median, quartiles and n (orderings) of veh/min per (experiment, model, kind, share)
     at a_max 1.5, from the ``penetration`` view over one study: one case per cell (random
     placements and the share-0 baseline), else a FigureDataError."""
+    a_max = paper.DEFAULT_A_MAX_MPS2
     tbl = run_sql(
         con,
         f"""
         with chosen as (
             select * from penetration
-            where abs(a_max - {DEFAULT_A_MAX}) < 1e-9 and (placement = 'random' or share = 0)
+            where abs(a_max - {a_max}) < 1e-9 and (placement = 'random' or share = 0)
         ),
         final as (
             select experiment, model, kind, share,
@@ -448,9 +450,9 @@ def throughput_share(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Pat
     rows = data.to_pylist()
     eq_rows = eq.to_pylist()
     for i, kind in enumerate(("acc", "cacc")):
-        for j, exp in enumerate(EXPERIMENTS):
+        for j, exp in enumerate(paper.EXPERIMENTS):
             ax = axes[i][j]
-            for model in MODELS:
+            for model in paper.MODELS:
                 pts = sorted(
                     (r["share"], r["median_veh_per_min"], r["q1_veh_per_min"], r["q3_veh_per_min"])
                     for r in rows

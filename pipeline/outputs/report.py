@@ -36,6 +36,7 @@ from typing import Any
 import duckdb
 import pyarrow as pa
 
+from pipeline.analysis import paper as published
 from pipeline.analysis import tables
 from pipeline.errors import AcclabError
 from pipeline.outputs import figures
@@ -44,50 +45,6 @@ from pipeline.sql.loader import metric_names, metric_sql, run_sql
 from pipeline.store.store import code_version
 
 NOT_RUN = "not run"
-MODELS = tables.MODELS
-A_MAX_VALUES = tables.A_MAX_VALUES
-EXPERIMENTS = tables.EXPERIMENTS
-
-# paper Table 3 by row: (a_max, experiment) -> (gipps, iidm, helly)
-PAPER_TABLE3: dict[tuple[float, str], tuple[int, ...]] = {
-    (a, e): tuple(tables.PAPER_TABLE3[(a, e, m)] for m in MODELS)
-    for a in A_MAX_VALUES
-    for e in EXPERIMENTS
-}
-PAPER_TRAVEL_TIMES = tables.PAPER_TRAVEL_TIMES
-PAPER_TRAVEL_TIMES_EXTRA = tables.PAPER_TRAVEL_TIMES_EXTRA
-
-# parameter tables: (label, paper value, JSON path in the run config, scale)
-PAPER_TABLE1 = (
-    ("vehicle length l (m)", 5.0, "$.length_m"),
-    ("time step Δt (s)", 0.05, "$.dt_s"),
-    ("maximal speed v_max (m/s)", 20.0, "$.v_max_mps"),
-    ("maximal acceleration a_max (m/s²)", 1.5, "$.a_max_mps2"),
-    ("desired deceleration b (m/s²)", 2.0, "$.b_mps2"),
-    ("minimal gap g_min (m)", 4.0, "$.ordinary.g_min_m"),
-    ("reaction time τ (s)", 2.05, "$.ordinary.tau_s"),
-)
-PAPER_TABLE2 = (
-    ("δ1", 8.0, "$.delta1"),
-    ("δ2", 4.0, "$.delta2"),
-    ("α1 (1/s)", 0.5, "$.alpha1_per_s"),
-    ("α2 (1/s²)", 0.25, "$.alpha2_per_s2"),
-)
-PAPER_TABLE4 = (
-    ("link length Δx (m)", 5.0, "$.dx_m"),
-    ("time step Δt (s)", 0.05, "$.dt_s"),
-    ("maximal speed v_max (m/s)", 20.0, "$.v_max_mps"),
-    ("links N", 240, "$.n_links"),
-    ("first signal at link", 50, "$.signal_link"),
-)
-PAPER_TABLE5 = (
-    ("ordinary τ (s)", 2.05, "$.ordinary.tau_s"),
-    ("ordinary g_min (m)", 4.0, "$.ordinary.g_min_m"),
-    ("ACC τ (s)", 1.1, "$.acc.tau_s"),
-    ("ACC g_min (m)", 3.0, "$.acc.g_min_m"),
-    ("CACC τ (s)", 0.8, "$.cacc.tau_s"),
-    ("CACC g_min (m)", 3.0, "$.cacc.g_min_m"),
-)
 # config keys that record a convention the paper leaves open (DESIGN.md)
 CONVENTION_KEYS = (
     "iidm_free_exponent",
@@ -168,15 +125,15 @@ def table3(con: duckdb.DuckDBPyConnection) -> ReportTable:
         "table3",
         "Table 3 — intersection throughput (vehicles per minute), paper vs ours",
         ["a_max (m/s²)", "experiment"]
-        + [f"{m} {w}" for m in MODELS for w in ("paper", "ours")]
+        + [f"{m} {w}" for m in published.MODELS for w in ("paper", "ours")]
         + ["matches"],
         note="Ours: throughput.sql at detector x0, crossings with 0 <= t < 60 s, one run per "
         f"cell (n = {len(rows)} runs). " + tables.table3_note(computed),
     )
-    for (a_max, exp), paper in PAPER_TABLE3.items():
+    for (a_max, exp), paper in published.TABLE3_ROWS.items():
         cells: list[Any] = [a_max, exp]
         matches = 0
-        for model, p in zip(MODELS, paper, strict=True):
+        for model, p in zip(published.MODELS, paper, strict=True):
             cell = ours.get((a_max, exp, model))
             value = None if cell is None else cell["ours"]
             matches += int(value == p)
@@ -282,7 +239,7 @@ def travel_time_tables(con: duckdb.DuckDBPyConnection | str) -> list[ReportTable
         note="The paper's numbers were rescaled by the authors' script (pipeline/errata.md); "
         "ours are raw SUMO travel times (travel_times.sql: arrive minus depart, mean over seeds).",
     )
-    for (pct, vclass), paper in PAPER_TRAVEL_TIMES.items():
+    for (pct, vclass), paper in published.TABLE6.items():
         cells: list[Any] = [pct, vclass]
         for column, p in zip(("a_acc_s", "a_cacc_s", "b_acc_s", "b_cacc_s"), paper, strict=True):
             cells += [p, get(base, pct, vclass, column)]
@@ -299,7 +256,7 @@ def travel_time_tables(con: duckdb.DuckDBPyConnection | str) -> list[ReportTable
         ],
         note="Original: platoon_links = 'base' (the paper's P links); additional: 'extra'.",
     )
-    for (pct, vclass), paper in PAPER_TRAVEL_TIMES_EXTRA.items():
+    for (pct, vclass), paper in published.TABLE7.items():
         cells = [pct, vclass]
         for (cells_src, column), p in zip(
             ((base, "a_cacc_s"), (extra, "a_cacc_s"), (base, "b_cacc_s"), (extra, "b_cacc_s")),
@@ -311,7 +268,7 @@ def travel_time_tables(con: duckdb.DuckDBPyConnection | str) -> list[ReportTable
     if isinstance(base, str):
         t6.not_run = t7.not_run = base
     elif isinstance(extra, str) or not any(
-        get(extra, pct, c, "a_cacc_s") is not None for pct, c in PAPER_TRAVEL_TIMES_EXTRA
+        get(extra, pct, c, "a_cacc_s") is not None for pct, c in published.TABLE7
     ):
         t7.note += " No runs with the extra platoon links yet."
     return [t6, t7]
@@ -525,15 +482,15 @@ def build_report(
 
     tables_out = [
         *section("table3", lambda c: parameter_table(
-            c, "table1", "Table 1 — car-following defaults", "micro", PAPER_TABLE1),
+            c, "table1", "Table 1 — car-following defaults", "micro", published.TABLE1),
             "table1", "Table 1 — car-following defaults"),
         *section("table3", lambda c: parameter_table(
-            c, "table2", "Table 2 — IIDM and Helly parameters", "micro", PAPER_TABLE2),
+            c, "table2", "Table 2 — IIDM and Helly parameters", "micro", published.TABLE2),
             "table2", "Table 2 — IIDM and Helly parameters"),
         *section("table3", table3, "table3", "Table 3 — intersection throughput"),
         *section("macro", _table4, "table4", "Table 4 — macro-model defaults"),
         *section("penetration", lambda c: parameter_table(
-            c, "table5", "Table 5 — τ and g_min per vehicle type", "micro", PAPER_TABLE5),
+            c, "table5", "Table 5 — τ and g_min per vehicle type", "micro", published.TABLE5),
             "table5", "Table 5 — τ and g_min per vehicle type"),
         *section("arterial", travel_time_tables, "table6", "Tables 6 and 7 — travel times"),
         *section("arterial", lambda c: verdict_tables(c, "arterial"), "verdicts",
@@ -628,7 +585,7 @@ def _verdict_sentence(summary: pa.Table) -> str:
 
 
 def _table4(con: duckdb.DuckDBPyConnection) -> ReportTable:
-    t4 = parameter_table(con, "table4", "Table 4 — macro-model defaults", "macro", PAPER_TABLE4)
+    t4 = parameter_table(con, "table4", "Table 4 — macro-model defaults", "macro", published.TABLE4)
     t4.rows.append(["jam density ρ_J (veh/m)", 1 / 9, macro_jam_density(con), "1/(g_min+l)"])
     return t4
 

@@ -39,11 +39,23 @@ def test_every_paper_table_is_in_the_report(built: report.Report, page: str) -> 
     assert ">711<" in page and ">508<" in page
 
 
+# the paper's Table 3 as printed (vehicles through the first signal in 60 s: gipps, iidm, helly)
+PAPER_TABLE3 = {
+    (0.8, "free_road"): (23, 20, 20),
+    (0.8, "red_light"): (20, 19, 20),
+    (1.5, "free_road"): (26, 23, 22),
+    (1.5, "red_light"): (22, 21, 21),
+    (2.5, "free_road"): (27, 24, 23),
+    (2.5, "red_light"): (22, 22, 22),
+}
+
+
 def test_table3_beside_the_paper(built: report.Report, page: str) -> None:
     t3 = _table(built, "table3")
     assert t3.not_run is None and len(t3.rows) == 6
     ours = {(row[0], row[1]): [row[3 + 2 * k] for k in range(3)] for row in t3.rows}
-    for (a_max, exp), paper in report.PAPER_TABLE3.items():
+    assert report.published.TABLE3_ROWS == PAPER_TABLE3  # the home holds the printed table
+    for (a_max, exp), paper in PAPER_TABLE3.items():
         row = next(row for row in t3.rows if (row[0], row[1]) == (a_max, exp))
         assert row[2:8:2] == list(paper)
         if (a_max, exp) == (1.5, "red_light"):
