@@ -20,6 +20,7 @@ from pipeline.outputs.present import (
     check_format,
     render,
 )
+from pipeline.run.assignments import parse_sets as parse_sets  # the one --set parser
 from pipeline.sql import sandbox
 from pipeline.sql.catalog import open_catalog
 from pipeline.sql.loader import run_metric
@@ -217,37 +218,6 @@ def _check_runs_exist(con: Any, run_ids: list[str] | None) -> None:
     missing = [r for r in run_ids if r not in found]
     if missing:
         raise AcclabError(f"no run {missing[0]!r} in the store (see `acclab runs`)")
-
-
-# ---------------------------------------------------------------- macro
-
-
-def parse_sets(assignments: list[str] | None, option: str = "--set") -> dict[str, Any]:
-    """``--set FIELD=VALUE`` pairs (VALUE read as JSON when it parses, else as text).
-    A field given twice is refused (the last one would silently win)."""
-    from pipeline.run.sweep import _value
-
-    values: dict[str, Any] = {}
-    for item in assignments or []:
-        key, sep, raw = item.partition("=")
-        if not sep or not key.strip():
-            raise AcclabError(f"{option} takes FIELD=VALUE, not {item!r}")
-        if key.strip() in values:
-            raise AcclabError(f"{option} {key.strip()} is given twice: give it once")
-        values[key.strip()] = _value(raw.strip())
-    return values
-
-
-def check_repeated_axes(assignments: list[str]) -> None:
-    """``sweep --set FIELD=...`` twice for one field: refused (list every value once)."""
-    seen: set[str] = set()
-    for item in assignments:
-        key = item.partition("=")[0].strip()
-        if key in seen:
-            raise AcclabError(
-                f"--set {key} is given twice: list every value once (--set {key}=V1,V2,...)"
-            )
-        seen.add(key)
 
 
 def study_map(items: list[str] | None) -> dict[str, str] | None:

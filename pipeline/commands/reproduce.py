@@ -28,6 +28,7 @@ from pipeline.analysis.tables import (
     table3,
 )
 from pipeline.errors import AcclabError
+from pipeline.run.assignments import format_set
 from pipeline.run.runner import build_config, run_batch
 from pipeline.run.sweep import Progress as SweepProgress
 from pipeline.run.sweep import SweepSpec, run_sweep
@@ -430,6 +431,6 @@ def arterial_study(
     if list(shares) != ARTERIAL_DEFAULTS["shares"]:
         command += "".join(f" --share {x:g}" for x in shares)
     for key, value in sorted((options or {}).items()):
-        command += f" --set {key}={value}"
+        command += " " + format_set(key, value)
         name += "-" + re.sub(r"[^a-z0-9_.-]", "_", str(value).lower())  # e.g. -repaired
     return name, params, ARTERIAL_DEFAULTS, command

@@ -18,7 +18,6 @@ from pipeline.commands.common import (
     _config_file,
     _stored,
     catalog,
-    check_repeated_axes,
     parse_sets,
     parse_steps,
     progress_bar,
@@ -143,7 +142,7 @@ def sweep(
     check_format(fmt)
     if workers is not None and workers < 1:
         raise AcclabError("--workers must be at least 1")
-    check_repeated_axes(assignments)
+    parse_sets(assignments, lists=True)  # a bad or repeated --set: refused before any check
     writable_store(data_dir)
     toml_file = _config_file(toml_file)
     base: dict[str, Any] = {}

@@ -44,6 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from eventlog.identity import FrozenConfig
 from pipeline.errors import AcclabError, one_line
+from pipeline.run.assignments import parse_sets
 from pipeline.run.runner import SIMULATORS, batch_id_for, build_config, read_toml, run_batch
 from pipeline.store import store
 
@@ -98,43 +99,6 @@ class SweepSpec(BaseModel):
         return configs
 
 
-def parse_assignments(assignments: list[str]) -> dict[str, list[Any]]:
-    """``["model=gipps,iidm", "share=0.1,0.5"]`` -> {"model": ["gipps", "iidm"], ...}.
-
-    Each value is read as JSON when it parses (numbers, true/false, [lists]), else as text.
-    """
-    grid: dict[str, list[Any]] = {}
-    for item in assignments:
-        key, sep, raw = item.partition("=")
-        key = key.strip()
-        if not sep or not key or not raw.strip():
-            raise AcclabError(f"--set takes FIELD=V1,V2,..., not {item!r}")
-        grid[key] = [_value(tok) for tok in _split(raw)]
-    return grid
-
-
-def _split(raw: str) -> list[str]:
-    # commas inside [...] belong to a list value
-    out, depth, cur = [], 0, ""
-    for ch in raw:
-        if ch == "," and depth == 0:
-            out.append(cur)
-            cur = ""
-            continue
-        depth += ch == "["
-        depth -= ch == "]"
-        cur += ch
-    out.append(cur)
-    return [t.strip() for t in out if t.strip()]
-
-
-def _value(token: str) -> Any:
-    try:
-        return json.loads(token)
-    except json.JSONDecodeError:
-        return token
-
-
 def spec_from(
     simulator: str,
     *,
@@ -149,7 +113,7 @@ def spec_from(
     merged_base = dict(data.get("base", {}))
     merged_base.update(base or {})
     grid = dict(data.get("grid", {}))
-    grid.update(parse_assignments(assignments or []))
+    grid.update(parse_sets(assignments, lists=True))
     unknown = set(data) - {"simulator", "name", "replicates", "base", "grid"}
     if unknown:
         raise AcclabError(f"unknown sweep keys {sorted(unknown)} in {toml_file}")

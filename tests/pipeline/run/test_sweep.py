@@ -11,7 +11,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from pipeline.errors import AcclabError
-from pipeline.run.sweep import SweepSpec, parse_assignments, run_sweep, spec_from
+from pipeline.run.assignments import parse_sets
+from pipeline.run.sweep import SweepSpec, run_sweep, spec_from
 from pipeline.sql.catalog import open_catalog
 from pipeline.store.store import complete_batches, read_manifest
 
@@ -19,11 +20,12 @@ SMALL = {"n_vehicles": 12, "duration_s": 8.0, "record_every": 5}
 
 
 def test_parse_assignments():
-    grid = parse_assignments(["model=gipps,iidm", "share=0.1,0.5", "detectors_m=[0,50],[0]"])
+    items = ["model=gipps,iidm", "share=0.1,0.5", "detectors_m=[0,50],[0]"]
+    grid = parse_sets(items, lists=True)
     assert grid == {"model": ["gipps", "iidm"], "share": [0.1, 0.5],
                     "detectors_m": [[0, 50], [0]]}  # fmt: skip
     with pytest.raises(AcclabError, match="--set"):
-        parse_assignments(["model"])
+        parse_sets(["model"], lists=True)
 
 
 def test_grid_points_and_validation():

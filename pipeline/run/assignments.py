@@ -1,0 +1,87 @@
+"""``FIELD=VALUE`` assignments: the one parser of ``--set`` (run, sweep, reproduce) and
+``--var`` (analyze metric), and its inverse for the commands a study records.
+
+Choices recorded here:
+
+- The field is what precedes the first ``=``; everything after it is the value, so a
+  value may hold ``=`` itself (``--set label=a=b`` sets ``label`` to ``"a=b"``).
+- A value is read as JSON when it parses (numbers, ``true``/``false``, ``null``,
+  ``[lists]``, ``{objects}``, ``"quoted text"``), else as the text typed (``gipps``); the
+  config then validates it, so ``--set model=bogus`` is refused by the config in one line
+  naming the field.
+- A missing ``=`` or an empty field name is refused, and so is a field given twice (the
+  last one would silently win): one line, exit 2 through the CLI.
+- ``lists=True`` is the sweep's form ``FIELD=V1,V2,...``: the value is split at the
+  commas outside brackets and quotes (``detectors_m=[0,50],[0]`` is two lists), each piece
+  read as above, and an empty list of values is refused.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from pipeline.errors import AcclabError
+
+
+def parse_sets(
+    items: list[str] | None, option: str = "--set", *, lists: bool = False
+) -> dict[str, Any]:
+    """``["FIELD=VALUE", ...]`` -> {field: value}; with ``lists``, {field: [values]}."""
+    form = "FIELD=V1,V2,..." if lists else "FIELD=VALUE"
+    values: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise AcclabError(f"{option} takes {form}, not {item!r}")
+        if key in values:
+            again = f"list every value once ({option} {key}=V1,V2,...)" if lists else "give it once"
+            raise AcclabError(f"{option} {key} is given twice: {again}")
+        if lists:
+            pieces = split_values(raw)
+            if not pieces:
+                raise AcclabError(f"{option} takes {form}, not {item!r} (no value)")
+            values[key] = [read_value(p) for p in pieces]
+        else:
+            values[key] = read_value(raw.strip())
+    return values
+
+
+def split_values(raw: str) -> list[str]:
+    """``"a,[1,2],b"`` -> ``["a", "[1,2]", "b"]``: commas inside brackets, braces or
+    double quotes belong to a value; empty pieces are dropped."""
+    out: list[str] = []
+    depth, quoted, cur = 0, False, ""
+    for ch in raw:
+        if ch == '"':
+            quoted = not quoted
+        elif not quoted and ch in "[{":
+            depth += 1
+        elif not quoted and ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0 and not quoted:
+            out.append(cur)
+            cur = ""
+            continue
+        cur += ch
+    out.append(cur)
+    return [t.strip() for t in out if t.strip()]
+
+
+def read_value(token: str) -> Any:
+    """JSON when ``token`` parses as JSON, else the text itself."""
+    try:
+        return json.loads(token)
+    except json.JSONDecodeError:
+        return token
+
+
+def format_set(key: str, value: Any, option: str = "--set") -> str:
+    """The ``--set KEY=VALUE`` that :func:`parse_sets` reads back as ``value`` (text that
+    would read as JSON, such as ``"1"``, is quoted)."""
+    if isinstance(value, str) and read_value(value) == value:
+        text = value
+    else:
+        text = json.dumps(value, separators=(",", ":"))
+    return f"{option} {key}={text}"
