@@ -1,27 +1,125 @@
 """acclab command line: thin wrappers that parse flags, call one pipeline function, print.
 
-Every user error (bad value, unknown model, malformed SQL, missing run) is one line on
-stderr and exit code 2, with nothing written.
+Every user error (bad value, unknown model, malformed SQL, missing run, an unknown option or
+a value not among the choices) is one line on stderr and exit code 2, with nothing written:
+every command runs inside the one guard (``guard``, applied by the root group ``Guarded``),
+so no command catches errors itself. Choices are str enums built from the one home of
+their values (formats, simulators, metrics, figures); config fields are not flags but
+``--set FIELD=VALUE`` (``pipeline.run.assignments``), listed under each run command's
+--help from the simulator's pydantic config.
 """
 
 from __future__ import annotations
 
-import functools
+import contextlib
+import enum
 import sys
-from collections.abc import Callable
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any
 
+import duckdb
 import typer
 from rich.console import Console
+from typer.core import TyperCommand, TyperGroup
+
+try:  # typer 0.2x carries its own click
+    from typer._click import exceptions as click_errors
+except ImportError:  # pragma: no cover - an older typer on the real click
+    from click import exceptions as click_errors  # type: ignore[no-redef]
 
 from pipeline import commands
+from pipeline.commands.fields import fields_help
 from pipeline.errors import AcclabError, one_line
-from pipeline.run.engines import MicroConfig
+from pipeline.outputs.present import FORMATS
+from pipeline.run.engines import SIMULATOR_NAMES
 from pipeline.run.sweep import SweepInterrupted
+from pipeline.sql.loader import metric_names
 
-F = TypeVar("F", bound=Callable[..., Any])
+
+@contextlib.contextmanager
+def guard() -> Iterator[None]:
+    """The one error guard of every command (the root group runs each command inside it).
+
+    AcclabError, ValueError (pydantic's ValidationError is one), a DuckDB error and an
+    OSError naming a path (a file missing, a directory where a file was expected, no
+    permission) become one stderr line and exit 2; a sweep stopped by a signal its one line
+    and exit 128 + signal (130 SIGINT, 143 SIGTERM); SIGINT elsewhere exit 130. A broken
+    pipe (``acclab sql ... | head``) is left to typer, which exits 1 quietly.
+    """
+    try:
+        yield
+    except SweepInterrupted as exc:  # SIGINT/SIGTERM during a sweep: 130 / 143
+        typer.echo(str(exc), err=True)
+        raise typer.Exit(exc.exit_code) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted (SIGINT)", err=True)
+        raise typer.Exit(130) from None
+    except AcclabError as exc:
+        typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
+        raise typer.Exit(2) from None
+    except (ValueError, duckdb.Error) as exc:
+        typer.echo(f"error: {one_line(exc)}", err=True)
+        raise typer.Exit(2) from None
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        if exc.filename is None:
+            raise
+        typer.echo(f"error: {exc.strerror or exc}: {exc.filename}", err=True)
+        raise typer.Exit(2) from None
+
+
+class Guarded(TyperGroup):
+    """The root group: every command runs inside :func:`guard`, and a usage error (an
+    unknown option, a value not among the choices) is one stderr line and exit 2 too."""
+
+    def invoke(self, ctx: typer.Context) -> Any:
+        with guard():
+            return super().invoke(ctx)
+
+    def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
+        try:
+            code = super().main(*args, standalone_mode=False, **kwargs)
+        except click_errors.NoArgsIsHelpError as exc:
+            exc.show()
+            code = exc.exit_code
+        except click_errors.ClickException as exc:  # a usage error: unknown option, bad choice
+            message = " ".join(exc.format_message().split()).replace("Value error, ", "")
+            typer.echo(f"error: {message}", err=True)
+            code = exc.exit_code
+        except typer.Abort:
+            typer.echo("aborted", err=True)
+            code = 1
+        if not standalone_mode:
+            return code
+        sys.exit(code if isinstance(code, int) else 0)
+
+
+def _choices(name: str, values: Any) -> Any:
+    """A str-valued enum of ``values`` (typer lists them in --help and checks them)."""
+    return enum.StrEnum(name, [(v, v) for v in values])
+
+
+def _plain(value: Any) -> Any:
+    """An enum member as its text (the commands take plain strings)."""
+    return value.value if isinstance(value, enum.Enum) else value
+
+
+# the choices of the CLI, each from the one home of its values
+Format = _choices("Format", FORMATS)  # pipeline.outputs.present.FORMATS
+Simulator = _choices("Simulator", SIMULATOR_NAMES)  # pipeline.run.runner.SIMULATORS
+Metric = _choices("Metric", metric_names())  # the files of queries/metrics
+
+
+def _figure_names() -> list[str]:
+    from pipeline.outputs.figures import figure_names
+
+    return [*figure_names(), "all"]
+
+
+Figure = _choices("Figure", _figure_names())  # pipeline.outputs.figures.FIGURES, and all
 
 app = typer.Typer(
     name="acclab",
@@ -30,6 +128,7 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     add_completion=False,
+    cls=Guarded,
 )
 run_app = typer.Typer(help="Run one simulation batch and store it.", no_args_is_help=True)
 reproduce_app = typer.Typer(help="Reproduce the paper's tables.", no_args_is_help=True)
@@ -44,70 +143,25 @@ out = Console(soft_wrap=False, width=200)
 err = Console(stderr=True)
 
 
-_MICRO = MicroConfig()
+def config_help(simulator: str) -> type[TyperCommand]:
+    """A command class whose --help ends with every config field of ``simulator`` (read
+    from its pydantic model only when --help is asked: SUMO's config is slow to import)."""
 
+    class WithFields(TyperCommand):
+        @property  # type: ignore[override]
+        def epilog(self) -> str:
+            return fields_help(simulator)
 
-def micro_default(field: str) -> str:
-    """The MicroConfig default of ``field`` as --help shows it."""
-    value = getattr(_MICRO, field)
-    if isinstance(value, tuple):
-        return " ".join(f"{v:g}" for v in value)
-    return "none" if value is None else str(value)
+        @epilog.setter
+        def epilog(self, value: str | None) -> None:
+            pass
 
-
-def _class_default(kind: str, field: str) -> str:
-    return f"{getattr(getattr(_MICRO, kind), field):g}"
-
-
-def choice(values: tuple[str, ...], help: str, **kwargs: Any) -> Any:
-    """An option whose value is one of ``values``, in any case (``IDM``, ``idm``, ``Idm``).
-
-    The value is matched case-insensitively and passed on in its canonical spelling; an
-    unknown value is passed on as typed, so that the config refuses it in one line naming
-    the field (a click usage error would print several lines). --help lists the values.
-    """
-
-    def canonical(value: str | None) -> str | None:
-        if value is None:
-            return None
-        for v in values:
-            if v.lower() == value.strip().lower():
-                return v
-        return value
-
-    return typer.Option(
-        help=help, metavar="[" + "|".join(values) + "]", callback=canonical, **kwargs
-    )
+    return WithFields
 
 
 @dataclass
 class State:
     data_dir: Path = Path("data")
-
-
-def guarded(fn: F) -> F:
-    """Turn AcclabError (and stray validation errors) into one stderr line and exit 2; a
-    sweep stopped by a signal into its one line and exit 128 + signal (130 SIGINT, 143
-    SIGTERM)."""
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except SweepInterrupted as exc:  # SIGINT/SIGTERM during a sweep: 130 / 143
-            typer.echo(str(exc), err=True)
-            raise typer.Exit(exc.exit_code) from None
-        except KeyboardInterrupt:
-            typer.echo("interrupted (SIGINT)", err=True)
-            raise typer.Exit(130) from None
-        except AcclabError as exc:
-            typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
-            raise typer.Exit(2) from None
-        except ValueError as exc:
-            typer.echo(f"error: {one_line(exc)}", err=True)
-            raise typer.Exit(2) from None
-
-    return wrapper  # type: ignore[return-value]
 
 
 def data_dir(ctx: typer.Context) -> Path:
@@ -123,13 +177,13 @@ DataDirOpt = Annotated[
     ),
 ]
 FormatOpt = Annotated[
-    str,
+    Format,
     typer.Option(
         "--format",
         "-f",
-        help="table, csv or json (csv and json print every row).",
-        metavar="[table|csv|json]",
-        callback=lambda v: v.lower() if isinstance(v, str) else v,
+        help="csv and json print every row.",
+        case_sensitive=False,
+        callback=_plain,
     ),
 ]
 LimitOpt = Annotated[
@@ -166,271 +220,92 @@ def main_options(ctx: typer.Context, data_dir_opt: DataDirOpt = Path("data")) ->
 # ---------------------------------------------------------------- run
 
 
-@run_app.command("micro")
-@guarded
-def run_micro(
-    ctx: typer.Context,
-    model: Annotated[
-        str | None,
-        choice(("gipps", "iidm", "helly"), "Base model.", show_default=micro_default("model")),
-    ] = None,
-    experiment: Annotated[
-        str | None,
-        choice(("free_road", "red_light"), "Experiment.", show_default=micro_default("experiment")),
-    ] = None,
-    a_max: Annotated[
-        float | None,
-        typer.Option(help="Maximal acceleration, m/s^2.", show_default=micro_default("a_max_mps2")),
-    ] = None,
-    b: Annotated[
-        float | None,
-        typer.Option(help="Desired deceleration, m/s^2.", show_default=micro_default("b_mps2")),
-    ] = None,
-    v_max: Annotated[
-        float | None,
-        typer.Option(help="Maximal speed, m/s.", show_default=micro_default("v_max_mps")),
-    ] = None,
-    length: Annotated[
-        float | None,
-        typer.Option(help="Vehicle length, m.", show_default=micro_default("length_m")),
-    ] = None,
-    dt: Annotated[
-        float | None, typer.Option(help="Time step, s.", show_default=micro_default("dt_s"))
-    ] = None,
-    delta1: Annotated[
-        float | None, typer.Option(help="IIDM gap exponent.", show_default=micro_default("delta1"))
-    ] = None,
-    delta2: Annotated[
-        float | None,
-        typer.Option(help="IIDM free-acceleration exponent.", show_default=micro_default("delta2")),
-    ] = None,
-    alpha1: Annotated[
-        float | None,
-        typer.Option(help="Helly speed gain, 1/s.", show_default=micro_default("alpha1_per_s")),
-    ] = None,
-    alpha2: Annotated[
-        float | None,
-        typer.Option(help="Helly gap gain, 1/s^2.", show_default=micro_default("alpha2_per_s2")),
-    ] = None,
-    tau_ordinary: Annotated[
-        float | None,
-        typer.Option(help="Ordinary tau, s.", show_default=_class_default("ordinary", "tau_s")),
-    ] = None,
-    g_min_ordinary: Annotated[
-        float | None,
-        typer.Option(help="Ordinary g_min, m.", show_default=_class_default("ordinary", "g_min_m")),
-    ] = None,
-    tau_acc: Annotated[
-        float | None, typer.Option(help="ACC tau, s.", show_default=_class_default("acc", "tau_s"))
-    ] = None,
-    g_min_acc: Annotated[
-        float | None,
-        typer.Option(help="ACC g_min, m.", show_default=_class_default("acc", "g_min_m")),
-    ] = None,
-    tau_cacc: Annotated[
-        float | None,
-        typer.Option(help="CACC tau, s.", show_default=_class_default("cacc", "tau_s")),
-    ] = None,
-    g_min_cacc: Annotated[
-        float | None,
-        typer.Option(help="CACC g_min, m.", show_default=_class_default("cacc", "g_min_m")),
-    ] = None,
-    vehicles: Annotated[
-        int | None,
-        typer.Option(help="Vehicles in the queue.", show_default=micro_default("n_vehicles")),
-    ] = None,
-    duration: Annotated[
-        float | None,
-        typer.Option(help="Simulated seconds of green.", show_default=micro_default("duration_s")),
-    ] = None,
-    signal_distance: Annotated[
-        float | None,
-        typer.Option(
-            help="red_light: distance to the second signal, m.",
-            show_default=micro_default("signal_distance_m"),
-        ),
-    ] = None,
-    detector: Annotated[
-        list[float] | None,
-        typer.Option(
-            help="Detector position, m (repeatable).", show_default=micro_default("detectors_m")
-        ),
-    ] = None,
-    window_start: Annotated[
-        float | None,
-        typer.Option(
-            help="Counting window start, s.", show_default=micro_default("count_window_start_s")
-        ),
-    ] = None,
-    window: Annotated[
-        float | None,
-        typer.Option(
-            help="Counting window length, s.", show_default=micro_default("count_window_s")
-        ),
-    ] = None,
-    initial_speed: Annotated[
-        float | None,
-        typer.Option(
-            help="Initial speed, m/s (equilibrium gaps).",
-            show_default=micro_default("initial_speed_mps"),
-        ),
-    ] = None,
-    kind: Annotated[
-        str | None, choice(("acc", "cacc"), "Equipped kind.", show_default=micro_default("kind"))
-    ] = None,
-    share: Annotated[
-        float | None,
-        typer.Option(help="Share of equipped vehicles, 0-1.", show_default=micro_default("share")),
-    ] = None,
-    placement: Annotated[
-        str | None,
-        choice(
-            ("pattern", "random", "shuffle", "head", "tail", "interleave"),
-            "Placement of the equipped vehicles (a --pattern implies pattern).",
-            show_default=micro_default("placement"),
-        ),
-    ] = None,
-    pattern: Annotated[
-        str | None,
-        typer.Option(
-            help="Explicit queue, head first, of O/A/C (tiled to --vehicles; never longer)."
-        ),
-    ] = None,
-    seed: Annotated[
-        int | None,
-        typer.Option(help="Seed of random orderings.", show_default=micro_default("seed")),
-    ] = None,
-    replicates: Annotated[
-        int | None,
-        typer.Option(help="Orderings in the batch.", show_default=micro_default("replicates")),
-    ] = None,
-    iidm_free_exponent: Annotated[
-        str | None,
-        choice(
-            ("delta1", "delta2"),
-            "delta1 (as printed) or delta2 (authors' later code).",
-            show_default=micro_default("iidm_free_exponent"),
-        ),
-    ] = None,
-    head_leader_gap: Annotated[
-        float | None,
-        typer.Option(
-            help="Free road: virtual leader this far ahead, m.",
-            show_default=micro_default("head_leader_gap_m"),
-        ),
-    ] = None,
-    creep: Annotated[
-        bool | None,
-        typer.Option(
-            "--creep/--no-creep", help="Allow standing-behind-standing.", show_default="no-creep"
-        ),
-    ] = None,
-    cah: Annotated[
-        bool | None, typer.Option("--cah/--no-cah", help="CACC CAH blend.", show_default="cah")
-    ] = None,
-    cacc_coolness: Annotated[
-        float | None,
-        typer.Option(help="CACC coolness c, 0-1.", show_default=micro_default("cacc_coolness")),
-    ] = None,
-    steps: Annotated[
-        str | None, typer.Option(help="Steps log: all, none or every=N.", show_default="all")
-    ] = None,
-    config: Annotated[Path | None, typer.Option(help="TOML file of config values.")] = None,
-    fmt: FormatOpt = "table",
-) -> None:
-    """Run the car-following experiment (paper sections 2 and 4) and store it."""
-    flags = {
-        "model": model,
-        "experiment": experiment,
-        "a_max_mps2": a_max,
-        "b_mps2": b,
-        "v_max_mps": v_max,
-        "length_m": length,
-        "dt_s": dt,
-        "delta1": delta1,
-        "delta2": delta2,
-        "alpha1_per_s": alpha1,
-        "alpha2_per_s2": alpha2,
-        "n_vehicles": vehicles,
-        "duration_s": duration,
-        "signal_distance_m": signal_distance,
-        "detectors_m": tuple(detector) if detector else None,
-        "count_window_start_s": window_start,
-        "count_window_s": window,
-        "initial_speed_mps": initial_speed,
-        "kind": kind,
-        "share": share,
-        "placement": placement,
-        "pattern": pattern,
-        "seed": seed,
-        "replicates": replicates,
-        "iidm_free_exponent": iidm_free_exponent,
-        "head_leader_gap_m": head_leader_gap,
-        "no_creep": None if creep is None else not creep,
-        "cah_enabled": cah,
-        "cacc_coolness": cacc_coolness,
-    }
-    classes = {
-        "ordinary": (tau_ordinary, g_min_ordinary),
-        "acc": (tau_acc, g_min_acc),
-        "cacc": (tau_cacc, g_min_cacc),
-    }
-    summary = commands.run_micro(data_dir(ctx), flags, classes, steps, config)
-    commands.show_run_summary(summary, fmt, out)
-
-
+# The flags of every run command: the fields all three configs have (seed, replicates,
+# duration_s), the input files (--config, and SUMO's --scenario), --set for every other
+# field (listed with its type and default at the end of --help) and --format; --steps
+# where the config has record_every (micro and macro), --paper-literal for the macro
+# model's preset.
 SetOpt = Annotated[
     list[str] | None,
-    typer.Option("--set", help="FIELD=VALUE for any config field (repeatable)."),
+    typer.Option(
+        "--set",
+        help="FIELD=VALUE for any config field below (repeatable; FIELD.SUB for a sub-field).",
+    ),
+]
+RunSeedOpt = Annotated[int | None, typer.Option("--seed", help="Config field seed.")]
+ReplicatesOpt = Annotated[
+    int | None, typer.Option("--replicates", help="Config field replicates (runs in the batch).")
+]
+DurationOpt = Annotated[
+    float | None, typer.Option("--duration", help="Config field duration_s, s.")
+]
+ConfigOpt = Annotated[
+    Path | None, typer.Option("--config", help="TOML file of config values (the field names).")
+]
+StepsOpt = Annotated[
+    str | None,
+    typer.Option(help="Steps log: all, none or every=N (config field record_every)."),
 ]
 
 
-@run_app.command("macro")
-@guarded
-def run_macro(
+def run_values(
+    seed: int | None, replicates: int | None, duration: float | None, sets: list[str] | None
+) -> dict[str, Any]:
+    """The common flags and the --set values as one set of config values (a field given
+    both ways is refused)."""
+    return commands.merge_flags(
+        {"seed": seed, "replicates": replicates, "duration_s": duration},
+        commands.parse_sets(sets),
+    )
+
+
+@run_app.command("micro", cls=config_help("micro"))
+def run_micro(
     ctx: typer.Context,
-    model: Annotated[str | None, choice(("gipps", "iidm", "helly"), "Base model.")] = None,
-    experiment: Annotated[str | None, choice(("free_road", "red_light"), "Experiment.")] = None,
-    a_max: Annotated[float | None, typer.Option(help="Maximal acceleration, m/s^2.")] = None,
-    duration: Annotated[float | None, typer.Option(help="Simulated seconds.")] = None,
-    flux: Annotated[
-        str | None,
-        choice(("supply_limited", "paper"), "supply_limited (default) or paper (f = rho V)."),
-    ] = None,
-    gap_mode: Annotated[
-        str | None,
-        choice(("mean_next", "own"), "mean_next (default, authors' code) or own (printed)."),
-    ] = None,
-    convection: Annotated[
-        str | None,
-        choice(
-            ("upwind", "downwind", "none"), "upwind (printed), downwind (authors' code) or none."
-        ),
-    ] = None,
-    paper_literal: Annotated[
-        bool, typer.Option(help="The equations exactly as printed (every choice).")
-    ] = False,
     sets: SetOpt = None,
-    steps: Annotated[str | None, typer.Option(help="Links log: all, none or every=N.")] = None,
-    config: Annotated[Path | None, typer.Option(help="TOML file of config values.")] = None,
-    fmt: FormatOpt = "table",
+    seed: RunSeedOpt = None,
+    replicates: ReplicatesOpt = None,
+    duration: DurationOpt = None,
+    steps: StepsOpt = None,
+    config: ConfigOpt = None,
+    fmt: FormatOpt = Format.table,
 ) -> None:
-    """Run the macroscopic model (paper section 3) and store it (docs/macro.md)."""
-    flags = {
-        "model": model,
-        "experiment": experiment,
-        "a_max_mps2": a_max,
-        "duration_s": duration,
-        "flux": flux,
-        "gap_mode": gap_mode,
-        "convection": convection,
-    }
-    summary = commands.run_macro(data_dir(ctx), flags, sets, paper_literal, steps, config)
+    """Run the car-following experiment (paper sections 2 and 4) and store it.
+
+    Example: acclab run micro --set model=gipps --set experiment=free_road --set
+    a_max_mps2=2.5 --set acc.tau_s=1.0 (a pattern implies placement=pattern).
+    """
+    values = run_values(seed, replicates, duration, sets)
+    summary = commands.run_micro(data_dir(ctx), values, steps, config)
     commands.show_run_summary(summary, fmt, out)
 
 
-@run_app.command("sumo")
-@guarded
+@run_app.command("macro", cls=config_help("macro"))
+def run_macro(
+    ctx: typer.Context,
+    sets: SetOpt = None,
+    seed: RunSeedOpt = None,
+    replicates: ReplicatesOpt = None,
+    duration: DurationOpt = None,
+    paper_literal: Annotated[
+        bool, typer.Option(help="The equations exactly as printed (every choice; --set wins).")
+    ] = False,
+    steps: Annotated[
+        str | None, typer.Option(help="Links log: all, none or every=N (field record_every).")
+    ] = None,
+    config: ConfigOpt = None,
+    fmt: FormatOpt = Format.table,
+) -> None:
+    """Run the macroscopic model (paper section 3) and store it (docs/macro.md).
+
+    Example: acclab run macro --set model=iidm --set flux=paper --set convection=downwind.
+    """
+    values = run_values(seed, replicates, duration, sets)
+    summary = commands.run_macro(data_dir(ctx), values, paper_literal, steps, config)
+    commands.show_run_summary(summary, fmt, out)
+
+
+@run_app.command("sumo", cls=config_help("sumo"))
 def run_sumo(
     ctx: typer.Context,
     scenario_dir: Annotated[
@@ -439,40 +314,22 @@ def run_sumo(
             "--scenario",
             "--scenario-dir",
             help="A SUMO scenario: a .sumocfg file, or a directory with net, flows and turns "
-            "files; default: the generated arterial.",
+            "files (config field scenario); default: the generated arterial.",
         ),
     ] = None,
-    share: Annotated[float | None, typer.Option(help="Share of equipped vehicles, 0-1.")] = None,
-    kind: Annotated[str | None, choice(("acc", "cacc"), "Equipped kind.")] = None,
-    platoon_links: Annotated[
-        str | None, typer.Option(help="base, extra, none, or a comma-separated edge list.")
-    ] = None,
-    seed: Annotated[int | None, typer.Option(help="Demand and equipped-vehicle seed.")] = None,
-    duration: Annotated[float | None, typer.Option(help="Seconds of demand.")] = None,
-    step_length: Annotated[float | None, typer.Option(help="SUMO step, s.")] = None,
-    record_every: Annotated[
-        float | None, typer.Option(help="Seconds between step rows (0: no steps log).")
-    ] = None,
-    model: Annotated[
-        str | None, choice(("IDM", "EIDM"), "SUMO car-following model.", show_default="IDM")
-    ] = None,
     sets: SetOpt = None,
-    config: Annotated[Path | None, typer.Option(help="TOML file of config values.")] = None,
-    fmt: FormatOpt = "table",
+    seed: RunSeedOpt = None,
+    replicates: ReplicatesOpt = None,
+    duration: DurationOpt = None,
+    config: ConfigOpt = None,
+    fmt: FormatOpt = Format.table,
 ) -> None:
-    """Run the SUMO arterial (or --scenario-dir) with the platoon manager and store it."""
-    flags = {
-        "scenario_dir": scenario_dir,
-        "share": share,
-        "kind": kind,
-        "platoon_links": platoon_links,
-        "seed": seed,
-        "duration_s": duration,
-        "step_length_s": step_length,
-        "record_every_s": record_every,
-        "car_follow_model": model,
-    }
-    summary = commands.run_sumo(data_dir(ctx), flags, sets, config)
+    """Run the SUMO arterial (or --scenario) with the platoon manager and store it.
+
+    Example: acclab run sumo --set share=0.5 --set kind=cacc --set platoon_links=extra.
+    """
+    values = run_values(seed, replicates, duration, sets)
+    summary = commands.run_sumo(data_dir(ctx), values, scenario_dir, config)
     commands.show_run_summary(summary, fmt, out)
 
 
@@ -480,8 +337,7 @@ def run_sumo(
 
 
 @reproduce_app.command("throughput")
-@guarded
-def reproduce_throughput(ctx: typer.Context, fmt: FormatOpt = "table") -> None:
+def reproduce_throughput(ctx: typer.Context, fmt: FormatOpt = Format.table) -> None:
     """The paper's Table 3: 3 models x 2 experiments x a_max 0.8, 1.5, 2.5."""
     commands.reproduce_throughput(data_dir(ctx), fmt, out, err)
 
@@ -490,12 +346,11 @@ def reproduce_throughput(ctx: typer.Context, fmt: FormatOpt = "table") -> None:
 
 
 @analyze_app.command("throughput")
-@guarded
 def analyze_throughput(
     ctx: typer.Context,
     where: WhereOpt = None,
     run: RunIdsOpt = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
 ) -> None:
@@ -505,12 +360,11 @@ def analyze_throughput(
 
 
 @analyze_app.command("headways")
-@guarded
 def analyze_headways(
     ctx: typer.Context,
     where: WhereOpt = None,
     run: RunIdsOpt = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
 ) -> None:
@@ -520,10 +374,16 @@ def analyze_headways(
 
 
 @analyze_app.command("metric")
-@guarded
 def analyze_metric(
     ctx: typer.Context,
-    name: Annotated[str, typer.Argument(help="Any file of queries/metrics, without .sql.")],
+    name: Annotated[
+        Metric,
+        typer.Argument(
+            help="Any file of queries/metrics, without .sql.",
+            case_sensitive=False,
+            callback=_plain,
+        ),
+    ],
     where: WhereOpt = None,
     run: RunIdsOpt = None,
     var: Annotated[
@@ -531,7 +391,7 @@ def analyze_metric(
         typer.Option("--var", help="NAME=VALUE for a tunable the file reads (repeatable)."),
     ] = None,
     study: StudyOpt = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
 ) -> None:
@@ -544,12 +404,11 @@ def analyze_metric(
 
 
 @analyze_app.command("discharge")
-@guarded
 def analyze_discharge(
     ctx: typer.Context,
     where: WhereOpt = None,
     run: RunIdsOpt = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
     max_headway_s: Annotated[
@@ -582,12 +441,11 @@ def analyze_discharge(
 
 
 @analyze_app.command("fundamental")
-@guarded
 def analyze_fundamental(
     ctx: typer.Context,
     where: WhereOpt = None,
     run: RunIdsOpt = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
     window_s: Annotated[float, typer.Option(help="Time window of a cell, s.")] = 10.0,
@@ -607,12 +465,11 @@ def analyze_fundamental(
 
 
 @analyze_app.command("safety")
-@guarded
 def analyze_safety(
     ctx: typer.Context,
     where: WhereOpt = None,
     run: RunIdsOpt = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
     ttc_s: Annotated[float, typer.Option(help="TTC threshold, s.")] = 1.5,
@@ -632,7 +489,6 @@ def analyze_safety(
 
 
 @app.command("compare")
-@guarded
 def compare(
     ctx: typer.Context,
     a: Annotated[str | None, typer.Option("--a", help="Selection A: predicate on runs.")] = None,
@@ -643,7 +499,7 @@ def compare(
     run_b: Annotated[
         list[str] | None, typer.Option("--run-b", help="Selection B as run ids (repeatable).")
     ] = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
 ) -> None:
@@ -653,7 +509,6 @@ def compare(
 
 
 @app.command("sql")
-@guarded
 def sql(
     ctx: typer.Context,
     query: Annotated[
@@ -662,7 +517,7 @@ def sql(
     file: Annotated[Path | None, typer.Option("--file", help="Read the query from a file.")] = None,
     where: WhereOpt = None,
     study: StudyOpt = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
     out_file: Annotated[
         Path | None,
         typer.Option("--out", help="Write every row to FILE.parquet, .csv or .json (atomic)."),
@@ -682,7 +537,6 @@ def sql(
 
 
 @app.command("runs")
-@guarded
 def runs(
     ctx: typer.Context,
     where: WhereOpt = None,
@@ -692,7 +546,7 @@ def runs(
     ] = False,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
 ) -> None:
     """List the runs in the store (or those --where / --study select)."""
     commands.list_runs(
@@ -702,14 +556,12 @@ def runs(
 
 
 @reproduce_app.command("macro")
-@guarded
-def reproduce_macro(ctx: typer.Context, fmt: FormatOpt = "table") -> None:
+def reproduce_macro(ctx: typer.Context, fmt: FormatOpt = Format.table) -> None:
     """Micro vs macro: flow through the first signal in 60 s, red light, 3 models x 3 a_max."""
     commands.reproduce_macro(data_dir(ctx), fmt, out, err)
 
 
 @reproduce_app.command("arterial")
-@guarded
 def reproduce_arterial(
     ctx: typer.Context,
     seed: Annotated[
@@ -744,7 +596,7 @@ def reproduce_arterial(
     ] = None,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
 ) -> None:
     """Tables 6 and 7, the bottleneck test, paired intervals and verdicts: ACC/CACC x 0-75 %,
     base and extra links, 10 seeds per case."""
@@ -755,7 +607,6 @@ def reproduce_arterial(
 
 
 @reproduce_app.command("penetration")
-@guarded
 def reproduce_penetration(
     ctx: typer.Context,
     orderings: OrderingsOpt = 100,
@@ -765,7 +616,7 @@ def reproduce_penetration(
     ] = None,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
 ) -> None:
     """The paper's 72 ACC/CACC cases (section 4) beside the equilibrium curve f(lambda)."""
     commands.reproduce_penetration(
@@ -774,30 +625,24 @@ def reproduce_penetration(
 
 
 @reproduce_app.command("ordering")
-@guarded
 def reproduce_ordering(
     ctx: typer.Context,
     orderings: OrderingsOpt = 100,
     seed: SeedOpt = 0,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
 ) -> None:
     """Equipped vehicles at the head, the tail, interleaved or random (section 4)."""
     commands.reproduce_ordering(data_dir(ctx), orderings, seed, workers, scheduler, fmt, out, err)
 
 
 @app.command("sweep")
-@guarded
 def sweep(
     ctx: typer.Context,
     simulator: Annotated[
-        str,
-        typer.Argument(
-            help="micro, macro or sumo (any case).",
-            callback=lambda v: v.lower() if isinstance(v, str) else v,
-        ),
-    ] = "micro",
+        Simulator, typer.Argument(help="The simulator.", case_sensitive=False, callback=_plain)
+    ] = Simulator.micro,
     assign: Annotated[
         list[str] | None,
         typer.Option(
@@ -815,7 +660,7 @@ def sweep(
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     name: Annotated[str | None, typer.Option(help="A name kept with the sweep.")] = None,
-    fmt: FormatOpt = "table",
+    fmt: FormatOpt = Format.table,
 ) -> None:
     """Run a grid over any config fields as one resumable sweep (local cores or Dask)."""
     commands.sweep(
@@ -825,7 +670,6 @@ def sweep(
 
 
 @app.command("view")
-@guarded
 def view(
     ctx: typer.Context,
     run_ids: Annotated[list[str], typer.Argument(help="One run id, or two side by side.")],
@@ -840,10 +684,14 @@ def view(
 
 
 @app.command("plot")
-@guarded
 def plot(
     ctx: typer.Context,
-    name: Annotated[str, typer.Argument(help="A figure name (docs/figures.md) or 'all'.")],
+    name: Annotated[
+        Figure,
+        typer.Argument(
+            help="A figure (docs/figures.md) or all.", case_sensitive=False, callback=_plain
+        ),
+    ],
     out_dir: Annotated[Path, typer.Option("--out", help="Directory of the PNGs.")] = Path(
         "figures"
     ),
@@ -862,7 +710,6 @@ def plot(
 
 
 @app.command("report")
-@guarded
 def report(
     ctx: typer.Context,
     out_file: Annotated[Path, typer.Option("--out", help="The HTML file.")] = Path("report.html"),
@@ -884,21 +731,18 @@ def report(
 
 
 @app.command("studies")
-@guarded
-def studies_cmd(ctx: typer.Context, fmt: FormatOpt = "table") -> None:
+def studies_cmd(ctx: typer.Context, fmt: FormatOpt = Format.table) -> None:
     """The studies in the store: batches, runs, status, the command that reproduces each."""
     commands.list_studies(data_dir(ctx), fmt, out)
 
 
 @app.command("verify")
-@guarded
 def verify(ctx: typer.Context) -> None:
     """Check every batch against the SHA-256 of its manifest; quarantine those that fail."""
     commands.verify(data_dir(ctx), out)
 
 
 @app.command("prune")
-@guarded
 def prune(
     ctx: typer.Context,
     stale: Annotated[

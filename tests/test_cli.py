@@ -21,25 +21,25 @@ def data_dir(tmp_path_factory):
         d,
         "run",
         "micro",
-        "--model",
-        "gipps",
-        "--experiment",
-        "red_light",
-        "--kind",
-        "cacc",
-        "--share",
-        "0.5",
+        "--set",
+        "model=gipps",
+        "--set",
+        "experiment=red_light",
+        "--set",
+        "kind=cacc",
+        "--set",
+        "share=0.5",
         "--replicates",
         "3",
-        "--vehicles",
-        "40",
+        "--set",
+        "n_vehicles=40",
     )
     assert r.exit_code == 0, r.output
     return d
 
 
 def test_run_micro_prints_summary(data_dir):
-    r = invoke(data_dir, "run", "micro", "--model", "iidm", "--steps", "none", "-f", "json")
+    r = invoke(data_dir, "run", "micro", "--set", "model=iidm", "--steps", "none", "-f", "json")
     assert r.exit_code == 0, r.output
     rows = json.loads(r.stdout)
     assert rows[0]["detector"] == "x0" and rows[0]["vehicles"] == 21
@@ -50,16 +50,14 @@ def test_run_micro_table_output_names_the_batch(data_dir):
         data_dir,
         "run",
         "micro",
-        "--model",
-        "helly",
-        "--pattern",
-        "OAC",
-        "--placement",
-        "pattern",
-        "--detector",
-        "0",
-        "--detector",
-        "100",
+        "--set",
+        "model=helly",
+        "--set",
+        "pattern=OAC",
+        "--set",
+        "placement=pattern",
+        "--set",
+        "detectors_m=[0,100]",
         "--steps",
         "every=10",
     )
@@ -69,16 +67,14 @@ def test_run_micro_table_output_names_the_batch(data_dir):
         data_dir,
         "run",
         "micro",
-        "--model",
-        "helly",
-        "--pattern",
-        "OAC",
-        "--placement",
-        "pattern",
-        "--detector",
-        "0",
-        "--detector",
-        "100",
+        "--set",
+        "model=helly",
+        "--set",
+        "pattern=OAC",
+        "--set",
+        "placement=pattern",
+        "--set",
+        "detectors_m=[0,100]",
         "--steps",
         "every=10",
     )
@@ -129,17 +125,17 @@ def test_analyze_throughput_and_headways(data_dir):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["run", "micro", "--model", "idm"], "model"),
-        (["run", "micro", "--a-max", "-1"], "greater than 0"),
-        (["run", "micro", "--experiment", "tunnel"], "experiment"),
-        (["run", "micro", "--placement", "sideways"], "placement"),
-        (["run", "micro", "--placement", "pattern", "--pattern", "OAX"], "pattern"),
-        (["run", "micro", "--share", "2"], "share"),
+        (["run", "micro", "--set", "model=idm"], "model"),
+        (["run", "micro", "--set", "a_max_mps2=-1"], "greater than 0"),
+        (["run", "micro", "--set", "experiment=tunnel"], "experiment"),
+        (["run", "micro", "--set", "placement=sideways"], "placement"),
+        (["run", "micro", "--set", "placement=pattern", "--set", "pattern=OAX"], "pattern"),
+        (["run", "micro", "--set", "share=2"], "share"),
         (["run", "micro", "--steps", "sometimes"], "--steps"),
         (["run", "micro", "--config", "/no/such.toml"], "does not exist"),
         (["sql", "selec 1"], "SQL error"),
         (["sql"], "either a query or --file"),
-        (["sql", "select 1", "--format", "xml"], "unknown format"),
+        (["sql", "select 1", "--format", "xml"], "'xml' is not one of"),
         (["analyze", "throughput", "--run", "micro-nope-r000"], "no run"),
         (["analyze", "throughput", "--where", "bogus = 1"], "bad run selection"),
         (["runs", "--limit", "0"], "--limit"),
@@ -173,14 +169,14 @@ def test_toml_config_file(tmp_path):
 
 def test_help_texts():
     r = runner.invoke(app, ["run", "micro", "--help"])
-    assert r.exit_code == 0 and "--a-max" in r.stdout and "--placement" in r.stdout
+    assert r.exit_code == 0 and "a_max_mps2" in r.stdout and "placement" in r.stdout
 
 
 def test_run_macro_and_paper_literal(tmp_path):
-    r = invoke(tmp_path, "run", "macro", "--model", "iidm", "-f", "json")
+    r = invoke(tmp_path, "run", "macro", "--set", "model=iidm", "-f", "json")
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)[0]["vehicles"] == 19  # docs/macro.md, default variant
-    r = invoke(tmp_path, "run", "macro", "--model", "iidm", "--paper-literal", "-f", "json")
+    r = invoke(tmp_path, "run", "macro", "--set", "model=iidm", "--paper-literal", "-f", "json")
     assert json.loads(r.stdout)[0]["vehicles"] == 0  # as printed, IIDM never leaves the jam
     r = invoke(tmp_path, "run", "macro", "--set", "flux=bogus")
     assert r.exit_code == 2 and "flux" in r.stderr
@@ -258,8 +254,8 @@ def test_analyze_discharge_fundamental_safety_compare(table3_dir):
 
 
 def test_run_sumo_and_its_errors(tmp_path):
-    r = invoke(tmp_path, "run", "sumo", "--duration", "120", "--share", "0.5", "--kind", "cacc",
-               "-f", "json")  # fmt: skip
+    r = invoke(tmp_path, "run", "sumo", "--duration", "120", "--set", "share=0.5",
+               "--set", "kind=cacc", "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
     rows = json.loads(r.stdout)
     everyone = next(row for row in rows if row["route"] == "all" and row["vtype"] == "all")
@@ -273,8 +269,8 @@ def test_run_sumo_and_its_errors(tmp_path):
     for args, message in [
         (["--scenario-dir", str(tmp_path / "absent")], "does not exist"),
         (["--scenario-dir", str(broken)], "cannot read network"),
-        (["--platoon-links", "m1,nosuchedge", "--kind", "cacc"], "unknown edge"),
-        (["--kind", "bus"], "kind"),
+        (["--set", "platoon_links=m1,nosuchedge", "--set", "kind=cacc"], "unknown edge"),
+        (["--set", "kind=bus"], "kind"),
     ]:
         r = invoke(tmp_path, "run", "sumo", "--duration", "60", *args)
         assert r.exit_code == 2, (args, r.output)
@@ -330,7 +326,7 @@ def test_analyze_any_metric_with_a_tunable(table3_dir):
                "-f", "json")  # fmt: skip
     assert all(row["lanes"] == 2 for row in json.loads(r.stdout))
     r = invoke(table3_dir, "analyze", "metric", "no_such_metric")
-    assert r.exit_code == 2 and "unknown metric" in r.stderr
+    assert r.exit_code == 2 and "'no_such_metric' is not one of" in r.stderr
 
 
 # ---------------------------------------------------------------- issues 13 and 14
@@ -376,7 +372,8 @@ def test_an_unwritable_data_directory(tmp_path, data_dir):
     try:
         before = _files(copy)
         _one_line(
-            invoke(copy, "run", "micro", "--steps", "none", "--vehicles", "7"), "not writable"
+            invoke(copy, "run", "micro", "--steps", "none", "--set", "n_vehicles=7"),
+            "not writable",
         )
         _one_line(invoke(copy, "sweep", "micro", "--set", "share=0,0.5"), "not writable")
         _one_line(invoke(copy, "view", run_id), "cannot create")
@@ -410,13 +407,13 @@ def test_silent_acceptances_are_refused(data_dir, tmp_path):
               "given twice")  # fmt: skip
     _one_line(invoke(data_dir, "analyze", "metric", "equilibrium", "--var", "lanes=2"),
               "unknown variable 'lanes'")  # fmt: skip
-    _one_line(invoke(tmp_path, "run", "micro", "--pattern", "OAC" * 167), "501 vehicles")
+    _one_line(invoke(tmp_path, "run", "micro", "--set", "pattern=" + "OAC" * 167), "501 vehicles")
     assert not tmp_path.joinpath("store").exists()
 
 
 def test_a_pattern_implies_the_pattern_placement_and_is_never_cut(tmp_path):
-    r = invoke(tmp_path, "run", "micro", "--pattern", "OAC", "--vehicles", "6", "--steps",
-               "none", "-f", "json")  # fmt: skip
+    r = invoke(tmp_path, "run", "micro", "--set", "pattern=OAC", "--set", "n_vehicles=6",
+               "--steps", "none", "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
     config = json.loads(
         json.loads(invoke(tmp_path, "sql", "select config_json from runs", "-f", "json").stdout)[0][
@@ -425,39 +422,160 @@ def test_a_pattern_implies_the_pattern_placement_and_is_never_cut(tmp_path):
     )
     assert config["placement"] == "pattern" and config["pattern"] == "OAC"
     long = "OA" * 40  # 80 vehicles, all kept
-    r = invoke(tmp_path, "run", "micro", "--pattern", long, "--vehicles", "80", "--steps", "none")
+    r = invoke(tmp_path, "run", "micro", "--set", f"pattern={long}", "--set", "n_vehicles=80",
+               "--steps", "none")  # fmt: skip
     assert r.exit_code == 0, r.output
     r = invoke(tmp_path, "sql", "select pattern from runs where length(pattern) = 80", "-f", "csv")
     assert r.stdout.split() == ["pattern", long]
 
 
 def test_choices_in_any_case(tmp_path):
-    r = invoke(tmp_path, "run", "micro", "--model", "GIPPS", "--experiment", "Free_Road",
-               "--vehicles", "5", "--steps", "none", "-f", "json")  # fmt: skip
+    r = invoke(tmp_path, "run", "micro", "--set", "model=GIPPS", "--set", "experiment=Free_Road",
+               "--set", "n_vehicles=5", "--steps", "none", "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
     r = invoke(tmp_path, "sql", "select model, experiment from runs", "-f", "csv")
     assert r.stdout == "model,experiment\ngipps,free_road\n"
     # SUMO's names are upper case: idm passes the model check and the share check refuses
-    r = invoke(tmp_path, "run", "sumo", "--model", "idm", "--share", "2")
+    r = invoke(tmp_path, "run", "sumo", "--set", "car_follow_model=idm", "--set", "share=2")
     _one_line(r, "share")
     assert "car_follow_model" not in r.stderr
     help_text = runner.invoke(app, ["run", "sumo", "--help"]).stdout
     assert "IDM|EIDM" in help_text
 
 
-def test_help_shows_defaults_and_brackets():
+@pytest.mark.parametrize("simulator", ["micro", "macro", "sumo"])
+def test_run_help_lists_every_config_field_with_its_default(simulator):
     import re
 
+    from simulators.macro.config import MacroConfig
     from simulators.micro.config import MicroConfig
+    from simulators.sumo.config import SumoConfig
 
-    text = re.sub(r"\s+", " ", runner.invoke(app, ["run", "micro", "--help"]).stdout)
-    default = MicroConfig()
-    # typer puts a default given as text in parentheses
-    assert f"[default: ({default.a_max_mps2})]" in text
-    assert f"[default: ({default.n_vehicles})]" in text
-    assert f"[default: ({default.model})]" in text
+    config = {"micro": MicroConfig, "macro": MacroConfig, "sumo": SumoConfig}[simulator]()
+    r = runner.invoke(app, ["run", simulator, "--help"], env={"COLUMNS": "400"})
+    assert r.exit_code == 0, r.output
+    lines = {line.split()[0]: line for line in r.stdout.splitlines() if line.strip()}
+    # the same three flags everywhere, and no per-field flag of the former micro command
+    text = re.sub(r"\s+", " ", r.stdout)
+    for flag in ("--set", "--seed", "--replicates", "--duration", "--config", "--format"):
+        assert flag in text
+    for gone in ("--a-max", "--placement", "--model", "--kind", "--share", "--vehicles"):
+        assert gone not in text
+    dumped = config.model_dump(mode="json")
+    for name, value in dumped.items():
+        if isinstance(value, dict):  # a nested model: one line per sub-field
+            for sub, sub_value in value.items():
+                shown = json.dumps(sub_value, separators=(",", ":"))
+                assert f"= {shown}" in lines[f"{name}.{sub}"], (name, sub)
+            continue
+        if (simulator, name) == ("macro", "red_light_link"):
+            value = None  # declared null, filled in by the config (110 in red_light)
+        shown = value if isinstance(value, str) else json.dumps(value, separators=(",", ":"))
+        assert f"= {shown}" in lines[name], (name, lines.get(name))
+    if simulator != "sumo":
+        assert "gipps|iidm|helly = iidm" in lines["model"]  # the choices, from the config
+
+
+def test_sweep_help_keeps_brackets():
+    import re
+
     text = re.sub(r"\s+", " ", runner.invoke(app, ["sweep", "--help"]).stdout)
-    assert "[base], [grid]" in text
+    assert "[base], [grid]" in text and "micro|macro|sumo" in text
+
+
+def test_dotted_fields_keep_the_other_defaults(tmp_path):
+    r = invoke(tmp_path, "run", "micro", "--set", "acc.tau_s=1.0", "--set", "share=1",
+               "--set", "n_vehicles=5", "--steps", "none", "-f", "json")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    r = invoke(tmp_path, "sql", "select config_json from runs", "-f", "json")
+    config = json.loads(json.loads(r.stdout)[0]["config_json"])
+    assert config["acc"] == {"tau_s": 1.0, "g_min_m": 3.0}  # the paper's ACC g_min stays
+    _one_line(invoke(tmp_path, "run", "micro", "--set", "acc.tau=1"), "no field 'tau'")
+    _one_line(invoke(tmp_path, "run", "micro", "--set", "share.x=1"), "with sub-fields")
+    _one_line(invoke(tmp_path, "run", "micro", "--seed", "1", "--set", "seed=2"), "give it once")
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "micro", "--set", "share"], "--set takes FIELD=VALUE, not 'share'"),
+        (["run", "macro", "--set", "=1"], "--set takes FIELD=VALUE, not '=1'"),
+        (["run", "micro", "--set", "seed=1", "--set", "seed=2"], "--set seed is given twice"),
+        (["sweep", "micro", "--set", "share="], "(no value)"),
+        (["sweep", "micro", "--set", "share=0", "--set", "share=1"], "list every value once"),
+        (["run", "micro", "--set", "pattern=[1"], "pattern"),  # text, refused by the config
+        (["run", "micro", "--set", "label=a=b"], "label"),  # no such field: the config says
+        (["run", "micro", "--format", "xml"], "'xml' is not one of 'table', 'csv', 'json'"),
+        (["sweep", "bus"], "'bus' is not one of 'micro', 'macro', 'sumo'"),
+        (["plot", "nope"], "'nope' is not one of"),
+        (["analyze", "metric", "nope"], "'nope' is not one of"),
+        (["run", "micro", "--bogus"], "No such option: --bogus"),
+    ],
+)
+def test_bad_flags_are_one_line_and_exit_2(tmp_path, args, message):
+    _one_line(invoke(tmp_path, *args), message)
+    assert not tmp_path.joinpath("store").exists()
+
+
+def test_choices_are_case_insensitive_enums():
+    import cli
+
+    assert [f.value for f in cli.Format] == ["table", "csv", "json"]
+    assert [s.value for s in cli.Simulator] == ["micro", "macro", "sumo"]
+    assert "all" in [f.value for f in cli.Figure] and "amax" in [f.value for f in cli.Figure]
+    assert "throughput" in [m.value for m in cli.Metric]
+
+
+def test_every_command_goes_through_the_one_guard():
+    """No command of cli.py catches an error itself: the root group's guard does."""
+    import ast
+    from pathlib import Path
+
+    import cli
+
+    tree = ast.parse(Path(cli.__file__).read_text())
+    handlers = [n for n in ast.walk(tree) if isinstance(n, ast.Try)]
+    guard_fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "guard")
+    group = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Guarded")
+    inside = {id(n) for n in (*ast.walk(guard_fn), *ast.walk(group))}
+    outside = [n.lineno for n in handlers if id(n) not in inside]
+    assert all(_is_import_fallback(tree, line) for line in outside), outside
+
+
+def _is_import_fallback(tree, line):
+    import ast
+
+    node = next(n for n in ast.walk(tree) if isinstance(n, ast.Try) and n.lineno == line)
+    return all(isinstance(b, ast.ImportFrom) for b in node.body)
+
+
+def test_os_and_duckdb_errors_are_one_line(tmp_path, monkeypatch):
+    import duckdb
+
+    from pipeline import commands
+
+    def missing(*args, **kwargs):
+        raise FileNotFoundError(2, "No such file or directory", "/no/such/file")
+
+    monkeypatch.setattr(commands, "list_studies", missing)
+    _one_line(invoke(tmp_path, "studies"), "No such file or directory: /no/such/file")
+
+    def broken(*args, **kwargs):
+        raise duckdb.IOException("IO Error: cannot open\n  file x")
+
+    monkeypatch.setattr(commands, "list_studies", broken)
+    _one_line(invoke(tmp_path, "studies"), "cannot open")
+
+
+def test_sigint_is_exit_130(tmp_path, monkeypatch):
+    from pipeline import commands
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(commands, "list_studies", interrupted)
+    r = invoke(tmp_path, "studies")
+    assert r.exit_code == 130 and r.stderr.strip() == "interrupted (SIGINT)"
 
 
 def test_penetration_title_keeps_brackets():

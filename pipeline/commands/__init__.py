@@ -35,6 +35,7 @@ from pipeline.commands.query import (
     verify,
 )
 from pipeline.commands.run import (
+    merge_flags,
     reproduce_arterial,
     reproduce_macro,
     reproduce_ordering,
@@ -63,6 +64,7 @@ __all__ = [
     "export",
     "list_runs",
     "list_studies",
+    "merge_flags",
     "parse_sets",
     "parse_steps",
     "plot",

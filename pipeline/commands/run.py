@@ -25,6 +25,7 @@ from pipeline.commands.common import (
     selection_hint,
     writable_store,
 )
+from pipeline.commands.fields import canonical_choices
 from pipeline.errors import AcclabError
 from pipeline.outputs.present import (
     check_format,
@@ -36,33 +37,34 @@ from pipeline.sql.loader import run_sql
 from pipeline.store.store import BatchInfo
 
 
+def merge_flags(flags: dict[str, Any], sets: dict[str, Any]) -> dict[str, Any]:
+    """A run command's common flags (left at None: not given) and its ``--set`` values; a
+    field given both ways is refused (which one would win is not obvious)."""
+    given = {k: v for k, v in flags.items() if v is not None}
+    both = sorted(set(given) & set(sets))
+    if both:
+        raise AcclabError(f"{both[0]} is given as a flag and as --set {both[0]}=...: give it once")
+    return {**given, **sets}
+
+
 def run_micro(
-    data_dir: Path,
-    flags: dict[str, Any],
-    classes: dict[str, tuple[float | None, float | None]],
-    steps: str | None,
-    config_file: Path | None,
+    data_dir: Path, values: dict[str, Any], steps: str | None, config_file: Path | None
 ) -> RunSummary:
+    """``run micro``: ``values`` are config fields (flags and ``--set``); a pattern implies
+    the pattern placement, and is tiled to the queue, never cut."""
     writable_store(data_dir)
-    overrides = dict(flags)
-    overrides["record_every"] = parse_steps(steps)
+    overrides = canonical_choices("micro", values)
+    record_every = parse_steps(steps)
+    if record_every is not None:
+        overrides["record_every"] = record_every
     if overrides.get("pattern") is not None and overrides.get("placement") is None:
         overrides["placement"] = "pattern"  # a pattern implies the pattern placement
-    for name, (tau, g_min) in classes.items():
-        if tau is not None or g_min is not None:
-            from pipeline.run.engines import MicroConfig
-
-            default = MicroConfig.model_fields[name].default
-            overrides[name] = {
-                "tau_s": default.tau_s if tau is None else tau,
-                "g_min_m": default.g_min_m if g_min is None else g_min,
-            }
     config = build_config("micro", overrides, _config_file(config_file))
     pattern = getattr(config, "pattern", None)
     if pattern is not None and len(pattern) > config.n_vehicles:
         raise AcclabError(
             f"the pattern has {len(pattern)} vehicles but the queue {config.n_vehicles}: "
-            f"give --vehicles {len(pattern)} or a shorter pattern (it is tiled, never cut)"
+            f"give --set n_vehicles={len(pattern)} or a shorter pattern (it is tiled, never cut)"
         )
     return _stored(data_dir, run_batch(data_dir, "micro", config))
 
@@ -309,20 +311,19 @@ def reproduce_ordering(
 
 def run_macro(
     data_dir: Path,
-    flags: dict[str, Any],
-    sets: list[str] | None,
+    values: dict[str, Any],
     paper_literal: bool,
     steps: str | None,
     config_file: Path | None,
 ) -> RunSummary:
+    """``run macro``: ``--paper-literal`` first, the given fields over it."""
     writable_store(data_dir)
     overrides: dict[str, Any] = {}
     if paper_literal:
-        from pipeline.run.engines import paper_literal
+        from pipeline.run.engines import paper_literal as literal
 
-        overrides.update(paper_literal())
-    overrides.update({k: v for k, v in flags.items() if v is not None})
-    overrides.update(parse_sets(sets))
+        overrides.update(literal())
+    overrides.update(canonical_choices("macro", values))
     record_every = parse_steps(steps)
     if record_every is not None:
         overrides["record_every"] = record_every
@@ -373,18 +374,23 @@ def _sumo_with_progress(data_dir: Path, config: Any) -> BatchInfo:
 
 def run_sumo(
     data_dir: Path,
-    flags: dict[str, Any],
-    sets: list[str] | None,
+    values: dict[str, Any],
+    scenario_dir: Path | None,
     config_file: Path | None,
 ) -> RunSummary:
-    overrides = {k: v for k, v in flags.items() if v is not None}
+    """``run sumo``: a comma-separated ``platoon_links`` is an edge list; ``--scenario`` (or
+    ``--set scenario=PATH``) is checked and made absolute."""
+    overrides = canonical_choices("sumo", values)
     links = overrides.get("platoon_links")
     if isinstance(links, str) and links not in ("base", "extra", "none", "auto"):
         overrides["platoon_links"] = [e.strip() for e in links.split(",") if e.strip()]
-    scenario_dir = overrides.pop("scenario_dir", None)
+    scenario = overrides.get("scenario")
     if scenario_dir is not None:
-        overrides["scenario"] = scenario_path(Path(scenario_dir))
-    overrides.update(parse_sets(sets))
+        if scenario is not None:
+            raise AcclabError("scenario is given as --scenario and as --set scenario=...")
+        scenario = scenario_dir
+    if scenario is not None and scenario != "arterial":
+        overrides["scenario"] = scenario_path(Path(scenario))
     writable_store(data_dir)
     config = build_config("sumo", overrides, _config_file(config_file))
     info = _sumo_with_progress(data_dir, config)

@@ -11,6 +11,9 @@ Choices recorded here:
   naming the field.
 - A missing ``=`` or an empty field name is refused, and so is a field given twice (the
   last one would silently win): one line, exit 2 through the CLI.
+- A field ``NAME.SUB`` sets one sub-field of a nested config field (``acc.tau_s=1.0``)
+  and keeps the field's other defaults (:func:`nest_dotted`, applied by
+  ``pipeline.run.runner.build_config`` to flags, ``--set`` and TOML alike).
 - ``lists=True`` is the sweep's form ``FIELD=V1,V2,...``: the value is split at the
   commas outside brackets and quotes (``detectors_m=[0,50],[0]`` is two lists), each piece
   read as above, and an empty list of values is refused.
@@ -20,6 +23,8 @@ from __future__ import annotations
 
 import json
 from typing import Any
+
+from pydantic import BaseModel
 
 from pipeline.errors import AcclabError
 
@@ -85,3 +90,31 @@ def format_set(key: str, value: Any, option: str = "--set") -> str:
     else:
         text = json.dumps(value, separators=(",", ":"))
     return f"{option} {key}={text}"
+
+
+def nest_dotted(values: dict[str, Any], config_class: type[BaseModel]) -> dict[str, Any]:
+    """``{"acc.tau_s": 1.0}`` -> ``{"acc": {"tau_s": 1.0, "g_min_m": <acc's default>}}``.
+
+    The sub-fields not given keep the field's default in ``config_class`` (not the nested
+    model's own defaults, which may differ: ACC's g_min is 3 m where a bare vehicle class
+    has none), or the values of a whole ``acc`` given beside them. One level deep; a dotted
+    name whose head is no nested field is refused in one line.
+    """
+    out = {k: v for k, v in values.items() if "." not in k}
+    for key, value in values.items():
+        if "." not in key:
+            continue
+        head, _, sub = key.partition(".")
+        field = config_class.model_fields.get(head)
+        if field is None or not isinstance(field.default, BaseModel):
+            raise AcclabError(f"{key}: {head!r} is not a config field with sub-fields")
+        if sub not in type(field.default).model_fields:
+            known = ", ".join(type(field.default).model_fields)
+            raise AcclabError(f"{key}: {head} has no field {sub!r} (known: {known})")
+        given = out.get(head)
+        if isinstance(given, BaseModel):
+            given = given.model_dump()
+        merged = dict(field.default.model_dump() if given is None else given)
+        merged[sub] = value
+        out[head] = merged
+    return out

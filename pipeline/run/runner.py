@@ -63,11 +63,16 @@ def read_toml(path: Path | None) -> dict[str, Any]:
 def build_config(
     simulator: str, overrides: dict[str, Any], config_file: Path | None = None
 ) -> FrozenConfig:
-    """Defaults < TOML file < flags (flags left at None are not applied)."""
+    """Defaults < TOML file < flags (flags left at None are not applied); a dotted name
+    (``acc.tau_s``) sets one sub-field (``pipeline.run.assignments.nest_dotted``)."""
+    from pipeline.run.assignments import nest_dotted
+
     values = read_toml(config_file)
     values.update({k: v for k, v in overrides.items() if v is not None})
+    cls = config_class(simulator)
+    values = nest_dotted(values, cls)
     try:
-        return config_class(simulator).model_validate(values)
+        return cls.model_validate(values)
     except ValidationError as exc:
         raise AcclabError(one_line(exc)) from None
     except ValueError as exc:

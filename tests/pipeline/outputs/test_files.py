@@ -71,10 +71,10 @@ def test_refused_targets(tmp_path):
 def store(tmp_path_factory) -> tuple[Path, str, str]:
     """A store with one run with steps and one without."""
     d = tmp_path_factory.mktemp("outputs") / "data"
-    r = invoke(d, "run", "micro", "--vehicles", "6", "--duration", "4", "--steps", "every=10")
+    r = invoke(d, "run", "micro", "--set", "n_vehicles=6", "--duration", "4", "--steps", "every=10")
     assert r.exit_code == 0, r.output
     r = invoke(
-        d, "run", "micro", "--model", "gipps", "--vehicles", "6", "--duration", "4",
+        d, "run", "micro", "--set", "model=gipps", "--set", "n_vehicles=6", "--duration", "4",
         "--steps", "none",
     )  # fmt: skip
     assert r.exit_code == 0, r.output

@@ -27,7 +27,7 @@ def invoke(data_dir: Path, *args: str):
 @pytest.fixture(scope="module")
 def store(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("sandbox") / "data"
-    r = invoke(d, "run", "micro", "--vehicles", "8", "--duration", "5", "--steps", "every=20")
+    r = invoke(d, "run", "micro", "--set", "n_vehicles=8", "--duration", "5", "--steps", "every=20")
     assert r.exit_code == 0, r.output
     return d
 

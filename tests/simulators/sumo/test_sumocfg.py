@@ -425,7 +425,7 @@ def test_cli_runs_a_sumocfg_and_its_study_with_automatic_links(grid: Path, tmp_p
     runs' queue table picks the platoon links (the heavy approach), which the CACC configs
     record as an explicit edge list."""
     r = _cli(tmp_path / "d", "run", "sumo", "--scenario", str(grid / "grid.sumocfg"),
-             "--share", "0.5", "--kind", "acc", "-f", "json")  # fmt: skip
+             "--set", "share=0.5", "--set", "kind=acc", "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
     rows = json.loads(r.stdout)
     assert {row["route"] for row in rows} >= {"all"} and all(row["n_arrived"] > 0 for row in rows)
@@ -446,7 +446,7 @@ def test_cli_runs_a_sumocfg_and_its_study_with_automatic_links(grid: Path, tmp_p
     )
     cfg = _sumocfg(scen, "heavy.sumocfg", "heavy.rou.xml")
     r = _cli(tmp_path / "d", "reproduce", "arterial", "--scenario", str(cfg), "--seed", "1",
-             "--share", "0.5", "-f", "json")  # fmt: skip
+             "--set", "share=0.5", "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
     listed = json.loads(_cli(tmp_path / "d", "studies", "-f", "json").stdout)
     (study,) = [row["study"] for row in listed if row["study"].startswith("arterial-heavy-")]
