@@ -30,6 +30,7 @@ except ImportError:  # pragma: no cover - an older typer on the real click
     from click import exceptions as click_errors  # type: ignore[no-redef]
 
 from pipeline import commands
+from pipeline.analysis import paper
 from pipeline.commands.fields import fields_help
 from pipeline.errors import AcclabError, one_line
 from pipeline.outputs.present import FORMATS
@@ -338,7 +339,7 @@ def run_sumo(
 
 @reproduce_app.command("throughput")
 def reproduce_throughput(ctx: typer.Context, fmt: FormatOpt = Format.table) -> None:
-    """The paper's Table 3: 3 models x 2 experiments x a_max 0.8, 1.5, 2.5."""
+    """The paper's Table 3: 3 models x 2 experiments x 3 a_max (pipeline/analysis/paper.py)."""
     commands.reproduce_throughput(data_dir(ctx), fmt, out, err)
 
 
@@ -566,7 +567,12 @@ def reproduce_arterial(
     ctx: typer.Context,
     seed: Annotated[
         list[int] | None,
-        typer.Option("--seed", help="Seeds per case (repeatable; default 1 to 10)."),
+        typer.Option(
+            "--seed",
+            help="Seeds per case (repeatable; default "
+            + " ".join(map(str, commands.reproduce.ARTERIAL_SEEDS))
+            + ").",
+        ),
     ] = None,
     scenario_dir: Annotated[
         Path | None,
@@ -578,12 +584,18 @@ def reproduce_arterial(
     ] = None,
     duration: Annotated[
         float | None,
-        typer.Option(help="Seconds of demand per run (default 3600; a .sumocfg: its end)."),
+        typer.Option(
+            help=f"Seconds of demand per run (default {paper.ARTERIAL_DURATION_S:g}; "
+            "a .sumocfg: its end)."
+        ),
     ] = None,
     share: Annotated[
         list[float] | None,
         typer.Option(
-            "--share", help="Equipped shares besides 0 % (repeatable; default 0.25 0.5 0.75)."
+            "--share",
+            help="Equipped shares besides 0 % (repeatable; default "
+            + " ".join(f"{x:g}" for x in paper.ARTERIAL_SHARES)
+            + ").",
         ),
     ] = None,
     sets: Annotated[
@@ -600,9 +612,10 @@ def reproduce_arterial(
 ) -> None:
     """Tables 6 and 7, the bottleneck test, paired intervals and verdicts: ACC/CACC x 0-75 %,
     base and extra links, 10 seeds per case."""
+    seeds = seed or list(commands.reproduce.ARTERIAL_SEEDS)
     commands.reproduce_arterial(
-        data_dir(ctx), seed or list(range(1, 11)), scenario_dir, duration, workers, scheduler,
-        fmt, out, err, options=commands.parse_sets(sets, "--set"), shares=share,
+        data_dir(ctx), seeds, scenario_dir, duration, workers, scheduler, fmt, out, err,
+        options=commands.parse_sets(sets, "--set"), shares=share,
     )  # fmt: skip
 
 

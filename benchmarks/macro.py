@@ -18,13 +18,14 @@ import argparse
 import itertools
 import time
 
+from pipeline.analysis import paper
 from simulators.macro import MacroConfig, integrate, reference, simulate
 
 
 def sweep(record_every: int) -> list[MacroConfig]:
     configs = []
     for model, a_max, experiment, literal in itertools.product(
-        ("gipps", "iidm", "helly"), (0.8, 1.5, 2.5), ("free_road", "red_light"), (False, True)
+        paper.MODELS, paper.A_MAX_VALUES, paper.EXPERIMENTS, (False, True)
     ):
         kwargs = {
             "model": model,

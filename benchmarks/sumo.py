@@ -46,6 +46,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from pipeline.analysis import paper
 from simulators.sumo import SumoConfig, simulate
 from simulators.sumo import run as sumo_run
 from simulators.sumo.run import _run_one
@@ -105,8 +106,8 @@ def sweep(out: Path, seeds: list[int]) -> None:
     """The Table 6/7 runs (no steps log), one Parquet triple per run in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     grid = [("acc", 0.0, "base")]
-    grid += [(k, s, "base") for s in (0.25, 0.5, 0.75) for k in ("acc", "cacc")]
-    grid += [("cacc", s, "extra") for s in (0.25, 0.5, 0.75)]
+    grid += [(k, s, "base") for s in paper.ARTERIAL_SHARES for k in paper.EQUIPPED_KINDS]
+    grid += [("cacc", s, "extra") for s in paper.ARTERIAL_SHARES]
     for seed in seeds:
         for kind, share, links in grid:
             tag = f"{kind}-{round(share * 100)}-{links}-s{seed}"

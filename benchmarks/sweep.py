@@ -22,6 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from pipeline.analysis import paper
 from pipeline.sql.catalog import open_catalog
 from simulators.micro import MicroConfig, simulate
 
@@ -31,7 +32,7 @@ def engine_rate(smoke: bool = False) -> None:
     print(f"## micro engine, one core ({orderings} orderings x 60 vehicles x 1200 steps, "
           "events only)")  # fmt: skip
     for engine in ("numba", "numpy"):
-        for model in ("iidm",) if smoke else ("gipps", "iidm", "helly"):
+        for model in ("iidm",) if smoke else paper.MODELS:
             config = MicroConfig(model=model, kind="cacc", share=0.5, replicates=orderings,
                                  record_every=0, engine=engine)  # fmt: skip
             simulate(config.model_copy(update={"replicates": 1}))  # load / compile
