@@ -230,7 +230,8 @@ SetOpt = Annotated[
     list[str] | None,
     typer.Option(
         "--set",
-        help="FIELD=VALUE for any config field below (repeatable; FIELD.SUB for a sub-field).",
+        metavar="FIELD=VALUE",
+        help="Any config field listed below (repeatable; FIELD.SUB for a sub-field).",
     ),
 ]
 RunSeedOpt = Annotated[int | None, typer.Option("--seed", help="Config field seed.")]
