@@ -13,7 +13,6 @@ from pipeline.commands.common import (
     RunSummary,
     catalog,
     check_limit,
-    check_repeated_axes,
     parse_sets,
     parse_steps,
     progress_bar,
@@ -36,6 +35,7 @@ from pipeline.commands.query import (
     verify,
 )
 from pipeline.commands.run import (
+    merge_flags,
     reproduce_arterial,
     reproduce_macro,
     reproduce_ordering,
@@ -60,11 +60,11 @@ __all__ = [
     "analyze_topic",
     "catalog",
     "check_limit",
-    "check_repeated_axes",
     "compare",
     "export",
     "list_runs",
     "list_studies",
+    "merge_flags",
     "parse_sets",
     "parse_steps",
     "plot",
