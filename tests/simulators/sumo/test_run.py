@@ -468,12 +468,6 @@ def test_vehicle_trips_equal_sumos_tripinfo(with_tripinfo) -> None:
             assert cells[cls][f"{route.lower()}_cacc_s"] == pytest.approx(mean, abs=0.051)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: events carry the clock after simulationStep(), so a depart event is one step "
-    "(0.1 s) after SUMO's depart and delay_s = t - scheduled_s overstates SUMO's departDelay by "
-    "one step for every vehicle (Table 6's *_delay_s columns show 0.1 s where SUMO says 0)",
-)
 def test_insertion_delay_equals_sumos_depart_delay(with_tripinfo) -> None:
     trips, tripinfo, _ = with_tripinfo
     for trip in trips:
