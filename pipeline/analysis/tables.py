@@ -29,8 +29,9 @@ def table3(con: duckdb.DuckDBPyConnection) -> pa.Table:
         join runs r using (run_id)
         join _paper_table3 p using (a_max, experiment, model)
         where t.detector = 'x0'
-        order by r.a_max, r.experiment, list_position(['gipps', 'iidm', 'helly'], r.model)
+        order by r.a_max, r.experiment, list_position($models, r.model)
         """,
+        params={"models": list(paper.MODELS)},
     )
 
 
@@ -95,8 +96,9 @@ def penetration_table(con: duckdb.DuckDBPyConnection) -> pa.Table:
           on e.experiment = p.experiment and e.kind = p.kind
          and round(e.share * 100) = round(p.share * 100)
         order by p.experiment, p.kind, p.share,
-                 list_position(['gipps', 'iidm', 'helly'], p.model)
+                 list_position($models, p.model)
         """,
+        params={"models": list(paper.MODELS)},
     )
 
 
@@ -133,8 +135,9 @@ def ordering_table(con: duckdb.DuckDBPyConnection) -> pa.Table:
             from wide w join base b using (experiment, model)
         )
         select * from checks
-        order by experiment, list_position(['gipps', 'iidm', 'helly'], model), kind, share
+        order by experiment, list_position($models, model), kind, share
         """,
+        params={"models": list(paper.MODELS)},
     )
 
 
@@ -171,9 +174,9 @@ def macro_table(con: duckdb.DuckDBPyConnection, study_id: str = "macro") -> pa.T
         join macro c using (model, a_max)
         join _paper_table3 p on p.model = m.model and p.a_max = m.a_max
          and p.experiment = 'red_light'
-        order by m.a_max, list_position(['gipps', 'iidm', 'helly'], m.model)
+        order by m.a_max, list_position($models, m.model)
         """,
-        params={"study_id": study_id},
+        params={"study_id": study_id, "models": list(paper.MODELS)},
     )
 
 
