@@ -210,6 +210,14 @@ StudyOpt = Annotated[
 RunIdsOpt = Annotated[
     list[str] | None, typer.Option("--run", help="Restrict to these run ids (repeatable).")
 ]
+StudyMapOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--study",
+        help="NAME=ID: read study ID (from `acclab studies`) in place of study NAME, e.g. "
+        "arterial=arterial-north_bethesda-repaired-<hash>; repeatable.",
+    ),
+]
 
 
 @app.callback()
@@ -710,14 +718,7 @@ def plot(
         "figures"
     ),
     where: WhereOpt = None,
-    study: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--study",
-            help="NAME=ID: read study ID in place of NAME (e.g. arterial=arterial-north_bethesda"
-            "-repaired); repeatable.",
-        ),
-    ] = None,
+    study: StudyMapOpt = None,
 ) -> None:
     """PNG figures of the paper's plots from the stored runs."""
     commands.plot(data_dir(ctx), name, out_dir, where, out, studies=commands.study_map(study))
@@ -728,14 +729,7 @@ def report(
     ctx: typer.Context,
     out_file: Annotated[Path, typer.Option("--out", help="The HTML file.")] = Path("report.html"),
     where: WhereOpt = None,
-    study: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--study",
-            help="NAME=ID: read study ID in place of NAME (e.g. arterial=arterial-north_bethesda"
-            "-repaired); repeatable.",
-        ),
-    ] = None,
+    study: StudyMapOpt = None,
 ) -> None:
     """One self-contained HTML report: the paper's tables and figures beside ours."""
     commands.report(data_dir(ctx), out_file, where, out, studies=commands.study_map(study))
