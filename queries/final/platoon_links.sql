@@ -1,7 +1,7 @@
 -- platoon_links: mean travel time with platooning on the base ("P") versus the extra ("(P)")
 --   links, laid out as the paper's Table 7
 -- inputs: runs (simulator = 'sumo', kind = 'cacc', share > 0; config_json $.platoon_links),
---   vehicle_trips (the view of queries/intermediate/vehicle_trips.sql)
+--   route_trips (the view of queries/intermediate/route_trips.sql)
 -- grain: one row per scenario x car-following model x context x CACC share x vehicle class
 --   (ordinary, cacc, all); context_id is the configuration less the axes (seed, share,
 --   platoon_links), so other configurations are rows of their own, never averaged in
@@ -24,22 +24,15 @@ with sumo_runs as (
     where simulator = 'sumo' and kind = 'cacc' and share > 0
 ),
 
-trips as (
-    -- arrived vehicles with travel time and insertion delay: queries/intermediate/vehicle_trips.sql
+classed as (
+    -- arrived A/B vehicles in their class and in 'all': queries/intermediate/route_trips.sql
     select
         run_id,
         route,
-        case when vtype = 'ordinary' then 'ordinary' else 'cacc' end as class,
+        case when class = 'equipped' then 'cacc' else class end as class,
         travel_s,
         delay_s
-    from vehicle_trips
-    where route in ('A', 'B') and arrive_t is not null
-),
-
-classed as (
-    select run_id, route, class, travel_s, delay_s from trips
-    union all
-    select run_id, route, 'all' as class, travel_s, delay_s from trips
+    from route_trips
 ),
 
 per_run as (

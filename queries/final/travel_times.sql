@@ -1,7 +1,7 @@
 -- travel_times: mean travel time per route (A, B) x vehicle class x ACC/CACC x equipped share,
 --   laid out as the paper's Table 6
--- inputs: runs (simulator = 'sumo'), vehicle_trips (the view of
---   queries/intermediate/vehicle_trips.sql)
+-- inputs: runs (simulator = 'sumo'), route_trips (the view of
+--   queries/intermediate/route_trips.sql)
 -- grain: one row per scenario x car-following model x context x equipped share x vehicle class
 --   (ordinary, equipped, all); the context (context_id) is the configuration less the table's
 --   axes (seed, share, kind, platoon_links): runs of other durations, demand or vehicle
@@ -35,22 +35,10 @@ with sumo_runs as (
     where simulator = 'sumo'
 ),
 
-trips as (
-    -- arrived vehicles with travel time and insertion delay: queries/intermediate/vehicle_trips.sql
-    select
-        run_id,
-        route,
-        case when vtype = 'ordinary' then 'ordinary' else 'equipped' end as class,
-        travel_s,
-        delay_s
-    from vehicle_trips
-    where route in ('A', 'B') and arrive_t is not null
-),
-
 classed as (
-    select run_id, route, class, travel_s, delay_s from trips
-    union all
-    select run_id, route, 'all' as class, travel_s, delay_s from trips
+    -- arrived A/B vehicles in their class and in 'all': queries/intermediate/route_trips.sql
+    select run_id, route, class, travel_s, delay_s
+    from route_trips
 ),
 
 columns_ as (

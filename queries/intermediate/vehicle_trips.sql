@@ -8,9 +8,9 @@
 --   (s, null while it has not arrived), travel_s (s, arrive_t - depart_t, as SUMO's tripinfo
 --   duration; null while not arrived), delay_s (s, insertion minus the scheduled depart: the
 --   wait to enter the network; null without scheduled_s)
--- notes: THE parser of depart and arrive events: run_travel_times.sql (per run),
---   travel_times.sql and platoon_links.sql (arrived vehicles, arrive_t not null) read it. The
---   rules, where two older copies disagreed:
+-- notes: THE parser of depart and arrive events: run_travel_times.sql (per run) and
+--   route_trips.sql (arrived vehicles of routes A/B, for travel_times and platoon_links) read
+--   it. The rules, where two older copies disagreed:
 --   - route: the 'route=' field of the depart detail, matched at a field start ('(^|;)route=',
 --     so 'subroute=' never matches); missing or empty is 'none' (not '');
 --   - vtype: the depart event's vtype; missing is 'unknown' (not null, so that a pooled 'all'
