@@ -36,7 +36,8 @@ from pipeline.errors import AcclabError, one_line
 from pipeline.outputs.present import FORMATS
 from pipeline.run.engines import SIMULATOR_NAMES
 from pipeline.run.sweep import SweepInterrupted
-from pipeline.sql.loader import metric_names
+from pipeline.sql.loader import is_view, metric_names
+from pipeline.studies.arterial import SEEDS as ARTERIAL_SEEDS
 
 
 @contextlib.contextmanager
@@ -111,7 +112,9 @@ def _plain(value: Any) -> Any:
 # the choices of the CLI, each from the one home of its values
 Format = _choices("Format", FORMATS)  # pipeline.outputs.present.FORMATS
 Simulator = _choices("Simulator", SIMULATOR_NAMES)  # pipeline.run.runner.SIMULATORS
-Metric = _choices("Metric", metric_names())  # the views of queries/final and queries/intermediate
+# the views of queries/final and queries/intermediate (an analysis, such as compare, is no
+# table of its own: `acclab compare` runs it)
+Metric = _choices("Metric", [n for n in metric_names() if is_view(n)])
 
 
 def _figure_names() -> list[str]:
@@ -348,8 +351,8 @@ def run_sumo(
 
 @reproduce_app.command("throughput")
 def reproduce_throughput(ctx: typer.Context, fmt: FormatOpt = Format.table) -> None:
-    """The paper's Table 3: 3 models x 2 experiments x 3 a_max (pipeline/analysis/paper.py)."""
-    commands.reproduce_throughput(data_dir(ctx), fmt, out, err)
+    """The paper's Table 3: 3 models x 2 experiments x 3 a_max (pipeline/studies/table3.py)."""
+    commands.reproduce(data_dir(ctx), "table3", fmt, out, err)
 
 
 # ---------------------------------------------------------------- analyze / sql / runs
@@ -360,13 +363,14 @@ def analyze_throughput(
     ctx: typer.Context,
     where: WhereOpt = None,
     run: RunIdsOpt = None,
+    study: StudyOpt = None,
     fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
 ) -> None:
     """Vehicles through each detector within the counting window, per run."""
     rows = commands.check_limit(limit, show_all)
-    commands.analyze(data_dir(ctx), "throughput", where, run, fmt, out, limit=rows)
+    commands.analyze(data_dir(ctx), "throughput", where, run, fmt, out, limit=rows, study=study)
 
 
 @analyze_app.command("headways")
@@ -374,13 +378,14 @@ def analyze_headways(
     ctx: typer.Context,
     where: WhereOpt = None,
     run: RunIdsOpt = None,
+    study: StudyOpt = None,
     fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
 ) -> None:
     """Headway and flow of every detector crossing."""
     rows = commands.check_limit(limit, show_all)
-    commands.analyze(data_dir(ctx), "headways", where, run, fmt, out, limit=rows)
+    commands.analyze(data_dir(ctx), "headways", where, run, fmt, out, limit=rows, study=study)
 
 
 @analyze_app.command("metric")
@@ -418,6 +423,7 @@ def analyze_discharge(
     ctx: typer.Context,
     where: WhereOpt = None,
     run: RunIdsOpt = None,
+    study: StudyOpt = None,
     fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
@@ -447,6 +453,7 @@ def analyze_discharge(
             "include_headways": headways,
         },
         limit=commands.check_limit(limit, show_all),
+        study=study,
     )
 
 
@@ -455,6 +462,7 @@ def analyze_fundamental(
     ctx: typer.Context,
     where: WhereOpt = None,
     run: RunIdsOpt = None,
+    study: StudyOpt = None,
     fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
@@ -471,6 +479,7 @@ def analyze_fundamental(
         out,
         {"window_s": window_s, "window_m": window_m},
         limit=commands.check_limit(limit, show_all),
+        study=study,
     )
 
 
@@ -479,6 +488,7 @@ def analyze_safety(
     ctx: typer.Context,
     where: WhereOpt = None,
     run: RunIdsOpt = None,
+    study: StudyOpt = None,
     fmt: FormatOpt = Format.table,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
@@ -495,6 +505,7 @@ def analyze_safety(
         out,
         {"ttc_threshold_s": ttc_s, "time_gap_threshold_s": time_gap_s},
         limit=commands.check_limit(limit, show_all),
+        study=study,
     )
 
 
@@ -568,7 +579,7 @@ def runs(
 @reproduce_app.command("macro")
 def reproduce_macro(ctx: typer.Context, fmt: FormatOpt = Format.table) -> None:
     """Micro vs macro: flow through the first signal in 60 s, red light, 3 models x 3 a_max."""
-    commands.reproduce_macro(data_dir(ctx), fmt, out, err)
+    commands.reproduce(data_dir(ctx), "macro", fmt, out, err)
 
 
 @reproduce_app.command("arterial")
@@ -578,9 +589,7 @@ def reproduce_arterial(
         list[int] | None,
         typer.Option(
             "--seed",
-            help="Seeds per case (repeatable; default "
-            + " ".join(map(str, commands.reproduce.ARTERIAL_SEEDS))
-            + ").",
+            help="Seeds per case (repeatable; default " + " ".join(map(str, ARTERIAL_SEEDS)) + ").",
         ),
     ] = None,
     scenario_dir: Annotated[
@@ -607,6 +616,16 @@ def reproduce_arterial(
             + ").",
         ),
     ] = None,
+    platoon_links: Annotated[
+        str | None,
+        typer.Option(
+            "--platoon-links",
+            metavar="EDGE,EDGE,...",
+            help="The CACC platoon links: edge ids (comma-separated), or base / extra on the "
+            "generated arterial; default: base and extra there, on a --scenario the approaches "
+            "of the most saturated signal of its 0 % runs. Same as --set platoon_links=...",
+        ),
+    ] = None,
     sets: Annotated[
         list[str] | None,
         typer.Option(
@@ -621,11 +640,20 @@ def reproduce_arterial(
 ) -> None:
     """Tables 6 and 7, the bottleneck test, paired intervals and verdicts: ACC/CACC x 0-75 %,
     base and extra links, 10 seeds per case."""
-    seeds = seed or list(commands.reproduce.ARTERIAL_SEEDS)
-    commands.reproduce_arterial(
-        data_dir(ctx), seeds, scenario_dir, duration, workers, scheduler, fmt, out, err,
-        options=commands.parse_sets(sets, "--set"), shares=share,
-    )  # fmt: skip
+    params: dict[str, Any] = {"options": commands.parse_sets(sets, "--set")}
+    if seed:
+        params["seeds"] = tuple(seed)
+    if share:
+        params["shares"] = tuple(share)
+    if duration is not None:
+        params["duration_s"] = duration
+    if scenario_dir is not None:
+        params["scenario"] = commands.scenario_path(scenario_dir)
+    if platoon_links is not None:
+        params["platoon_links"] = platoon_links
+    commands.reproduce(
+        data_dir(ctx), "arterial", fmt, out, err, workers=workers, scheduler=scheduler, **params
+    )
 
 
 @reproduce_app.command("penetration")
@@ -636,14 +664,22 @@ def reproduce_penetration(
     steps: Annotated[
         str | None, typer.Option(help="Steps log: none (default), all, every=N.")
     ] = None,
+    a_max: Annotated[
+        float, typer.Option("--a-max", help="Maximal acceleration of every vehicle, m/s².")
+    ] = paper.DEFAULT_A_MAX_MPS2,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     fmt: FormatOpt = Format.table,
 ) -> None:
     """The paper's 72 ACC/CACC cases (section 4) beside the equilibrium curve f(lambda)."""
-    commands.reproduce_penetration(
-        data_dir(ctx), orderings, seed, steps, workers, scheduler, fmt, out, err
-    )
+    params: dict[str, Any] = {"orderings": orderings, "seed": seed, "a_max": a_max}
+    record_every = commands.parse_steps(steps)
+    if record_every is not None:
+        params["record_every"] = record_every
+    commands.reproduce(
+        data_dir(ctx), "penetration", fmt, out, err, workers=workers, scheduler=scheduler,
+        **params,
+    )  # fmt: skip
 
 
 @reproduce_app.command("ordering")
@@ -656,7 +692,10 @@ def reproduce_ordering(
     fmt: FormatOpt = Format.table,
 ) -> None:
     """Equipped vehicles at the head, the tail, interleaved or random (section 4)."""
-    commands.reproduce_ordering(data_dir(ctx), orderings, seed, workers, scheduler, fmt, out, err)
+    commands.reproduce(
+        data_dir(ctx), "ordering", fmt, out, err, workers=workers, scheduler=scheduler,
+        orderings=orderings, seed=seed,
+    )  # fmt: skip
 
 
 @app.command("sweep")

@@ -17,22 +17,29 @@ connection as ``acclab sql``: one SELECT, reading the store and writing nowhere.
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import sys
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import polars as pl
 import pyarrow as pa
+from pydantic import ValidationError
 
 from pipeline import commands
-from pipeline.commands import reproduce
-from pipeline.errors import AcclabError
-from pipeline.run.runner import build_config, run_batch
+from pipeline.errors import AcclabError, one_line
+from pipeline.run.runner import build_config, ensure_batch
 from pipeline.run.sweep import SweepSpec, run_sweep
 from pipeline.sql import sandbox
 from pipeline.sql.catalog import Catalog, ensure_views, open_catalog, study_status
 from pipeline.sql.loader import metric_names, run_sql
 from pipeline.store import index, studies
+from pipeline.studies import check_sweep_name, command_for, run_named_sweep
+from pipeline.studies import definition as study_definition
+from pipeline.studies.base import run_study
 
 __all__ = ["AcclabError", "RunResult", "Store", "SweepResult"]
 
@@ -57,6 +64,49 @@ class SweepResult:
     cached: int
 
 
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _api(method: F) -> F:
+    """Bad input raises AcclabError only: a pydantic ValidationError becomes its one line."""
+
+    @functools.wraps(method)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(*args, **kwargs)
+        except ValidationError as exc:
+            raise AcclabError(one_line(exc)) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+@contextlib.contextmanager
+def _workers_without_main() -> Iterator[None]:
+    """Worker processes that do not re-run the caller's script.
+
+    Local sweeps run in processes forked from a server (multiprocessing's forkserver), and
+    such a process first imports the main module of its parent, which for a plain script
+    (``python example.py``) runs the script again: without an ``if __name__ ==
+    "__main__":`` guard it would start a sweep of its own. The workers need nothing of the
+    caller's script (the tasks are acclab's own functions), so while acclab starts them the
+    main module's ``__file__`` and ``__spec__`` are hidden from multiprocessing, and
+    restored after: a script needs no guard.
+    """
+    main = sys.modules.get("__main__")
+    saved = {k: main.__dict__[k] for k in ("__file__", "__spec__") if main and k in main.__dict__}
+    if main is None or not saved:
+        yield
+        return
+    try:
+        main.__dict__.pop("__file__", None)
+        main.__dict__["__spec__"] = None
+        yield
+    finally:
+        main.__dict__.update(saved)
+        if "__spec__" not in saved:
+            main.__dict__.pop("__spec__", None)
+
+
 def _frame(table: pa.Table, arrow: bool) -> Frame:
     return table if arrow else pl.from_arrow(table)  # type: ignore[return-value]
 
@@ -72,6 +122,7 @@ class Store:
 
     # -- reading -------------------------------------------------------------------------
 
+    @_api
     def connect(
         self,
         *,
@@ -89,6 +140,7 @@ class Store:
             include_stale=include_stale, notice=None,
         )  # fmt: skip
 
+    @_api
     def sql(
         self,
         query: str,
@@ -104,6 +156,7 @@ class Store:
         ensure_views(con, query)
         return _frame(run_sql(con, query), arrow)
 
+    @_api
     def table(
         self,
         name: str,
@@ -122,9 +175,11 @@ class Store:
         con = self.connect(study=study, where=where, run_ids=run_ids)
         return _frame(run_sql(con, f'select * from "{name}"', variables=variables), arrow)
 
+    @_api
     def runs(self, *, study: str | None = None, where: str | None = None) -> Frame:
         return self.table("runs", study=study, where=where)
 
+    @_api
     def studies(self) -> pl.DataFrame:
         """Every study: batches, runs, status (ready, or stale/missing), its command."""
         commands.readable_store(self.data_dir)
@@ -144,7 +199,7 @@ class Store:
                     "ready": status.ready,
                     "stale": len(status.stale),
                     "missing": len(status.missing),
-                    "command": record.command,
+                    "command": command_for(record),
                 }
             )
         return pl.DataFrame(
@@ -156,12 +211,14 @@ class Store:
 
     # -- running -------------------------------------------------------------------------
 
+    @_api
     def run(self, simulator: str, **config: Any) -> RunResult:
         """Run (or find) one batch: ``store.run("micro", model="iidm", share=0.5)``."""
         commands.writable_store(self.data_dir)
-        info = run_batch(self.data_dir, simulator, build_config(simulator, config))
+        info = ensure_batch(self.data_dir, simulator, build_config(simulator, config))
         return RunResult(info.batch_id, info.run_ids, info.cached)
 
+    @_api
     def sweep(
         self,
         simulator: str,
@@ -174,40 +231,48 @@ class Store:
         scheduler: str | None = None,
     ) -> SweepResult:
         """Every combination of ``grid`` on top of ``base``, one batch each, resumable; a
-        ``name`` makes it a study (``table(..., study=name)``)."""
+        ``name`` makes it a study (``table(..., study=name)``), checked before anything runs
+        (the paper's study names are reserved)."""
+        if name is not None:
+            check_sweep_name(name)
         commands.writable_store(self.data_dir)
         spec = SweepSpec(
             simulator=simulator, base=base or {}, grid=grid, replicates=replicates, name=name
         )
-        result = run_sweep(self.data_dir, spec, workers=workers, scheduler=scheduler)
-        if name:
-            roles = {
-                b: ",".join(f"{k}={p[k]}" for k in grid) or name
-                for p, b in zip(spec.points(), result.batch_ids, strict=True)
-            }
-            reproduce.record_study(
-                self.data_dir, studies.check_name(name), spec.model_dump(mode="json"), None,
-                f"acclab.Store.sweep(..., name={name!r})", roles,
-            )  # fmt: skip
+        spec.configs()  # every grid point checked before anything runs
+        with _workers_without_main():
+            if name:
+                result = run_named_sweep(
+                    self.data_dir, spec.model_dump(mode="json"), workers=workers,
+                    scheduler=scheduler,
+                ).detail  # fmt: skip
+            else:
+                result = run_sweep(self.data_dir, spec, workers=workers, scheduler=scheduler)
         return SweepResult(
             result.sweep_id, result.batch_ids, result.run_ids, result.ran, result.cached
         )
 
-    def reproduce(self, name: str, *, arrow: bool = False, **params: Any) -> Any:
+    @_api
+    def reproduce(
+        self,
+        name: str,
+        *,
+        arrow: bool = False,
+        workers: int | None = None,
+        scheduler: str | None = None,
+        **params: Any,
+    ) -> Any:
         """Run (or reuse) one of the paper's studies and return its table (``arterial``:
-        a dict of tables): ``throughput``, ``penetration``, ``ordering``, ``macro``,
-        ``arterial``; ``params`` as the CLI's (``orderings=10``, ``seeds=(1, 2)``)."""
-        runners = {
-            "throughput": reproduce.reproduce_throughput,
-            "penetration": reproduce.reproduce_penetration,
-            "ordering": reproduce.reproduce_ordering,
-            "macro": reproduce.reproduce_macro,
-            "arterial": reproduce.reproduce_arterial,
-        }
-        if name not in runners:
-            raise AcclabError(f"unknown study {name!r} (known: {', '.join(runners)})")
+        a dict of tables): ``throughput`` (or ``table3``), ``penetration``, ``ordering``,
+        ``macro``, ``arterial``; ``params`` are its definition's (``pipeline.studies``):
+        ``orderings=10``, ``seeds=(1, 2)``, ``scenario="city.sumocfg"``."""
+        definition = study_definition(name)
+        parsed = definition.parse(params)
         commands.writable_store(self.data_dir)
-        out = runners[name](self.data_dir, **params)
+        with _workers_without_main():
+            out = run_study(
+                self.data_dir, definition, parsed, workers=workers, scheduler=scheduler
+            ).tables
         if isinstance(out, dict):
             return {k: _frame(v, arrow) for k, v in out.items()}
         return _frame(out, arrow)

@@ -24,7 +24,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pipeline.run.runner import build_config, run_batch
+from pipeline.run.runner import build_config, ensure_batch
 from pipeline.sql.catalog import open_catalog
 from pipeline.store import store
 
@@ -33,7 +33,7 @@ def build_store(data_dir: Path, n_batches: int) -> int:
     """Write ``n_batches`` batches of one run each; return the events rows of one batch
     (read from the template's Parquet footer, not through the catalog)."""
     config = build_config("micro", {"n_vehicles": 5, "duration_s": 2.0, "record_every": 10})
-    template = run_batch(data_dir, "micro", config)
+    template = ensure_batch(data_dir, "micro", config)
     manifest = store.read_manifest(template.path)
     runs = pq.read_table(template.path / "runs.parquet")
     events = pq.read_table(template.path / "events.parquet")

@@ -768,16 +768,17 @@ def test_penetration_title_keeps_brackets():
     import pyarrow as pa
     from rich.console import Console
 
-    from pipeline.commands import reproduce, show_penetration
+    from pipeline.analysis.paper import MODELS
+    from pipeline.commands.reproduce import print_penetration
 
     rows = [
         {"experiment": "red_light", "kind": "acc", "share": 0.5, "model": m, "median": 20.0,
          "q1": 19.0, "q3": 21.0, "orderings": 3, "equilibrium_vpm": 24.0,
          "link_capacity_vpm": 30.0, "seeds": "0"}
-        for m in reproduce.MODELS
+        for m in MODELS
     ]  # fmt: skip
     buf = io.StringIO()
-    show_penetration(pa.Table.from_pylist(rows), Console(file=buf, width=300))
+    print_penetration(pa.Table.from_pylist(rows), "table", Console(file=buf, width=300))
     assert "median [q1-q3] over orderings" in buf.getvalue()
     assert "20 [19-21]" in buf.getvalue()
 

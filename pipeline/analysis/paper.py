@@ -2,7 +2,7 @@
 
 Every value cites the table or section it comes from (the paper's own numbering of its
 tables, in the order they appear: Table 1 ``tab-micro-notation`` ... Table 7
-``tab-travel-times2``). Studies (``pipeline.commands.reproduce``), tables
+``tab-travel-times2``). Studies (``pipeline.studies``), tables
 (``pipeline.analysis.tables``), figures and the report import them from here; nothing
 else spells them out. What belongs to a simulator (which model names a config accepts,
 its defaults) lives in the simulator's config and is reached through
@@ -21,8 +21,6 @@ EXPERIMENTS: tuple[str, ...] = ("free_road", "red_light")
 # The maximal accelerations of Table 3 (m/s^2); 1.5 is Table 1's default.
 A_MAX_VALUES: tuple[float, ...] = (0.8, 1.5, 2.5)
 DEFAULT_A_MAX_MPS2 = 1.5
-# Table 3 counts vehicles through the first signal in the first 60 s of green.
-COUNT_WINDOW_S = 60.0
 
 # Table 3: vehicles through the first signal in 60 s, (a_max, experiment) -> per MODELS.
 TABLE3_ROWS: dict[tuple[float, str], tuple[int, ...]] = {

@@ -1,14 +1,13 @@
 """What each CLI command does, one function per command, so that cli.py stays flags-only.
 
-Split by verb group: ``run`` (run, sweep, reproduce), ``query`` (analyze, sql, runs,
-compare, studies, verify, prune) and ``show`` (view, plot, report); ``common`` holds what
-they share, ``reproduce`` the paper's studies. This module re-exports the commands for
-cli.py and the ``acclab`` Python API.
+Split by verb group: ``simulate`` (run, sweep), ``reproduce`` (the paper's studies, declared
+in ``pipeline.studies``, and their printers), ``query`` (analyze, sql, runs, compare,
+studies, verify, prune) and ``show`` (view, plot, report); ``common`` holds what they share.
+This module re-exports the commands for cli.py and the ``acclab`` Python API.
 """
 
 from __future__ import annotations
 
-from pipeline.commands import reproduce
 from pipeline.commands.common import (
     RunSummary,
     catalog,
@@ -34,24 +33,19 @@ from pipeline.commands.query import (
     sql,
     verify,
 )
-from pipeline.commands.run import (
-    merge_flags,
-    reproduce_arterial,
-    reproduce_macro,
-    reproduce_ordering,
-    reproduce_penetration,
-    reproduce_throughput,
-    run_macro,
-    run_micro,
-    run_sumo,
-    show_penetration,
-    sweep,
-    sweep_bar,
-)
+from pipeline.commands.reproduce import reproduce
 from pipeline.commands.show import (
     plot,
     report,
     view,
+)
+from pipeline.commands.simulate import (
+    merge_flags,
+    run_macro,
+    run_micro,
+    run_sumo,
+    sweep,
+    sweep_bar,
 )
 
 __all__ = [
@@ -73,17 +67,11 @@ __all__ = [
     "readable_store",
     "report",
     "reproduce",
-    "reproduce_arterial",
-    "reproduce_macro",
-    "reproduce_ordering",
-    "reproduce_penetration",
-    "reproduce_throughput",
     "run_macro",
     "run_micro",
     "run_sumo",
     "scenario_path",
     "selection_hint",
-    "show_penetration",
     "show_run_summary",
     "sql",
     "study_map",

@@ -222,7 +222,7 @@ def _check_runs_exist(con: Any, run_ids: list[str] | None) -> None:
 
 def study_map(items: list[str] | None) -> dict[str, str] | None:
     """``--study NAME=ID`` pairs: read study ID where a figure or section reads NAME."""
-    from pipeline.store.studies import check_name
+    from pipeline.store.studies import check_id, check_name
 
     out: dict[str, str] = {}
     for item in items or []:
@@ -231,7 +231,7 @@ def study_map(items: list[str] | None) -> dict[str, str] | None:
             raise AcclabError(f"--study takes NAME=ID, not {item!r}")
         if name in out:
             raise AcclabError(f"--study {name} given twice")
-        out[check_name(name)] = check_name(study_id)
+        out[check_name(name)] = check_id(study_id)
     return out or None
 
 

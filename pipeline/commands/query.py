@@ -169,8 +169,10 @@ def analyze_topic(
     out: Console,
     options: dict[str, Any] | None = None,
     limit: int | None = 50,
+    study: str | None = None,
 ) -> None:
-    """``acclab analyze discharge|fundamental|safety``: the topic's tables, one after another."""
+    """``acclab analyze discharge|fundamental|safety``: the topic's tables, one after another
+    (over the runs --where, --run or --study select)."""
     from pipeline.analysis import analytics
 
     check_format(fmt)
@@ -179,7 +181,7 @@ def analyze_topic(
         "fundamental": analytics.fundamental,
         "safety": analytics.safety,
     }
-    con = catalog(data_dir, where, run_ids=run_ids)
+    con = catalog(data_dir, where, run_ids=run_ids, study=study)
     result = functions[topic](con, **(options or {}))
     tables = result if isinstance(result, dict) else {topic: result}
     if len(tables) == 1:
@@ -223,6 +225,7 @@ def list_studies(data_dir: Path, fmt: str, out: Console) -> None:
     from pipeline.sql.catalog import study_status
     from pipeline.store import index, studies
     from pipeline.store.store import require_data_dir
+    from pipeline.studies import command_for
 
     check_format(fmt)
     require_data_dir(data_dir)
@@ -241,7 +244,7 @@ def list_studies(data_dir: Path, fmt: str, out: Console) -> None:
                 "status": "ready" if status.ready
                 else f"{len(status.stale)} stale, {len(status.missing)} missing",
                 "created_at": record.created_at,
-                "command": record.command,
+                "command": command_for(record),
             }
         )  # fmt: skip
     schema = pa.schema(

@@ -12,6 +12,7 @@ from pipeline.commands.common import _check_runs_exist, catalog, progress_bar, r
 from pipeline.errors import AcclabError
 from pipeline.outputs import files as outputs
 from pipeline.sql import sandbox
+from pipeline.studies import check_study_map
 
 # ---------------------------------------------------------------- view, plot, report
 
@@ -60,9 +61,15 @@ def plot(
 
     if where is not None:
         sandbox.check_expression(where, "--where")
+    check_study_map(readable_store(data_dir), studies)
+    created = _new_folders(out_dir)
     target = outputs.check_directory(out_dir, "--out directory")
-    with _figure_bar(name) as step:
-        result = draw(data_dir, name, target, where=where, progress=step, studies=studies)
+    try:
+        with _figure_bar(name) as step:
+            result = draw(data_dir, name, target, where=where, progress=step, studies=studies)
+    except BaseException:
+        _remove_empty(created)  # a failed plot leaves no folder behind
+        raise
     for path in result.paths:
         out.print(f"wrote {path}")
     for figure, why in result.skipped:
@@ -80,12 +87,31 @@ def report(
 
     if where is not None:
         sandbox.check_expression(where, "--where")
+    check_study_map(readable_store(data_dir), studies)
     target = outputs.check_target(out_file, "report")
     with _figure_bar("all") as step:
         path = write_report(
             readable_store(data_dir), target, where=where, progress=step, studies=studies
         )
     out.print(f"wrote {path}")
+
+
+def _new_folders(path: Path) -> list[Path]:
+    """The folders that creating ``path`` would create, deepest first."""
+    folder = Path(path).expanduser().absolute()
+    out = []
+    while not folder.exists() and folder != folder.parent:
+        out.append(folder)
+        folder = folder.parent
+    return out
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    for folder in folders:
+        try:
+            folder.rmdir()  # only if empty
+        except OSError:
+            return
 
 
 @contextmanager

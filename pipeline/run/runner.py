@@ -1,7 +1,7 @@
 """Run simulations and store them (stage ``pipeline.run``, the only one that imports simulators).
 
 ``build_config`` turns CLI flags and an optional TOML file into a validated, frozen config
-(any validation error becomes one AcclabError line); ``run_batch`` simulates it and writes
+(any validation error becomes one AcclabError line); ``ensure_batch`` simulates it and writes
 the batch atomically, or answers from the store when that exact config is already there.
 """
 
@@ -139,10 +139,11 @@ def case_id_for(simulator: str, config: FrozenConfig) -> str:
     return f"{simulator}-{config.case_digest()}"
 
 
-def run_batch(
+def ensure_batch(
     data_dir: Path, simulator: str, config: FrozenConfig, *, sweep_id: str | None = None
 ) -> store.BatchInfo:
-    """Simulate ``config`` and store it as one batch (or return the stored batch)."""
+    """The batch of ``config`` in the store: the stored one, or simulated and stored now
+    (the name says what the call guarantees; the micro engine's ``run_batch`` simulates only)."""
     batch_id = batch_id_for(simulator, config)
     found = store.existing_batch(data_dir, batch_id)
     if found is not None:

@@ -45,7 +45,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from eventlog.identity import FrozenConfig
 from pipeline.errors import AcclabError, one_line
 from pipeline.run.assignments import parse_sets
-from pipeline.run.runner import SIMULATORS, batch_id_for, build_config, read_toml, run_batch
+from pipeline.run.runner import SIMULATORS, batch_id_for, build_config, ensure_batch, read_toml
 from pipeline.store import store
 
 SWEEPS_DIR = store.SWEEPS_DIR
@@ -189,7 +189,7 @@ def _signals_raise() -> Iterator[None]:
 
 
 def _task(data_dir: str, simulator: str, config: FrozenConfig, sweep_id: str) -> tuple[str, ...]:
-    info = run_batch(Path(data_dir), simulator, config, sweep_id=sweep_id)
+    info = ensure_batch(Path(data_dir), simulator, config, sweep_id=sweep_id)
     return info.run_ids
 
 

@@ -272,7 +272,8 @@ def _study_batches(data_dir: Path, study_id: str, state: index.StoreState) -> li
     """The batch ids of a study that is ready (every batch present and current)."""
     status = study_status(data_dir, study_id, state)
     if not status.ready:
-        raise AcclabError(status.problem(study_id))
+        how = studies.advice_for(data_dir, study_id, status.record)
+        raise AcclabError(status.problem(study_id, how))
     return status.record.batch_ids  # type: ignore[union-attr]
 
 

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.commands import reproduce
-from pipeline.store import studies
+from pipeline import studies
 
 ORDERINGS = 3  # a small penetration study, read in place of the default one
 
@@ -21,15 +20,10 @@ class StudyStore:
 
 def build_study_store(data_dir: Path) -> StudyStore:
     """The table3 and macro studies and a 3-ordering penetration study."""
-    reproduce.reproduce_throughput(data_dir)
-    reproduce.reproduce_macro(data_dir)
-    reproduce.reproduce_penetration(data_dir, orderings=ORDERINGS, workers=1)
-    pid = studies.study_id_for(
-        "penetration",
-        {**reproduce.PENETRATION_DEFAULTS, "orderings": ORDERINGS},
-        reproduce.PENETRATION_DEFAULTS,
-    )
-    return StudyStore(data_dir, {"penetration": pid})
+    studies.reproduce(data_dir, "table3")
+    studies.reproduce(data_dir, "macro")
+    run = studies.reproduce(data_dir, "penetration", orderings=ORDERINGS, workers=1)
+    return StudyStore(data_dir, {"penetration": run.study_id})
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ import pytest
 
 from pipeline.analysis import analytics
 from pipeline.errors import AcclabError
-from pipeline.run.runner import run_batch
+from pipeline.run.runner import ensure_batch
 from pipeline.sql.catalog import open_catalog
 from simulators.micro.config import MicroConfig
 
@@ -29,7 +29,7 @@ MY_METRICS = (
 def data_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("analytics")
     for model in ("iidm", "helly"):
-        run_batch(d, "micro", MicroConfig(model=model, experiment="red_light", n_vehicles=30))
+        ensure_batch(d, "micro", MicroConfig(model=model, experiment="red_light", n_vehicles=30))
     return d
 
 

@@ -4,7 +4,7 @@ import pytest
 
 from pipeline.analysis.compare import compare_runs, resolve_selection, run_metrics_table
 from pipeline.errors import AcclabError
-from pipeline.run.runner import run_batch
+from pipeline.run.runner import ensure_batch
 from pipeline.sql.catalog import create_metric_views, open_catalog
 from pipeline.sql.loader import run_metric
 from simulators.micro.config import MicroConfig
@@ -15,8 +15,8 @@ BASE = {"model": "iidm", "experiment": "free_road", "share": 0.5, "n_vehicles": 
 @pytest.fixture(scope="module")
 def data_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("compare")
-    run_batch(d, "micro", MicroConfig(kind="acc", replicates=4, **BASE))
-    run_batch(d, "micro", MicroConfig(kind="cacc", replicates=4, **BASE))
+    ensure_batch(d, "micro", MicroConfig(kind="acc", replicates=4, **BASE))
+    ensure_batch(d, "micro", MicroConfig(kind="cacc", replicates=4, **BASE))
     return d
 
 

@@ -303,11 +303,13 @@ def test_recording_of_stored_runs_equals_their_parquet(tmp_path: Path) -> None:
     """Micro and macro runs through the real store and catalog, side by side."""
     import pyarrow.parquet as pq
 
-    from pipeline.run.runner import build_config, run_batch
+    from pipeline.run.runner import build_config, ensure_batch
     from pipeline.sql.catalog import open_catalog
 
-    micro = run_batch(tmp_path, "micro", build_config("micro", dict(n_vehicles=4, duration_s=8.0)))
-    macro = run_batch(
+    micro = ensure_batch(
+        tmp_path, "micro", build_config("micro", dict(n_vehicles=4, duration_s=8.0))
+    )
+    macro = ensure_batch(
         tmp_path,
         "macro",
         build_config("macro", dict(n_links=60, signal_link=20, red_light_link=40, duration_s=4.0)),

@@ -5,7 +5,7 @@ import itertools
 import pytest
 
 from pipeline.errors import AcclabError
-from pipeline.run.runner import build_config, run_batch
+from pipeline.run.runner import build_config, ensure_batch
 from pipeline.sql.catalog import open_catalog
 from pipeline.sql.loader import metric_header, metric_names, run_metric, run_sql
 
@@ -40,8 +40,8 @@ RUN_COLUMNS = [
 def data_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("data")
     for model in ("gipps", "iidm"):
-        run_batch(d, "micro", build_config("micro", {"model": model, "record_every": 0}))
-    run_batch(
+        ensure_batch(d, "micro", build_config("micro", {"model": model, "record_every": 0}))
+    ensure_batch(
         d,
         "micro",
         build_config("micro", {"n_vehicles": 5, "duration_s": 2.0, "replicates": 3, "share": 0.4}),

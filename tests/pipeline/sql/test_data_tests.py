@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from pipeline.run.runner import build_config, run_batch
+from pipeline.run.runner import build_config, ensure_batch
 from pipeline.sql.catalog import open_catalog
 from pipeline.sql.loader import load_queries, run_sql
 
@@ -21,7 +21,7 @@ ROLES = {"standalone", "leader", "follower"}
 def sumo_store(tmp_path_factory):
     data_dir = tmp_path_factory.mktemp("sumo_data")
     config = {"share": 0.5, "kind": "cacc", "duration_s": 240.0, "max_time_s": 900.0}
-    run_batch(data_dir, "sumo", build_config("sumo", config))
+    ensure_batch(data_dir, "sumo", build_config("sumo", config))
     return data_dir
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline.run.runner import batch_id_for, build_config, run_batch
+from pipeline.run.runner import batch_id_for, build_config, ensure_batch
 from pipeline.sql.catalog import open_catalog
 from pipeline.store import store
 from simulators.micro.config import MicroConfig
@@ -17,7 +17,7 @@ SMALL = {"n_vehicles": 10, "duration_s": 5.0, "replicates": 2, "share": 0.5, "ki
 
 
 def test_batch_layout_and_manifest(tmp_path):
-    info = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    info = ensure_batch(tmp_path, "micro", build_config("micro", SMALL))
     path = tmp_path / "store" / info.batch_id
     assert sorted(p.name for p in path.iterdir()) == [
         "events.parquet",
@@ -36,8 +36,8 @@ def test_batch_layout_and_manifest(tmp_path):
 
 def test_same_config_same_bytes(tmp_path):
     config = build_config("micro", SMALL)
-    a = run_batch(tmp_path / "a", "micro", config)
-    b = run_batch(tmp_path / "b", "micro", config)
+    a = ensure_batch(tmp_path / "a", "micro", config)
+    b = ensure_batch(tmp_path / "b", "micro", config)
     ma = json.loads((a.path / "manifest.json").read_text())["sha256"]
     mb = json.loads((b.path / "manifest.json").read_text())["sha256"]
     assert ma["steps.parquet"] == mb["steps.parquet"]
@@ -46,8 +46,8 @@ def test_same_config_same_bytes(tmp_path):
 
 def test_second_request_is_answered_from_the_store(tmp_path):
     config = build_config("micro", SMALL)
-    first = run_batch(tmp_path, "micro", config)
-    again = run_batch(tmp_path, "micro", config)
+    first = ensure_batch(tmp_path, "micro", config)
+    again = ensure_batch(tmp_path, "micro", config)
     assert again.cached and again.run_ids == first.run_ids
     con = open_catalog(tmp_path)
     assert con.execute("select count(*) from runs").fetchone()[0] == 2
@@ -66,7 +66,7 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     real = store.write_parquet
     monkeypatch.setattr(store, "write_parquet", failing)
     with pytest.raises(OSError, match="disk full"):
-        run_batch(tmp_path, "micro", config)
+        ensure_batch(tmp_path, "micro", config)
     assert list((tmp_path / "store").iterdir()) == []
     assert open_catalog(tmp_path).execute("select count(*) from runs").fetchone()[0] == 0
 
@@ -78,7 +78,7 @@ def test_stale_temporary_directory_is_ignored_then_removed(tmp_path):
     stale.mkdir(parents=True)
     (stale / "runs.parquet").write_bytes(b"half written")
     assert open_catalog(tmp_path).execute("select count(*) from runs").fetchone()[0] == 0
-    run_batch(tmp_path, "micro", config)
+    ensure_batch(tmp_path, "micro", config)
     assert not stale.exists()
     assert [n for n in os.listdir(tmp_path / "store") if not n.startswith(".")] == [batch_id]
 
@@ -101,7 +101,7 @@ def test_two_hosts_share_a_store(tmp_path):
     assert set(removed) == {mine_dead, other_old}
     assert mine_alive.exists() and other_dead_pid.exists()
     # a batch written meanwhile by "the other host" finishes and is read
-    info = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    info = ensure_batch(tmp_path, "micro", build_config("micro", SMALL))
     assert other_dead_pid.exists()
     assert open_catalog(tmp_path).execute("select count(*) from runs").fetchone()[0] == len(
         info.run_ids
@@ -110,7 +110,7 @@ def test_two_hosts_share_a_store(tmp_path):
 
 def test_warning_has_its_own_column_and_config_json_stays_canonical(tmp_path):
     config = build_config("micro", {**SMALL, "dt_s": 0.25, "duration_s": 5.0})
-    info = run_batch(tmp_path, "micro", config)
+    info = ensure_batch(tmp_path, "micro", config)
     assert info.warnings and "0.25 s" in info.warnings[0]
     manifest = json.loads((info.path / "manifest.json").read_text())
     assert manifest["warnings"] == list(info.warnings)
@@ -118,7 +118,7 @@ def test_warning_has_its_own_column_and_config_json_stays_canonical(tmp_path):
     stored, warnings = con.execute("select config_json, warnings from runs limit 1").fetchone()
     assert warnings == info.warnings[0]
     assert MicroConfig.model_validate_json(stored) == config  # the canonical config, whole
-    fine = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    fine = ensure_batch(tmp_path, "micro", build_config("micro", SMALL))
     assert fine.warnings == ()
 
 
@@ -127,13 +127,13 @@ def test_identity_covers_code_and_engine(tmp_path, monkeypatch):
     from eventlog import identity as common
 
     config = build_config("micro", SMALL)
-    old = run_batch(tmp_path, "micro", config)
+    old = ensure_batch(tmp_path, "micro", config)
     monkeypatch.setattr(common, "code_digest", lambda package, root=None: "edited-code")
     common._sumo_version.cache_clear()
     assert batch_id_for("micro", config) != old.batch_id
     con = open_catalog(tmp_path, notice=None)
     assert con.execute("select count(*) from runs").fetchone()[0] == 0  # the old one is stale
-    fresh = run_batch(tmp_path, "micro", config)
+    fresh = ensure_batch(tmp_path, "micro", config)
     assert not fresh.cached and fresh.batch_id != old.batch_id
     con = open_catalog(tmp_path, include_stale=True)
     status = dict(con.execute("select batch_id, status from batches").fetchall())
@@ -172,7 +172,7 @@ def test_code_digest_follows_a_changed_source_file(tmp_path):
 
 
 def _one_batch(tmp_path):
-    info = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    info = ensure_batch(tmp_path, "micro", build_config("micro", SMALL))
     open_catalog(tmp_path, notice=None)  # indexed while intact
     return info
 
@@ -211,7 +211,7 @@ def test_damaged_batch_is_quarantined_never_read(tmp_path, damage):
     assert "\n" not in notices[0]
     assert len(_quarantined(tmp_path)) == 1
     # recomputing restores it, byte for byte
-    again = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    again = ensure_batch(tmp_path, "micro", build_config("micro", SMALL))
     assert not again.cached and again.batch_id == info.batch_id
     assert store.verify_batch(again.path, deep=True) is None
     assert open_catalog(tmp_path).execute("select count(*) from runs").fetchone()[0] == 2
@@ -223,7 +223,7 @@ def test_missing_manifest_never_blocks_a_rerun(tmp_path):
     con = open_catalog(tmp_path)
     assert con.execute("select count(*) from events").fetchone()[0] == 0
     assert con.execute("select count(*) from runs").fetchone()[0] == 0
-    again = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    again = ensure_batch(tmp_path, "micro", build_config("micro", SMALL))
     assert not again.cached and (again.path / "manifest.json").is_file()
     assert len(_quarantined(tmp_path)) == 1
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from pipeline.commands.reproduce import reproduce_ordering, reproduce_penetration
+from pipeline import studies
 
 
 @pytest.fixture(scope="module")
@@ -11,7 +11,7 @@ def data_dir(tmp_path_factory):
 
 
 def test_penetration_table(data_dir):
-    rows = reproduce_penetration(data_dir, orderings=3, seed=1).to_pylist()
+    rows = studies.reproduce(data_dir, "penetration", orderings=3, seed=1).tables.to_pylist()
     # 2 experiments x 2 kinds x 7 shares (0 and 100 % included) x 3 models
     assert len(rows) == 84
     by = {(r["experiment"], r["kind"], r["share"], r["model"]): r for r in rows}
@@ -33,7 +33,7 @@ def test_penetration_table(data_dir):
 
 
 def test_ordering_claims(data_dir):
-    rows = reproduce_ordering(data_dir, orderings=5).to_pylist()
+    rows = studies.reproduce(data_dir, "ordering", orderings=5).tables.to_pylist()
     assert len(rows) == 24
     assert all(r["head25_beats_tail50"] for r in rows)
     assert all(r["interleave_gain_over_acc"] == 0 for r in rows)
@@ -45,15 +45,14 @@ def test_arterial_study_options_and_shares_reach_every_run(tmp_path):
     """--share and --set make a study of their own, and every one of its runs has them."""
     import json
 
-    from pipeline.commands import reproduce
     from pipeline.sql.catalog import open_catalog
-    from pipeline.store import studies
+    from pipeline.store.studies import all_studies
 
-    reproduce.reproduce_arterial(
-        tmp_path, seeds=(1,), duration_s=120.0, shares=(0.5,), workers=1,
+    studies.reproduce(
+        tmp_path, "arterial", seeds=(1,), duration_s=120.0, shares=(0.5,), workers=1,
         options={"equipped_model": "sumo_acc_cacc"},
     )  # fmt: skip
-    (record,) = studies.all_studies(tmp_path)
+    (record,) = all_studies(tmp_path)
     assert record.study_id.startswith("arterial-sumo_acc_cacc-")
     assert len(record.roles) == 4  # 0 %, ACC 50 %, CACC 50 % base and extra
     con = open_catalog(tmp_path, study=record.study_id)

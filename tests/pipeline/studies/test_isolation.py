@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from pipeline.analysis import tables
-from pipeline.commands import reproduce
+from pipeline import studies as study_definitions
 from pipeline.errors import AcclabError
 from pipeline.outputs import figures, report
-from pipeline.run.runner import build_config, run_batch
+from pipeline.run.runner import build_config, ensure_batch
 from pipeline.run.sweep import SweepSpec, run_sweep
 from pipeline.sql.catalog import open_catalog
 from pipeline.sql.loader import run_sql
@@ -31,17 +31,17 @@ def pollute(data_dir: Path) -> None:
         {"model": "gipps", "experiment": "free_road", "a_max_mps2": 1.5, "count_window_s": 30.0},
     ]  # fmt: skip
     for overrides in adhoc:
-        run_batch(data_dir, "micro", build_config("micro", overrides))
+        ensure_batch(data_dir, "micro", build_config("micro", overrides))
     from simulators.macro.config import PAPER_LITERAL
 
     for a_max in (0.8, 1.5, 2.5):
-        run_batch(
+        ensure_batch(
             data_dir,
             "macro",
             build_config("macro", {"model": "iidm", "a_max_mps2": a_max, **PAPER_LITERAL}),
         )
     # a second penetration study with other parameters, and a sweep with another tau
-    reproduce.reproduce_penetration(data_dir, orderings=2, seed=5, workers=1)
+    study_definitions.reproduce(data_dir, "penetration", orderings=2, seed=5, workers=1)
     run_sweep(
         data_dir,
         SweepSpec(
@@ -147,5 +147,8 @@ def test_a_pooled_cell_splits_into_its_configurations(polluted):
 def test_unknown_and_stale_studies_are_one_line(study_store, tmp_path):
     with pytest.raises(AcclabError, match="unknown study 'nope'"):
         open_catalog(study_store.data_dir, study="nope")
+    # a built-in study not run yet: the command that runs it, derived from its definition
+    with pytest.raises(AcclabError, match="run `acclab reproduce ordering`"):
+        open_catalog(study_store.data_dir, study="ordering")
     status = studies.StudyStatus(None, (), ())
-    assert "acclab reproduce ordering" in status.problem("ordering")
+    assert status.problem("x", "run `y`") == "study 'x' is not in the store: run `y`"
