@@ -16,6 +16,7 @@ by ``acclab studies`` and in every "run ..." hint is derived from them here
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -82,10 +83,13 @@ def reproduce(
 
 
 def check_sweep_name(name: str) -> str:
-    """A user's study name: well formed, and none of the paper's (nor a variant's id)."""
+    """A user's study name: well formed, and none of the paper's: not a built-in name, not
+    a variant's id (``penetration-1a2b3c4d``), not an arterial study's (``arterial-...``,
+    named after its scenario)."""
     records.check_name(name)
     for reserved in PAPER_STUDIES:
-        if name == reserved or name.startswith(f"{reserved}-"):
+        variant = re.fullmatch(rf"{reserved}-[0-9a-f]{{8}}", name)
+        if name == reserved or variant or name.startswith(f"{arterial.DEFINITION.name}-"):
             raise AcclabError(
                 f"study name {name!r} is reserved for the built-in study {reserved!r} and its "
                 "variants: choose another --name"

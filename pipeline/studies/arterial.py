@@ -285,4 +285,12 @@ DEFINITION = StudyDefinition(
     report_sections=("table6", "verdicts"),
     flags=flags,
     study_name=study_name,
+    param_flags={
+        "seeds": "--seed",
+        "shares": "--share",
+        "duration_s": "--duration",
+        "scenario": "--scenario",
+        "platoon_links": "--platoon-links",
+        "options": "--set",
+    },
 )

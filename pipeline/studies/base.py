@@ -129,13 +129,20 @@ class StudyDefinition:
     flags: Callable[[Any], list[str]] = lambda _p: []  # CLI flags of non-default params
     study_name: Callable[[Any], str] | None = None  # default: the definition's name
     variants: bool = True  # other parameters make another study (name-<digest>)
+    param_flags: dict[str, str] = field(default_factory=dict)  # parameter -> its CLI flag
 
     def parse(self, values: dict[str, Any]) -> Any:
-        """The parameters from keyword values (one line for a bad or unknown one)."""
+        """The parameters from keyword values (one line for a bad or unknown one, naming
+        the parameter and its flag)."""
         try:
             return self.params.model_validate(values)
         except ValidationError as exc:
-            raise AcclabError(f"study {self.name}: {one_line(exc)}") from None
+            message = one_line(exc)
+            head, sep, rest = message.partition(":")
+            key = head.split(".")[0]
+            if sep and key in self.param_flags:
+                message = f"{head} ({self.param_flags[key]}):{rest}"
+            raise AcclabError(f"study {self.name}: {message}") from None
 
     def defaults(self) -> dict[str, Any]:
         return self.params().record()

@@ -74,4 +74,5 @@ DEFINITION = StudyDefinition(
     read=lambda con, _study_id: tables.ordering_table(con),
     views=("penetration",),
     flags=flags,
+    param_flags={"orderings": "--orderings", "seed": "--seed"},
 )

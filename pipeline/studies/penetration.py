@@ -74,4 +74,10 @@ DEFINITION = StudyDefinition(
     figures=("acc-portion-free", "acc-portion-red", "throughput-share"),
     report_sections=("table5", "throughput_share", "equilibrium"),
     flags=flags,
+    param_flags={
+        "orderings": "--orderings",
+        "seed": "--seed",
+        "record_every": "--steps",
+        "a_max": "--a-max",
+    },
 )
