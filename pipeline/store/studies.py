@@ -160,8 +160,8 @@ def save(
     existing = load(data_dir, study_id)
     if existing is not None and existing.definition != definition:
         raise AcclabError(
-            f"study {study_id!r} in the store is a {existing.definition} study, not a "
-            f"{definition} one: choose another name"
+            f"study {study_id!r} in the store is a study of kind {existing.definition!r}, "
+            f"not {definition!r}: choose another name"
         )
     folder = _folder(data_dir)
     folder.mkdir(parents=True, exist_ok=True)

@@ -178,8 +178,8 @@ def check_study_map(data_dir: Path, mapping: dict[str, str] | None) -> dict[str,
             )
         if record.definition != name:
             raise AcclabError(
-                f"--study {name}={study_id}: {study_id!r} is a {record.definition} study, "
-                f"not a {name} one"
+                f"--study {name}={study_id}: {study_id!r} is a study of kind "
+                f"{record.definition!r}, not {name!r}"
             )
     return mapping
 

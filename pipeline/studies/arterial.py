@@ -282,7 +282,7 @@ DEFINITION = StudyDefinition(
         "route_trips",
     ),
     figures=("queues", "travel-times", "paired-differences"),
-    report_sections=("table6", "verdicts"),
+    report_sections=("table6", "table7", "verdicts"),
     flags=flags,
     study_name=study_name,
     param_flags={

@@ -200,8 +200,8 @@ def run_study(
     existing = studies.load(data_dir, study_id)
     if existing is not None and existing.definition != definition.name:
         raise AcclabError(
-            f"study {study_id!r} in the store is a {existing.definition} study, not a "
-            f"{definition.name} one: choose another name"
+            f"study {study_id!r} in the store is a study of kind {existing.definition!r}, "
+            f"not {definition.name!r}: choose another name"
         )
     execution = Execution(data_dir, workers, scheduler, progress)
     with _no_sweep_records_on_failure(execution):

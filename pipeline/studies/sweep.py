@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from pipeline.run.assignments import format_set
 from pipeline.run.sweep import SweepSpec
@@ -27,6 +27,20 @@ class SweepParams(StudyParams):
     base: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     replicates: int | None = Field(None, ge=1)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _one_value_is_base(cls, values: Any) -> Any:
+        """A grid axis of one value is a base value (``--set model=iidm`` on the CLI, or
+        ``base={"model": "iidm"}`` in Python: the same sweep, the same record)."""
+        if not isinstance(values, dict) or not isinstance(values.get("grid"), dict):
+            return values
+        grid = dict(values["grid"])
+        base = dict(values.get("base") or {})
+        for key, axis in list(grid.items()):
+            if isinstance(axis, list) and len(axis) == 1:
+                base[key] = grid.pop(key)[0]
+        return {**values, "base": base, "grid": grid}
 
     def spec(self) -> SweepSpec:
         return SweepSpec(

@@ -12,7 +12,6 @@ from PIL import Image
 
 from pipeline.outputs import figures
 from pipeline.sql.catalog import open_catalog
-from pipeline.store import studies
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SIZE_PX = (int(figures.FIG_SIZE_IN[0] * figures.DPI), int(figures.FIG_SIZE_IN[1] * figures.DPI))
@@ -68,12 +67,20 @@ def test_one_figure_by_name(built, tmp_path: Path) -> None:
 
 
 def test_missing_study_names_its_command(tmp_path: Path) -> None:
+    import pipeline.studies  # noqa: F401 - tells the store how each study is produced
+
+    commands = {
+        "table3": "acclab reproduce throughput",
+        "penetration": "acclab reproduce penetration",
+        "macro": "acclab reproduce macro",
+        "arterial": "acclab reproduce arterial",
+    }
     (tmp_path / "empty").mkdir()
     for name, spec in figures.FIGURES.items():
         with pytest.raises(figures.FigureDataError) as info:
             figures.plot(tmp_path / "empty", name, tmp_path)
         assert "\n" not in str(info.value)
-        assert studies.STUDY_COMMANDS[spec.study] in str(info.value)
+        assert f"run `{commands[spec.study]}`" in str(info.value)
     with pytest.raises(figures.FigureDataError, match="unknown figure"):
         figures.plot(tmp_path / "empty", "nope", tmp_path)
 

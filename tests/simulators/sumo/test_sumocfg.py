@@ -449,7 +449,7 @@ def test_cli_runs_a_sumocfg_and_its_study_with_automatic_links(grid: Path, tmp_p
     )
     cfg = _sumocfg(scen, "heavy.sumocfg", "heavy.rou.xml")
     r = _cli(tmp_path / "d", "reproduce", "arterial", "--scenario", str(cfg), "--seed", "1",
-             "--set", "share=0.5", "-f", "json")  # fmt: skip
+             "--share", "0.5", "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
     listed = json.loads(_cli(tmp_path / "d", "studies", "-f", "json").stdout)
     (study,) = [row["study"] for row in listed if row["study"].startswith("arterial-heavy-")]
