@@ -146,10 +146,13 @@ def test_the_arterial_printer_says_why_a_table_is_empty():
     for name, title in ARTERIAL_TITLES.items():
         if name != "verdicts":  # the evidence rows are shown with --format csv/json only
             assert f"{title}: empty (" in text, name
-    paired = pa.table({
-        "class": ["all", "all", "equipped"], "comparison": ["cacc_vs_acc", "acc_vs_0", "cacc_vs_acc"],
-        "mean_diff_s": [1.0, 2.0, 3.0],
-    })  # fmt: skip
+    paired = pa.table(
+        {
+            "class": ["all", "all", "equipped"],
+            "comparison": ["cacc_vs_acc", "acc_vs_0", "cacc_vs_acc"],
+            "mean_diff_s": [1.0, 2.0, 3.0],
+        }
+    )
     buf = io.StringIO()
     print_arterial({**empty, "paired": paired}, "table", Console(file=buf, width=300))
     shown = buf.getvalue()

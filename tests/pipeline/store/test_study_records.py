@@ -36,7 +36,7 @@ GARBLED = {
     "empty-object": "{}",
     "no-batches": json.dumps(
         {"study_id": "no-batches", "name": "n", "definition": "sweep", "params": {}, "batches": []}
-    ),  # fmt: skip
+    ),
     "wrong-types": json.dumps(
         {
             "study_id": "wrong-types",
@@ -45,10 +45,10 @@ GARBLED = {
             "params": [],
             "batches": [{"batch_id": 3}],
         }
-    ),  # fmt: skip
+    ),
     "other-id": json.dumps(
         {"study_id": "mine", "name": "n", "definition": "sweep", "batches": [{"batch_id": "b"}]}
-    ),  # fmt: skip
+    ),
     "binary": b"\xff\xfe\x00".decode("latin-1"),
 }
 

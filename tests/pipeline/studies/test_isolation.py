@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.analysis import tables
 from pipeline import studies as study_definitions
+from pipeline.analysis import tables
 from pipeline.errors import AcclabError
 from pipeline.outputs import figures, report
 from pipeline.run.runner import build_config, ensure_batch
