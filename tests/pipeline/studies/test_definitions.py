@@ -72,7 +72,7 @@ def test_bad_parameters_are_one_acclab_error_naming_the_flag():
         art.parse({"options": {"share": 0.5}})
     with pytest.raises(AcclabError, match="orderings"):
         studies.definition("penetration").parse({"orderings": 0})
-    with pytest.raises(AcclabError, match="Extra inputs|extra"):
+    with pytest.raises(AcclabError, match="bogus"):
         studies.definition("ordering").parse({"bogus": 1})
     with pytest.raises(AcclabError, match="unknown study 'nope'"):
         studies.definition("nope")
