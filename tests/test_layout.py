@@ -2,8 +2,8 @@
 
 The flow is simulators -> eventlog <- pipeline.store <- pipeline.sql <- pipeline.analysis
 <- pipeline.outputs, with pipeline.run (the only stage that imports ``simulators``) beside
-SQL/analysis/outputs, above the store, and the CLI glue (pipeline.commands, cli.py, the
-``acclab`` Python API) on top. Every ``import`` and ``from ... import`` is checked,
+SQL/analysis/outputs, above the store, pipeline.studies (the study definitions) above run
+and analysis, and the CLI glue (pipeline.commands, cli.py, the ``acclab`` Python API) on top. Every ``import`` and ``from ... import`` is checked,
 including the lazy ones inside functions, and so is every ``importlib.import_module`` and
 forkserver preload of a literal module name. Third-party and standard-library modules are
 not stages and are ignored; a project module name that names no file (an import of a module

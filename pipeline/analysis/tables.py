@@ -4,7 +4,7 @@ paper's published numbers they are shown beside (from ``pipeline.analysis.paper`
 Each function takes a DuckDB connection whose views hold exactly one study's runs
 (``open_catalog(data_dir, study=...)``) and returns an Arrow table; the sentences that state
 a result (``table3_note``) are computed from the table they describe. Nothing here runs a
-simulation: ``pipeline.commands.reproduce`` runs the studies, the CLI, figures and report read them.
+simulation: ``pipeline.studies`` runs the studies, the CLI, figures and report read them.
 """
 
 from __future__ import annotations
