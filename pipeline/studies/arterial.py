@@ -269,7 +269,6 @@ def flags(params: ArterialParams) -> list[str]:
 DEFINITION = StudyDefinition(
     name="arterial",
     verb="reproduce arterial",
-    summary="Sections 5-6: Tables 6 and 7, spread, bottleneck, paired differences, verdicts",
     params=ArterialParams,
     plan=plan,
     read=lambda con, _study_id: tables.arterial_tables(con),

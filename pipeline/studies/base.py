@@ -22,7 +22,6 @@ import pyarrow as pa
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from pipeline.errors import AcclabError, one_line
-from pipeline.run.assignments import format_set
 from pipeline.run.runner import build_config, ensure_batch
 from pipeline.run.sweep import SweepResult, SweepSpec, run_sweep
 from pipeline.sql.catalog import open_catalog
@@ -119,7 +118,6 @@ class StudyDefinition:
 
     name: str  # the definition's name, and the id of its default study
     verb: str  # what follows ``acclab`` in its command, e.g. "reproduce throughput"
-    summary: str
     params: type[StudyParams]
     plan: Callable[[Execution, Any], Plan]
     read: Callable[[Any, str], Tables]  # (catalog over the study, study id) -> its tables
@@ -212,8 +210,3 @@ def run_study(
         )  # fmt: skip
     tables = definition.read(open_catalog(data_dir, study=study_id), study_id) if read else {}
     return StudyRun(study_id, definition, params, plan.roles, tables, plan.detail)
-
-
-def set_flags(values: dict[str, Any]) -> list[str]:
-    """``--set KEY=VALUE`` for each value, in key order."""
-    return [format_set(k, v) for k, v in sorted(values.items())]

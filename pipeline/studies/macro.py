@@ -61,7 +61,6 @@ def plan(execution: Execution, _params: MacroParams) -> Plan:
 DEFINITION = StudyDefinition(
     name="macro",
     verb="reproduce macro",
-    summary="Section 3: micro vs macro, red light, 3 models x 3 a_max",
     params=MacroParams,
     plan=plan,
     read=tables.macro_table,

@@ -68,7 +68,6 @@ def flags(params: OrderingParams) -> list[str]:
 DEFINITION = StudyDefinition(
     name="ordering",
     verb="reproduce ordering",
-    summary="Section 4: equipped vehicles at the head, the tail, interleaved or random",
     params=OrderingParams,
     plan=plan,
     read=lambda con, _study_id: tables.ordering_table(con),

@@ -66,7 +66,6 @@ def flags(params: PenetrationParams) -> list[str]:
 DEFINITION = StudyDefinition(
     name="penetration",
     verb="reproduce penetration",
-    summary="Section 4: the 72 ACC/CACC cases beside the equilibrium curve",
     params=PenetrationParams,
     plan=plan,
     read=lambda con, _study_id: tables.penetration_table(con),

@@ -77,7 +77,6 @@ def flags(params: SweepParams) -> list[str]:
 DEFINITION = StudyDefinition(
     name="sweep",
     verb="sweep",
-    summary="A user's named sweep over any config fields",
     params=SweepParams,
     plan=plan,
     read=lambda _con, _study_id: {},  # its tables are read by name: --study NAME

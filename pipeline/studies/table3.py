@@ -47,8 +47,6 @@ def plan(execution: Execution, _params: Table3Params) -> Plan:
 DEFINITION = StudyDefinition(
     name="table3",
     verb="reproduce throughput",
-    summary="Table 3: 3 models x 2 experiments x 3 a_max, vehicles through the first signal "
-    "in 60 s",
     params=Table3Params,
     plan=plan,
     read=lambda con, _study_id: tables.table3(con),
