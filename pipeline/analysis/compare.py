@@ -5,10 +5,11 @@
 for the selected runs, e.g. safety without a steps log or travel times of micro runs, is
 left out) over the catalog, keeps the rows of the selected runs, stacks them into one long
 table ``run_metrics(side, run_id, source, metric, key, value)`` (reshaping only) and runs
-``queries/analyses/compare.sql`` on it, which computes the means, the difference ``b - a``
-and, where both sides have at least two runs (replicates), Welch's 95 % confidence
-interval. Each run is one sample: cycles and vehicles are averaged inside the metric
-queries first.
+``queries/analyses/compare.sql`` on it, which computes n, mean and sd a side and the
+difference ``b - a``; where both sides have at least two runs (replicates), Welch's 95 %
+confidence interval is added from the statistics module (:func:`pipeline.analysis.stats.
+welch_interval`, SciPy's t quantile). Each run is one sample: cycles and vehicles are
+averaged inside the metric queries first.
 
 A selection is an SQL predicate on the columns of ``runs`` (``"model = 'iidm' and share =
 0.5"``) or a list of run ids (a single id must be a one-element list: a string is always a
@@ -24,6 +25,7 @@ import duckdb
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from pipeline.analysis import stats
 from pipeline.errors import AcclabError
 from pipeline.sql.loader import VariableValue, load_queries, metric_sql, run_sql
 
@@ -221,6 +223,38 @@ def compare_runs(
     sql = metric_sql("compare")
     con.register(_RUN_METRICS_VIEW, long)
     try:
-        return run_sql(con, sql)
+        summary = run_sql(con, sql)
     finally:
         con.unregister(_RUN_METRICS_VIEW)
+    return with_welch(summary)
+
+
+WELCH_COLUMNS = pa.schema(
+    [
+        ("se_diff", pa.float64()),
+        ("welch_df", pa.float64()),
+        ("t_crit", pa.float64()),
+        ("ci95_low", pa.float64()),
+        ("ci95_high", pa.float64()),
+        ("significant", pa.bool_()),
+    ]
+)
+
+
+def with_welch(summary: pa.Table) -> pa.Table:
+    """``compare.sql``'s rows with Welch's 95 % interval of ``diff`` appended (se_diff,
+    welch_df, t_crit, ci95_low, ci95_high, significant: the interval excludes 0); null
+    where a side has fewer than two runs; with zero spread on both sides the interval is
+    the difference itself (welch_df and t_crit null)."""
+    columns: dict[str, list] = {f.name: [] for f in WELCH_COLUMNS}
+    for r in summary.to_pylist():
+        w = stats.welch_interval(r["n_a"], r["mean_a"], r["sd_a"], r["n_b"], r["mean_b"], r["sd_b"])
+        values = (
+            (None,) * 6 if w is None
+            else (w.se, w.df, w.t_crit, w.low, w.high, w.low > 0 or w.high < 0)
+        )  # fmt: skip
+        for name, value in zip(columns, values, strict=True):
+            columns[name].append(value)
+    for f in WELCH_COLUMNS:
+        summary = summary.append_column(f, pa.array(columns[f.name], f.type))
+    return summary

@@ -125,3 +125,65 @@ TABLE7: dict[tuple[int, str], tuple[int, int, int, int]] = {
     (75, "[C]ACC"): (642, 641, 509, 506),
     (75, "all"): (643, 642, 511, 508),
 }
+
+# ---------------------------------------------------------------- section 6's claims
+
+
+def table6_s(route: str, kind: str, share_pct: int, cls: str) -> int:
+    """One cell of Table 6 (s): route "A"/"B", kind "acc"/"cacc" (the column), share %,
+    class "ordinary", "[C]ACC" or "all"; at 0 % every class is the row (0, ordinary)."""
+    row = TABLE6[(0, "ordinary") if share_pct == 0 else (share_pct, cls)]
+    return row[{"A": 0, "B": 2}[route] + {"acc": 0, "cacc": 1}[kind]]
+
+
+def table7_s(route: str, links: str, share_pct: int, cls: str) -> int:
+    """One cell of Table 7 (s): route "A"/"B", links "original"/"additional", share %,
+    class "ordinary", "[C]ACC" or "all"."""
+    row = TABLE7[(share_pct, cls)]
+    return row[{"A": 0, "B": 2}[route] + {"original": 0, "additional": 1}[links]]
+
+
+def _claim_differences() -> dict[tuple[str, str, str, int, int], int]:
+    """The paper's own difference (b - a, s) behind each piece of evidence of section 6's
+    claims, from the cells of Tables 6 and 7, keyed as the paired differences are
+    (``queries/final/paired_travel_times.sql``, ``paired_summary.sql``): (comparison,
+    class, route, share % of arm b, share % of arm a). Table 6's CACC column is CACC with
+    platoons on the original (base) links: its cells equal Table 7's "original" column."""
+    out: dict[tuple[str, str, str, int, int], int] = {}
+    shares = [round(s * 100) for s in ARTERIAL_SHARES]
+    for route in ("A", "B"):
+        gap = {}  # CACC - ACC by share
+        step_to = {}  # CACC all at a share minus at the share below
+        for lower, s in zip([0, *shares], shares, strict=False):
+            # ACC alone: Table 6, (s, all) ACC minus (0 %, ordinary) ACC
+            out["acc_vs_0", "all", route, s, 0] = table6_s(route, "acc", s, "all") - table6_s(
+                route, "acc", 0, "ordinary"
+            )
+            # ordinary vehicles: Table 6, (s, ordinary) CACC minus (0 %, ordinary) CACC
+            out["cacc_vs_0", "ordinary", route, s, 0] = table6_s(
+                route, "cacc", s, "ordinary"
+            ) - table6_s(route, "cacc", 0, "ordinary")
+            # equipped minus ordinary of one run: Table 6, (s, [C]ACC) minus (s, ordinary)
+            for arm, kind in (("acc", "acc"), ("cacc_base", "cacc")):
+                out["equipped_vs_ordinary", arm, route, s, s] = table6_s(
+                    route, kind, s, "[C]ACC"
+                ) - table6_s(route, kind, s, "ordinary")
+            # CACC minus ACC: Table 6, (s, all) CACC minus (s, all) ACC
+            gap[s] = table6_s(route, "cacc", s, "all") - table6_s(route, "acc", s, "all")
+            out["cacc_vs_acc", "all", route, s, s] = gap[s]
+            # extra minus base links: Table 7, (s, all) additional minus original
+            out["extra_vs_base", "all", route, s, s] = table7_s(
+                route, "additional", s, "all"
+            ) - table7_s(route, "original", s, "all")
+            # the step to s: Table 6, (s, all) CACC minus (the share below, all) CACC
+            step_to[s] = table6_s(route, "cacc", s, "all") - table6_s(route, "cacc", lower, "all")
+            out["cacc_step", "all", route, s, lower] = step_to[s]
+            if lower > 0:  # the changes from the share below (second-order differences)
+                out["cacc_vs_acc_change", "all", route, s, lower] = gap[s] - gap[lower]
+                out["cacc_step_change", "all", route, s, lower] = step_to[s] - step_to[lower]
+    return out
+
+
+# The paper's differences per piece of evidence (s): e.g. CACC - ACC at 50 %, all vehicles,
+# is 658 - 671 = -13 s on route A and 535 - 546 = -11 s on route B (Table 6).
+CLAIM_DIFFERENCES_S: dict[tuple[str, str, str, int, int], int] = _claim_differences()
