@@ -52,7 +52,6 @@ from pipeline.analysis.stats import Interval, paired_interval
 from pipeline.errors import AcclabError
 from pipeline.sql.loader import run_sql
 
-
 LEVEL = stats.LEVEL
 EQUIVALENCE_MARGIN = 0.02  # "practically no reduction": within 2 % of the reference mean
 TOLERANCE_S = 1e-6  # differences this small are round-off, not evidence
