@@ -371,6 +371,13 @@ def test_reproduce_arterial_short(tmp_path):
     }  # fmt: skip
     # one seed per case: no interval, so no claim can be told either way
     assert body["verdicts"] and {r["verdict"] for r in body["verdicts"]} == {"cannot tell"}
+    # every verdict carries its power fields; with one seed there is no sd to compute them
+    power = {"sd_diff_s", "mdd_s", "paper_diff_s", "paper_effect_s", "seeds_needed", "tost_p"}
+    assert all(power | {"reason"} <= set(r) for r in body["verdicts"])
+    assert {r["reason"] for r in body["verdicts"]} == {"one seed"}
+    cacc_50 = next(r for r in body["verdicts"] if r["route"] == "A"
+                   and r["evidence"] == "CACC - ACC at 50 %, all vehicles")  # fmt: skip
+    assert cacc_50["paper_diff_s"] == 658 - 671  # Table 6, route A, 50 %, all vehicles
     assert all(r["n_seeds"] == 1 and r["t_low_s"] is None for r in body["paired"])
     table6 = body["table6_travel_times"]
     assert {row["share_pct"] for row in table6} == {0, 25, 50, 75}

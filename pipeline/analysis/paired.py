@@ -338,6 +338,13 @@ def _evidence_rows(
     return rows
 
 
+# the columns of the verdict table a terminal shows (the JSON and CSV outputs hold all)
+VERDICT_BRIEF_COLUMNS: tuple[str, ...] = (
+    "route", "evidence", "n_seeds", "mean_diff_s", "verdict", "mdd_s", "paper_diff_s",
+    "seeds_needed", "tost_p", "reason",
+)  # fmt: skip
+
+
 SUMMARY_SCHEMA = pa.schema(
     [
         ("claim", pa.string()),

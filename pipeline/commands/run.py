@@ -12,6 +12,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from pipeline.analysis import tables
+from pipeline.analysis.paired import VERDICT_BRIEF_COLUMNS
 from pipeline.commands import reproduce
 from pipeline.commands.common import (
     RunSummary,
@@ -446,7 +447,9 @@ def reproduce_arterial(
         "spread": "Seed-to-seed spread of the run means (all vehicles)",
         "bottleneck": "Bottleneck test: approaches whose queue is not served in every cycle",
         "paired": "Paired same-seed differences b - a (s), 95 % intervals: paired t and bootstrap",
-        "verdicts": "Verdicts on the paper's travel-time claims (each piece of evidence)",
+        "verdicts": "Verdicts on the paper's travel-time claims (each piece of evidence) with "
+        "power: mdd_s detectable at n (80 %, paired t), the paper's difference, the seeds it "
+        "needs, TOST p at ± the paper's difference",
         "verdict_summary": "Verdicts on the paper's travel-time claims",
     }
     if fmt == "table":
@@ -457,7 +460,7 @@ def reproduce_arterial(
             if r["class"] == "all" and r["comparison"] in ("cacc_vs_acc", "extra_vs_base")
         ]  # fmt: skip
         tables = {**tables, "paired": paired.take(keep)}
-        tables.pop("verdicts")
+        tables["verdicts"] = tables["verdicts"].select(list(VERDICT_BRIEF_COLUMNS))
     render_tables(tables, fmt, console=out, titles=titles, limit=None)
     if fmt == "table":
         out.print(

@@ -554,13 +554,20 @@ def verdict_tables(con: duckdb.DuckDBPyConnection, study_id: str) -> list[Report
             f"evidence-{key}",
             f"The evidence behind each verdict — study {study_id}",
             ["claim", "route", "evidence", "n", "mean (s)", "t 95 %", "bootstrap 95 %",
-             "verdict"],
+             "verdict", "detectable (s)", "paper (s)", "seeds needed", "TOST p", "reason"],
             rows=[
                 [r["claim"], r["route"], r["evidence"], r["n_seeds"], r["mean_diff_s"],
                  _interval(r["t_low_s"], r["t_high_s"]),
-                 _interval(r["boot_low_s"], r["boot_high_s"]), r["verdict"]]
+                 _interval(r["boot_low_s"], r["boot_high_s"]), r["verdict"], r["mdd_s"],
+                 r["paper_diff_s"], r["seeds_needed"], r["tost_p"], r["reason"]]
                 for r in evidence.to_pylist()
             ],
+            note="detectable: the smallest difference the paired t test (5 %, two-sided) "
+            "detects with 80 % power at this n and sd; paper: the paper's difference (Tables "
+            "6 and 7); seeds needed: for the paper's difference (for the extra links: its "
+            "distance from the margin) at 80 % power; TOST p: two one-sided tests at ± the "
+            "paper's difference (extra links: ± the margin), p < 0.05 showing the "
+            "difference smaller.",
         ),
     ]  # fmt: skip
     if summary.num_rows == 0:
