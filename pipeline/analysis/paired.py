@@ -50,7 +50,7 @@ import pyarrow as pa
 from pipeline.analysis import paper, stats
 from pipeline.analysis.stats import Interval, paired_interval
 from pipeline.errors import AcclabError
-from pipeline.sql.loader import run_sql
+from pipeline.sql.loader import run_metric
 
 LEVEL = stats.LEVEL
 EQUIVALENCE_MARGIN = 0.02  # "practically no reduction": within 2 % of the reference mean
@@ -95,7 +95,7 @@ INTERVAL_SCHEMA = pa.schema(
 
 def _groups(con: duckdb.DuckDBPyConnection) -> list[dict[str, Any]]:
     """The rows of ``paired_summary`` (grouped and sorted in SQL)."""
-    return run_sql(con, "select * from paired_summary").to_pylist()
+    return run_metric(con, "paired_summary").to_pylist()
 
 
 def _mdd(iv: Interval) -> float | None:
