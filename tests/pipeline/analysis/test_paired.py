@@ -237,10 +237,11 @@ def _nct_power(diff: float, sd: float, n: int) -> float:
     return sps.nct.sf(c, n - 1, lam) + sps.nct.sf(c, n - 1, -lam)
 
 
-def _cacc_vs_acc_50(amplitude_s: float) -> tuple[dict, list[float]]:
+def _cacc_vs_acc_50(amplitude_s: float, gap_s: float = -1.0) -> tuple[dict, list[float]]:
     """The verdict row of CACC - ACC at 50 % on route A when CACC's runs swing by
-    ``amplitude_s`` x SWING around a CACC - ACC difference of -1 s, and the differences."""
-    effects = {**EFFECTS, "cacc_base": -10.5}  # -1 s at 50 % against ACC's -10
+    ``amplitude_s`` x SWING around a CACC - ACC difference of ``gap_s``, and the
+    differences."""
+    effects = {**EFFECTS, "cacc_base": -10.0 + gap_s / 2.0}  # x 0.5 share x 4
 
     def jitter(arm: str, share: float, seed: int) -> float:
         return amplitude_s * SWING[seed] if arm == "cacc_base" else 0.0
@@ -249,7 +250,7 @@ def _cacc_vs_acc_50(amplitude_s: float) -> tuple[dict, list[float]]:
     rows = paired.verdicts(con).to_pylist()
     row = next(r for r in rows if r["evidence"] == "CACC - ACC at 50 %, all vehicles"
                and r["route"] == "A")  # fmt: skip
-    diffs = [-1.0 + amplitude_s * SWING[k] for k in SEEDS]
+    diffs = [gap_s + amplitude_s * SWING[k] for k in SEEDS]
     return row, diffs
 
 
@@ -283,6 +284,19 @@ def test_cannot_tell_underpowered_for_the_papers_effect() -> None:
     (s,) = summary.to_pylist()
     assert (s["verdict"], s["seeds_needed"], s["reason"]) == ("cannot tell", n, "1 underpowered")
     assert s["mdd_s"] == row["mdd_s"]
+
+
+def test_cannot_tell_not_resolved_at_enough_power() -> None:
+    # -7 s with an sd of 8 s at n = 6: the interval spans 0, the study detects the paper's
+    # 13 s with at least 80 % power, and the difference is not shown smaller than 13 s
+    row, diffs = _cacc_vs_acc_50(8.0 / math.sqrt(2.1), gap_s=-7.0)
+    sd = float(np.std(diffs, ddof=1))
+    assert sd == pytest.approx(8.0)
+    low, high = sps.ttest_1samp(diffs, 0.0).confidence_interval(0.95)
+    assert low < 0 < high and row["verdict"] == paired.CANNOT_TELL
+    assert _nct_power(13.0, sd, 6) >= 0.8 and row["mdd_s"] < 13.0
+    assert row["seeds_needed"] <= 6 and row["tost_p"] >= 0.05
+    assert row["reason"] == paired.NOT_RESOLVED
 
 
 def test_no_gain_claim_measures_power_from_its_margin() -> None:
