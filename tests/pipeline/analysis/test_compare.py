@@ -146,4 +146,12 @@ def test_travel_times_of_sumo_like_runs():
     # two runs a side and unequal spreads: Welch df 1.3, the interval is wide
     assert tt["welch_df"] == pytest.approx(841 / 641)
     assert tt["significant"] is False and tt["ci95_low"] < -23.0 < tt["ci95_high"]
+    # the interval is SciPy's Welch interval of the four run means (exact t quantile)
+    from scipy import stats as sps
+
+    ref = sps.ttest_ind([90.0, 94.0], [110.0, 120.0], equal_var=False)
+    assert (tt["ci95_low"], tt["ci95_high"]) == pytest.approx(
+        tuple(ref.confidence_interval(0.95)), rel=1e-12
+    )
+    assert tt["t_crit"] == pytest.approx(sps.t.ppf(0.975, 841 / 641), rel=1e-12)
     assert rows[("n_arrived", "route=all, vtype=all")]["diff"] == 0.0
