@@ -19,6 +19,7 @@ from rich.markup import escape
 from pipeline import studies
 from pipeline.analysis import paper
 from pipeline.analysis import tables as study_tables
+from pipeline.analysis.paired import VERDICT_BRIEF_COLUMNS
 from pipeline.commands.common import writable_store
 from pipeline.commands.simulate import sweep_bar, sweep_progress
 from pipeline.errors import AcclabError
@@ -158,14 +159,17 @@ ARTERIAL_TITLES = {
     "spread": "Seed-to-seed spread of the run means (all vehicles)",
     "bottleneck": "Bottleneck test: approaches whose queue is not served in every cycle",
     "paired": "Paired same-seed differences b - a (s), 95 % intervals: paired t and bootstrap",
-    "verdicts": "Verdicts on the paper's travel-time claims (each piece of evidence)",
+    "verdicts": "Verdicts on the paper's travel-time claims (each piece of evidence) with "
+    "power: mdd_s detectable at n (80 %, paired t), the paper's difference, the seeds it "
+    "needs, TOST p at ± the paper's difference",
     "verdict_summary": "Verdicts on the paper's travel-time claims",
 }
 
 
 def print_arterial(tables: dict[str, pa.Table], fmt: str, out: Console) -> None:
-    """Every table of the study; on screen the paired table's key rows (all of it with
-    --format csv/json) and, for a table without rows, the line that says why."""
+    """Every table of the study; on screen the paired table's key rows and the verdicts'
+    main columns (all of them with --format csv/json) and, for a table without rows, the
+    line that says why."""
     from pipeline.studies.arterial import EMPTY_REASONS
 
     if fmt != "table":
@@ -179,7 +183,9 @@ def print_arterial(tables: dict[str, pa.Table], fmt: str, out: Console) -> None:
             if r["class"] == "all" and r["comparison"] in ("cacc_vs_acc", "extra_vs_base")
         ]  # fmt: skip
         shown["paired"] = paired.take(pa.array(keep, pa.int64()))
-    shown.pop("verdicts", None)
+    verdicts = shown.get("verdicts")
+    if verdicts is not None and set(VERDICT_BRIEF_COLUMNS) <= set(verdicts.column_names):
+        shown["verdicts"] = verdicts.select(list(VERDICT_BRIEF_COLUMNS))  # the rest: csv/json
     for name, table in shown.items():
         title = ARTERIAL_TITLES.get(name, name)
         if table.num_rows == 0:

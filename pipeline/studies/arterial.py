@@ -278,6 +278,7 @@ DEFINITION = StudyDefinition(
         "travel_time_spread",
         "queue_lengths",
         "paired_travel_times",
+        "paired_summary",
         "route_trips",
     ),
     figures=("queues", "travel-times", "paired-differences"),

@@ -143,9 +143,8 @@ def test_the_arterial_printer_says_why_a_table_is_empty():
     buf = io.StringIO()
     print_arterial(empty, "table", Console(file=buf, width=300))
     text = buf.getvalue()
-    for name, title in ARTERIAL_TITLES.items():
-        if name != "verdicts":  # the evidence rows are shown with --format csv/json only
-            assert f"{title}: empty (" in text, name
+    for title in ARTERIAL_TITLES.values():
+        assert f"{title}: empty (" in text, title
     paired = pa.table(
         {
             "class": ["all", "all", "equipped"],
