@@ -124,3 +124,23 @@ def test_a_named_sweeps_derived_command_reproduces_it(tmp_path: Path):
 
     (row,) = json.loads(r.stdout)
     assert row["already_stored"] == 2 and row["ran"] == 0
+
+
+def test_cli_and_python_api_run_the_same_study(tmp_path: Path):
+    """`acclab reproduce throughput` and `acclab.Store.reproduce("throughput")` write the same
+    record (definition, parameters, batches and roles) and return the same table."""
+    import json
+
+    import acclab
+
+    table = acclab.Store(tmp_path / "api").reproduce("throughput", arrow=True)
+    r = CliRunner().invoke(
+        cli.app, ["--data-dir", str(tmp_path / "cli"), "reproduce", "throughput", "-f", "json"]
+    )
+    assert r.exit_code == 0, r.output
+    a = records.load(tmp_path / "api", "table3")
+    b = records.load(tmp_path / "cli", "table3")
+    assert a is not None and b is not None
+    assert (a.definition, a.params, a.roles) == (b.definition, b.params, b.roles)
+    assert a.definition == "table3" and len(a.roles) == 18
+    assert json.loads(r.stdout) == json.loads(json.dumps(table.to_pylist(), default=str))
