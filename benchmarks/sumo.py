@@ -48,8 +48,8 @@ import pyarrow.parquet as pq
 
 from pipeline.analysis import paper
 from simulators.sumo import SumoConfig, simulate
-from simulators.sumo import run as sumo_run
-from simulators.sumo.run import _run_one
+from simulators.sumo import loop as sumo_loop
+from simulators.sumo.run import run_one
 
 MODES = ("bare", "manager", "study", "steps_getters", "steps_subscriptions", "fcd_parquet")
 DEFAULT_MODES = ("bare", "manager", "study", "steps_getters")
@@ -79,7 +79,7 @@ def run_mode(
         record_every_s=1.0 if mode.startswith("steps_") else 0.0,
         queue_every_s=1.0 if mode == "study" else 0.0,
     )
-    sumo_run.READER = "subscriptions" if mode == "steps_subscriptions" else "getters"
+    sumo_loop.READER = "subscriptions" if mode == "steps_subscriptions" else "getters"
     t0, c0 = time.perf_counter(), time.process_time()
     if mode == "fcd_parquet":
         with tempfile.TemporaryDirectory(prefix="acclab-fcd-") as tmp:
@@ -89,7 +89,7 @@ def run_mode(
                 "--device.fcd.period", "1",
                 "--fcd-output.attributes", "id,type,lane,pos,speed,acceleration,distance",
             )  # fmt: skip
-            _, _, events = _run_one(base, 0, extra_args=args)
+            _, _, events = run_one(base, 0, extra_args=args)
             steps = pq.read_table(fcd)
             steps = steps.filter(pc.is_valid(steps["vehicle_id"]))
             n_rows = steps.num_rows
@@ -98,7 +98,7 @@ def run_mode(
         events = result.events
         n_rows = result.steps.num_rows
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    sumo_run.READER = "getters"
+    sumo_loop.READER = "getters"
     return wall, cpu, vehicle_steps(events, base.step_length_s), n_rows
 
 

@@ -4,10 +4,12 @@ Public interface: :class:`SumoConfig`, :func:`simulate`, :class:`ScenarioError`,
 :func:`build_scenario` (build or load the network and demand without running).
 """
 
+from simulators.sumo.build import build_scenario
+from simulators.sumo.classes import equipped_draw, vehicle_classes
 from simulators.sumo.config import ArterialConfig, SumoConfig, VehicleTypeParams
 from simulators.sumo.errors import ScenarioError
-from simulators.sumo.run import equipped_draw, simulate, vehicle_classes
-from simulators.sumo.scenario import Scenario, build_scenario
+from simulators.sumo.run import simulate
+from simulators.sumo.scenario import Scenario
 
 __all__ = [
     "ArterialConfig",

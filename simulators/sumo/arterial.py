@@ -41,8 +41,10 @@ from pathlib import Path
 
 import numpy as np
 
+from simulators.sumo.binaries import binary
 from simulators.sumo.config import ArterialConfig, SumoConfig
 from simulators.sumo.errors import ScenarioError, tool_error
+from simulators.sumo.scenario import Scenario, Trip, read_net
 
 JUNCTIONS = ("J1", "J2", "J3", "J4A", "J5A", "J4B", "J5B")
 ROUTE_A = ("m0", "m1", "m2", "a3", "a4", "a5")
@@ -203,12 +205,6 @@ def plain_network(art: ArterialConfig) -> PlainNetwork:
     )
 
 
-def _binary(name: str) -> str:
-    import sumolib
-
-    return sumolib.checkBinary(name)
-
-
 def build_network(art: ArterialConfig, cache_dir: Path) -> Path:
     """Build (or reuse) the arterial's .net.xml, cached under ``cache_dir`` by input hash.
 
@@ -234,7 +230,7 @@ def build_network(art: ArterialConfig, cache_dir: Path) -> Path:
             files[name].write_text(text)
         tmp_out = t / "arterial.net.xml"
         cmd = [
-            _binary("netconvert"),
+            binary("netconvert"),
             "-n",
             str(files["nod"]),
             "-e",
@@ -256,16 +252,6 @@ def build_network(art: ArterialConfig, cache_dir: Path) -> Path:
         Path(part).write_bytes(tmp_out.read_bytes())
         os.replace(part, out)
     return out
-
-
-@dataclass(frozen=True)
-class Trip:
-    """One generated vehicle: id, scheduled depart time, route label and edges."""
-
-    veh_id: str
-    depart_s: float
-    route: str
-    edges: tuple[str, ...]
 
 
 def _poisson_times(rng: np.random.Generator, rate_veh_h: float, duration_s: float) -> list[float]:
@@ -304,3 +290,18 @@ def generate_demand(config: SumoConfig) -> list[Trip]:
                 trips.append(Trip(f"{label}.{i}", t, label, (e_in, e_out)))
     trips.sort(key=lambda tr: (tr.depart_s, tr.veh_id))
     return trips
+
+
+def build(config: SumoConfig, seed: int) -> Scenario:
+    """The arterial :class:`Scenario` for one seed (network from the cache)."""
+    net_file = build_network(config.arterial, config.cache_dir)
+    edges, signals = read_net(net_file)
+    seeded = config.model_copy(update={"seed": seed})
+    return Scenario(
+        name="arterial",
+        net_file=net_file,
+        trips=tuple(generate_demand(seeded)),
+        signals=signals,
+        edges=edges,
+        link_sets={"base": BASE_LINKS, "extra": EXTRA_LINKS},
+    )

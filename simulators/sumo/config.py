@@ -75,6 +75,9 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from eventlog.identity import FrozenConfig, engine_version
+from simulators.sumo.errors import ScenarioError
+from simulators.sumo.inputs import scenario_input_files
+from simulators.sumo.sumocfg_options import sumocfg_end_s
 
 DEFAULT_CACHE_DIR = Path("~/.cache/acclab/sumo")
 
@@ -192,8 +195,6 @@ class SumoConfig(FrozenConfig):
             return data
         if "duration_s" in data and "max_time_s" in data:
             return data
-        from simulators.sumo.sumocfg import sumocfg_end_s
-
         end_s = sumocfg_end_s(Path(scenario).expanduser())
         if end_s is None:  # no end, or an unreadable file (build_scenario reports it)
             return data
@@ -239,11 +240,8 @@ class SumoConfig(FrozenConfig):
         content, not their path, enters the identity. None for the generated arterial."""
         if self.scenario == "arterial":
             return []
-        from simulators.sumo.errors import ScenarioError
-        from simulators.sumo.scenario import scenario_input_files
-
         try:
-            return scenario_input_files(self)
+            return scenario_input_files(self.scenario, self.signals)
         except ScenarioError:
             return []  # the scenario builder reports the broken scenario when it runs
 

@@ -91,6 +91,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+from simulators.sumo.binaries import binary
 from simulators.sumo.errors import ScenarioError, tool_error
 
 REPAIR_VERSION = 3
@@ -182,12 +183,6 @@ class RepairedNetwork:
     digest: str
 
 
-def _binary(name: str) -> str:
-    import sumolib
-
-    return sumolib.checkBinary(name)
-
-
 def _xml(root: ET.Element) -> str:
     ET.indent(root, space="    ")
     return ET.tostring(root, encoding="unicode") + "\n"
@@ -266,7 +261,7 @@ def overlay(net_file: Path, fixes: tuple[Fix, ...] = FIXES) -> dict[str, str]:
 
 def _netconvert_version() -> str:
     proc = subprocess.run(
-        [_binary("netconvert"), "--version"], capture_output=True, text=True, check=False
+        [binary("netconvert"), "--version"], capture_output=True, text=True, check=False
     )
     first = proc.stdout.strip().splitlines()
     return first[0] if first else "unknown"
@@ -312,7 +307,7 @@ def repair_network(scenario_dir: Path, cache_dir: Path) -> RepairedNetwork:
         for k, text in parts.items():
             (t / f"overlay.{k}.xml").write_text(text)
         cmd = [
-            _binary("netconvert"),
+            binary("netconvert"),
             "--sumo-net-file",
             str(net_file.resolve()),
             "--node-files",

@@ -99,12 +99,11 @@ def test_state_length_is_checked_against_the_network(tmp_path: Path) -> None:
 
 @needs_shared
 def test_table_is_an_input_of_the_identity(tmp_path: Path) -> None:
-    from simulators.sumo.scenario import scenario_input_files
 
     table = (SHARED / "actuated_signals_cfg.xml").resolve()
     actuated = SumoConfig(scenario=SHARED, signals="actuated", cache_dir=tmp_path)
-    assert table in scenario_input_files(actuated)
-    assert table not in scenario_input_files(SumoConfig(scenario=SHARED, cache_dir=tmp_path))
+    assert table in actuated.input_files()
+    assert table not in SumoConfig(scenario=SHARED, cache_dir=tmp_path).input_files()
 
 
 def _phase_durations(events, tls: str) -> list[tuple[int, float]]:

@@ -189,8 +189,8 @@ def test_missing_network(tmp_path: Path) -> None:
 def test_repaired_scenario_runs_the_authors_routes(tmp_path: Path) -> None:
     """Both variants get jtrrouter's routes on the authors' network: the same trips, by
     departure, route label and edge list; the repaired one is named apart."""
+    from simulators.sumo.build import build_scenario
     from simulators.sumo.config import SumoConfig
-    from simulators.sumo.scenario import build_scenario
 
     common = dict(scenario=SHARED, cache_dir=tmp_path, duration_s=600.0, seed=2)
     authors = build_scenario(SumoConfig(**common))

@@ -255,12 +255,12 @@ def test_simulate_prints_nothing_and_leaves_no_files(tmp_path: Path) -> None:
 
 
 def test_getters_and_subscriptions_readers_agree(cache_dir, short, monkeypatch) -> None:
-    from simulators.sumo import run as sumo_run
+    from simulators.sumo import loop as sumo_loop
 
     config = short(cache_dir, duration_s=60.0, share=0.5, kind="cacc")
-    assert sumo_run.READER == "getters"
+    assert sumo_loop.READER == "getters"
     a = simulate(config)
-    monkeypatch.setattr(sumo_run, "READER", "subscriptions")
+    monkeypatch.setattr(sumo_loop, "READER", "subscriptions")
     b = simulate(config)
     assert a.steps.num_rows > 1000
     assert a.steps.equals(b.steps)
@@ -293,7 +293,7 @@ traffic light (decel=-14.36, offset=0.75), time=717.50.
 
 
 def test_parse_message_log_on_sumo_lines() -> None:
-    from simulators.sumo.run import LogEntry, parse_message_log
+    from simulators.sumo.outputs import LogEntry, parse_message_log
 
     assert parse_message_log(SUMO_LOG) == [
         LogEntry("teleport", "J3_ns.0", "cJ3n_in_0", 49.0, "yield"),
@@ -371,14 +371,14 @@ def test_sumo_acc_cacc_models(cache_dir, short, connect) -> None:
     (CACC falls back to ACC with tauCACCToACC), ordinary vehicles keep IDM, and a run works."""
     import xml.etree.ElementTree as ET
 
-    from simulators.sumo.run import _vtype_xml
+    from simulators.sumo.render import vtype_xml
 
     config = short(
         cache_dir, duration_s=60.0, share=0.5, kind="cacc", equipped_model="sumo_acc_cacc"
     )
     vtypes = {
         el.get("id"): el.attrib
-        for el in ET.fromstring(f"<r>{_vtype_xml(config)}</r>").iter("vType")
+        for el in ET.fromstring(f"<r>{vtype_xml(config)}</r>").iter("vType")
     }
     assert {k: v["carFollowModel"] for k, v in vtypes.items()} == {
         "ordinary": "IDM", "acc": "ACC", "cacc": "CACC", "cacc_follower": "CACC",
@@ -399,8 +399,8 @@ def test_sumo_acc_cacc_models(cache_dir, short, connect) -> None:
 
 
 def test_vehicle_numbers_follow_the_trip_list_then_first_seen() -> None:
-    from simulators.sumo.arterial import Trip
-    from simulators.sumo.run import VehIds
+    from simulators.sumo.scenario import Trip
+    from simulators.sumo.tables import VehIds
 
     trips = [Trip("main.0", 0.0, "A", ("m0",)), Trip("J2_ns.0", 1.0, "other", ("x",))]
     trips.append(Trip("main.1", 2.0, "B", ("m0",)))
@@ -418,16 +418,16 @@ def test_vehicle_numbers_follow_the_trip_list_then_first_seen() -> None:
 @pytest.fixture(scope="module")
 def with_tripinfo(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path, short):
     """A 3-minute 50 % CACC run with SUMO's own --tripinfo-output of the same run (the
-    benchmark hook of _run_one), and the project's vehicle_trips view over its events."""
+    benchmark hook of run_one), and the project's vehicle_trips view over its events."""
     import re
     import xml.etree.ElementTree as ET
 
     from pipeline.sql.catalog import connect_tables
-    from simulators.sumo.run import _run_one
+    from simulators.sumo.run import run_one
 
     out = tmp_path_factory.mktemp("tripinfo") / "ti.xml"
     config = short(cache_dir, share=0.5, kind="cacc", platoon_links="base")
-    row, _steps, events = _run_one(config, 0, extra_args=("--tripinfo-output", str(out)))
+    row, _steps, events = run_one(config, 0, extra_args=("--tripinfo-output", str(out)))
     runs = pa.Table.from_pylist([row], schema=SIM_RUNS_SCHEMA)
     con = connect_tables(runs, events=events)
     query = (

@@ -22,8 +22,8 @@ import sumolib
 
 from eventlog.schema import SimulationResult
 from simulators.sumo import ScenarioError, SumoConfig, build_scenario, simulate
-from simulators.sumo.scenario import scenario_input_files
-from simulators.sumo.sumocfg import first_error, select_platoon_links
+from simulators.sumo.sumocfg import select_platoon_links
+from simulators.sumo.sumocfg_options import first_error
 
 DEMAND_S = 300.0
 ROUTES = """<routes>
@@ -280,7 +280,7 @@ def test_user_named_route_in_travel_times(grid: Path, connect) -> None:
 
 
 def test_scenario_input_files(grid: Path) -> None:
-    names = [p.name for p in scenario_input_files(_config(grid, "named.sumocfg"))]
+    names = [p.name for p in _config(grid, "named.sumocfg").input_files()]
     assert names == [
         "named.sumocfg",
         "grid.net.xml",
@@ -289,7 +289,7 @@ def test_scenario_input_files(grid: Path) -> None:
         "tls.add.xml",
         "named.acclab.json",
     ]
-    assert scenario_input_files(SumoConfig()) == []
+    assert SumoConfig().input_files() == []
 
 
 def test_missing_net_file(grid: Path) -> None:

@@ -81,7 +81,7 @@ def test_sumo_writes_only_known_values(
 @pytest.mark.parametrize("kind", ["emergency_braking", "emergency_stop"])
 def test_emergency_kinds_are_the_log_entry_kinds(kind: str) -> None:
     """The emergency events take their kind from SUMO's log entries (run.py)."""
-    from simulators.sumo.run import parse_message_log
+    from simulators.sumo.outputs import parse_message_log
 
     line = {
         "emergency_braking": "Warning: Vehicle 'a' performs emergency braking on lane 'm1_0' "
