@@ -89,7 +89,7 @@ def run_mode(
                 "--device.fcd.period", "1",
                 "--fcd-output.attributes", "id,type,lane,pos,speed,acceleration,distance",
             )  # fmt: skip
-            _, _, events = run_one(base, 0, extra_args=args)
+            events = run_one(base, 0, extra_args=args).events
             steps = pq.read_table(fcd)
             steps = steps.filter(pc.is_valid(steps["vehicle_id"]))
             n_rows = steps.num_rows

@@ -165,6 +165,9 @@ class SimulationResult:
     """What a simulator returns: Arrow tables in the schemas above, nothing else.
 
     ``links`` is only produced by the macroscopic model; other simulators leave it None.
+    ``warnings`` are one line each: what the simulator changed against its input or found
+    not to work as asked (SUMO: a user's scenario it modified, CACC runs in which no
+    platoon can form); the pipeline stores them with the batch (``runs.warnings``).
     """
 
     runs: pa.Table
@@ -172,6 +175,7 @@ class SimulationResult:
     events: pa.Table
     links: pa.Table | None = None
     extra: dict[str, str] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def tables(self) -> dict[str, pa.Table]:
         out = {"runs": self.runs, "steps": self.steps, "events": self.events}

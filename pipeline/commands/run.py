@@ -399,14 +399,21 @@ def run_sumo(
         con,
         """select t.run_id, t.route, t.vtype, t.n_departed, t.n_arrived,
                   t.mean_travel_time_s, t.mean_insertion_delay_s,
-                  (select count(*) from events e where e.run_id = t.run_id
-                     and e.kind = 'teleport') as teleports,
-                  (select count(*) from events e where e.run_id = t.run_id
-                     and e.kind = 'collision') as collisions
+                  (select count(*) from events e join vehicle_trips v
+                     on v.run_id = e.run_id and v.veh_id = e.veh_id
+                     where e.run_id = t.run_id and e.kind = 'teleport'
+                       and t.route in ('all', v.route) and t.vtype in ('all', v.vtype))
+                     as teleports,
+                  (select count(*) from events e join vehicle_trips v
+                     on v.run_id = e.run_id and v.veh_id = e.veh_id
+                     where e.run_id = t.run_id and e.kind = 'collision'
+                       and t.route in ('all', v.route) and t.vtype in ('all', v.vtype))
+                     as collisions
            from run_travel_times t
            where t.route in ('A', 'B', 'all')
            order by t.run_id, t.route, t.vtype""",
     )
+    # teleports and collisions: of the row's vehicles (a collision counts for its collider)
     return RunSummary(info, table, title="travel times (s) per route and vehicle type")
 
 

@@ -165,5 +165,5 @@ def run_batch(
         seed=int(getattr(config, "seed", 0)),
         sweep_id=sweep_id,
         simulate_s=simulate_s,
-        warnings=step_warnings(simulator, config),
+        warnings=[*step_warnings(simulator, config), *result.warnings],
     )

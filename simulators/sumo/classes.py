@@ -15,7 +15,11 @@ def equipped_draw(seed: int, veh_id: str) -> float:
 
 
 def vehicle_classes(trips: Iterable[Trip], seed: int, share: float, kind: str) -> dict[str, str]:
-    """Class of every vehicle: ``kind`` iff its draw is below ``share``, else ordinary."""
+    """Class of every vehicle: ``kind`` iff it may be equipped (:attr:`Trip.equippable`)
+    and its draw is below ``share``, else ordinary."""
     return {
-        tr.veh_id: (kind if equipped_draw(seed, tr.veh_id) < share else "ordinary") for tr in trips
+        tr.veh_id: (
+            kind if tr.equippable and equipped_draw(seed, tr.veh_id) < share else "ordinary"
+        )
+        for tr in trips
     }

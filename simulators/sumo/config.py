@@ -76,8 +76,8 @@ from pydantic import Field, field_validator, model_validator
 
 from eventlog.identity import FrozenConfig, engine_version
 from simulators.sumo.errors import ScenarioError
-from simulators.sumo.inputs import scenario_input_files
-from simulators.sumo.sumocfg_options import sumocfg_end_s
+from simulators.sumo.inputs import is_sumocfg_path, scenario_input_files
+from simulators.sumo.sumocfg_options import sumocfg_times
 
 DEFAULT_CACHE_DIR = Path("~/.cache/acclab/sumo")
 
@@ -155,6 +155,8 @@ class SumoConfig(FrozenConfig):
     relay_braking_m_s2: float = Field(default=0.0, ge=0)
     car_follow_model: Literal["IDM", "EIDM"] = "IDM"
     equipped_model: Literal["paper_idm", "sumo_acc_cacc"] = "paper_idm"
+    vehicle_types: Literal["scenario", "paper"] = "scenario"
+    equipped_vclasses: tuple[str, ...] = ("passenger", "private", "evehicle")
     idm_delta: float = Field(default=4.0, gt=0)
     accel_m_s2: float = Field(default=1.5, gt=0)
     decel_m_s2: float = Field(default=2.0, gt=0)
@@ -180,6 +182,19 @@ class SumoConfig(FrozenConfig):
     @field_validator("platoon_links", mode="before")
     @classmethod
     def _links(cls, v: object) -> object:
+        """Edge ids are strings: a number (``--set platoon_links=85`` reads 85 as JSON) is
+        the edge of that name, and so is each number of a list."""
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            return (_edge_text(v),)
+        if isinstance(v, (list, tuple)):
+            return tuple(_edge_text(e) if isinstance(e, (int, float)) else e for e in v)
+        return v
+
+    @field_validator("equipped_vclasses", mode="before")
+    @classmethod
+    def _vclasses(cls, v: object) -> object:
+        if isinstance(v, str):
+            return tuple(c.strip() for c in v.replace(",", " ").split() if c.strip())
         if isinstance(v, list):
             return tuple(v)
         return v
@@ -187,7 +202,8 @@ class SumoConfig(FrozenConfig):
     @model_validator(mode="before")
     @classmethod
     def _sumocfg_times(cls, data: object) -> object:
-        """Fill ``duration_s``/``max_time_s`` from a ``.sumocfg``'s ``end`` unless given."""
+        """Fill ``duration_s``/``max_time_s`` from a ``.sumocfg``'s ``begin``/``end`` unless
+        given: the demand period is ``end - begin`` (seconds after ``begin``)."""
         if not isinstance(data, dict):
             return data
         scenario = data.get("scenario")
@@ -195,11 +211,11 @@ class SumoConfig(FrozenConfig):
             return data
         if "duration_s" in data and "max_time_s" in data:
             return data
-        end_s = sumocfg_end_s(Path(scenario).expanduser())
+        begin_s, end_s = sumocfg_times(Path(scenario).expanduser())
         if end_s is None:  # no end, or an unreadable file (build_scenario reports it)
             return data
         out = dict(data)
-        out.setdefault("duration_s", end_s)
+        out.setdefault("duration_s", max(end_s - begin_s, 1.0))
         out.setdefault("max_time_s", float(out["duration_s"]) + 7200.0)
         return out
 
@@ -256,8 +272,18 @@ class SumoConfig(FrozenConfig):
 
     @property
     def scenario_name(self) -> str:
-        """ "arterial", the scenario directory's name, or the ``.sumocfg`` file's stem."""
+        """ "arterial", the scenario directory's name, or ``<directory>-<file stem>`` of a
+        ``.sumocfg`` (two files called ``run.sumocfg`` in different directories get
+        different names; their content tells them apart in the identity)."""
         if self.scenario == "arterial":
             return "arterial"
-        path = Path(self.scenario)
-        return path.name.removesuffix(".sumocfg")
+        path = Path(self.scenario).expanduser()
+        if is_sumocfg_path(path):
+            parent = path.resolve().parent.name or "root"
+            return f"{parent}-{path.name.removesuffix('.sumocfg')}"
+        return path.name
+
+
+def _edge_text(v: int | float) -> str:
+    """An edge id typed as a number: its text (``85``, ``-12``, ``3.5``)."""
+    return str(int(v)) if float(v).is_integer() else repr(float(v))

@@ -11,7 +11,8 @@ from typing import Any
 from simulators.sumo.manager import PlatoonManager, VehState
 from simulators.sumo.runsetup import RunSetup
 from simulators.sumo.scenario import Trip
-from simulators.sumo.tables import STEP_COLUMNS, EventLog, record_steps
+from simulators.sumo.tables import STEP_COLUMNS, EventLog, depart_extra, record_steps
+from simulators.sumo.tables import detail_value as dv
 
 LEADER_RANGE_M = 100.0
 # How vehicle state is read: "getters" (libsumo getters, only at record / manager steps) or
@@ -62,6 +63,9 @@ class Loop:
         self.watched: dict[str, None] = {}  # insertion-ordered set (getters reader)
         self.enabled_edges = sorted(setup.enabled) if setup.enabled is not None else []
         self.end_t = 0.0
+        # SUMO's clock at step 0: event times are seconds after it (0 but for a .sumocfg
+        # with a later begin)
+        self.begin_s = setup.scenario.begin_s
 
     def _make_manager(self) -> PlatoonManager | None:
         s, log, classes = self.s, self.log, self.classes
@@ -86,7 +90,7 @@ class Loop:
         called every 60 simulated seconds."""
         L, s = self.L, self.s
         self.initial_signals()
-        end_demand = max((tr.depart_s for tr in s.scenario.trips), default=0.0)
+        end_demand = max((tr.depart_s for tr in s.scenario.trips), default=0.0) - self.begin_s
         step = 0
         while True:
             L.simulationStep()
@@ -130,11 +134,29 @@ class Loop:
         L = self.L
         tr = self.s.trips.get(v)
         cls = self.classes.setdefault(v, "ordinary")  # not in the trips: ordinary
-        if tr is None:
-            src, detail = L.vehicle.getRoadID(v), f"class={cls};sumo_id={v}"
+        length_m = L.vehicle.getLength(v)
+        if tr is None:  # a vehicle SUMO created itself: what SUMO knows of it
+            src = L.vehicle.getRoadID(v)
+            edges = L.vehicle.getRoute(v) or (src,)
+            route_id = L.vehicle.getRouteID(v)
+            vtype_id = L.vehicle.getTypeID(v).split("@", 1)[0]
+            detail = f"class={cls};sumo_id={dv(v)}" + depart_extra(
+                vtype_id,
+                L.vehicle.getVehicleClass(v),
+                "" if route_id.startswith("!") else route_id,
+                edges[0],
+                edges[-1],
+                length_m,
+            )
         else:
             src = tr.edges[0]
-            detail = f"route={tr.route};class={cls};scheduled_s={tr.depart_s:.2f};sumo_id={v}"
+            scheduled_s = tr.depart_s - self.begin_s
+            detail = (
+                f"route={tr.route};class={cls};scheduled_s={scheduled_s:.2f};sumo_id={dv(v)}"
+                + depart_extra(
+                    tr.vtype_id or cls, tr.vclass, tr.route_id, tr.edges[0], tr.edges[-1], length_m
+                )
+            )
         self.log.add(t, "depart", src, v, cls, L.vehicle.getSpeed(v), None, detail)
         if READER == "subscriptions" and (self.full or (self.watch and cls == "cacc")):
             L.vehicle.subscribe(v, self.var_ids, 0, 2**31 - 1, self.leader_param)
@@ -191,7 +213,7 @@ class Loop:
         """The phase of every signal in force at t=0, and each one's next switch time."""
         for tls in sorted(self.tls_in):
             signal_event(self.L, self.log, 0.0, tls, self.tls_in[tls], self.tls_state)
-            self.tls_next[tls] = self.L.trafficlight.getNextSwitch(tls)
+            self.tls_next[tls] = self.L.trafficlight.getNextSwitch(tls) - self.begin_s
         self.next_switch = min(self.tls_next.values(), default=float("inf"))
 
     def poll_signals(self, t: float) -> None:
@@ -199,7 +221,7 @@ class Loop:
         for tls, ts in self.tls_next.items():
             if t + 1e-9 >= ts:
                 signal_event(self.L, self.log, t, tls, self.tls_in[tls], self.tls_state)
-                self.tls_next[tls] = self.L.trafficlight.getNextSwitch(tls)
+                self.tls_next[tls] = self.L.trafficlight.getNextSwitch(tls) - self.begin_s
         self.next_switch = min(self.tls_next.values())
 
     def read_state(self, step: int, t: float) -> None:

@@ -144,7 +144,11 @@ def edge_of(lane: str) -> str:
 
 
 def emergency_events(
-    log: EventLog, entries: list[LogEntry], classes: dict[str, str], dt_s: float
+    log: EventLog,
+    entries: list[LogEntry],
+    classes: dict[str, str],
+    dt_s: float,
+    begin_s: float = 0.0,
 ) -> None:
     """``emergency_braking`` and ``emergency_stop`` events from SUMO's warnings, at the
     run's clock (SUMO's time stamp + one step)."""
@@ -153,18 +157,24 @@ def emergency_events(
             continue
         values = ";".join(f"{k}={v:g}" for k, v in e.values.items())
         detail = f"because={e.reason};{values}" if e.reason else values
-        t = round(e.time_s + dt_s, 6)
+        t = round(e.time_s + dt_s - begin_s, 6)
         log.add(t, e.kind, e.place, e.veh, classes.get(e.veh), None, None, detail or None)
 
 
 def detector_events(
-    log: EventLog, out_file: Path, where: dict[str, str], classes: dict[str, str]
+    log: EventLog,
+    out_file: Path,
+    where: dict[str, str],
+    classes: dict[str, str],
+    begin_s: float = 0.0,
 ) -> None:
+    """``detector`` events of the instant induction loops' file (t = SUMO's entry time,
+    in seconds after ``begin_s``)."""
     for _, el in ET.iterparse(out_file):
         if el.tag == "instantOut" and el.get("state") == "enter":
             veh = el.get("vehID", "")
             log.add(
-                float(el.get("time", "0")),
+                _after(float(el.get("time", "0")), begin_s),
                 "detector",
                 el.get("id"),
                 veh,
@@ -176,5 +186,6 @@ def detector_events(
         el.clear()
 
 
-# An optional observer of the simulated time: (t_s, demand period s), every 60 simulated
-# seconds. It sees the run, it cannot change it (the CLI draws a progress bar with it).
+def _after(time_s: float, begin_s: float) -> float:
+    """SUMO's clock as seconds after ``begin_s`` (unchanged when the run begins at 0)."""
+    return round(time_s - begin_s, 6) if begin_s else time_s

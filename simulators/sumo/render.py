@@ -6,6 +6,7 @@ temporary directory (:mod:`simulators.sumo.runsetup`).
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -13,6 +14,8 @@ from simulators.sumo.config import SumoConfig
 from simulators.sumo.scenario import Scenario, Trip
 
 DETECTOR_SETBACK_M = 0.5
+# acclab's vType ids (the platoon manager switches between the last two).
+ACCLAB_VTYPES = ("ordinary", "acc", "cacc", "cacc_follower")
 
 
 COLORS = {
@@ -90,3 +93,19 @@ def detector_xml(scenario: Scenario, out_file: Path) -> tuple[str, dict[str, str
             where[det] = f"tls={sig.tls_id};edge={lane.rsplit('_', 1)[0]};lane={lane}"
     lines.append("</additional>")
     return "\n".join(lines) + "\n", where
+
+
+def scenario_route_xml(config: SumoConfig, routes_xml: bytes, classes: dict[str, str]) -> bytes:
+    """The scenario's own routed demand (every vType, vehicle, person and stop as the
+    scenario gives them) with acclab's vTypes added and each equipped vehicle's ``type``
+    set to ``acc`` or ``cacc``; nothing else changes."""
+    root = ET.fromstring(routes_xml)
+    for i, el in enumerate(ET.fromstring(f"<r>{vtype_xml(config)}</r>")):
+        if el.get("id") != "ordinary":
+            el.set("vClass", "passenger")
+            root.insert(i, el)
+    for veh in root.iter("vehicle"):
+        cls = classes.get(veh.get("id", ""), "ordinary")
+        if cls != "ordinary":
+            veh.set("type", cls)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True)

@@ -75,7 +75,7 @@ import io
 import tempfile
 import threading
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import pyarrow as pa
 
@@ -111,11 +111,11 @@ def after_run_events(log: EventLog, setup: RunSetup, loop: Loop) -> None:
     """Events read from SUMO's files after the run: detectors, teleport details, emergency
     braking/stops, and the ``sumo_statistics`` total at the run's end time."""
     if setup.det_out.exists():
-        detector_events(log, setup.det_out, setup.det_where, setup.classes)
+        detector_events(log, setup.det_out, setup.det_where, setup.classes, loop.begin_s)
     errors = setup.errors_log
     entries = parse_message_log(errors.read_text()) if errors.exists() else []
     teleport_details(log, entries, loop.teleport_rows, loop.teleport_end)
-    emergency_events(log, entries, setup.classes, setup.dt_s)
+    emergency_events(log, entries, setup.classes, setup.dt_s, loop.begin_s)
     if setup.stats_file.exists():
         stats = parse_statistics(setup.stats_file.read_text())
         detail = ";".join(f"{k}={v}" for k, v in stats.items())
@@ -150,9 +150,63 @@ def runs_row(setup: RunSetup, end_t: float) -> dict[str, Any]:
     }
 
 
-def run_one(
-    config: SumoConfig, replicate: int, extra_args: tuple[str, ...] = ()
-) -> tuple[dict[str, Any], pa.Table, pa.Table]:
+class RunOutput(NamedTuple):
+    """One run: its runs row, steps and events tables, and its warnings (one line each)."""
+
+    row: dict[str, Any]
+    steps: pa.Table
+    events: pa.Table
+    warnings: list[str]
+
+
+def run_warnings(setup: RunSetup, log: EventLog) -> list[str]:
+    """What the run changed against a user's scenario (one line, with counts), and one line
+    when CACC vehicles ran where no platoon formed."""
+    config, scenario = setup.config, setup.scenario
+    out = []
+    changes = list(scenario.changes)
+    n_equipped = sum(1 for c in setup.classes.values() if c != "ordinary")
+    if scenario.routes_xml is not None:
+        eligible = sum(1 for tr in scenario.trips if tr.equippable)
+        model = (
+            "the paper's parameters"
+            if config.equipped_model == "paper_idm"
+            else "SUMO's ACC/CACC models"
+        )
+        classes = ",".join(config.equipped_vclasses)
+        if config.share > 0:
+            changes.append(
+                f"{n_equipped} of {eligible} vehicle(s) of vClass {classes} run as "
+                f"{config.kind.upper()} ({model}); the other {len(scenario.trips) - n_equipped} "
+                "keep the scenario's vTypes"
+            )
+    if changes:
+        out.append(f"scenario {scenario.name} changed by acclab: " + "; ".join(changes))
+    if config.kind == "cacc" and n_equipped > 0:
+        if setup.enabled is None:
+            out.append(
+                f"{n_equipped} CACC vehicle(s) but no platoon links (platoon_links "
+                f"{config.platoon_links!r}): no platoon can form; set platoon_links to edge ids"
+            )
+        else:
+            formed = {
+                part.removeprefix("edge=")
+                for kind, detail in zip(log.cols["kind"], log.cols["detail"], strict=True)
+                if kind == "platoon_join" and detail and "role=follower" in detail
+                for part in detail.split(";")
+                if part.startswith("edge=")
+            }
+            idle = sorted(set(setup.enabled) - formed)
+            if idle:
+                which = "any of the" if len(idle) == len(setup.enabled) else f"{len(idle)} of the"
+                out.append(
+                    f"no CACC platoon formed on {which} {len(setup.enabled)} platoon link(s): "
+                    + ", ".join(idle)
+                )
+    return out
+
+
+def run_one(config: SumoConfig, replicate: int, extra_args: tuple[str, ...] = ()) -> RunOutput:
     """One run; ``extra_args`` (extra SUMO options) is for the benchmark only."""
     L = _libsumo()
     tc = _constants()
@@ -171,7 +225,8 @@ def run_one(
     ev_cols = {k: [v[i] for i in order] for k, v in log.cols.items()}
     run_id = setup.run_id
     steps = build_table(loop.steps, steps_schema(), run_id)
-    return runs_row(setup, loop.end_t), steps, build_table(ev_cols, events_schema(), run_id)
+    events = build_table(ev_cols, events_schema(), run_id)
+    return RunOutput(runs_row(setup, loop.end_t), steps, events, run_warnings(setup, log))
 
 
 # An optional observer of the simulated time: (t_s, demand period s), every 60 simulated
@@ -181,15 +236,17 @@ PROGRESS: Any = None
 
 def simulate(config: SumoConfig) -> SimulationResult:
     """Run ``config.replicates`` SUMO runs and return their runs, steps and events tables."""
-    runs, steps, events = [], [], []
+    runs, steps, events, warnings = [], [], [], []
     for r in range(config.replicates):
-        run, st, ev = run_one(config, r)
+        run, st, ev, found = run_one(config, r)
         runs.append(run)
         steps.append(st)
         events.append(ev)
+        warnings += [w for w in found if w not in warnings]
     runs_tbl = pa.Table.from_pylist(runs, schema=SIM_RUNS_SCHEMA)
     return SimulationResult(
         runs=runs_tbl,
         steps=pa.concat_tables(steps, promote_options="permissive"),
         events=pa.concat_tables(events, promote_options="permissive"),
+        warnings=tuple(warnings),
     )

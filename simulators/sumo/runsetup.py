@@ -13,8 +13,13 @@ from simulators.sumo.classes import vehicle_classes
 from simulators.sumo.config import SumoConfig
 from simulators.sumo.errors import ScenarioError
 from simulators.sumo.outputs import edge_of
-from simulators.sumo.render import detector_xml, route_xml
+from simulators.sumo.render import detector_xml, route_xml, scenario_route_xml
 from simulators.sumo.scenario import Scenario, Trip
+
+# The SUMO options of the paper's runs (acclab's own scenarios, and a .sumocfg run with
+# vehicle_types "paper"); a .sumocfg run with its own vehicle types takes the scenario's
+# options instead (simulators.sumo.sumocfg).
+PAPER_OPTIONS = ("--ignore-junction-blocker", "10", "--lanechange.overtake-right", "true")
 
 
 @dataclass(frozen=True)
@@ -61,7 +66,12 @@ def build_setup(
     classes = vehicle_classes(scenario.trips, seed, config.share, config.kind)
     dt = config.step_length_s
     routes = tmp_dir / "routes.rou.xml"
-    routes.write_text(route_xml(config, scenario.trips, classes))
+    if scenario.routes_xml is not None:  # a .sumocfg with its own vehicle types
+        routes.write_bytes(scenario_route_xml(config, scenario.routes_xml, classes))
+        own_options: tuple[str, ...] = scenario.sumo_options
+    else:  # every vehicle is one of acclab's cars, with the paper's SUMO options
+        routes.write_text(route_xml(config, scenario.trips, classes))
+        own_options = PAPER_OPTIONS
     det_out = tmp_dir / "detectors.out.xml"
     det_xml, det_where = detector_xml(scenario, det_out)
     add = tmp_dir / "detectors.add.xml"
@@ -79,17 +89,14 @@ def build_setup(
         "--step-length",
         f"{dt}",
         "--begin",
-        "0",
+        f"{scenario.begin_s:g}",
         "--end",
-        f"{config.max_time_s}",
+        f"{scenario.begin_s + config.max_time_s}",
         "--seed",
         str(seed),
         "--time-to-teleport",
         f"{config.time_to_teleport_s}",
-        "--ignore-junction-blocker",
-        "10",
-        "--lanechange.overtake-right",
-        "true",
+        *own_options,
         "--no-step-log",
         "true",
         "--no-warnings",

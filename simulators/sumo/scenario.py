@@ -22,12 +22,20 @@ from simulators.sumo.errors import ScenarioError
 
 @dataclass(frozen=True)
 class Trip:
-    """One vehicle of a scenario: id, scheduled depart time, route label and edges."""
+    """One vehicle of a scenario: id, scheduled depart time (SUMO's clock), route label and
+    edges; for a ``.sumocfg`` run with its own vehicle types also the scenario's vType id,
+    its vClass, the scenario's route id (empty for trips and inline routes) and whether it
+    may be equipped (its vClass is one of ``equipped_vclasses`` and every edge of its route
+    admits passenger cars). Empty ``vtype_id``: the vehicle runs as one of acclab's types."""
 
     veh_id: str
     depart_s: float
     route: str
     edges: tuple[str, ...]
+    vtype_id: str = ""
+    vclass: str = "passenger"
+    route_id: str = ""
+    equippable: bool = True
 
 
 @dataclass(frozen=True)
@@ -57,6 +65,15 @@ class Scenario:
     # Extra SUMO additional files (a .sumocfg's signal programs, detectors, ...), loaded after
     # the run's own detector file.
     additional_files: tuple[Path, ...] = ()
+    # SUMO's clock at the start of the run (a .sumocfg's begin); event times are seconds
+    # after it.
+    begin_s: float = 0.0
+    # A .sumocfg run with its own vehicle types: the routed demand (duarouter's output, every
+    # vehicle, person and vType of the scenario), the scenario's own SUMO options
+    # ("--name", "value", ...) and what acclab changed against the scenario (one line each).
+    routes_xml: bytes | None = None
+    sumo_options: tuple[str, ...] = ()
+    changes: tuple[str, ...] = ()
 
     def platoon_edges(self, links: str | tuple[str, ...]) -> frozenset[str]:
         """The enabled platooning edges for a ``platoon_links`` setting; unknown edges raise.

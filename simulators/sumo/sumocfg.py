@@ -55,6 +55,7 @@ import hashlib
 import os
 import tempfile
 import xml.etree.ElementTree as ET
+from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,6 +64,7 @@ from typing import IO, Any
 from simulators.sumo.binaries import binary
 from simulators.sumo.config import SumoConfig
 from simulators.sumo.errors import ScenarioError
+from simulators.sumo.render import ACCLAB_VTYPES
 from simulators.sumo.scenario import Scenario, Trip, check_labels, load_net, read_meta
 from simulators.sumo.sumocfg_options import (
     SumocfgFiles,
@@ -77,6 +79,52 @@ from simulators.sumo.sumocfg_options import (
 DEMAND_TAGS = frozenset(
     {"vehicle", "trip", "flow", "person", "personFlow", "container", "containerFlow"}
 )
+TYPE_TAGS = frozenset({"vType", "vTypeDistribution"})
+# Options of a .sumocfg that duarouter knows too and that change the demand it writes
+# (passed on when the file sets them; "scale" is multiplied by demand_scale).
+DUAROUTER_OPTIONS = frozenset(
+    {
+        "xml-validation",
+        "xml-validation.net",
+        "xml-validation.routes",
+        "junction-taz",
+        "mapmatch.distance",
+        "mapmatch.junctions",
+        "mapmatch.taz",
+        "no-internal-links",
+        "persontrip.ride-public-line",
+        "persontrip.taxi.waiting-time",
+        "persontrip.transfer.car-walk",
+        "persontrip.transfer.taxi-walk",
+        "persontrip.transfer.walk-taxi",
+        "persontrip.walk-opposite-factor",
+        "persontrip.walkfactor",
+        "railway.max-train-length",
+        "route-steps",
+        "routing-algorithm",
+        "astar.all-distances",
+        "astar.landmark-distances",
+        "scale-suffix",
+        "weights.minor-penalty",
+        "weights.priority-factor",
+        "weights.random-factor",
+        "weights.reversal-penalty",
+        "weights.tls-penalty",
+        "weights.turnaround-penalty",
+    }
+)
+# Sections of a .sumocfg whose options acclab sets itself or does not want (files, outputs,
+# time, seed, reports, GUI); the options of every other section run as the file gives them
+# (vehicle_types "scenario"), but for those below.
+OWN_SECTIONS = frozenset(
+    {"input", "output", "time", "random_number", "report", "gui_only", "configuration", "state"}
+)
+KEPT_FROM_OWN_SECTIONS = frozenset(
+    {"junction-taz", "xml-validation", "xml-validation.net", "xml-validation.routes"}
+)
+# Set by acclab (a config field, or applied by duarouter already) or not possible in an
+# acclab run (the mesoscopic model has no car-following for the controllers).
+ACCLAB_OPTIONS = frozenset({"time-to-teleport", "scale", "mesosim"})
 # Attributes naming an output file in SUMO additional elements (detectors, edgeData,
 # calibrators, timedEvent ``dest``): pointed at the null device in the copies.
 OUTPUT_ATTRS = ("file", "output", "dest")
@@ -130,14 +178,16 @@ def _parse(path: Path, what: str) -> ET.Element:
         raise ScenarioError(f"cannot read {what} {path.name}: {exc}") from exc
 
 
-def sanitized_additional(path: Path, cache_dir: Path) -> Path | None:
+def sanitized_additional(path: Path, cache_dir: Path, drop_types: bool = False) -> Path | None:
     """A copy of an additional file without demand elements and with outputs to /dev/null,
     in the build cache (named by content hash, written atomically); None when nothing is
-    left."""
+    left. ``drop_types`` also removes its vTypes (a run with the scenario's own vehicle
+    types has them in its route file, from duarouter)."""
     root = _parse(path, "additional file")
+    removed = DEMAND_TAGS | TYPE_TAGS if drop_types else DEMAND_TAGS
     for parent in list(root.iter()):
         for child in list(parent):
-            if child.tag in DEMAND_TAGS:
+            if child.tag in removed:
                 parent.remove(child)
     for el in root.iter():
         for attr in OUTPUT_ATTRS:
@@ -189,6 +239,7 @@ def _label_of(veh_id: str, refs: Mapping[str, str]) -> str | None:
 def _duarouter(
     files: SumocfgFiles, config: SumoConfig, seed: int, out: Path, tmp_dir: Path
 ) -> None:
+    """Route every demand element of the scenario for ``[begin, begin + duration_s)``."""
     assert files.net_file is not None
     cmd = [binary("duarouter"), "-n", str(files.net_file)]
     if files.route_files:
@@ -196,28 +247,70 @@ def _duarouter(
     if files.additional_files:
         cmd += ["-a", ",".join(str(f) for f in files.additional_files)]
     cmd += ["-o", str(out), "--alternatives-output", str(tmp_dir / "routes.alt.xml")]
-    cmd += ["--begin", f"{files.begin_s}", "--end", f"{config.duration_s}"]
+    end_s = files.begin_s + config.duration_s
+    cmd += ["--begin", f"{files.begin_s}", "--end", f"{end_s}"]
     cmd += ["--seed", str(seed), "--no-step-log", "true", "--no-warnings", "true"]
     if files.ignore_route_errors:
         cmd += ["--ignore-errors", "true"]
-    if config.demand_scale != 1.0:
-        cmd += ["--scale", f"{config.demand_scale}"]
+    for name, value in sorted(files.options.items()):
+        if name in DUAROUTER_OPTIONS and value != "":
+            cmd += [f"--{name}", value]
+    scale = float(files.options.get("scale") or 1.0) * config.demand_scale
+    if scale != 1.0:
+        cmd += ["--scale", f"{scale}"]
     proc = run_tool(cmd, tmp_dir)
     if proc.returncode != 0 or not out.exists():
         line = first_error(proc.stderr + proc.stdout) or f"exit code {proc.returncode}"
         raise ScenarioError(f"duarouter cannot route {files.path.name}: {line}")
 
 
-def _vehicles(
-    routed: Path,
-    net: Any,
-    refs: Mapping[str, str],
-    labels: Mapping[str, tuple[str, ...]],
-    begin_s: float,
-    end_s: float,
-) -> list[Trip]:
-    """The routed vehicles acclab runs (see the module docstring for which are left out)."""
-    root = _parse(routed, "routed file")
+def scenario_sumo_options(
+    files: SumocfgFiles, config: SumoConfig, seed: int
+) -> tuple[tuple[str, ...], list[str]]:
+    """The scenario's own SUMO options for a run with its vehicle types, and what acclab
+    sets differently (one phrase each, for the run's warnings).
+
+    Every option of the file runs as given except files, outputs, time, seed, reports and
+    GUI settings (acclab's own: :data:`OWN_SECTIONS`, but :data:`KEPT_FROM_OWN_SECTIONS`),
+    options naming an output file, and :data:`ACCLAB_OPTIONS`."""
+    out: list[str] = []
+    dropped_outputs = 0
+    for name, value in files.options.items():
+        section = files.sections.get(name, "")
+        is_output = "output" in name or name.endswith(".file") or section == "output"
+        if section in OWN_SECTIONS and name not in KEPT_FROM_OWN_SECTIONS:
+            dropped_outputs += is_output and value not in ("", "false")
+            continue
+        if is_output:
+            dropped_outputs += value not in ("", "false")
+            continue
+        if name in ACCLAB_OPTIONS or value == "":
+            continue
+        out += [f"--{name}", value]
+    notes = []
+    file_step = files.step_length_s if files.step_length_s is not None else 1.0
+    if abs(file_step - config.step_length_s) > 1e-9:
+        notes.append(f"step length {config.step_length_s:g} s (the scenario's {file_step:g} s)")
+    if (
+        files.options.get("seed") not in (None, "", str(seed))
+        or files.options.get("random") == "true"
+    ):
+        given = "random" if files.options.get("random") == "true" else files.options.get("seed")
+        notes.append(f"seed {seed} (the scenario's {given})")
+    teleport = files.options.get("time-to-teleport")
+    if teleport not in (None, "") and float(teleport) != config.time_to_teleport_s:
+        notes.append(
+            f"time-to-teleport {config.time_to_teleport_s:g} s (the scenario's {teleport} s)"
+        )
+    if files.options.get("mesosim") == "true":
+        notes.append("microscopic model (the scenario asks for the mesoscopic one)")
+    if dropped_outputs:
+        notes.append(f"{dropped_outputs} output option(s) of the scenario off")
+    return tuple(out), notes
+
+
+def _type_classes(root: ET.Element) -> dict[str, str]:
+    """vType (and vTypeDistribution: its first member's) id -> vClass in a routed file."""
     vclass = dict(_DEFAULT_TYPE_CLASSES)
     for vt in root.iter("vType"):
         vclass[vt.get("id", "")] = vt.get("vClass", "passenger")
@@ -226,35 +319,80 @@ def _vehicles(
         names = (dist.get("vTypes") or "").split()
         first = members[0] if members else vclass.get(names[0], "passenger") if names else None
         vclass[dist.get("id", "")] = first or "passenger"
+    return vclass
+
+
+def _route_of(veh: ET.Element) -> tuple[str, ...]:
+    route = veh.find("route")
+    if route is None:
+        dist = veh.find("routeDistribution")
+        chosen = list(dist.iter("route")) if dist is not None else []
+        if not chosen:
+            return ()
+        last = int((dist.get("last") if dist is not None else None) or 0)
+        route = chosen[min(last, len(chosen) - 1)]
+    return tuple(route.get("edges", "").split())
+
+
+def _vehicles(
+    root: ET.Element,
+    net: Any,
+    refs: Mapping[str, str],
+    labels: Mapping[str, tuple[str, ...]],
+    begin_s: float,
+    end_s: float,
+    config: SumoConfig,
+) -> tuple[list[Trip], Counter[str]]:
+    """The routed vehicles acclab runs and, for ``vehicle_types="paper"``, why the others
+    are left out (reason -> count; see the module docstring)."""
+    vclass_of = _type_classes(root)
     closed = {e.getID() for e in net.getEdges() if not e.allows("passenger")}
+    paper = config.vehicle_types == "paper"
+    left_out: Counter[str] = Counter()
     trips: list[Trip] = []
     for veh in root.iter("vehicle"):
         veh_id = veh.get("id", "")
+        vtype = veh.get("type", "DEFAULT_VEHTYPE")
+        vclass = vclass_of.get(vtype, "passenger")
         try:
             depart_s = float(veh.get("depart", ""))
         except ValueError:
-            continue  # triggered / containerTriggered: no scheduled time
+            left_out["with a non-numeric depart"] += paper
+            continue  # triggered / containerTriggered: no scheduled time (SUMO numbers it)
         if not begin_s <= depart_s < end_s:
             continue
-        if vclass.get(veh.get("type", "DEFAULT_VEHTYPE"), "passenger") not in CAR_VCLASSES:
+        if paper and vclass not in CAR_VCLASSES:
+            left_out[f"vClass {vclass}"] += 1
             continue
-        route = veh.find("route")
-        if route is None:
-            dist = veh.find("routeDistribution")
-            chosen = list(dist.iter("route")) if dist is not None else []
-            if not chosen:
-                continue
-            last = int((dist.get("last") if dist is not None else None) or 0)
-            route = chosen[min(last, len(chosen) - 1)]
-        edges = tuple(route.get("edges", "").split())
-        if not edges or closed.intersection(edges):
+        edges = _route_of(veh)
+        if not edges:
+            continue
+        on_closed = bool(closed.intersection(edges))
+        if paper and on_closed:
+            left_out["on edges closed to passenger cars"] += 1
             continue
         edge_set = set(edges)
         label = next((k for k, r in labels.items() if edge_set.issuperset(r)), None)
-        label = label or _label_of(veh_id, refs) or "other"
-        trips.append(Trip(veh_id, depart_s, _clean_label(label), edges))
+        route_id = _label_of(veh_id, refs) or ""
+        label = label or route_id or "other"
+        if paper:
+            trips.append(Trip(veh_id, depart_s, _clean_label(label), edges))
+        else:
+            equippable = vclass in config.equipped_vclasses and not on_closed
+            trips.append(
+                Trip(
+                    veh_id,
+                    depart_s,
+                    _clean_label(label),
+                    edges,
+                    vtype,
+                    vclass,
+                    route_id,
+                    equippable,
+                )
+            )
     trips.sort(key=lambda tr: (tr.depart_s, tr.veh_id))
-    return trips
+    return trips, left_out
 
 
 def build(config: SumoConfig, seed: int) -> Scenario:
@@ -276,10 +414,15 @@ def build(config: SumoConfig, seed: int) -> Scenario:
             if not add.exists():
                 line = _sumo_error(["-n", str(files.net_file), "-a", str(add)], tmp_dir)
                 raise ScenarioError(f"SUMO cannot load {path.name}: {line or f'{add} not found'}")
+        own_types = config.vehicle_types == "scenario"
         adds = tuple(
-            a for a in (sanitized_additional(f, config.cache_dir) for f in files.additional_files)
+            a
+            for a in (
+                sanitized_additional(f, config.cache_dir, drop_types=own_types)
+                for f in files.additional_files
+            )
             if a is not None
-        )  # fmt: skip
+        )
         demand_in_adds = any(
             el.tag in DEMAND_TAGS
             for f in files.additional_files
@@ -293,21 +436,51 @@ def build(config: SumoConfig, seed: int) -> Scenario:
         routed = tmp_dir / "routes.rou.xml"
         _duarouter(files, config, seed, routed, tmp_dir)
         refs = route_references((*files.additional_files, *files.route_files))
-        trips = _vehicles(routed, net, refs, labels, files.begin_s, config.duration_s)
+        root = _parse(routed, "routed file")
+        end_s = files.begin_s + config.duration_s
+        trips, left_out = _vehicles(root, net, refs, labels, files.begin_s, end_s, config)
+        routes_xml = routed.read_bytes() if own_types else None
     if not trips:
         raise ScenarioError(
-            f"{path.name}: its routes give no car departing between {files.begin_s:g} s and "
-            f"duration_s {config.duration_s:g} s"
+            f"{path.name}: its routes give no vehicle departing between {files.begin_s:g} s and "
+            f"{end_s:g} s (begin + duration_s {config.duration_s:g} s)"
         )
+    if own_types:
+        clash = sorted({vt.get("id", "") for vt in root.iter("vType")} & set(ACCLAB_VTYPES))
+        if clash:
+            raise ScenarioError(
+                f"{path.name}: its vType {clash[0]!r} has the name of one of acclab's vTypes "
+                f"({', '.join(ACCLAB_VTYPES)}); rename it in the scenario"
+            )
+        sumo_options, changes = scenario_sumo_options(files, config, seed)
+    else:
+        sumo_options, changes = (), _paper_changes(root, trips, left_out)
     return Scenario(
-        name=path.name.removesuffix(".sumocfg"),
+        name=config.scenario_name,
         net_file=files.net_file,
         trips=tuple(trips),
         signals=signals,
         edges=edges,
         link_sets=link_sets,
         additional_files=adds,
+        begin_s=files.begin_s,
+        routes_xml=routes_xml,
+        sumo_options=sumo_options,
+        changes=tuple(changes),
     )
+
+
+def _paper_changes(root: ET.Element, trips: list[Trip], left_out: Counter[str]) -> list[str]:
+    """What ``vehicle_types="paper"`` changes against the scenario, with counts."""
+    notes = [f"{len(trips)} vehicle(s) run as the paper's car (acclab's vTypes, "
+             "departLane best, departSpeed max, no stops)"]  # fmt: skip
+    if left_out:
+        parts = ", ".join(f"{n} {why}" for why, n in sorted(left_out.items()))
+        notes.append(f"{sum(left_out.values())} vehicle(s) left out ({parts})")
+    persons = sum(1 for el in root if el.tag in ("person", "personFlow", "container"))
+    if persons:
+        notes.append(f"{persons} person(s)/container(s) left out")
+    return notes
 
 
 # ----------------------------------------------------------------- platoon links "auto"

@@ -10,6 +10,28 @@ import pyarrow as pa
 from simulators.sumo.manager import PlatoonManager
 from simulators.sumo.scenario import Trip
 
+# steps.cf_mode: acclab's vType ids (a scenario's own vTypes are recorded as "ordinary").
+CF_MODES = frozenset({"ordinary", "acc", "cacc", "cacc_follower"})
+
+
+def detail_value(text: str) -> str:
+    """A value for an event ``detail`` (``key=value;key=value``): ``%``, ``;`` and ``=``
+    percent-encoded (``%25``, ``%3B``, ``%3D``); any other text as it is."""
+    return text.replace("%", "%25").replace(";", "%3B").replace("=", "%3D")
+
+
+def depart_extra(
+    vtype_id: str, vclass: str, route_id: str, first: str, last: str, length_m: float
+) -> str:
+    """The vehicle fields of a ``depart`` detail after ``sumo_id``: ``;vtype_id=..;vclass=..;
+    route_id=..;from=..;to=..;length_m=..`` (``route_id`` empty for trips and inline
+    routes; ``from``/``to`` the first and last edge of its route)."""
+    return (
+        f";vtype_id={detail_value(vtype_id)};vclass={detail_value(vclass)}"
+        f";route_id={detail_value(route_id)};from={detail_value(first)}"
+        f";to={detail_value(last)};length_m={length_m:g}"
+    )
+
 
 class VehIds:
     """SUMO vehicle id -> the int32 ``veh_id`` of the tables.
@@ -72,10 +94,9 @@ class EventLog:
 
 def dict_array(values: list[Any], typ: pa.DataType) -> pa.Array:
     """Dictionary-encode ``values`` with the schema's index type. No fallback: the int8
-    columns hold a handful of values (vtype: 3 classes, platoon_role: 3 roles, cf_mode: the
-    4 vType ids of acclab's route file, as a scenario's own vTypes and demand are not
-    kept), edges and lanes have int32 indices; a failing cast is a bug to see, not a
-    schema to change silently."""
+    columns hold a handful of values (vtype: 3 classes, platoon_role: 3 roles, cf_mode:
+    :data:`CF_MODES`), edges and lanes have int32 indices; a failing cast is a bug to see,
+    not a schema to change silently."""
     return pa.array(values, pa.string()).dictionary_encode().cast(typ)
 
 
@@ -134,9 +155,12 @@ def record_steps(
         ("odometer_m", tc.VAR_DISTANCE),
         ("v", tc.VAR_SPEED),
         ("a", tc.VAR_ACCELERATION),
-        ("cf_mode", tc.VAR_TYPE),
     ):
         steps[col].extend([r[key] for r in rows])
+    # acclab's vType in effect; a scenario's own vType (a .sumocfg run) is "ordinary"
+    steps["cf_mode"].extend(
+        [r[tc.VAR_TYPE] if r[tc.VAR_TYPE] in CF_MODES else "ordinary" for r in rows]
+    )
     steps["x"].extend([None] * len(ids))  # no corridor coordinate in SUMO (schema.py)
     steps["gap"].extend([g if lead else None for lead, g in leaders])
     steps["leader_id"].extend([num(lead) for lead, _ in leaders])

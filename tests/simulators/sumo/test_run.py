@@ -427,7 +427,7 @@ def with_tripinfo(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path, sho
 
     out = tmp_path_factory.mktemp("tripinfo") / "ti.xml"
     config = short(cache_dir, share=0.5, kind="cacc", platoon_links="base")
-    row, _steps, events = run_one(config, 0, extra_args=("--tripinfo-output", str(out)))
+    row, _steps, events, _warnings = run_one(config, 0, extra_args=("--tripinfo-output", str(out)))
     runs = pa.Table.from_pylist([row], schema=SIM_RUNS_SCHEMA)
     con = connect_tables(runs, events=events)
     query = (

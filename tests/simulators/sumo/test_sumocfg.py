@@ -43,8 +43,9 @@ ROUTES = """<routes>
 </routes>
 """
 # Hand count of the cars above: fw every 20 s in [0, 300) = 15, fn 10, ft 60 veh/h for
-# 300 s = 5, v0, v9 (bus0 is a bus: left out); randomTrips: one trip every 3 s = 100.
+# 300 s = 5, v0, v9; randomTrips: one trip every 3 s = 100. bus0 runs too (as a bus).
 N_CARS = 15 + 10 + 5 + 2 + 100
+N_VEHICLES = N_CARS + 1
 N_WESTEAST = 15 + 1
 N_NORTH = 10
 # B1's program: 20 s for the first stream (the net's own plan gives 42 s).
@@ -167,7 +168,7 @@ def test_time_settings_become_the_duration(grid: Path) -> None:
     c = _config(grid)
     assert c.duration_s == DEMAND_S  # the file's end 0:05:00
     assert c.max_time_s == DEMAND_S + 7200.0
-    assert c.scenario_name == "grid"
+    assert c.scenario_name == f"{grid.name}-grid"  # directory and file stem
     assert _config(grid, duration_s=120.0).duration_s == 120.0  # the user's value wins
 
 
@@ -186,11 +187,10 @@ def test_vehicles_as_sumo_runs_them(
     arrived = {sumo_id[e["veh_id"]] for e in ev if e["kind"] == "arrive"}
     sumo_trips = sumo_reference["trips"]
     assert isinstance(sumo_trips, dict)
-    cars = {v for v in sumo_trips if v != "bus0"}
-    assert len(departed) == N_CARS
-    assert departed == cars  # the same vehicle ids as SUMO's own tripinfo, minus the bus
+    assert len(departed) == N_VEHICLES
+    assert departed == set(sumo_trips)  # the same vehicle ids as SUMO's own tripinfo
     assert arrived == departed
-    assert r.runs.column("scenario").to_pylist() == ["grid"]
+    assert r.runs.column("scenario").to_pylist() == [f"{grid.name}-grid"]
     classes = Counter(e["vtype"] for e in ev if e["kind"] == "depart")
     assert set(classes) == {"ordinary", "cacc"}
     assert _kinds(r)["platoon_join"] > 0  # the manager runs on the given edges
@@ -248,7 +248,7 @@ def test_travel_time_classes(grid: Path, cacc_run, connect) -> None:
     got = {row["route"]: row for row in rows.to_pylist()}
     assert got["westeast"]["n_departed"] == N_WESTEAST  # the scenario's route id
     assert got["north"]["n_departed"] == N_NORTH  # the route distribution's id
-    assert got["other"]["n_departed"] == N_CARS - N_WESTEAST - N_NORTH
+    assert got["other"]["n_departed"] == N_VEHICLES - N_WESTEAST - N_NORTH
     net = sumolib.net.readNet(str(grid / "grid.net.xml"))
     free_s = sum(net.getEdge(e).getLength() / net.getEdge(e).getSpeed() for e in ("A1B1", "B1C1"))
     assert free_s < got["westeast"]["mean_travel_time_s"] < free_s + 120.0
@@ -429,9 +429,9 @@ def test_cli_runs_a_sumocfg_and_its_study_with_automatic_links(grid: Path, tmp_p
     assert r.exit_code == 0, r.output
     rows = json.loads(r.stdout)
     assert {row["route"] for row in rows} >= {"all"} and all(row["n_arrived"] > 0 for row in rows)
-    # the hand-written demand of the grid (see N_CARS): every car departs and arrives
+    # the hand-written demand of the grid (see N_CARS): every vehicle departs and arrives
     every = {row["route"]: row for row in rows if row["vtype"] == "all"}
-    assert every["all"]["n_departed"] == every["all"]["n_arrived"] == N_CARS
+    assert every["all"]["n_departed"] == every["all"]["n_arrived"] == N_VEHICLES
     net = sumolib.net.readNet(str(grid / "grid.net.xml"))
     b1 = next(t for t in net.getTrafficLights() if t.getID() == "B1")
     in_edge, out_edge = sorted(
