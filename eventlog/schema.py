@@ -18,6 +18,12 @@ Columns beyond DESIGN.md, each documented here:
 - ``runs.dt_s``, ``runs.duration_s``: step length and simulated duration.
 - ``runs.count_window_start_s``, ``runs.count_window_s``: the counting window the
   throughput query uses (crossings with start <= t < start + window).
+
+``events.detail`` is ``key=value;key=value``; a value holding ``%``, ``;`` or ``=`` has them
+percent-encoded (``%25``, ``%3B``, ``%3D``), so splitting at ``;`` and the first ``=`` is
+always right. SUMO's ``depart`` detail: ``route``, ``class``, ``scheduled_s``, ``sumo_id``,
+``vtype_id`` (the scenario's vType id), ``vclass``, ``route_id`` (empty for trips and inline
+routes), ``from``, ``to`` (first and last edge of the route), ``length_m`` (docs/sumo.md).
 """
 
 from __future__ import annotations

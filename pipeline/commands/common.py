@@ -198,7 +198,9 @@ def show_run_summary(summary: RunSummary, fmt: str, out: Console) -> None:
     check_format(fmt)
     info = summary.batch
     for warning in info.warnings:  # on stderr: stdout may be JSON or CSV
-        Console(stderr=True).print(f"[yellow]warning:[/yellow] {escape(warning)}", highlight=False)
+        Console(stderr=True).print(  # one line each, never wrapped
+            f"[yellow]warning:[/yellow] {escape(warning)}", highlight=False, soft_wrap=True
+        )
     if fmt == "table":
         state = "already in the store" if info.cached else f"simulated in {info.wall_s:.2f} s"
         out.print(

@@ -60,11 +60,23 @@ Choices recorded here (each one is a field so that a user can take the other rea
   configs carry the explicit edge list. A config with ``"auto"`` is therefore valid only
   where no platoon forms (ACC runs, share 0), where it behaves as ``"none"``.
 - ``scenario`` may be a SUMO ``.sumocfg`` file (:mod:`simulators.sumo.sumocfg`). Its time
-  settings win unless the user sets the field: ``duration_s`` (the demand period: vehicles
-  scheduled at or after it are dropped) defaults to the file's ``end``, and ``max_time_s``
-  to ``duration_s + 7200`` (the arterial's 1 h demand + 2 h to empty); a file without
-  ``end`` keeps the defaults (3600 s, 10800 s). The file's
-  ``step-length`` is not used: ``step_length_s`` stays 0.1 s (the paper's) unless set.
+  settings win unless the user sets the field: ``duration_s`` (the demand period, seconds
+  after the file's ``begin``: vehicles scheduled later are dropped) defaults to the file's
+  ``end - begin``, and ``max_time_s`` (seconds after ``begin``) to ``duration_s + 7200``
+  (the arterial's 1 h demand + 2 h to empty); a file without ``end`` keeps the defaults
+  (3600 s, 10800 s). The file's ``step-length`` is not used: ``step_length_s`` stays 0.1 s
+  (the paper's, which the controllers need) unless set; the run reports the difference.
+- ``vehicle_types`` (a ``.sumocfg`` only): ``"scenario"`` (default) runs every vehicle of
+  the scenario with its own vType, vClass, depart attributes and stops, and the file's own
+  SUMO options; ``"paper"`` replaces every car by the paper's car with the paper's SUMO
+  options and leaves the other vehicle classes out (the reading before this field). The
+  generated arterial and scenario directories always run the paper's cars.
+- ``equipped_vclasses`` (``vehicle_types="scenario"``): the vClasses that may be equipped
+  (``passenger``, ``private``, ``evehicle``); an equipped vehicle becomes acclab's ``acc`` /
+  ``cacc`` vType (vClass passenger), so vehicles on edges closed to passenger cars stay as
+  they are.
+- ``platoon_links``: an edge id given as a number (``--set platoon_links=85``) is the edge
+  of that name (edge ids are strings).
 """
 
 from __future__ import annotations

@@ -100,10 +100,10 @@ def scenario_route_xml(config: SumoConfig, routes_xml: bytes, classes: dict[str,
     scenario gives them) with acclab's vTypes added and each equipped vehicle's ``type``
     set to ``acc`` or ``cacc``; nothing else changes."""
     root = ET.fromstring(routes_xml)
-    for i, el in enumerate(ET.fromstring(f"<r>{vtype_xml(config)}</r>")):
-        if el.get("id") != "ordinary":
-            el.set("vClass", "passenger")
-            root.insert(i, el)
+    ours = [el for el in ET.fromstring(f"<r>{vtype_xml(config)}</r>") if el.get("id") != "ordinary"]
+    for i, el in enumerate(ours):  # before every vehicle
+        el.set("vClass", "passenger")
+        root.insert(i, el)
     for veh in root.iter("vehicle"):
         cls = classes.get(veh.get("id", ""), "ordinary")
         if cls != "ordinary":

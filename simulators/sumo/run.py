@@ -23,6 +23,11 @@ Choices recorded:
   order; SUMO's own id is in the ``depart`` detail (``sumo_id=main.12``), and vehicle ids
   inside details (``old=``, ``victim=``) are the numbers too.
 - Replicate ``r`` runs with seed ``seed + r`` (demand and equipped draws both follow it).
+- Times: ``t`` is seconds after the scenario's begin (0, but for a ``.sumocfg`` with a later
+  ``begin``: the run starts there).
+- Warnings (``SimulationResult.warnings``, one line each): what acclab changed in a user's
+  ``.sumocfg`` scenario, with counts, and CACC runs without platoon links or with links on
+  which no platoon formed (:func:`run_warnings`).
 - The run lasts until the demand period is over and the network is empty, or
   ``max_time_s`` (``runs.duration_s`` is that simulated end time; the demand period is
   ``duration_s`` in ``config_json``); vehicles still in the network or waiting to enter
@@ -43,8 +48,9 @@ Choices recorded:
 - ``vtype`` is the vehicle's class from its assignment (ordinary/acc/cacc), never the SUMO
   type id, which changes for platoon followers.
 - events: ``depart`` (source = first edge, detail
-  ``route=A;class=acc;scheduled_s=12.30;sumo_id=main.12``: the insertion delay is
-  ``t - scheduled_s``), ``arrive`` (source = last edge, detail
+  ``route=A;class=acc;scheduled_s=12.30;sumo_id=main.12;vtype_id=acc;vclass=passenger;
+  route_id=;from=m0;to=a5;length_m=5``: the insertion delay is ``t - scheduled_s``; see
+  :func:`~simulators.sumo.tables.depart_extra`), ``arrive`` (source = last edge, detail
   ``route=A;class=acc``), ``detector`` (an instant induction loop 0.5 m before the stop
   line of every lane entering a signal; t is SUMO's entry time, source the detector id,
   detail ``tls=J2;edge=m1;lane=m1_0``), ``signal`` (each phase change, source = tls,

@@ -1,27 +1,28 @@
 """A standard SUMO scenario (a ``.sumocfg`` file) as an acclab :class:`Scenario`.
 
-``SumoConfig(scenario="path/to/x.sumocfg")`` runs the scenario the way SUMO would load it,
-with acclab's vehicle classes, platoon manager, stop-bar detectors and event log. Choices
-recorded here:
+``SumoConfig(scenario="path/to/x.sumocfg")`` runs the scenario the way SUMO runs it, with
+acclab's vehicle classes, platoon manager, stop-bar detectors and event log. Choices
+recorded here (docs/sumo.md lists what acclab keeps and what it changes):
 
-- **Reading the file**: SUMO itself normalises it (``sumo -c x.sumocfg -C <tmp>``: every
-  option under its long name, every path absolute, the file's own errors reported as SUMO
-  reports them). Of its options acclab uses ``net-file``, ``route-files``,
-  ``additional-files``, ``begin``, ``end`` and ``ignore-route-errors``; the others
-  (``step-length``, outputs, processing and routing options) are not applied: acclab's
-  SUMO options are the paper's (see :mod:`simulators.sumo.run`).
-- **Vehicles**: the route files (vehicles, trips, flows, routes, route distributions) and
-  the vehicles of the additional files are expanded into explicit vehicles with explicit
-  routes by ``duarouter`` (``--begin <begin> --end duration_s --seed <seed>``,
-  ``--ignore-errors`` when the file sets ``ignore-route-errors``, ``--scale`` =
-  ``demand_scale``). Flow vehicles keep SUMO's ids (``<flow id>.<n>``); a route
-  distribution is drawn by duarouter with the run's seed, so the demand is a function of the
-  seed only (as for the other scenarios). Every kept vehicle then drives as one of the
-  paper's cars (acclab's vTypes, ``departLane="best" departSpeed="max"``): the scenario's
-  vTypes, depart lanes/speeds/positions and stops are not kept. Vehicles of a non-car class
-  (bus, tram, rail, bicycle, motorcycle, pedestrian, ...: anything outside
-  :data:`CAR_VCLASSES`), with a non-numeric depart (``triggered``), or whose route uses an
-  edge closed to passenger cars are left out; persons and containers too.
+- **Reading the file**: :func:`simulators.sumo.sumocfg_options.read_sumocfg` (SUMO's own
+  option parsing; file lists as SUMO reads them).
+- **Vehicles**: the route files (vehicles, trips, flows, routes, route and vType
+  distributions) and the vehicles of the additional files are expanded into explicit
+  vehicles with explicit routes by ``duarouter`` (``--begin <begin> --end <begin +
+  duration_s> --seed <seed>``, ``--ignore-errors`` when the file sets
+  ``ignore-route-errors``, the file's demand options such as ``xml-validation``,
+  ``--scale`` = the file's ``scale`` times ``demand_scale``). Flow vehicles keep SUMO's ids
+  (``<flow id>.<n>``); distributions are drawn by duarouter with the run's seed, so the
+  demand is a function of the seed only (as for the other scenarios).
+  ``vehicle_types="scenario"`` (default): duarouter's output is the run's route file, every
+  vehicle, vType, person and stop as the scenario gives them; equipped vehicles (a vClass in
+  ``equipped_vclasses``, a route open to passenger cars) get acclab's ``acc``/``cacc``
+  vType; the file's other SUMO options run as given (:func:`scenario_sumo_options`).
+  ``vehicle_types="paper"``: every kept vehicle drives as one of the paper's cars (acclab's
+  vTypes, ``departLane="best" departSpeed="max"``, no stops); vehicles of a non-car class
+  (anything outside :data:`CAR_VCLASSES`), with a non-numeric depart (``triggered``), or
+  whose route uses an edge closed to passenger cars are left out; persons and containers
+  too. Either way the changes are counted for the run's warnings.
 - **Travel-time classes** (``route=`` in the depart/arrive events): a user-named route of
   the ``acclab.json`` sidecar (``<stem>.acclab.json``, else ``acclab.json`` beside the
   ``.sumocfg``; same format as for a directory scenario: ``{"routes": {"A": [edges]},
@@ -29,17 +30,17 @@ recorded here:
   all its edges (first match), else the scenario's own route id or route-distribution id
   the vehicle (or its flow) references, else ``other`` (all trips without a named route).
   ``;`` and ``=`` in ids become ``_`` (they separate the event detail's fields).
-- **Additional files** (signal programs, detectors, rerouters, ...) are kept in the SUMO
-  command line, so the scenario's signal programs run. They are loaded from copies in the
-  build cache (``<cache_dir>/sumocfg/<stem>-<sha256>.add.xml``): the copies have their
-  vehicles, trips, flows, persons and containers removed (those are in the expanded route
-  file) and every output attribute (``file``, ``output``, ``dest``) pointed at
-  ``/dev/null``, so a run writes no file (the simulator contract). acclab's own detectors
-  (``e1_<lane>``) are added at every signalized approach as for the other scenarios.
-- **Time**: the file's ``end`` is the default ``duration_s`` (see
-  :class:`~simulators.sumo.config.SumoConfig`); vehicles before ``begin`` are dropped, and
-  the simulation itself starts at 0 like every acclab run (the signal programs are the
-  same from ``begin`` on; a late ``begin`` costs empty steps).
+- **Additional files** (signal programs, detectors, rerouters, bus stops, ...) are kept in
+  the SUMO command line, so the scenario's signal programs run. They are loaded from copies
+  in the build cache (``<cache_dir>/sumocfg/<stem>-<sha256>.add.xml``): the copies have
+  their vehicles, trips, flows, persons and containers removed (those are in the expanded
+  route file; with the scenario's own vehicle types its vTypes too) and every output
+  attribute (``file``, ``output``, ``dest``) pointed at ``/dev/null``, so a run writes no
+  file (the simulator contract). acclab's own detectors (``e1_<lane>``) are added at every
+  signalized approach as for the other scenarios.
+- **Time**: the run starts at the file's ``begin`` (nothing before it is simulated or
+  logged; event times are seconds after ``begin``); ``duration_s`` is the demand period
+  after ``begin`` (default ``end - begin``, see :class:`~simulators.sumo.config.SumoConfig`).
 - **Errors**: one line, :class:`ScenarioError`, with SUMO's own first error line where
   SUMO reports one: a missing or broken ``.sumocfg`` (``sumo -C``), a missing or unreadable
   net (``sumo -n``), a missing or broken route file (``duarouter``); a file without route

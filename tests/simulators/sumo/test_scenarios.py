@@ -330,3 +330,51 @@ def test_game_example_cross(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["c", "cross", "cross.sumocfg", "input_additional.add.xml"]
     )  # no output file written beside the scenario
+
+
+def test_cli_summary_counts_each_rows_teleports(multi: Path, tmp_path: Path) -> None:
+    """`run sumo` on the scenario with a short time-to-teleport: each row's teleports are
+    its own vehicles' (the vehicle-type rows add up to the run's total, SUMO's own
+    statistic-output count), and each warning is one line on stderr."""
+    import json
+
+    from typer.testing import CliRunner
+
+    import cli
+
+    data = str(tmp_path / "d")
+    r = CliRunner().invoke(cli.app, [
+        "--data-dir", data, "run", "sumo", "--scenario", str(multi / "multi.sumocfg"),
+        "--set", "share=0.5", "--set", "kind=acc", "--set", "time_to_teleport_s=4",
+        "--set", "record_every_s=0", "-f", "json",
+    ])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    rows = {row["vtype"]: row for row in json.loads(r.stdout) if row["route"] == "all"}
+    stats = CliRunner().invoke(cli.app, [
+        "--data-dir", data, "sql", "-f", "json",
+        "select detail from events where kind = 'sumo_statistics'",
+    ])  # fmt: skip
+    assert stats.exit_code == 0, stats.output
+    total = int(_detail(json.loads(stats.stdout)[0]["detail"])["teleports"])
+    assert total > 0 and rows["all"]["teleports"] == total
+    assert rows["acc"]["teleports"] + rows["ordinary"]["teleports"] == total
+    warnings = [ln for ln in r.stderr.splitlines() if ln.startswith("warning:")]
+    assert len(warnings) == 1 and "run as ACC" in warnings[0]
+
+
+def test_scenario_route_file_retypes_only_the_equipped() -> None:
+    """acclab's vTypes come before the first vehicle (here the file's first element); an
+    equipped vehicle changes its type and nothing else; the others are untouched."""
+    from simulators.sumo.render import scenario_route_xml
+
+    routed = (
+        b'<routes><vehicle id="a" depart="0.00" departLane="1"><route edges="x y"/>'
+        b'<stop lane="y_0" duration="5"/></vehicle><vType id="bus" vClass="bus"/>'
+        b'<vehicle id="b" type="bus" depart="1.00"><route edges="x y"/></vehicle></routes>'
+    )
+    root = ET.fromstring(scenario_route_xml(SumoConfig(), routed, {"a": "cacc", "b": "ordinary"}))
+    tags = [(el.tag, el.get("id")) for el in root]
+    assert tags[:3] == [("vType", "acc"), ("vType", "cacc"), ("vType", "cacc_follower")]
+    a, b = root.findall("vehicle")
+    assert a.attrib == {"id": "a", "depart": "0.00", "departLane": "1", "type": "cacc"}
+    assert a.find("stop") is not None and b.attrib["type"] == "bus"

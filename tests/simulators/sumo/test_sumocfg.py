@@ -173,7 +173,7 @@ def test_time_settings_become_the_duration(grid: Path) -> None:
 
 
 def test_vehicles_as_sumo_runs_them(
-    cacc_run: tuple[SimulationResult, list[str]], sumo_reference: dict[str, object]
+    grid: Path, cacc_run: tuple[SimulationResult, list[str]], sumo_reference: dict[str, object]
 ) -> None:
     r, _ = cacc_run
     ev = r.events.to_pylist()
