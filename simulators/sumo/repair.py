@@ -1,4 +1,4 @@
-"""Repaired variant of the authors' North Bethesda network (issue 11), built at run time.
+"""Repaired variant of the authors' North Bethesda network, built at run time.
 
 ``repair_network(scenario_dir, cache_dir)`` reads the authors' ``*.net.xml`` (never modified,
 never copied into the repository), writes a small plain-XML overlay derived from it, and
