@@ -11,7 +11,7 @@ header comment (date, paths) is replaced by a fixed one, so the same inputs give
 bytes.
 
 The causes removed (measured on SUMO 1.28, IDM, 0.1 s steps, seed 1, 1 h of demand, the
-project's routes and options; the full evidence is in the findings the lead keeps):
+project's routes and options; docs/sumo.md, "North Bethesda teleports", has the measurements):
 
 - **Towne Rd westbound approach, one shared lane** (``towne_rd_left_pocket``). Edge
   ``-50846720#0`` (30 m, 1 lane) carries 80 % of Montrose Rd's westbound traffic
