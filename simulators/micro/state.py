@@ -50,7 +50,6 @@ class VehicleArrays:
     tau: np.ndarray  # base-model tau: ordinary, or ACC for equipped vehicles
     g_min: np.ndarray
     cacc_follow: np.ndarray  # CACC vehicle directly behind a CACC vehicle
-    vtype_code: np.ndarray  # 0 ordinary, 1 acc, 2 cacc
 
 
 def vehicle_arrays(config: MicroConfig, patterns: list[str]) -> VehicleArrays:
@@ -63,8 +62,7 @@ def vehicle_arrays(config: MicroConfig, patterns: list[str]) -> VehicleArrays:
     cacc_follow = is_cacc & leader_cacc
     tau = np.where(equipped, config.acc.tau_s, config.ordinary.tau_s)
     g_min = np.where(equipped, config.acc.g_min_m, config.ordinary.g_min_m)
-    vtype = np.where(is_acc, 1, np.where(is_cacc, 2, 0)).astype(np.int8)
-    return VehicleArrays(tau=tau, g_min=g_min, cacc_follow=cacc_follow, vtype_code=vtype)
+    return VehicleArrays(tau=tau, g_min=g_min, cacc_follow=cacc_follow)
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Repaired variant of the authors' North Bethesda network (issue 11), built at run time.
+"""Repaired variant of the authors' North Bethesda network, built at run time.
 
 ``repair_network(scenario_dir, cache_dir)`` reads the authors' ``*.net.xml`` (never modified,
 never copied into the repository), writes a small plain-XML overlay derived from it, and
@@ -11,7 +11,7 @@ header comment (date, paths) is replaced by a fixed one, so the same inputs give
 bytes.
 
 The causes removed (measured on SUMO 1.28, IDM, 0.1 s steps, seed 1, 1 h of demand, the
-project's routes and options; the full evidence is in the findings the lead keeps):
+project's routes and options):
 
 - **Towne Rd westbound approach, one shared lane** (``towne_rd_left_pocket``). Edge
   ``-50846720#0`` (30 m, 1 lane) carries 80 % of Montrose Rd's westbound traffic
