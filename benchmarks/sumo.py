@@ -51,7 +51,6 @@ from simulators.sumo import SumoConfig, simulate
 from simulators.sumo import run as sumo_run
 from simulators.sumo.run import _run_one
 
-MODES = ("bare", "manager", "study", "steps_getters", "steps_subscriptions", "fcd_parquet")
 DEFAULT_MODES = ("bare", "manager", "study", "steps_getters")
 
 

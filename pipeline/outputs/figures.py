@@ -61,7 +61,6 @@ DPI = 100
 MODEL_COLORS = {"gipps": "tab:blue", "iidm": "tab:orange", "helly": "tab:green"}
 EXPERIMENT_TITLES = {"free_road": "free road ahead", "red_light": "red light ahead"}
 FIRST_VEHICLES = 10
-EQUILIBRIUM_SQL = "equilibrium"
 MACRO_HINT = "`acclab reproduce macro`"
 SUMO_HINT = "`acclab reproduce arterial`"
 

@@ -417,10 +417,3 @@ def run_metric(
 ) -> pa.Table:
     """The rows of one view or analysis file, with its tunables."""
     return run_sql(con, metric_sql(name), variables=variables)
-
-
-def sql_file(path: Path) -> str:
-    """A user's SQL file (``acclab sql --file``)."""
-    if not path.is_file():
-        raise AcclabError(f"SQL file {path} does not exist")
-    return path.read_text()
