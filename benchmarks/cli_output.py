@@ -1,4 +1,4 @@
-"""CLI output benchmark (issue 14): prints figures, asserts nothing (the rows of each written
+"""CLI output benchmark: prints figures, asserts nothing (the rows of each written
 file, read back, are printed for the test of --smoke).
 
     python benchmarks/cli_output.py [--rows 200000]

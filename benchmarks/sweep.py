@@ -1,4 +1,4 @@
-"""Sweep benchmarks (issue 3): prints figures, asserts nothing.
+"""Sweep benchmarks: prints figures, asserts nothing.
 
     python benchmarks/sweep.py [--skip-steps]
 

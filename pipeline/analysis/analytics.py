@@ -1,4 +1,4 @@
-"""Traffic-engineering analytics of the event log (issue 7): discharge, fundamental diagram, safety.
+"""Traffic-engineering analytics of the event log: discharge, fundamental diagram, safety.
 
 Every number comes from one SQL file of ``queries/final/`` run over the catalog views
 (``runs``, ``steps``, ``events``, ``links``); this module only loads the files, sets their
@@ -7,7 +7,7 @@ metric. The conventions (position 1 timed from green, HCM saturation from positi
 time over positions 1-4, the counting window, Edie's cells, TTC with a fixed obstacle, ...)
 are written in each file's header and in ``docs/analytics.md``.
 
-The lead's CLI calls:
+The CLI calls:
 
 - ``acclab analyze discharge``  -> :func:`discharge` (tables ``saturation``, ``discharge``,
   ``discharge_pairs``; ``discharge_headways`` too with ``include_headways=True``)

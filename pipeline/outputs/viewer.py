@@ -313,7 +313,7 @@ def net_file_for_run(
     ``scenario`` that is a directory (its ``*.net.xml``); the generated arterial networks in
     ``cache_dir`` (newest first). Relative paths are tried against ``base_dirs`` and the
     current directory. With ``edges`` (the run's edges), the first candidate holding all of
-    them wins; otherwise the first that exists. The lead may pass another lookup to
+    them wins; otherwise the first that exists. A caller may pass another lookup to
     :func:`record_runs` (``net_file_lookup``).
     """
 

@@ -116,7 +116,7 @@ def step_length_warning(model: str, dt_s: float, has_equipped: bool) -> str | No
 
 
 def step_warnings(simulator: str, config: FrozenConfig) -> list[str]:
-    """Issue 7's guard: a step too coarse for the models of the run (recorded, not fatal)."""
+    """The step-length guard: a step too coarse for the models of the run (recorded, not fatal)."""
     if simulator == "micro":
         equipped = config.share > 0 or bool(config.pattern and set(config.pattern) - {"O"})
         found = step_length_warning(config.model, config.dt_s, equipped)

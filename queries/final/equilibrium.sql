@@ -8,7 +8,7 @@
 --   k Delta / (lambda g' + (1 - lambda) g_min + l) (red light only, eq. modified_max_flow2),
 --   flow_vpm = the smaller of the two
 -- notes: the formula gives every CACC vehicle CACC parameters although a CACC vehicle behind
---   an ordinary one behaves as ACC: an upper bound, not a prediction (NOTES.md). lanes k
+--   an ordinary one behaves as ACC: an upper bound, not a prediction (docs/micro.md). lanes k
 --   defaults to 1 (variable equilibrium_lanes).
 with params as (
     select distinct

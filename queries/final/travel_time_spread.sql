@@ -10,7 +10,7 @@
 --   run), min_s (s), max_s (s), mean_delay_s (s, insertion delay), seeds (list)
 -- notes: the cells of travel_times.sql are means over runs; this says how far apart the
 --   runs are. With sigma 0 all spread comes from which vehicles are equipped and from the
---   demand draw of each seed (NOTES.md: SD up to 224 s on the authors' network).
+--   demand draw of each seed (pipeline/errata.md: SD up to about 220 s on the authors' network).
 with per_run as (
     select
         t.*,

@@ -39,7 +39,7 @@ from simulators.sumo.arterial import Trip
 from simulators.sumo.config import SumoConfig
 from simulators.sumo.errors import ScenarioError, tool_error
 
-# Facts from /work/shared/data/north_bethesda/SOURCE.md (the authors' runner and route scripts).
+# Facts from the authors' runner and route scripts of the North Bethesda scenario.
 MOCO_ROUTES: dict[str, tuple[str, ...]] = {
     "A": ("116069075#0", "-50846720#10", "-50846720#4", "-50846720#1.35", "-143009954"),
     "B": ("116069075#0", "50846755#0", "50846755#2.0", "50846755#3.65"),

@@ -118,7 +118,7 @@ def test_view_of_a_run_without_steps_leaves_nothing(store, tmp_path):
 
 
 def test_view_align_start_round_trips(store, tmp_path):
-    """issue 13: --align-start crashed on every run with duckdb 2 ("unfinished result")."""
+    """--align-start once crashed on every run with duckdb 2 ("unfinished result")."""
     import pyarrow.parquet as pq
     from rerun.chunk import RrdReader
 

@@ -1,4 +1,4 @@
-"""pipeline.run.runner: the step-length guard recorded with every batch (issue 7)."""
+"""pipeline.run.runner: the step-length guard recorded with every batch."""
 
 from __future__ import annotations
 

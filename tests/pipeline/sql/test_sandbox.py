@@ -1,4 +1,4 @@
-"""The SQL sandbox: every escape measured in issue 14 fails with one line, exit 2, no file.
+"""The SQL sandbox: every known escape fails with one line, exit 2, no file.
 
 The store is a real one (a tiny micro batch run through the CLI); every escape runs through
 typer's CliRunner with the current directory inside the temporary directory, and the test
