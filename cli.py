@@ -750,6 +750,25 @@ def verify(ctx: typer.Context) -> None:
     commands.verify(data_dir(ctx), out)
 
 
+@app.command("check")
+def check(
+    ctx: typer.Context,
+    study: Annotated[
+        str | None,
+        typer.Option("--study", help="Only the batches of this study (`acclab studies`)."),
+    ] = None,
+) -> None:
+    """Run the data tests of queries/tests (keys, accepted values, references) on the store.
+
+    Prints each test and the first rows that break it. Exit 0 when every test passes, 1
+    when one fails, 2 on bad input (no store, an unknown or incomplete study).
+    """
+    from pipeline.commands.check import check as run_checks
+
+    if run_checks(data_dir(ctx), study, out):
+        raise typer.Exit(1)
+
+
 @app.command("prune")
 def prune(
     ctx: typer.Context,

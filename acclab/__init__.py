@@ -7,6 +7,7 @@
     store.reproduce("throughput")              # run (or reuse) a study, get its table
     store.table("penetration", study="penetration")   # any view or metric, one study
     store.sql("select model, count(*) as n from runs group by model")
+    store.check()                              # data tests: {test: failing rows}
     result = store.run("micro", model="iidm", share=0.5, kind="cacc", replicates=20)
     store.table("throughput", run_ids=result.run_ids)
 
@@ -124,6 +125,14 @@ class Store:
 
     def runs(self, *, study: str | None = None, where: str | None = None) -> Frame:
         return self.table("runs", study=study, where=where)
+
+    def check(self, *, study: str | None = None, arrow: bool = False) -> dict[str, Frame]:
+        """The data tests of ``queries/tests`` (``acclab check``): {test name: the rows that
+        break its rule}, every frame empty when the store (or the study) passes."""
+        from pipeline.sql.checks import run_data_tests
+
+        con = self.connect(study=study)
+        return {r.name: _frame(r.failing, arrow) for r in run_data_tests(con, study_id=study)}
 
     def studies(self) -> pl.DataFrame:
         """Every study: batches, runs, status (ready, or stale/missing), its command."""
