@@ -75,12 +75,11 @@ def _write_tampered_batch(data_dir):
         simulator="micro", config=config.model_dump(mode="json"), identity=config.identity(),
         case_id=case_id_for("micro", config), seed=0, sweep_id=None, simulate_s=0.0,
     )  # fmt: skip
-    key = result.steps.slice(5, 1).to_pylist()[0]
-    return key, first["run_id"]
+    return result.steps.slice(5, 1).to_pylist()[0]
 
 
 def test_a_tampered_batch_fails_the_named_tests_with_its_rows(tmp_path):
-    key, event_run = _write_tampered_batch(tmp_path)
+    key = _write_tampered_batch(tmp_path)
     r = check(tmp_path)
     assert r.exit_code == 1, r.output
     rows = summary_rows(r.stdout)
@@ -100,18 +99,23 @@ def test_a_tampered_batch_fails_the_named_tests_with_its_rows(tmp_path):
         {"table_name": "events", "column_name": "kind", "value": "wrong_kind", "n_rows": 1}
     ]
     assert all(failing[k].height == 0 for k in others)
-    assert event_run.startswith("micro-")
+
+
+def _sweep(data_dir, name, models):
+    r = runner.invoke(
+        app,
+        ["--data-dir", str(data_dir), "sweep", "micro", "--set", f"model={models}",
+         "--set", "n_vehicles=20", "--replicates", "1", "--workers", "1", "--name", name],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
 
 
 def test_a_study_with_a_removed_batch_fails_study_batches_exist(tmp_path):
-    r = runner.invoke(
-        app,
-        ["--data-dir", str(tmp_path), "sweep", "micro", "--set", "model=iidm,gipps",
-         "--set", "n_vehicles=20", "--replicates", "1", "--workers", "1", "--name", "pair"],
-    )  # fmt: skip
-    assert r.exit_code == 0, r.output
+    _sweep(tmp_path, "other", "helly")
+    before = {p.name for p in store.complete_batches(tmp_path)}
+    _sweep(tmp_path, "pair", "iidm,gipps")
     assert check(tmp_path, "--study", "pair").exit_code == 0
-    batches = store.complete_batches(tmp_path)
+    batches = [p for p in store.complete_batches(tmp_path) if p.name not in before]
     assert len(batches) == 2
     gone = batches[0].name
     shutil.rmtree(batches[0])
@@ -121,6 +125,8 @@ def test_a_study_with_a_removed_batch_fails_study_batches_exist(tmp_path):
     assert gone in r.stdout and "pair" in r.stdout
     failing = acclab.Store(tmp_path).check()["study_batches_exist"]
     assert failing.select("study_id", "batch_id").rows() == [("pair", gone)]
+    # another study is checked against its own record only
+    assert check(tmp_path, "--study", "other").exit_code == 0
     # the study itself cannot be read any more: bad input, one line, exit 2
     r = check(tmp_path, "--study", "pair")
     assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1, r.output
@@ -137,12 +143,7 @@ def test_a_study_is_checked_alone(tmp_path):
     """With --study only the study's batches are read: a tampered batch outside it fails the
     whole store's check, not the study's."""
     _write_tampered_batch(tmp_path)
-    r = runner.invoke(
-        app,
-        ["--data-dir", str(tmp_path), "sweep", "micro", "--set", "model=helly",
-         "--set", "n_vehicles=20", "--replicates", "1", "--workers", "1", "--name", "one"],
-    )  # fmt: skip
-    assert r.exit_code == 0, r.output
+    _sweep(tmp_path, "one", "helly")
     assert check(tmp_path).exit_code == 1
     r = check(tmp_path, "--study", "one")
     assert r.exit_code == 0, r.output

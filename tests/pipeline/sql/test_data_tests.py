@@ -7,7 +7,8 @@ import pytest
 
 from pipeline.run.runner import build_config, run_batch
 from pipeline.sql.catalog import open_catalog
-from pipeline.sql.loader import load_queries, run_sql
+from pipeline.sql.checks import run_data_tests
+from pipeline.sql.loader import load_queries
 
 EVENT_KINDS = {
     "detector", "signal", "platoon_join", "platoon_leave", "platoon_split",
@@ -35,11 +36,10 @@ def test_keys_values_and_references(which, study_store, sumo_store):
     con = open_catalog(data_dir)
     assert _one(con, "select count(*) from runs") > 0
     # the data tests of queries/tests (dbt singular tests): each returns its failing rows
-    tests = load_queries().tests
-    assert len(tests) >= 7
-    for sql in tests.values():
-        failing = run_sql(con, sql.text).to_pylist()
-        assert failing == [], (sql.label, failing[:5])
+    results = run_data_tests(con)
+    assert [r.name for r in results] == sorted(load_queries().tests) and len(results) >= 7
+    for result in results:
+        assert result.passed, (result.name, result.failing.to_pylist()[:5])
     # what is not a failing-rows query: the logs are not empty, the accepted values are met
     kinds = {k for (k,) in con.execute("select distinct kind from events").fetchall()}
     assert kinds and kinds <= EVENT_KINDS, kinds - EVENT_KINDS
