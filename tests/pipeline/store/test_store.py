@@ -122,7 +122,7 @@ def test_warning_has_its_own_column_and_config_json_stays_canonical(tmp_path):
     assert fine.warnings == ()
 
 
-def test_identity_covers_code_and_engine(tmp_path, monkeypatch):
+def test_identity_covers_code(tmp_path, monkeypatch):
     """Changing a simulator's code gives a new batch id; the old batch is stale, not read."""
     from eventlog import identity as common
 
@@ -138,6 +138,31 @@ def test_identity_covers_code_and_engine(tmp_path, monkeypatch):
     con = open_catalog(tmp_path, include_stale=True)
     status = dict(con.execute("select batch_id, status from batches").fetchall())
     assert status == {old.batch_id: "stale", fresh.batch_id: "current"}
+
+
+def test_identity_covers_the_engine(tmp_path, monkeypatch):
+    """Another SUMO version (same config, same code) gives a new batch id; the batch of the
+    old version is stale, not read, and current again once that version is back."""
+    from eventlog import identity as common
+
+    config = build_config("sumo", {"duration_s": 30.0, "max_time_s": 120.0, "share": 0.0})
+    installed = config.identity()["engine"]
+    assert installed.startswith("eclipse-sumo ") and "libsumo " in installed
+    old = run_batch(tmp_path, "sumo", config)
+    monkeypatch.setattr(common, "_sumo_version", lambda: "eclipse-sumo 0.0, libsumo 0.0")
+    assert config.identity()["engine"] == "eclipse-sumo 0.0, libsumo 0.0"
+    assert config.identity()["code"] == store.read_manifest(old.path)["identity"]["code"]
+    assert batch_id_for("sumo", config) != old.batch_id
+    con = open_catalog(tmp_path, include_stale=True, notice=None)
+    assert dict(con.execute("select batch_id, status from batches").fetchall()) == {
+        old.batch_id: "stale"
+    }
+    assert (
+        open_catalog(tmp_path, notice=None).execute("select count(*) from runs").fetchone()[0] == 0
+    )
+    monkeypatch.undo()
+    con = open_catalog(tmp_path, notice=None)
+    assert con.execute("select batch_id from runs").fetchall() == [(old.batch_id,)]
 
 
 def test_source_digest_ignores_comments_and_docstrings_only():
@@ -164,8 +189,11 @@ def test_code_digest_follows_a_changed_source_file(tmp_path):
     kernel.write_text(kernel.read_text() + "\nEXTRA_CONSTANT = 1\n")
     assert digest("micro", root) != before["micro"]
     assert digest("macro", root) == before["macro"]  # another simulator's code: unchanged
-    (root / "micro" / "models.py").write_text(kernel.read_text() + "# a comment\n")
-    assert digest("micro", root) == digest("micro", root)
+    edited = digest("micro", root)
+    kernel.write_text(kernel.read_text() + "# a comment\n")
+    assert digest("micro", root) == edited  # a comment is no change of code
+    kernel.write_text(kernel.read_text().replace("\nEXTRA_CONSTANT = 1\n", "\n"))
+    assert digest("micro", root) == before["micro"]  # the edit undone: the old digest
 
 
 # ---------------------------------------------------------------- damaged stores
