@@ -7,7 +7,7 @@ import pytest
 from pipeline.errors import AcclabError
 from pipeline.run.runner import build_config, run_batch
 from pipeline.sql.catalog import open_catalog
-from pipeline.sql.loader import metric_header, metric_names, run_metric, run_sql
+from pipeline.sql.loader import run_metric, run_sql
 
 RUN_COLUMNS = [
     "run_id",
@@ -93,13 +93,6 @@ def test_headways_are_differences_of_crossing_times(data_dir):
         assert row["headway_s"] == pytest.approx(row["t"] - prev["t"])
         assert row["flow_vph"] == pytest.approx(3600.0 / row["headway_s"])
         assert row["leader_vtype"] == prev["vtype"]
-
-
-def test_every_metric_has_a_header():
-    for name in metric_names():
-        header = metric_header(name)
-        for key in ("inputs", "grain", "outputs"):
-            assert header.get(key), f"{name}.sql lacks '-- {key}:'"
 
 
 def test_malformed_sql_is_one_line_error(data_dir):

@@ -86,6 +86,27 @@ def test_a_header_without_a_field_is_an_error(tmp_path):
         load_queries(tmp_path)
 
 
+@pytest.mark.parametrize("layer", ["staging", "intermediate", "final", "analyses", "tests"])
+@pytest.mark.parametrize("missing", [None, "inputs", "grain", "units", "outputs"])
+def test_a_file_without_its_header_is_refused(tmp_path, layer, missing):
+    """No header at all (missing None), or a header without one required field: the loader
+    refuses the folder, naming the file and the field; the same file whole loads."""
+    fields = {"inputs": "runs", "grain": "row", "units": "none", "outputs": "n"}
+    body = "select count(*) as n from runs\n"
+    header = "".join(f"-- {k}: {v}\n" for k, v in fields.items() if k != missing)
+    text = body if missing is None else f"-- bare: a test file\n{header}{body}"
+    (tmp_path / layer).mkdir()
+    (tmp_path / layer / "bare.sql").write_text(text)
+    with pytest.raises(AcclabError) as caught:
+        load_queries(tmp_path)
+    assert str(caught.value) == (
+        f"queries/{layer}/bare.sql: the header has no -- {missing or 'inputs'}: line"
+    )
+    whole = "-- bare: a test file\n" + "".join(f"-- {k}: {v}\n" for k, v in fields.items())
+    (tmp_path / layer / "bare.sql").write_text(whole + body)
+    assert [f.label for f in load_queries(tmp_path).files()] == [f"queries/{layer}/bare.sql"]
+
+
 def test_a_binding_error_names_the_file_and_drops_no_view(tmp_path):
     root = _good(tmp_path)
     _write(root, "final", "wrong_column", "base", "select no_such_column from base")
