@@ -701,13 +701,34 @@ def test_bad_flags_are_one_line_and_exit_2(tmp_path, args, message):
     assert not tmp_path.joinpath("store").exists()
 
 
-def test_choices_are_case_insensitive_enums():
+def test_choices_are_case_insensitive_enums(data_dir, tmp_path):
+    """Every choice (format, metric, simulator, figure) is accepted in another case and does
+    what the lower-case one does; a value outside the choices is refused."""
     import cli
 
     assert [f.value for f in cli.Format] == ["table", "csv", "json"]
     assert [s.value for s in cli.Simulator] == ["micro", "macro", "sumo"]
     assert "all" in [f.value for f in cli.Figure] and "amax" in [f.value for f in cli.Figure]
     assert "throughput" in [m.value for m in cli.Metric]
+    lower = invoke(data_dir, "analyze", "metric", "throughput", "-f", "json")
+    upper = invoke(data_dir, "analyze", "metric", "ThroughPut", "-f", "JSON")
+    assert lower.exit_code == 0 and upper.exit_code == 0, upper.output
+    assert json.loads(upper.stdout) == json.loads(lower.stdout) != []
+    bad = invoke(data_dir, "runs", "-f", "xml")
+    assert bad.exit_code == 2 and "'xml' is not one of" in bad.stderr
+    # the simulator: MICRO runs the micro simulator (its batch, then found again)
+    sweep = ["sweep", "--set", "model=iidm", "--set", "n_vehicles=10", "--replicates", "1",
+             "--workers", "1", "-f", "json"]  # fmt: skip
+    first = invoke(tmp_path, sweep[0], "MiCrO", *sweep[1:])
+    assert first.exit_code == 0, first.output
+    assert json.loads(first.stdout)[0]["ran"] == 1
+    again = invoke(tmp_path, sweep[0], "micro", *sweep[1:])
+    assert json.loads(again.stdout)[0]["already_stored"] == 1
+    # the figure: AMAX is the amax figure (which needs its study), not an unknown name
+    amax = invoke(tmp_path, "plot", "AMAX", "--out", str(tmp_path / "figs"))
+    assert amax.exit_code == 2 and "is not one of" not in amax.stderr
+    assert "reproduce throughput" in amax.stderr  # the command that makes its study
+    assert "is not one of" in invoke(tmp_path, "plot", "AMAXX").stderr
 
 
 def test_every_command_goes_through_the_one_guard():
