@@ -14,13 +14,14 @@ writes its own batch, so results are byte-identical whichever way they ran.
 
 Signals: while a sweep runs in the main thread, SIGINT and SIGTERM raise
 :class:`SweepInterrupted` (the CLI prints its one line and exits 128 + the signal: 130, 143)
-after the local workers were terminated (SIGTERM, then SIGKILL after 2 s) and the stored
-batches counted. A worker also dies with its parent: it ignores SIGINT (the parent decides),
-asks the kernel for SIGKILL when its parent (the fork server, which exits when the sweep's
-process does) dies (``prctl(PR_SET_PDEATHSIG)``, Linux), and polls the sweep's process,
-so that even ``kill -9`` of the sweep leaves no worker simulating. Nothing is written
-before the sweep is known to be runnable: a Dask scheduler is reached before the sweep
-manifest is written.
+after the local workers were terminated (SIGTERM, then SIGKILL after 2 s), or the sweep's
+tasks cancelled on the Dask cluster (the tasks running there end, nothing else of the
+sweep starts), and the stored batches counted. A local worker also dies with its parent: it
+ignores SIGINT (the parent decides), asks the kernel for SIGKILL when its parent (the fork
+server, which exits when the sweep's process does) dies (``prctl(PR_SET_PDEATHSIG)``,
+Linux), and polls the sweep's process, so that even ``kill -9`` of the sweep leaves no
+worker simulating. Nothing is written before the sweep is known to be runnable: a Dask
+scheduler is reached before the sweep manifest is written.
 """
 
 from __future__ import annotations
@@ -313,14 +314,30 @@ def _run_dask(data_dir: Path, spec: SweepSpec, todo: list, client: Any):
 
     with client:
         futures = {}
-        for batch_id, config in todo:
-            future = client.submit(
-                _task, str(Path(data_dir).resolve()), spec.simulator, config, spec.sweep_id,
-                key=f"{spec.sweep_id}-{batch_id}", pure=False,
-            )  # fmt: skip
-            futures[future] = batch_id
-        for future in as_completed(list(futures)):
-            yield futures[future], _result(future)
+        try:
+            for batch_id, config in todo:
+                future = client.submit(
+                    _task, str(Path(data_dir).resolve()), spec.simulator, config, spec.sweep_id,
+                    key=f"{spec.sweep_id}-{batch_id}", pure=False,
+                )  # fmt: skip
+                futures[future] = batch_id
+            for future in as_completed(list(futures)):
+                yield futures[future], _result(future)
+        except BaseException:  # a signal, a failed task, or the caller closing us (GeneratorExit)
+            _cancel_on_cluster(client, list(futures))
+            raise
+
+
+def _cancel_on_cluster(client: Any, futures: list) -> None:
+    """Cancel the sweep's tasks on the cluster (``force``: even if another client of the
+    scheduler holds the same futures), so that none waits or starts once the sweep has
+    stopped. A task already executing runs to its end (a worker cannot stop a running
+    Python thread); its batch is written whole or not at all, like every batch. A scheduler
+    that cannot be reached any more drops the tasks anyway when the client disconnects."""
+    if not futures:
+        return
+    with contextlib.suppress(Exception):
+        client.cancel(futures, force=True)
 
 
 def _result(future) -> tuple[str, ...]:

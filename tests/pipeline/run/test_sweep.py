@@ -131,3 +131,63 @@ def test_unreachable_scheduler_is_one_line(tmp_path):
     spec = SweepSpec(base=SMALL, grid={"share": [0.5]})
     with pytest.raises(AcclabError, match="cannot reach Dask scheduler"):
         run_sweep(tmp_path, spec, scheduler="tcp://127.0.0.1:1", connect_timeout_s=1.0)
+
+
+def _sweep_keys_on_cluster(client, prefix: str) -> tuple[list[str], list[str]]:
+    """The sweep's task keys the scheduler holds, and those any worker holds (any state:
+    queued, ready, executing, cancelled-but-still-running)."""
+
+    def on_scheduler(dask_scheduler, prefix=prefix):
+        return sorted(str(k) for k in dask_scheduler.tasks if str(k).startswith(prefix))
+
+    def on_worker(dask_worker, prefix=prefix):
+        return sorted(str(k) for k in dask_worker.state.tasks if str(k).startswith(prefix))
+
+    held = client.run(on_worker)
+    return client.run_on_scheduler(on_scheduler), sorted(k for ks in held.values() for k in ks)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_cancels_the_dask_sweep_on_the_cluster(tmp_path, signum):
+    """The signal arrives when the first batch is in: the sweep raises SweepInterrupted, and
+    the cluster (2 single-thread workers) drops every task of the sweep; the tasks that were
+    running end (a thread cannot be stopped) and nothing else of the sweep runs, so the
+    store holds fewer batches than the sweep has, each complete."""
+    distributed = pytest.importorskip("distributed")
+    from pipeline.run.sweep import SweepInterrupted
+
+    n_points = 12
+    spec = SweepSpec(
+        base={"n_vehicles": 120, "duration_s": 120.0, "record_every": 0},
+        grid={"seed": list(range(n_points))}, replicates=100,
+    )  # fmt: skip
+    seen: list[int] = []
+
+    def progress(done: int, total: int, label: str) -> None:
+        if label.startswith("micro-"):  # a batch came back: now the signal
+            seen.append(done)
+            os.kill(os.getpid(), signum)
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:  # fmt: skip
+        with pytest.raises(SweepInterrupted) as caught:
+            run_sweep(tmp_path, spec, scheduler=cluster.scheduler_address, progress=progress)
+        assert caught.value.signum == signum and seen
+        with distributed.Client(cluster.scheduler_address) as client:
+            deadline = time.monotonic() + 120  # a hang guard: running tasks end first
+            keys = _sweep_keys_on_cluster(client, spec.sweep_id)
+            while (keys[0] or keys[1]) and time.monotonic() < deadline:
+                time.sleep(0.2)
+                keys = _sweep_keys_on_cluster(client, spec.sweep_id)
+            assert keys == ([], []), f"tasks of the sweep left on the cluster: {keys}"
+            stored = complete_batches(tmp_path)
+            time.sleep(1.0)  # nothing of the sweep runs any more: the store stays as it is
+            assert complete_batches(tmp_path) == stored
+    # at most the first batch and the two that were running when the signal came
+    assert 1 <= len(stored) <= 3 < n_points, [p.name for p in stored]
+    assert caught.value.stored <= len(stored)
+    for batch in stored:
+        manifest = read_manifest(batch)
+        for table, rows in manifest["rows"].items():
+            assert pq.read_metadata(batch / f"{table}.parquet").num_rows == rows
+    assert not [p for p in (tmp_path / "store").iterdir() if p.name.startswith(".tmp")]
