@@ -281,7 +281,8 @@ def _run_local(data_dir: Path, spec: SweepSpec, todo: list, workers: int | None)
 def _stop_pool(pool: cf.ProcessPoolExecutor, grace_s: float = 2.0) -> None:
     """End the worker processes now: SIGTERM, then SIGKILL for any still alive after
     ``grace_s``; the executor then fails every pending future as broken. (The executor has
-    no public way to end running tasks; ``_processes`` is its map of worker processes.
+    no public way to end running tasks; ``_processes`` is its map of worker processes,
+    ``_executor_manager_thread`` the thread that fails the futures of a broken pool.
     Futures are not cancelled first: on Python 3.11 the executor's thread raises
     InvalidStateError, with a traceback, when it fails a cancelled future.)"""
     processes = list((getattr(pool, "_processes", None) or {}).values())
@@ -296,6 +297,14 @@ def _stop_pool(pool: cf.ProcessPoolExecutor, grace_s: float = 2.0) -> None:
                 process.kill()
                 process.join(1.0)
     pool.shutdown(wait=False)
+    # Let the executor's manager thread finish failing the futures and close its wakeup
+    # pipe now: Python 3.11's exit hook writes to that pipe unless it is closed already,
+    # and a close racing with that write prints an OSError traceback (Bad file descriptor)
+    # as the process exits.
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        with contextlib.suppress(Exception):
+            manager.join(grace_s)
 
 
 def _connect(scheduler: str, timeout_s: float) -> Any:

@@ -1,14 +1,19 @@
-"""SIGINT/SIGTERM stop a real sweep subprocess and all its workers, with one line.
+"""SIGINT/SIGTERM stop a real sweep subprocess and all its workers, with one line, and
+re-running the same command finishes the sweep.
 
-The sweep (80 micro batches of 100 orderings, events only, 2 workers) would run for about
-20 s; the signal comes after ~3 s, when the workers are simulating. The test records
-every descendant of the sweep's process from /proc (``/proc/<pid>/task/*/children``,
-recursively) just before the signal, then checks that the sweep exits within 5 s with code
-130 (SIGINT) or 143 (SIGTERM), that its last stderr line says how many batches are stored
-(counted independently in the store directory) and that re-running finishes the rest, and
-that none of the recorded processes is left (zombies excepted: they are already dead).
+The sweep (40 micro batches of 5 orderings, events only, 2 workers) runs for several
+seconds; the signal comes as soon as the first batch is stored, while the workers are
+simulating. The test records every descendant of the sweep's process from /proc
+(``/proc/<pid>/task/*/children``, recursively) just before the signal, then checks that the
+sweep exits within :data:`STOP_GUARD_S` (a hang guard: ``communicate`` gives up and the test
+fails; it stops in about a second here) with code 130 (SIGINT) or 143 (SIGTERM), that its
+last stderr line says how many batches are stored (counted independently in the store
+directory), that none of the recorded processes is left (zombies excepted: they are
+already dead), and (after SIGINT) that the same command run again, under a hang guard
+too, runs exactly the batches that were missing and leaves all 40 stored.
 """
 
+import json
 import os
 import re
 import signal
@@ -43,13 +48,27 @@ def running(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
+N_BATCHES = 40
+STOP_GUARD_S = 5.0  # the promise: the sweep is gone within 5 s of the signal
+
+
 def sweep_command(data_dir: Path) -> list[str]:
-    shares = ",".join(f"{i / 40:g}" for i in range(40))
+    shares = ",".join(f"{i / 20:g}" for i in range(N_BATCHES // 2))
     return [
         sys.executable, "-c", "import cli; cli.main()", "--data-dir", str(data_dir),
         "sweep", "micro", "--set", f"share={shares}", "--set", "model=gipps,iidm",
-        "--set", "n_vehicles=120", "--set", "duration_s=120", "--replicates", "100",
+        "--set", "n_vehicles=120", "--set", "duration_s=120", "--replicates", "5",
         "--steps", "none", "--workers", "2",
+    ]  # fmt: skip
+
+
+def stored_batches(data_dir: Path) -> list[Path]:
+    store = data_dir / "store"
+    if not store.is_dir():
+        return []
+    return [
+        p for p in store.iterdir()
+        if p.name.startswith("micro-") and (p / "manifest.json").is_file()
     ]  # fmt: skip
 
 
@@ -64,16 +83,22 @@ def test_signal_stops_the_sweep_and_every_worker(tmp_path, signum):
     try:
         deadline = time.monotonic() + 120  # a loaded machine starts numba workers slowly
         kids: list[int] = []
-        while time.monotonic() < deadline and len(kids) < 3:  # fork server + 2 workers
-            time.sleep(0.2)
+        while (
+            time.monotonic() < deadline
+            and proc.poll() is None
+            and (
+                len(kids) < 3 or not stored_batches(tmp_path / "data")  # fork server + 2 workers
+            )
+        ):
+            time.sleep(0.05)
             kids = descendants(proc.pid)
-        time.sleep(2.0)
-        kids = descendants(proc.pid)
         assert len(kids) >= 3, f"the sweep never started its workers: {kids}"
         assert proc.poll() is None, "the sweep finished before the signal: make it bigger"
         proc.send_signal(signum)
-        # a hang guard, not a speed target (it stops in 0.5-0.9 s here, docs/sweeps.md)
-        _, err = proc.communicate(timeout=120)
+        try:
+            _, err = proc.communicate(timeout=STOP_GUARD_S)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"the sweep was still running {STOP_GUARD_S:g} s after the signal")
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -82,16 +107,27 @@ def test_signal_stops_the_sweep_and_every_worker(tmp_path, signum):
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1, err[-2000:]
     m = re.fullmatch(
-        rf"interrupted by {signal.Signals(signum).name}: (\d+) of 80 batches are stored; "
-        r"run the same command again to finish the other (\d+)",
+        rf"interrupted by {signal.Signals(signum).name}: (\d+) of {N_BATCHES} batches are "
+        r"stored; run the same command again to finish the other (\d+)",
         lines[0],
     )
     assert m, lines[0]
-    stored = [
-        p for p in (tmp_path / "data" / "store").iterdir()
-        if p.name.startswith("micro-") and (p / "manifest.json").is_file()
-    ]  # fmt: skip
-    assert int(m.group(1)) == len(stored) and int(m.group(2)) == 80 - len(stored)
-    time.sleep(1.5)  # the fork server leaves when the sweep's process is gone
+    stored = stored_batches(tmp_path / "data")
+    assert int(m.group(1)) == len(stored) and int(m.group(2)) == N_BATCHES - len(stored)
+    deadline = time.monotonic() + 30  # a hang guard: the fork server leaves within ~1 s
     left = [k for k in kids if running(k)]
+    while left and time.monotonic() < deadline:
+        time.sleep(0.1)
+        left = [k for k in left if running(k)]
     assert not left, f"processes left behind: {left}"
+    if signum != signal.SIGINT:
+        return  # re-running after SIGTERM is the same code path: checked once, after Ctrl-C
+    # re-running finishes: exactly the missing batches run, all 40 are stored
+    again = subprocess.run(
+        [*sweep_command(tmp_path / "data"), "-f", "json"], cwd=tmp_path, env=env, text=True,
+        capture_output=True, timeout=600,  # a hang guard
+    )  # fmt: skip
+    assert again.returncode == 0, again.stderr[-2000:]
+    summary = json.loads(again.stdout)[0]
+    assert (summary["ran"], summary["already_stored"]) == (N_BATCHES - len(stored), len(stored))
+    assert len(stored_batches(tmp_path / "data")) == N_BATCHES

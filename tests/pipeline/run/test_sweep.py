@@ -1,11 +1,13 @@
 """Sweeps: grids, resumability after kill -9, and Dask runs equal to local runs."""
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
@@ -61,7 +63,33 @@ def test_sweep_runs_once_and_records_its_id(tmp_path):
     assert con.execute("select count(*) from sweep_batches").fetchone()[0] == 2
 
 
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (``/proc/<pid>/task/*/children``, recursively)."""
+    found, todo = [], [pid]
+    while todo:
+        for children in Path(f"/proc/{todo.pop()}/task").glob("*/children"):
+            try:
+                kids = [int(k) for k in children.read_text().split()]
+            except OSError:
+                kids = []
+            found += kids
+            todo += kids
+    return found
+
+
+def _running(pid: int) -> bool:
+    """Alive and not a zombie (a zombie has exited; only its exit status is left)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
 def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
+    """kill -9 of the sweep's process alone (not its process group): its fork server and
+    workers go by themselves; the stored batches are whole and a re-run adds the rest."""
     n_points, reps = 8, 40
     args = [
         "sweep",
@@ -80,11 +108,26 @@ def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
     cmd = [sys.executable, "-c", "from cli import main; main()", "--data-dir", str(tmp_path)]
     proc = subprocess.Popen(cmd + args, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)  # fmt: skip
-    deadline = time.time() + 120
-    while time.time() < deadline and len(complete_batches(tmp_path)) < 2:
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    kids: list[int] = []
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and (
+            len(complete_batches(tmp_path)) < 2 or len(kids) < 3  # fork server + 2 workers
+        ):
+            time.sleep(0.05)
+            kids = _descendants(proc.pid)
+        assert len(kids) >= 3, f"the sweep never started its workers: {kids}"
+        os.kill(proc.pid, signal.SIGKILL)  # the parent only: nothing kills the workers but it
+        proc.wait()
+        deadline = time.monotonic() + 60  # a hang guard: they go within about a second
+        left = [k for k in kids if _running(k)]
+        while left and time.monotonic() < deadline:
+            time.sleep(0.1)
+            left = [k for k in left if _running(k)]
+        assert not left, f"processes left behind by kill -9 of the sweep: {left}"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # cleanup only, after the assertion
     done_before = len(complete_batches(tmp_path))
     assert 2 <= done_before < n_points, "the sweep should have been killed mid-way"
     # what the catalog sees is complete: every batch holds all its rows
