@@ -7,8 +7,9 @@
 --   veh_per_min (veh/min), last_in_window_s (s, last counted crossing),
 --   first_after_window_s (s, first crossing not counted; null if none was simulated)
 -- notes: a crossing counts when window_start_s <= t < window_start_s + window_s (strictly
---   before the end: the paper's "vehicles per minute" from green, pipeline/errata.md). Micro and macro
---   runs always have a row for the first signal's detector 'x0', with 0 when nothing crossed.
+--   before the end: the paper's "vehicles per minute" from green, pipeline/errata.md). Micro
+--   and macro runs always have a row for the first signal's detector 'x0', with 0 when nothing
+--   crossed.
 with crossings as (
     select run_id, source as detector, t
     from events
