@@ -151,6 +151,40 @@ def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
     assert not [p for p in (tmp_path / "store").iterdir() if p.name.startswith(".tmp")]
 
 
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_kill_9_of_the_sweep_leaves_no_worker_simulating(tmp_path):
+    """Two batches that each take minutes: kill -9 of the sweep's process alone, and its
+    workers are gone long before their batch could end by itself (the 15 s is a hang
+    guard; they go within about a second: prctl PDEATHSIG and the workers' watch)."""
+    args = ["sweep", "micro", "--set", "seed=1,2", "--set", "n_vehicles=120",
+            "--set", "duration_s=120", "--replicates", "20000", "--steps", "none",
+            "--workers", "2"]  # fmt: skip
+    cmd = [sys.executable, "-c", "from cli import main; main()", "--data-dir", str(tmp_path)]
+    proc = subprocess.Popen(cmd + args, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        kids: list[int] = []
+        while time.monotonic() < deadline and len(kids) < 3:  # fork server + 2 workers
+            time.sleep(0.1)
+            kids = _descendants(proc.pid)
+        assert len(kids) >= 3, f"the sweep never started its workers: {kids}"
+        time.sleep(1.0)  # the workers are simulating
+        assert proc.poll() is None and not complete_batches(tmp_path)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 15
+        left = [k for k in kids if _running(k)]
+        while left and time.monotonic() < deadline:
+            time.sleep(0.1)
+            left = [k for k in left if _running(k)]
+        assert not left, f"processes left behind by kill -9 of the sweep: {left}"
+        assert not complete_batches(tmp_path)  # no batch was finished after the kill
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
 def test_dask_cluster_sweep_equals_local(tmp_path):
     distributed = pytest.importorskip("distributed")
     spec = SweepSpec(base=SMALL, grid={"model": ["gipps", "iidm", "helly"], "share": [0.5]},
