@@ -224,16 +224,16 @@ def _sweep_keys_on_cluster(client, prefix: str) -> tuple[list[str], list[str]]:
     return client.run_on_scheduler(on_scheduler), sorted(k for ks in held.values() for k in ks)
 
 
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
-def test_a_signal_cancels_the_dask_sweep_on_the_cluster(tmp_path, signum):
-    """The signal arrives when the first batch is in: the sweep raises SweepInterrupted, and
+def test_a_signal_cancels_the_dask_sweep_on_the_cluster(tmp_path):
+    """SIGTERM arrives when the first batch is in (SIGINT takes the same path: the handler of
+    both raises in the main thread): the sweep raises SweepInterrupted, and
     the cluster (2 single-thread workers) drops every task of the sweep; the tasks that were
     running end (a thread cannot be stopped) and nothing else of the sweep runs, so the
     store holds fewer batches than the sweep has, each complete."""
     distributed = pytest.importorskip("distributed")
     from pipeline.run.sweep import SweepInterrupted
 
-    n_points = 12
+    n_points, signum = 12, signal.SIGTERM
     spec = SweepSpec(
         base={"n_vehicles": 120, "duration_s": 120.0, "record_every": 0},
         grid={"seed": list(range(n_points))}, replicates=100,
