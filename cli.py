@@ -11,76 +11,111 @@ their values (formats, simulators, metrics, figures); config fields are not flag
 
 from __future__ import annotations
 
-import contextlib
-import enum
+import os
+import signal
 import sys
-from collections.abc import Iterator
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Annotated, Any
+import threading
 
-import duckdb
-import typer
-from rich.console import Console
-from typer.core import TyperCommand, TyperGroup
+
+def _interrupted_while_starting(signum: int, frame: object) -> None:
+    sys.stderr.write("interrupted (SIGINT)\n")
+    os._exit(130)
+
+
+# Ctrl-C while the libraries below load (a second or more) is one line and exit 130 too
+_STARTING = threading.current_thread() is threading.main_thread()
+_PREVIOUS_SIGINT = signal.signal(signal.SIGINT, _interrupted_while_starting) if _STARTING else None
+
+import contextlib  # noqa: E402
+import enum  # noqa: E402
+import traceback  # noqa: E402
+from collections.abc import Callable, Iterator  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Annotated, Any  # noqa: E402
+
+import duckdb  # noqa: E402
+import typer  # noqa: E402
+from rich.console import Console  # noqa: E402
+from typer.core import TyperCommand, TyperGroup  # noqa: E402
 
 try:  # typer 0.2x carries its own click
     from typer._click import exceptions as click_errors
 except ImportError:  # pragma: no cover - an older typer on the real click
     from click import exceptions as click_errors  # type: ignore[no-redef]
 
-from pipeline import commands
-from pipeline.analysis import paper
-from pipeline.commands.fields import fields_help
-from pipeline.errors import AcclabError, one_line
-from pipeline.outputs.present import FORMATS
-from pipeline.run.engines import SIMULATOR_NAMES
-from pipeline.run.sweep import SweepInterrupted
-from pipeline.sql.loader import metric_names
+from pipeline import commands  # noqa: E402
+from pipeline.analysis import paper  # noqa: E402
+from pipeline.commands.fields import fields_help  # noqa: E402
+from pipeline.errors import AcclabError, one_line  # noqa: E402
+from pipeline.outputs.files import protect as protect_store  # noqa: E402
+from pipeline.outputs.present import FORMATS  # noqa: E402
+from pipeline.run.engines import SIMULATOR_NAMES  # noqa: E402
+from pipeline.run.sweep import SweepInterrupted  # noqa: E402
+from pipeline.sql import sandbox  # noqa: E402
+from pipeline.sql.loader import metric_names  # noqa: E402
+from pipeline.store.store import store_root  # noqa: E402
+
+
+def _internal_error(exc: BaseException, debug: bool) -> None:
+    if debug:
+        traceback.print_exception(exc)
+    hint = "" if debug else " (acclab --debug ... prints the traceback)"
+    typer.echo(f"internal error: {type(exc).__name__}: {one_line(exc)}{hint}", err=True)
 
 
 @contextlib.contextmanager
-def guard() -> Iterator[None]:
+def guard(debug: Callable[[], bool] = lambda: False) -> Iterator[None]:
     """The one error guard of every command (the root group runs each command inside it).
 
     AcclabError, ValueError (pydantic's ValidationError is one), a DuckDB error and an
     OSError naming a path (a file missing, a directory where a file was expected, no
     permission) become one stderr line and exit 2; a sweep stopped by a signal its one line
-    and exit 128 + signal (130 SIGINT, 143 SIGTERM); SIGINT elsewhere exit 130. A broken
-    pipe (``acclab sql ... | head``) is left to typer, which exits 1 quietly.
+    and exit 128 + signal (130 SIGINT, 143 SIGTERM); SIGINT anywhere else (whatever it
+    became on its way up: KeyboardInterrupt, DuckDB's InterruptException, an "SQL error")
+    one line and exit 130; any other exception one line naming it and exit 1, with the
+    traceback only under ``acclab --debug``. A broken pipe (``acclab sql ... | head``) is
+    left to typer, which exits 1 quietly.
     """
     try:
         yield
     except SweepInterrupted as exc:  # SIGINT/SIGTERM during a sweep: 130 / 143
         typer.echo(str(exc), err=True)
         raise typer.Exit(exc.exit_code) from None
-    except KeyboardInterrupt:
-        typer.echo("interrupted (SIGINT)", err=True)
-        raise typer.Exit(130) from None
-    except AcclabError as exc:
-        typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
-        raise typer.Exit(2) from None
-    except (ValueError, duckdb.Error) as exc:
-        typer.echo(f"error: {one_line(exc)}", err=True)
-        raise typer.Exit(2) from None
-    except BrokenPipeError:
+    except (click_errors.ClickException, typer.Exit, typer.Abort, SystemExit):
         raise
-    except OSError as exc:
-        if exc.filename is None:
+    except BaseException as exc:
+        if isinstance(exc, KeyboardInterrupt) or sandbox.sigint_seen():
+            typer.echo("interrupted (SIGINT)", err=True)
+            raise typer.Exit(130) from None
+        if isinstance(exc, AcclabError):
+            typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
+            raise typer.Exit(2) from None
+        if isinstance(exc, (ValueError, duckdb.Error)):
+            typer.echo(f"error: {one_line(exc)}", err=True)
+            raise typer.Exit(2) from None
+        if isinstance(exc, BrokenPipeError):
             raise
-        typer.echo(f"error: {exc.strerror or exc}: {exc.filename}", err=True)
-        raise typer.Exit(2) from None
+        if isinstance(exc, OSError) and exc.filename is not None:
+            typer.echo(f"error: {exc.strerror or exc}: {exc.filename}", err=True)
+            raise typer.Exit(2) from None
+        if not isinstance(exc, Exception):  # GeneratorExit and the like: not ours to name
+            raise
+        _internal_error(exc, debug())
+        raise typer.Exit(1) from None
 
 
 class Guarded(TyperGroup):
     """The root group: every command runs inside :func:`guard`, and a usage error (an
-    unknown option, a value not among the choices) is one stderr line and exit 2 too."""
+    unknown option, a value not among the choices) is one stderr line and exit 2 too.
+    SIGINT is noted (pipeline.sql.sandbox.watch_sigint) for as long as the command runs."""
 
     def invoke(self, ctx: typer.Context) -> Any:
-        with guard():
+        with guard(debug=lambda: bool(getattr(ctx.obj, "debug", False))):
             return super().invoke(ctx)
 
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
+        sandbox.watch_sigint()
         try:
             code = super().main(*args, standalone_mode=False, **kwargs)
         except click_errors.NoArgsIsHelpError as exc:
@@ -90,9 +125,12 @@ class Guarded(TyperGroup):
             message = " ".join(exc.format_message().split()).replace("Value error, ", "")
             typer.echo(f"error: {message}", err=True)
             code = exc.exit_code
-        except typer.Abort:
-            typer.echo("aborted", err=True)
-            code = 1
+        except typer.Abort:  # click's answer to a KeyboardInterrupt outside a command
+            interrupted = sandbox.sigint_seen()
+            typer.echo("interrupted (SIGINT)" if interrupted else "aborted", err=True)
+            code = 130 if interrupted else 1
+        finally:
+            sandbox.unwatch_sigint()
         if not standalone_mode:
             return code
         sys.exit(code if isinstance(code, int) else 0)
@@ -163,6 +201,7 @@ def config_help(simulator: str) -> type[TyperCommand]:
 @dataclass
 class State:
     data_dir: Path = Path("data")
+    debug: bool = False
 
 
 def data_dir(ctx: typer.Context) -> Path:
@@ -221,9 +260,16 @@ StudyMapOpt = Annotated[
 
 
 @app.callback()
-def main_options(ctx: typer.Context, data_dir_opt: DataDirOpt = Path("data")) -> None:
+def main_options(
+    ctx: typer.Context,
+    data_dir_opt: DataDirOpt = Path("data"),
+    debug: Annotated[
+        bool, typer.Option("--debug", help="Print the traceback of an unexpected error.")
+    ] = False,
+) -> None:
     """acclab: ACC/CACC throughput lab."""
-    ctx.obj = State(data_dir=data_dir_opt)
+    ctx.obj = State(data_dir=data_dir_opt, debug=debug)
+    protect_store(store_root(data_dir_opt))  # no --out of any command writes into the store
 
 
 # ---------------------------------------------------------------- run
@@ -534,16 +580,25 @@ def sql(
     ] = None,
     limit: LimitOpt = None,
     show_all: AllOpt = False,
+    timeout_s: Annotated[
+        float,
+        typer.Option("--timeout", help="Stop the query after this many seconds."),
+    ] = sandbox.DEFAULT_TIMEOUT_S,
+    memory: Annotated[
+        str, typer.Option("--memory", help="DuckDB's memory limit for the query, e.g. 500MB.")
+    ] = sandbox.DEFAULT_MEMORY,
 ) -> None:
     """One SELECT over the catalog views (runs, steps, events, links, every metric).
 
     The connection reads only the store and writes nowhere: COPY, ATTACH, CREATE, file
     functions outside the store and several statements are refused; export with --out.
+    A query longer than --timeout or larger than --memory is stopped with one line.
     """
     rows = commands.check_limit(limit, show_all)
     commands.sql(
-        data_dir(ctx), query, file, where, fmt, out, out_file=out_file, limit=rows, study=study
-    )
+        data_dir(ctx), query, file, where, fmt, out, out_file=out_file, limit=rows, study=study,
+        limits=sandbox.Limits(timeout_s, memory),
+    )  # fmt: skip
 
 
 @app.command("runs")
@@ -759,6 +814,10 @@ def prune(
 ) -> None:
     """Remove batches from the store (today: the stale ones)."""
     commands.prune(data_dir(ctx), stale, out)
+
+
+if _STARTING:  # loaded: Python's own SIGINT handling again (KeyboardInterrupt, the guard)
+    signal.signal(signal.SIGINT, _PREVIOUS_SIGINT)
 
 
 def main() -> None:

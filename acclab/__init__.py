@@ -27,12 +27,14 @@ import pyarrow as pa
 from pipeline import commands
 from pipeline.commands import reproduce
 from pipeline.errors import AcclabError
+from pipeline.outputs.files import protect as protect_store
 from pipeline.run.runner import build_config, run_batch
 from pipeline.run.sweep import SweepSpec, run_sweep
 from pipeline.sql import sandbox
-from pipeline.sql.catalog import Catalog, ensure_views, open_catalog, study_status
+from pipeline.sql.catalog import Catalog, open_catalog, study_status
 from pipeline.sql.loader import metric_names, run_sql
 from pipeline.store import index, studies
+from pipeline.store.store import store_root
 
 __all__ = ["AcclabError", "RunResult", "Store", "SweepResult"]
 
@@ -66,6 +68,7 @@ class Store:
 
     def __init__(self, data_dir: str | Path = "data") -> None:
         self.data_dir = Path(data_dir).expanduser().absolute()
+        protect_store(store_root(self.data_dir))  # no output of this process writes there
 
     def __repr__(self) -> str:
         return f"acclab.Store({str(self.data_dir)!r})"
@@ -79,14 +82,34 @@ class Store:
         where: str | None = None,
         run_ids: list[str] | None = None,
         include_stale: bool = False,
+        timeout_s: float = sandbox.DEFAULT_TIMEOUT_S,
+        memory: str = sandbox.DEFAULT_MEMORY,
+    ) -> sandbox.Sandboxed:
+        """The sandboxed connection of ``acclab sql`` over the store (or one study, or a
+        selection): ``.sql(query)`` runs one SELECT under the time and memory limits and
+        returns its rows (``.pl()``, ``.arrow()``, ``.fetchall()``); nothing can be written."""
+        limits = sandbox.Limits(timeout_s, memory)
+        return sandbox.Sandboxed(
+            self._catalog(study=study, where=where, run_ids=run_ids,
+                          include_stale=include_stale, memory_limit=limits.memory),
+            limits,
+        )  # fmt: skip
+
+    def _catalog(
+        self,
+        *,
+        study: str | None = None,
+        where: str | None = None,
+        run_ids: list[str] | None = None,
+        include_stale: bool = False,
+        memory_limit: str | None = None,
     ) -> Catalog:
-        """The sandboxed DuckDB catalog over the store (or one study, or a selection)."""
         commands.readable_store(self.data_dir)
         if where is not None:
             sandbox.check_expression(where)
         return open_catalog(
             self.data_dir, study=study, where=where, run_ids=run_ids,
-            include_stale=include_stale, notice=None,
+            include_stale=include_stale, notice=None, memory_limit=memory_limit,
         )  # fmt: skip
 
     def sql(
@@ -96,13 +119,14 @@ class Store:
         study: str | None = None,
         where: str | None = None,
         arrow: bool = False,
+        timeout_s: float = sandbox.DEFAULT_TIMEOUT_S,
+        memory: str = sandbox.DEFAULT_MEMORY,
     ) -> Frame:
-        """One SELECT over the views (runs, steps, events, links, every metric)."""
+        """One SELECT over the views (runs, steps, events, links, every metric), under the
+        time and memory limits of ``acclab sql``."""
         sandbox.check_query(None, query)
-        con = self.connect(study=study, where=where)
-        sandbox.check_query(con, query)
-        ensure_views(con, query)
-        return _frame(run_sql(con, query), arrow)
+        con = self.connect(study=study, where=where, timeout_s=timeout_s, memory=memory)
+        return _frame(con.sql(query).arrow(), arrow)
 
     def table(
         self,
@@ -119,7 +143,7 @@ class Store:
         if name not in known:
             raise AcclabError(f"unknown table {name!r} (known: {', '.join(sorted(known))})")
         sandbox.check_variables(variables, name if name in metric_names() else None)
-        con = self.connect(study=study, where=where, run_ids=run_ids)
+        con = self._catalog(study=study, where=where, run_ids=run_ids)
         return _frame(run_sql(con, f'select * from "{name}"', variables=variables), arrow)
 
     def runs(self, *, study: str | None = None, where: str | None = None) -> Frame:

@@ -96,7 +96,7 @@ def writable_store(data_dir: Path) -> Path:
     if not nearest.is_dir():
         raise AcclabError(f"{nearest} is a file: cannot create the store {root} under it")
     try:
-        outputs.check_target(nearest / ".acclab-probe", "store file")
+        outputs.probe_directory(nearest, "store file")
     except AcclabError:
         raise AcclabError(f"cannot write the store {root}: {nearest} is not writable") from None
     return folder

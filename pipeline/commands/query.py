@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import duckdb
 import pyarrow as pa
 from rich.console import Console
 
@@ -28,7 +27,6 @@ from pipeline.outputs.present import (
     write_json,
 )
 from pipeline.sql import sandbox
-from pipeline.sql.catalog import ensure_views
 from pipeline.sql.loader import metric_sql, run_metric, run_sql
 from pipeline.store.store import store_root
 
@@ -71,10 +69,13 @@ def sql(
     out_file: Path | None = None,
     limit: int | None = 50,
     study: str | None = None,
+    limits: sandbox.Limits | None = None,
 ) -> None:
-    """``acclab sql``: one SELECT on the sandboxed catalog, printed (a table cut at
-    ``limit`` rows; CSV and JSON streamed whole) or written to ``out_file`` (by suffix)."""
+    """``acclab sql``: one SELECT on the sandboxed connection (pipeline.sql.sandbox.Sandboxed,
+    under its time and memory limits), printed (a table cut at ``limit`` rows; CSV and JSON
+    streamed whole) or written to ``out_file`` (by suffix)."""
     check_format(fmt)
+    limits = limits or sandbox.Limits()
     if (query is None) == (file is None):
         raise AcclabError("give either a query or --file, not both or neither")
     text = query if query is not None else _config_file(file, "SQL file").read_text()  # type: ignore[union-attr]
@@ -83,11 +84,10 @@ def sql(
         if out_file.suffix.lower() not in _OUT_SUFFIXES:
             raise AcclabError(f"--out {out_file}: name a .parquet, .csv or .json file")
         outputs.check_target(out_file, "--out")
-    con = catalog(data_dir, where, study=study)
-    sandbox.check_query(con, text)
-    try:
-        ensure_views(con, text)
-        reader = con.sql(text).to_arrow_reader(65536)
+    con = sandbox.Sandboxed(
+        catalog(data_dir, where, study=study, memory_limit=limits.memory), limits
+    )
+    with con.stream(text) as reader:
         if out_file is None:
             render(
                 reader, fmt, console=out, limit=limit,
@@ -95,8 +95,6 @@ def sql(
             )  # fmt: skip
             return
         rows = export(reader, out_file)
-    except duckdb.Error as exc:
-        raise AcclabError(f"SQL error: {' '.join(str(exc).split())}") from None
     out.print(f"wrote {rows} rows to {out_file}", highlight=False, markup=False)
 
 
@@ -137,12 +135,15 @@ def list_runs(
     if stale:
         stale_only = "batch_id in (select batch_id from batches where status = 'stale')"
         where = f"({where}) and {stale_only}" if where else stale_only
+    from pipeline.store import index
+
+    # the files of every batch checked (stat) first, so that no batch whose files are gone
+    # or damaged since it was indexed is listed (the catalog itself checks only what it reads)
+    index.scan(readable_store(data_dir), check_files=True)
     con = catalog(data_dir, where, study=study, include_stale=stale, notice=None, checked=True)
-    table = run_sql(
+    table = run_sql(  # whole values: a table display elides, csv and json never do
         con,
-        """select run_id, simulator, experiment, model, a_max, kind, share, placement,
-                   case when length(pattern) > 24 then pattern[1:24] || '...' else pattern end
-                       as pattern,
+        """select run_id, simulator, experiment, model, a_max, kind, share, placement, pattern,
                    seed, replicate, batch_id, sweep_id, created_at
             from runs order by created_at, run_id""",
     )
@@ -252,7 +253,8 @@ def list_studies(data_dir: Path, fmt: str, out: Console) -> None:
 
 
 def verify(data_dir: Path, out: Console) -> None:
-    """SHA-256 of every file of every batch; quarantine what fails. Exit 2 if any failed."""
+    """SHA-256 of every file of every batch; quarantine what fails (one stderr line each,
+    pipeline.store.store.set_aside). Exit 2 if any failed."""
     from pipeline.store import store
 
     store.require_data_dir(data_dir)
@@ -263,11 +265,12 @@ def verify(data_dir: Path, out: Console) -> None:
         for path in batches:
             problem = store.verify_batch(path, deep=True)
             if problem:
-                store.quarantine(data_dir, path, problem)
                 failed.append((path.name, problem))
             bar.update(task, advance=1, label=path.name)
-    for batch_id, problem in failed:
-        out.print(f"quarantined {batch_id}: {problem}", highlight=False, markup=False)
+    for path in batches:
+        problem = dict(failed).get(path.name)
+        if problem:
+            store.set_aside(data_dir, path, problem)
     out.print(f"{len(batches) - len(failed)} of {len(batches)} batches verified")
     if failed:
         raise AcclabError(

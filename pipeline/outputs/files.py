@@ -14,6 +14,11 @@ One rule for all of them, so that "one line, exit 2, nothing written" holds ever
   interrupt of a signal included, the temporary file is removed. A reader never sees a
   half-written target and nothing named ``.partial`` is ever left behind.
 
+* Nothing but the store writes into the store: :func:`protect` names a data directory's
+  store (the CLI does it for ``--data-dir``, ``acclab.Store`` for its directory) and every
+  check here refuses a target that resolves, after symbolic links, inside a protected store
+  (``--out <data>/store/<batch>/events.parquet`` or ``<data>/store/studies/x.json``).
+
 An existing regular file is replaced (the user named it).
 """
 
@@ -28,15 +33,34 @@ from pathlib import Path
 
 from pipeline.errors import AcclabError
 
+_PROTECTED: set[Path] = set()
+
 
 def _reason(exc: OSError) -> str:
     return exc.strerror or type(exc).__name__
+
+
+def protect(store_dir: Path | str) -> None:
+    """Refuse, from now on in this process, every output inside ``store_dir`` (a store)."""
+    _PROTECTED.add(Path(os.path.realpath(Path(store_dir).expanduser().absolute())))
+
+
+def refuse_store(path: Path | str, what: str = "output") -> None:
+    """One line when ``path`` resolves (symbolic links followed) inside a protected store."""
+    real = Path(os.path.realpath(Path(path).expanduser().absolute()))
+    for root in _PROTECTED:
+        if real == root or root in real.parents:
+            raise AcclabError(
+                f"{what} {path} is inside the store {root}: only acclab's store writes there "
+                "(name a file outside it)"
+            )
 
 
 def check_target(path: Path | str, what: str = "output") -> Path:
     """The absolute target path if acclab may write it (see the module docstring)."""
     target = Path(path).expanduser()
     target = target if target.is_absolute() else Path.cwd() / target
+    refuse_store(target, what)
     try:
         st = os.lstat(target)
     except FileNotFoundError:
@@ -69,6 +93,7 @@ def check_directory(path: Path | str, what: str = "output directory") -> Path:
     parents, refused when it is a file, a symlink or not writable."""
     folder = Path(path).expanduser()
     folder = folder if folder.is_absolute() else Path.cwd() / folder
+    refuse_store(folder, what)
     if folder.is_symlink():
         raise AcclabError(f"{what} {folder} is a symbolic link: name the directory itself")
     if folder.exists() and not folder.is_dir():
@@ -79,6 +104,17 @@ def check_directory(path: Path | str, what: str = "output directory") -> Path:
         raise AcclabError(f"cannot create {what} {folder}: {_reason(exc)}") from None
     check_target(folder / ".acclab-probe", what)
     return folder
+
+
+def probe_directory(folder: Path, what: str = "directory") -> None:
+    """One line unless a file can be created (and is removed again) in ``folder``; unlike
+    :func:`check_target` this may probe inside a store (the store's own writers use it)."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".acclab-probe.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise AcclabError(f"cannot write {what} in {folder}: {_reason(exc)}") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def _mode_for(target: Path) -> int:

@@ -119,16 +119,14 @@ def open_catalog(
     threads: int | None = None,
     metric_views: bool = False,
     notice: Notice | None = stderr_notice,
+    memory_limit: str | None = None,
 ) -> Catalog:
-    """A fresh in-memory DuckDB connection with the views over ``data_dir``'s store."""
+    """A fresh in-memory DuckDB connection with the views over ``data_dir``'s store
+    (``memory_limit``: DuckDB's, fixed before the sandbox locks the configuration)."""
     require_data_dir(data_dir)
     say = notice or (lambda _m: None)
     state = index.scan(data_dir, check_files=False)
-    for batch_id, reason in state.quarantined:
-        say(
-            f"batch {batch_id} failed verification ({reason}); set aside in "
-            "store/.quarantine; re-running the study that made it recomputes it"
-        )
+    # a batch that fails verification has been named on stderr by pipeline.store.set_aside
     chosen = state.ids() if include_stale else state.ids(current=True)
     n_stale = state.n_stale
     if n_stale and not include_stale:
@@ -159,7 +157,8 @@ def open_catalog(
     con.execute("set enable_progress_bar = false")  # it would write into our tables
     if threads:
         con.execute(f"set threads = {int(threads)}")
-    lock_down(con, [store_root(data_dir)])  # pipeline.sql.sandbox: reads the store, writes nowhere
+    # pipeline.sql.sandbox: reads the store, writes nowhere
+    lock_down(con, [store_root(data_dir)], memory_limit=memory_limit)
     _register_tables(con, data_dir, state)
     con.register("_runs_arrow", runs)
     con.execute(f"create view _all_runs as {staging_sql('runs', '_runs_arrow')}")
@@ -189,11 +188,6 @@ def _materialize(catalog: Catalog) -> None:
     pending = catalog._pending
     con = catalog.connection
     good, bad = index.check_batches(pending.data_dir, pending.state.batches_of(pending.chosen))
-    for batch_id, reason in bad:
-        pending.notice(
-            f"batch {batch_id} failed verification ({reason}); set aside in "
-            "store/.quarantine; re-running the study that made it recomputes it"
-        )
     if bad:
         gone = pa.array([b for b, _ in bad], pa.string())
         pending.runs = pending.runs.filter(

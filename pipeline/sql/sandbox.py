@@ -25,17 +25,34 @@ runs on a catalog connection that :func:`lock_down` has closed, after a check of
   ``getvariable('name')``: the name is pasted into ``set variable <name> = ?``.
 
 Export is acclab's job (``acclab sql ... --out FILE``, see pipeline.outputs.files), never DuckDB's.
+
+Ad hoc SQL (``acclab sql``, ``acclab.Store.connect()`` / ``.sql()``) gets :class:`Sandboxed`,
+the only connection handed to a user: every statement passes :func:`check_query`, results come
+back as Arrow tables or readers (never a DuckDB relation, whose ``write_csv`` would export),
+and every query runs under :class:`Limits`: a time limit (default
+``DEFAULT_TIMEOUT_S`` = 60 s; a timer thread calls ``interrupt()`` on the connection) and a
+memory limit (default ``DEFAULT_MEMORY`` = 4 GB, DuckDB's ``memory_limit``, set before the
+configuration is locked). Either ends the query with one line naming the limit and the
+option that raises it (``--timeout S``, ``--memory SIZE``).
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
-from collections.abc import Iterable
+import select
+import signal
+import threading
+import time
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 import duckdb
+import pyarrow as pa
 
 from pipeline.errors import AcclabError
 
@@ -62,7 +79,12 @@ def is_locked(con: duckdb.DuckDBPyConnection) -> bool:
     return bool(rows and str(rows[0][0]).lower() in ("true", "1"))
 
 
-def lock_down(con: duckdb.DuckDBPyConnection, readable_dirs: Iterable[Path]) -> None:
+def lock_down(
+    con: duckdb.DuckDBPyConnection,
+    readable_dirs: Iterable[Path],
+    *,
+    memory_limit: str | None = None,
+) -> None:
     """Close ``con`` to everything but reading files under ``readable_dirs``.
 
     Idempotent: a connection already locked is left as it is (its allowed directories were
@@ -74,6 +96,8 @@ def lock_down(con: duckdb.DuckDBPyConnection, readable_dirs: Iterable[Path]) -> 
         return
     dirs = [str(Path(d).resolve()).rstrip("/") + "/" for d in readable_dirs]
     con.execute("set allowed_directories = ?", [dirs])
+    if memory_limit is not None:
+        con.execute("set memory_limit = ?", [check_memory(memory_limit)])
     for statement in _LOCK_SETTINGS:
         con.execute(statement)
 
@@ -190,3 +214,236 @@ def check_variables(variables: dict[str, object] | None, metric: str | None = No
             raise AcclabError(
                 f"unknown variable {name!r}: {where} reads no such variable (known: {listed})"
             )
+
+
+# ---------------------------------------------------------------- limits of ad hoc SQL
+
+DEFAULT_TIMEOUT_S = 60.0
+DEFAULT_MEMORY = "4GB"
+_MEMORY_RE = re.compile(r"^\s*([0-9]+(?:\.[0-9]+)?)\s*(KB|MB|GB|TB|KiB|MiB|GiB|TiB)\s*$", re.I)
+
+
+def check_memory(text: str) -> str:
+    """A memory size such as ``4GB``, ``500MB`` or ``1.5GiB`` (DuckDB's units), else one line."""
+    m = _MEMORY_RE.match(str(text))
+    if not m or float(m.group(1)) <= 0:
+        raise AcclabError(f"--memory takes a size such as 4GB or 500MB, not {text!r}")
+    unit = m.group(2)
+    unit = unit[0].upper() + unit[1:-1].lower() + "B" if len(unit) == 3 else unit.upper()
+    return f"{m.group(1)}{unit}"
+
+
+def check_timeout(timeout_s: float) -> float:
+    if not timeout_s > 0 or timeout_s != timeout_s or timeout_s == float("inf"):
+        raise AcclabError(f"--timeout takes a positive number of seconds, not {timeout_s!r}")
+    return float(timeout_s)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The limits of one ad hoc query: wall time (s) and DuckDB's memory limit."""
+
+    timeout_s: float = DEFAULT_TIMEOUT_S
+    memory: str = DEFAULT_MEMORY
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "timeout_s", check_timeout(self.timeout_s))
+        object.__setattr__(self, "memory", check_memory(self.memory))
+
+
+class _Sigint:
+    """SIGINT as seen through a wakeup pipe (``signal.set_wakeup_fd``): the C-level handler
+    writes the signal's number into it the moment it arrives, even while the main thread is
+    inside DuckDB, and Python's own handler (KeyboardInterrupt) stays as it is."""
+
+    read_fd: int | None = None
+    seen = False
+    previous_fd = -1
+
+
+def watch_sigint() -> None:
+    """Start noting SIGINT (main thread only; the CLI does it for every command)."""
+    if threading.current_thread() is not threading.main_thread() or _Sigint.read_fd is not None:
+        return
+    r, w = os.pipe()
+    os.set_blocking(r, False)
+    os.set_blocking(w, False)
+    _Sigint.previous_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+    _Sigint.read_fd, _Sigint.seen = r, False
+    _Sigint.write_fd = w  # type: ignore[attr-defined]
+
+
+def unwatch_sigint() -> None:
+    if _Sigint.read_fd is None:
+        return
+    signal.set_wakeup_fd(_Sigint.previous_fd)
+    os.close(_Sigint.read_fd)
+    os.close(_Sigint.write_fd)  # type: ignore[attr-defined]
+    _Sigint.read_fd = None
+
+
+def sigint_seen() -> bool:
+    """Whether SIGINT arrived since :func:`watch_sigint` (whatever it became on its way up:
+    KeyboardInterrupt, DuckDB's interrupt, an error of code that wrapped it)."""
+    if _Sigint.read_fd is not None:
+        with contextlib.suppress(OSError):  # BlockingIOError: nothing arrived
+            while data := os.read(_Sigint.read_fd, 512):
+                _Sigint.seen = _Sigint.seen or signal.SIGINT in data
+    return _Sigint.seen
+
+
+@contextlib.contextmanager
+def limited(con: duckdb.DuckDBPyConnection, limits: Limits) -> Iterator[None]:
+    """Run the block under ``limits``: a watcher thread interrupts ``con`` after
+    ``timeout_s``, or at once on SIGINT (DuckDB itself notices a SIGINT late while another
+    thread runs); the interrupt of the time limit and DuckDB's out-of-memory error become one
+    line, a SIGINT a KeyboardInterrupt (the CLI's guard answers it with exit 130)."""
+    done = threading.Event()
+    why: list[str] = []
+
+    def watch() -> None:
+        deadline = time.monotonic() + limits.timeout_s
+        while not done.is_set():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                why.append("timeout")
+                break
+            if _Sigint.read_fd is None:
+                done.wait(min(left, 0.5))
+                continue
+            readable, _, _ = select.select([_Sigint.read_fd], [], [], min(left, 0.5))
+            if readable and sigint_seen():
+                why.append("sigint")
+                break
+        if why and not done.is_set():
+            con.interrupt()
+
+    watcher = threading.Thread(target=watch, name="acclab-sql-limits", daemon=True)
+    watcher.start()
+    try:
+        yield
+    except Exception as exc:
+        if "sigint" in why or sigint_seen():
+            raise KeyboardInterrupt from None
+        if "timeout" in why and _is_interrupt(exc):
+            raise AcclabError(
+                f"the query ran longer than its time limit of {limits.timeout_s:g} s and was "
+                "stopped (--timeout S allows more)"
+            ) from None
+        if isinstance(exc, duckdb.OutOfMemoryException) or "Out of Memory Error" in str(exc):
+            raise AcclabError(
+                f"the query needs more than its memory limit of {limits.memory} and was "
+                "stopped (--memory SIZE allows more)"
+            ) from None
+        raise
+    finally:
+        done.set()
+        watcher.join()
+
+
+def _is_interrupt(exc: BaseException) -> bool:
+    """DuckDB's answer to ``interrupt()``: InterruptException, or (duckdb 2.0, while an Arrow
+    reader streams) a RuntimeError "Query interrupted"."""
+    text = str(exc)
+    return (
+        isinstance(exc, duckdb.InterruptException)
+        or "INTERRUPT Error" in text
+        or "Query interrupted" in text
+    )
+
+
+class Result:
+    """The rows of one sandboxed query, already fetched (an Arrow table)."""
+
+    def __init__(self, table: pa.Table) -> None:
+        self._table = table
+
+    @property
+    def columns(self) -> list[str]:
+        return list(self._table.column_names)
+
+    def arrow(self) -> pa.Table:
+        return self._table
+
+    fetch_arrow_table = to_arrow_table = arrow
+
+    def pl(self) -> Any:
+        import polars as pl
+
+        return pl.from_arrow(self._table)
+
+    def df(self) -> Any:
+        return self._table.to_pandas()
+
+    def fetchall(self) -> list[tuple[Any, ...]]:
+        names = self._table.column_names
+        return [tuple(row[n] for n in names) for row in self._table.to_pylist()]
+
+    def fetchone(self) -> tuple[Any, ...] | None:
+        rows = self._table.slice(0, 1).to_pylist()
+        return tuple(rows[0].values()) if rows else None
+
+    def __len__(self) -> int:
+        return self._table.num_rows
+
+    def __repr__(self) -> str:
+        return f"<acclab sandboxed result: {self._table.num_rows} rows, columns {self.columns}>"
+
+
+class Sandboxed:
+    """The one connection ad hoc SQL runs on (``acclab sql``, ``acclab.Store.connect()``):
+    a locked catalog (:func:`lock_down`) behind :func:`check_query` and :class:`Limits`.
+    It hands out rows, never the DuckDB connection or a relation (both can write files)."""
+
+    def __init__(self, catalog: Any, limits: Limits | None = None) -> None:
+        raw = getattr(catalog, "connection", catalog)
+        if not is_locked(raw):
+            raise AcclabError("internal: a sandboxed connection needs a locked catalog")
+        self.__catalog = catalog
+        self.__raw = raw
+        self.limits = limits or Limits()
+
+    def __repr__(self) -> str:
+        return f"<acclab sandboxed connection, limits {self.limits}>"
+
+    def _prepare(self, query: str) -> None:
+        from pipeline.sql.catalog import ensure_views
+
+        check_query(self.__raw, query)
+        try:
+            ensure_views(self.__catalog, query)
+        except duckdb.Error as exc:
+            raise AcclabError(f"SQL error: {_one_line(exc)}") from None
+
+    def sql(self, query: str, params: Any = None) -> Result:
+        """One SELECT (``params``: bound ``?``/``$name`` values), fetched as a :class:`Result`."""
+        with self._errors():
+            self._prepare(query)
+            with limited(self.__raw, self.limits):
+                relation = self.__raw.sql(query, params=params)
+                return Result(relation.to_arrow_table())
+
+    query = execute = sql
+
+    @contextlib.contextmanager
+    def stream(self, query: str, batch_rows: int = 65536) -> Iterator[pa.RecordBatchReader]:
+        """One SELECT as an Arrow reader; the limits hold until the block ends."""
+        with self._errors():
+            self._prepare(query)
+            with limited(self.__raw, self.limits):
+                yield self.__raw.sql(query).to_arrow_reader(batch_rows)
+
+    @contextlib.contextmanager
+    def _errors(self) -> Iterator[None]:
+        try:
+            yield
+        except duckdb.Error as exc:
+            if _is_interrupt(exc):
+                raise  # limited() has named a time limit; else a SIGINT, the caller's
+            raise AcclabError(f"SQL error: {_one_line(exc)}") from None
+
+    def interrupt(self) -> None:
+        self.__raw.interrupt()
+
+    def close(self) -> None:
+        self.__raw.close()

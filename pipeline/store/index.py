@@ -19,7 +19,6 @@ rename), so concurrent readers never see half an index.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 from dataclasses import dataclass, field
@@ -29,6 +28,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
+from pydantic import BaseModel, ConfigDict
 
 from eventlog.identity import current_code
 from eventlog.schema import RUNS_SCHEMA
@@ -76,7 +76,7 @@ class Batch:
 
     @property
     def files(self) -> dict[str, list[int]]:
-        return json.loads(self.files_json)
+        return _files(self.files_json)
 
     @property
     def tables(self) -> tuple[str, ...]:
@@ -156,18 +156,42 @@ def _stat_files(path: str) -> dict[str, list[int]]:
     return out
 
 
+class IndexMeta(BaseModel):
+    """``.index/index.json``: validated before the Arrow files it describes are used."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+    format: int
+    batches: int
+
+
+def _files(text: str) -> dict[str, list[int]]:
+    """A ``files`` cell of the index; {} (stat never matches: verified again) if garbled."""
+    try:
+        files = json.loads(text)
+    except (TypeError, ValueError):
+        return {}
+    return files if isinstance(files, dict) else {}
+
+
 def _load_cache(root: Path) -> tuple[pa.Table | None, pa.Table | None]:
-    """(batches, runs) of the index, memory-mapped; (None, None) when there is none."""
+    """(batches, runs) of the index, memory-mapped; (None, None) when there is none or it
+    does not validate (meta, schemas, one row per batch, runs only of listed batches):
+    the index is a cache, so a damaged one is rebuilt from the batches."""
     folder = root / INDEX_DIR
     try:
-        meta = json.loads((folder / "index.json").read_text())
-        if meta.get("format") != FORMAT:
+        meta = IndexMeta.model_validate_json((folder / "index.json").read_bytes())
+        if meta.format != FORMAT:
             return None, None
         batches = pa.ipc.open_file(pa.memory_map(str(folder / "batches.arrow"))).read_all()
         runs = pa.ipc.open_file(pa.memory_map(str(folder / "runs.arrow"))).read_all()
     except Exception:  # no index, or a damaged one: rebuild
         return None, None
     if runs.schema != RUNS_SCHEMA or batches.schema != BATCHES_SCHEMA:
+        return None, None
+    ids = batches.column("batch_id")
+    if batches.num_rows != meta.batches or pc.count_distinct(ids).as_py() != batches.num_rows:
+        return None, None
+    if runs.num_rows and not pc.all(pc.is_in(runs.column("batch_id"), value_set=ids)).as_py():
         return None, None
     return batches, runs
 
@@ -228,8 +252,8 @@ def _verify_new(
     """Read and verify a batch the index does not know: (index row, runs, problem)."""
     try:
         manifest = store.read_manifest(path)
-    except (OSError, ValueError):
-        return None, None, "manifest unreadable"
+    except store.ManifestError as exc:
+        return None, None, str(exc)
     problem = store.verify_batch(path, manifest)
     if problem is None and manifest.get("batch_id") != path.name:
         problem = f"the manifest names batch {manifest.get('batch_id')!r}"
@@ -243,8 +267,7 @@ def _verify_new(
 
 
 def _set_aside(data_dir: Path, path: Path, problem: str, state: StoreState) -> None:
-    with contextlib.suppress(OSError):  # read-only store: skipped each time instead
-        store.quarantine(data_dir, path, problem)
+    store.set_aside(data_dir, path, problem)  # one line; a read-only store: skipped each time
     state.quarantined.append((path.name, problem))
 
 
@@ -273,7 +296,7 @@ def scan(data_dir: Path, *, check_files: bool = True) -> StoreState:
             path_s = f"{root}/{name}"
             if not os.path.isfile(f"{path_s}/{store.MANIFEST}"):
                 damaged.append((name, "manifest.json is missing"))
-            elif _stat_files(path_s) != json.loads(files_of[name]):
+            elif _stat_files(path_s) != _files(files_of[name]):
                 problem = store.verify_batch(root / name)
                 if problem:
                     damaged.append((name, problem))
@@ -344,7 +367,7 @@ def check_batches(
         path_s = str(batch.path)
         if not os.path.isfile(f"{path_s}/{store.MANIFEST}"):
             bad.append((batch.batch_id, "manifest.json is missing"))
-            _quarantine_quietly(data_dir, batch.path, bad[-1][1])
+            store.set_aside(data_dir, batch.path, bad[-1][1])
             continue
         if _stat_files(path_s) == batch.files:
             good.append(batch)
@@ -354,10 +377,5 @@ def check_batches(
             good.append(batch)  # touched but intact (the index refreshes at the next scan)
             continue
         bad.append((batch.batch_id, problem))
-        _quarantine_quietly(data_dir, batch.path, problem)
+        store.set_aside(data_dir, batch.path, problem)
     return good, bad
-
-
-def _quarantine_quietly(data_dir: Path, path: Path, problem: str) -> None:
-    with contextlib.suppress(OSError):
-        store.quarantine(data_dir, path, problem)

@@ -20,10 +20,15 @@ temporary directory is removed by a later write only when it belongs to this hos
 process is gone, or when it is older than ``STALE_TMP_AGE_S`` (another host's, on a shared
 file system, is never removed while it may still be written).
 
-Reads. :func:`verify_batch` checks a batch cheaply (files present, sizes, Parquet footer row
-counts) or deeply (SHA-256). A batch that fails is moved to ``.quarantine/`` with a
-``reason.txt``; a directory without a manifest (an interrupted foreign copy, a hand edit)
-is moved there too when its batch is written again, so it never blocks a re-run.
+Reads. :func:`read_manifest` validates a manifest against :class:`Manifest` (pydantic) before
+anything uses it: valid JSON of the wrong shape (``[]``, ``{}``, a missing key) is damage,
+like a file that does not parse. :func:`verify_batch` checks a batch cheaply (files present,
+sizes, Parquet footer row counts) or deeply (SHA-256). A batch that fails is moved to
+``.quarantine/`` with a ``reason.txt`` by :func:`set_aside`, wherever that happens (``verify``,
+the catalog, a re-run), and :func:`set_aside` says so in one line on stderr naming the batch,
+what was wrong and what happens next (computed again, or left for its study to recompute);
+a directory without a manifest (an interrupted foreign copy, a hand edit) is set aside when
+its batch is asked for again, so it never blocks a re-run.
 """
 
 from __future__ import annotations
@@ -35,17 +40,20 @@ import os
 import shutil
 import socket
 import subprocess
+import sys
 import time
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from eventlog.identity import sha256_file as _sha256
 from eventlog.schema import RUNS_SCHEMA, SimulationResult
-from pipeline.errors import AcclabError
+from pipeline.errors import AcclabError, one_line
 
 MANIFEST = "manifest.json"
 SWEEPS_DIR = "sweeps"
@@ -143,8 +151,74 @@ def batch_path(data_dir: Path, batch_id: str) -> Path:
     return store_root(data_dir) / batch_id
 
 
+_TABLES = ("runs", "steps", "events", "links")
+
+
+class Manifest(BaseModel):
+    """What ``manifest.json`` must hold before any of it is used (unknown keys are kept:
+    a newer writer may add some). Fields older stores lack are optional."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+
+    batch_id: str
+    simulator: str
+    run_ids: list[str]
+    rows: dict[str, int]
+    sha256: dict[str, str]
+    timings_s: dict[str, float]
+    config: dict[str, Any]
+    seed: int = 0
+    sweep_id: str | None = None
+    identity: dict[str, Any] = Field(default_factory=dict)
+    case_id: str | None = None
+    code_version: str | None = None
+    created_at: str | None = None
+    sizes: dict[str, int] = Field(default_factory=dict)
+    warnings: list[str] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Manifest:
+        unknown = sorted(set(self.rows) - set(_TABLES))
+        if unknown:
+            raise ValueError(f"rows names unknown tables {unknown}")
+        if "runs" not in self.rows:
+            raise ValueError("rows has no runs table")
+        if any(n < 0 for n in self.rows.values()):
+            raise ValueError("rows holds a negative count")
+        if len(self.run_ids) != self.rows["runs"]:
+            raise ValueError(f"{len(self.run_ids)} run ids for {self.rows['runs']} runs rows")
+        if "simulate" not in self.timings_s:
+            raise ValueError("timings_s has no simulate time")
+        missing = [f"{t}.parquet" for t in self.rows if f"{t}.parquet" not in self.sha256]
+        if missing:
+            raise ValueError(f"no SHA-256 for {missing[0]}")
+        return self
+
+
+class ManifestError(ValueError):
+    """A manifest that is missing, unreadable or not of the manifest's shape (one line)."""
+
+
 def read_manifest(path: Path) -> dict:
-    return json.loads((path / MANIFEST).read_text())
+    """The batch's manifest, validated (:class:`Manifest`); ManifestError says what is wrong."""
+    file = path / MANIFEST
+    try:
+        text = file.read_text()
+    except FileNotFoundError:
+        raise ManifestError("manifest.json is missing") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ManifestError(f"manifest.json is unreadable ({type(exc).__name__})") from None
+    try:
+        body = json.loads(text)
+    except ValueError:
+        raise ManifestError("manifest.json is not valid JSON") from None
+    if not isinstance(body, dict):
+        raise ManifestError(f"manifest.json holds a JSON {type(body).__name__}, not an object")
+    try:
+        Manifest.model_validate(body)
+    except ValidationError as exc:
+        raise ManifestError(f"manifest.json is not a batch manifest: {one_line(exc)}") from None
+    return body
 
 
 def verify_batch(path: Path, manifest: dict | None = None, *, deep: bool = False) -> str | None:
@@ -154,8 +228,8 @@ def verify_batch(path: Path, manifest: dict | None = None, *, deep: bool = False
     row count. Deep: also the SHA-256 of every file."""
     try:
         manifest = manifest if manifest is not None else read_manifest(path)
-    except (OSError, ValueError) as exc:
-        return f"manifest unreadable ({type(exc).__name__})"
+    except ManifestError as exc:
+        return str(exc)
     sizes = manifest.get("sizes", {})
     for name, rows in manifest.get("rows", {}).items():
         file = path / f"{name}.parquet"
@@ -177,7 +251,8 @@ def verify_batch(path: Path, manifest: dict | None = None, *, deep: bool = False
 
 
 def quarantine(data_dir: Path, path: Path, reason: str) -> Path:
-    """Move a batch directory aside into ``.quarantine/`` (never deleted) with its reason."""
+    """Move a batch directory aside into ``.quarantine/`` (never deleted) with its reason.
+    Callers use :func:`set_aside`, which also says so."""
     folder = store_root(data_dir) / QUARANTINE_DIR
     folder.mkdir(parents=True, exist_ok=True)
     stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%S")
@@ -189,21 +264,55 @@ def quarantine(data_dir: Path, path: Path, reason: str) -> Path:
     return target
 
 
+_said: set[str] = set()
+
+
+def say(message: str) -> None:
+    """One line on stderr (once per process for the same message): the store's only voice."""
+    if message not in _said:
+        _said.add(message)
+        print(f"acclab: {message}", file=sys.stderr, flush=True)
+
+
+RECOMPUTE_LATER = "re-running the study that made it computes it again"
+RECOMPUTE_NOW = "computing it again"
+
+
+def set_aside(data_dir: Path, path: Path, problem: str, then: str = RECOMPUTE_LATER) -> bool:
+    """Quarantine a damaged batch and say so in one line: the batch, what is wrong, where it
+    went, ``then`` (what happens next). In a store that cannot be written the batch stays
+    where it is and is not read. Every quarantine goes through here. True if it moved."""
+    try:
+        quarantine(data_dir, path, problem)
+    except OSError as exc:
+        say(
+            f"batch {path.name} is damaged ({problem}); not read, and not quarantined "
+            f"(cannot write the store: {exc.strerror or type(exc).__name__})"
+        )
+        return False
+    say(f"batch {path.name} is damaged ({problem}); quarantined in store/{QUARANTINE_DIR}; {then}")
+    return True
+
+
 def existing_batch(data_dir: Path, batch_id: str) -> BatchInfo | None:
-    """The stored batch ``batch_id`` if it is complete and verifies; a batch that does not
-    verify is quarantined (and None returned, so that the caller computes it again)."""
+    """The stored batch ``batch_id`` if it is complete and verifies; a batch directory that
+    does not verify (or has no manifest) is set aside, and None returned, so that the caller
+    computes it again (the line says so)."""
     path = batch_path(data_dir, batch_id)
-    if not (path / MANIFEST).is_file():
+    if not path.is_dir():
         return None
     try:
         manifest = read_manifest(path)
-    except (OSError, ValueError):
-        manifest = None
-    problem = verify_batch(path, manifest) if manifest is not None else "manifest unreadable"
-    if problem:
-        quarantine(data_dir, path, problem)
+    except ManifestError as exc:
+        set_aside(data_dir, path, str(exc), RECOMPUTE_NOW)
         return None
-    return _info(path, manifest, cached=True)  # type: ignore[arg-type]
+    problem = verify_batch(path, manifest)
+    if problem is None and manifest["batch_id"] != batch_id:
+        problem = f"the manifest names batch {manifest['batch_id']!r}"
+    if problem:
+        set_aside(data_dir, path, problem, RECOMPUTE_NOW)
+        return None
+    return _info(path, manifest, cached=True)
 
 
 def _info(path: Path, manifest: dict, *, cached: bool) -> BatchInfo:
@@ -252,7 +361,7 @@ def write_batch(
     remove_stale_tmp(root)
     final = root / batch_id
     if final.exists() and not (final / MANIFEST).is_file():
-        quarantine(data_dir, final, "directory without a manifest (an interrupted copy?)")
+        set_aside(data_dir, final, "manifest.json is missing", RECOMPUTE_NOW)
     tmp = root / f".tmp-{batch_id}-{host_name()}-{os.getpid()}-{next(_tmp_counter)}"
     try:
         tmp.mkdir()
@@ -438,18 +547,29 @@ def require_data_dir(data_dir: Path) -> None:
         )
 
 
+class SweepRecord(BaseModel):
+    """What a ``sweeps/sweep-*.json`` must hold before its batch list is used."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+    sweep_id: str
+    batch_ids: list[str]
+
+
 def sweep_batches(data_dir: Path) -> list[tuple[str, str]]:
-    """(sweep_id, batch_id) for every sweep manifest in the store."""
+    """(sweep_id, batch_id) for every sweep manifest in the store; a damaged one lists
+    nothing (its batches stay readable) and is named in one line."""
     folder = store_root(data_dir) / SWEEPS_DIR
     if not folder.is_dir():
         return []
     pairs = []
     for path in sorted(folder.glob("sweep-*.json")):
         try:
-            body = json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue  # a damaged sweep record lists nothing; its batches stay readable
-        pairs.extend((body["sweep_id"], b) for b in body["batch_ids"])
+            body = SweepRecord.model_validate_json(path.read_bytes())
+        except (OSError, ValueError) as exc:
+            why = one_line(exc) if isinstance(exc, ValidationError) else type(exc).__name__
+            say(f"sweep record {path.name} is damaged ({why}); ignored")
+            continue
+        pairs.extend((body.sweep_id, b) for b in body.batch_ids)
     return pairs
 
 
