@@ -870,3 +870,144 @@ def test_the_example_sweep_file_runs(tmp_path):
                "count(*) filter (where experiment <> 'red_light') as other from runs", "-f",
                "json")  # fmt: skip
     assert json.loads(r.stdout) == [{"models": 3, "other": 0}]
+
+
+# ---------------------------------------------------------------- the root guard
+
+
+def _threads(pid: int) -> int:
+    from pathlib import Path
+
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return 0
+    return int(re.search(r"^Threads:\s+(\d+)", status, re.M).group(1))
+
+
+@pytest.mark.parametrize("started", [False, True])
+def test_ctrl_c_is_one_line_and_exit_130(data_dir, started):
+    """SIGINT while the libraries load, and while DuckDB runs a long query (which DuckDB
+    itself would turn into a RuntimeError or an "SQL error"): one line, exit 130, at once."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    cross = "select sum(a.range * b.range) from range(100000) a, range(100000) b"
+    proc = subprocess.Popen(
+        [sys.executable, str(root / "cli.py"), "--data-dir", str(data_dir), "sql", cross],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=root,
+    )  # fmt: skip
+    deadline = time.monotonic() + 60
+    if started:  # DuckDB's worker threads are up: the query runs
+        while _threads(proc.pid) < 3 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+        time.sleep(0.5)
+    else:
+        time.sleep(0.3)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip() == "interrupted (SIGINT)", err
+    assert time.monotonic() - sent < 10
+
+
+def test_sigint_turned_into_an_sql_error_is_still_130(monkeypatch):
+    """Code that wraps DuckDB's interrupt as an AcclabError ("SQL error: ...") on its way up
+    does not decide the answer: the SIGINT noted by the guard does."""
+    import cli as cli_module
+    from pipeline.commands import query
+    from pipeline.errors import AcclabError
+    from pipeline.sql import sandbox
+
+    def interrupted(*args, **kwargs):
+        sandbox._Sigint.seen = True
+        raise AcclabError("SQL error: INTERRUPT Error: Interrupted!")
+
+    monkeypatch.setattr(query, "list_runs", interrupted)
+    monkeypatch.setattr(cli_module.commands, "list_runs", interrupted)
+    try:
+        r = invoke("data", "runs")
+    finally:
+        sandbox._Sigint.seen = False
+    assert r.exit_code == 130 and r.stderr.strip() == "interrupted (SIGINT)", r.stderr
+
+
+def test_an_unexpected_error_is_one_line_exit_1_traceback_under_debug(tmp_path, monkeypatch):
+    import cli as cli_module
+
+    def broken(*args, **kwargs):
+        raise TypeError("'NoneType' object is not subscriptable")
+
+    monkeypatch.setattr(cli_module.commands, "list_studies", broken)
+    r = invoke(tmp_path, "studies")
+    assert r.exit_code == 1, r.output
+    assert r.stderr.strip().splitlines() == [
+        "internal error: TypeError: 'NoneType' object is not subscriptable "
+        "(acclab --debug ... prints the traceback)"
+    ]
+    r = runner.invoke(app, ["--debug", "--data-dir", str(tmp_path), "studies"])
+    assert r.exit_code == 1
+    assert "Traceback" in r.stderr and "in broken" in r.stderr
+
+
+def test_exports_never_truncate(tmp_path):
+    pattern = "CO" * 30  # 60 characters
+    r = invoke(tmp_path, "run", "micro", "--set", f"pattern={pattern}", "--set", "kind=cacc",
+               "--steps", "none", "--duration", "2")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    csv_rows = invoke(tmp_path, "runs", "-f", "csv").stdout.splitlines()
+    header = csv_rows[0].split(",")
+    assert csv_rows[1].split(",")[header.index("pattern")] == pattern
+    rows = json.loads(invoke(tmp_path, "runs", "-f", "json").stdout)
+    assert rows[0]["pattern"] == pattern
+
+
+@pytest.mark.parametrize("damage", ["manifest", "half_events"])
+def test_runs_never_lists_a_batch_damaged_after_indexing(tmp_path, damage):
+    import pyarrow.parquet as pq
+
+    r = invoke(tmp_path, "run", "micro", "--set", "n_vehicles=5", "--duration", "2")
+    assert r.exit_code == 0, r.output
+    listed = json.loads(invoke(tmp_path, "runs", "-f", "json").stdout)  # indexed, cached
+    batch = listed[0]["batch_id"]
+    path = tmp_path / "store" / batch
+    if damage == "manifest":
+        (path / "manifest.json").unlink()
+    else:
+        events = pq.read_table(path / "events.parquet")
+        pq.write_table(events.slice(0, events.num_rows // 2), path / "events.parquet")
+    r = invoke(tmp_path, "runs", "-f", "json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout) == []
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and batch in lines[0] and "quarantined" in lines[0], lines
+
+
+def test_a_read_only_store_answers_what_it_holds(tmp_path):
+    """A fully cached study on a store that cannot be written (chattr +i: as root, mode bits
+    never refuse) answers from the store; computing something new says so in one line."""
+    import shutil
+    import subprocess
+
+    d = tmp_path / "d"
+    first = invoke(d, "reproduce", "throughput", "-f", "json")
+    assert first.exit_code == 0, first.output
+    invoke(d, "runs")  # the index is written while it can be
+    locked = [d, d / "store", d / "store" / "studies", d / "store" / ".index"]
+    if subprocess.run(["chattr", "+i", *map(str, locked)], capture_output=True).returncode:
+        pytest.skip("chattr +i is not available here")
+    try:
+        before = _files(d)
+        again = invoke(d, "reproduce", "throughput", "-f", "json")
+        assert again.exit_code == 0, again.output
+        assert json.loads(again.stdout) == json.loads(first.stdout)
+        _one_line(invoke(d, "run", "micro", "--set", "n_vehicles=7"), "cannot write the store")
+        assert _files(d) == before
+    finally:
+        subprocess.run(["chattr", "-i", *map(str, locked)], check=False)
+    shutil.rmtree(d)

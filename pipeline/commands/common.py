@@ -14,7 +14,6 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from pipeline.errors import AcclabError
-from pipeline.outputs import files as outputs
 from pipeline.outputs.present import (
     DEFAULT_LIMIT,
     check_format,
@@ -77,11 +76,11 @@ def readable_store(data_dir: Path) -> Path:
 
 
 def writable_store(data_dir: Path) -> Path:
-    """The absolute data directory of a command that writes batches, checked before any
-    work and without leaving anything behind: not a file, its ``store`` not a file, and a
-    file can be created in the store (or, when it does not exist yet, in its nearest
-    existing ancestor). Tests run as root, where permission bits never refuse: they make
-    these paths files, or use a read-only file system such as /proc."""
+    """The absolute data directory of a command that may write batches, checked before any
+    work and without leaving anything behind: not a file, its ``store`` not a file, and no
+    file where the store would be created. Whether the store can be written is checked only
+    when a batch must be computed (pipeline.store.store.require_writable, one line), so that
+    a command answered wholly from a read-only store still answers."""
     folder = Path(data_dir).expanduser().absolute()
     if folder.exists() and not folder.is_dir():
         raise AcclabError(
@@ -95,10 +94,6 @@ def writable_store(data_dir: Path) -> Path:
         nearest = nearest.parent
     if not nearest.is_dir():
         raise AcclabError(f"{nearest} is a file: cannot create the store {root} under it")
-    try:
-        outputs.probe_directory(nearest, "store file")
-    except AcclabError:
-        raise AcclabError(f"cannot write the store {root}: {nearest} is not writable") from None
     return folder
 
 

@@ -95,12 +95,18 @@ def format_set(key: str, value: Any, option: str = "--set") -> str:
 def nest_dotted(values: dict[str, Any], config_class: type[BaseModel]) -> dict[str, Any]:
     """``{"acc.tau_s": 1.0}`` -> ``{"acc": {"tau_s": 1.0, "g_min_m": <acc's default>}}``.
 
+    A whole field given as a table of some of its sub-fields (``[acc]`` with ``tau_s = 0.5``
+    in a TOML file, ``--set 'acc={"tau_s": 0.5}'``) is merged the same way.
     The sub-fields not given keep the field's default in ``config_class`` (not the nested
     model's own defaults, which may differ: ACC's g_min is 3 m where a bare vehicle class
     has none), or the values of a whole ``acc`` given beside them. One level deep; a dotted
     name whose head is no nested field is refused in one line.
     """
     out = {k: v for k, v in values.items() if "." not in k}
+    for key, value in list(out.items()):  # a table of sub-fields (TOML ``[acc]``) merges too
+        field = config_class.model_fields.get(key)
+        if isinstance(value, dict) and field is not None and isinstance(field.default, BaseModel):
+            out[key] = {**field.default.model_dump(), **value}
     for key, value in values.items():
         if "." not in key:
             continue

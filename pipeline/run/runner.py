@@ -147,6 +147,7 @@ def run_batch(
     found = store.existing_batch(data_dir, batch_id)
     if found is not None:
         return found
+    store.require_writable(data_dir)  # before the work: a read-only store answers cached only
     simulate = SIMULATORS[simulator].load()[1]
     started = time.perf_counter()
     try:

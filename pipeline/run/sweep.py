@@ -210,6 +210,8 @@ def run_sweep(
         raise AcclabError("the grid has repeated points (two grid values give the same config)")
     existing = {b: store.existing_batch(data_dir, b) for b in batch_ids}
     todo = [(b, c) for b, c in zip(batch_ids, configs, strict=True) if existing[b] is None]
+    if todo:  # a sweep answered wholly from the store runs on a read-only store too
+        store.require_writable(data_dir)
     client = _connect(scheduler, connect_timeout_s) if todo and scheduler else None
     _write_sweep_manifest(data_dir, spec, batch_ids)  # only once the sweep can run
     run_ids: dict[str, tuple[str, ...]] = {b: i.run_ids for b, i in existing.items() if i}

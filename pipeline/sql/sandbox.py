@@ -58,6 +58,12 @@ from pipeline.errors import AcclabError
 
 _GETVARIABLE_RE = re.compile(r"getvariable\(\s*'([A-Za-z_][A-Za-z0-9_]*)'\s*\)", re.IGNORECASE)
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# coalesce(getvariable('name'), <default>): the default's kind is the type the file expects
+_DEFAULT_RE = re.compile(
+    r"coalesce\(\s*getvariable\(\s*'([A-Za-z_][A-Za-z0-9_]*)'\s*\)\s*,\s*"
+    r"('(?:[^']|'')*'|[-+]?[0-9][0-9.eE+-]*|true|false)\s*\)",
+    re.IGNORECASE,
+)
 
 #: the settings of :func:`lock_down`, in the order they are applied
 _LOCK_SETTINGS = (
@@ -204,16 +210,45 @@ def variables_read_by(metric: str | None) -> frozenset[str]:
     return frozenset(names)
 
 
+@cache
+def variable_defaults() -> dict[str, tuple[str, str]]:
+    """{variable: (expected kind: number, text or boolean; the default as written)} from
+    every ``coalesce(getvariable('name'), default)`` of the SQL files."""
+    from pipeline.sql.loader import load_queries
+
+    queries = load_queries()
+    out: dict[str, tuple[str, str]] = {}
+    for sql in (*queries.views.values(), *queries.analyses.values()):
+        for name, default in _DEFAULT_RE.findall(sql.text):
+            low = default.lower()
+            kind = "text" if default.startswith("'") else "boolean" if low in (
+                "true", "false") else "number"  # fmt: skip
+            out.setdefault(name, (kind, default))
+    return out
+
+
+def _fits(kind: str, value: object) -> bool:
+    if kind == "number":
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    if kind == "boolean":
+        return isinstance(value, bool)
+    return isinstance(value, str)
+
+
 def check_variables(variables: dict[str, object] | None, metric: str | None = None) -> None:
-    """Every ``--var`` name must be one that ``metric`` (or any metric) reads."""
+    """Every ``--var`` name must be one that ``metric`` (or any metric) reads, and its value
+    of the type the file expects (the kind of the file's default)."""
     allowed = variables_read_by(metric)
-    for name in variables or {}:
+    for name, value in (variables or {}).items():
         if not _NAME_RE.match(name) or name not in allowed:
             where = f"metric {metric!r}" if metric else "any metric file"
             listed = ", ".join(sorted(allowed)) or "none"
             raise AcclabError(
                 f"unknown variable {name!r}: {where} reads no such variable (known: {listed})"
             )
+        kind, default = variable_defaults().get(name, ("", ""))
+        if kind and not _fits(kind, value):
+            raise AcclabError(f"--var {name} takes a {kind} (default {default}), not {value!r}")
 
 
 # ---------------------------------------------------------------- limits of ad hoc SQL

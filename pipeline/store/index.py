@@ -230,10 +230,12 @@ def _index_row(path: Path, manifest: dict, files: dict[str, list[int]]) -> dict:
     }
 
 
-def _conformed_runs(runs: pa.Table, batch_id: str) -> pa.Table:
-    """A batch's runs in today's RUNS_SCHEMA. Batches written before ``case_id`` and
-    ``warnings`` existed get ``case_id`` = their batch id (nothing else is known to share
-    their case) and no warnings; they carry no identity, so they are stale anyway."""
+def _conformed_runs(runs: pa.Table, batch_id: str, created_at: str | None = None) -> pa.Table:
+    """A batch's runs in today's RUNS_SCHEMA. ``created_at`` comes from the manifest
+    (runs.parquet no longer holds it, so that its bytes depend on the config alone; older
+    files that hold it keep theirs). Batches written before ``case_id`` and ``warnings``
+    existed get ``case_id`` = their batch id (nothing else is known to share their case) and
+    no warnings; they carry no identity, so they are stale anyway."""
     n = runs.num_rows
     columns = []
     for f in RUNS_SCHEMA:
@@ -241,6 +243,8 @@ def _conformed_runs(runs: pa.Table, batch_id: str) -> pa.Table:
             columns.append(runs.column(f.name).cast(f.type))
         elif f.name == "case_id":
             columns.append(pa.array([batch_id] * n, pa.string()))
+        elif f.name == "created_at":
+            columns.append(pa.array([created_at or ""] * n, pa.string()))
         else:
             columns.append(pa.nulls(n, f.type))
     return pa.Table.from_arrays(columns, schema=RUNS_SCHEMA)
@@ -260,7 +264,9 @@ def _verify_new(
     if problem is not None:
         return None, None, problem
     try:
-        runs = _conformed_runs(pq.read_table(path / "runs.parquet"), path.name)
+        runs = _conformed_runs(
+            pq.read_table(path / "runs.parquet"), path.name, manifest.get("created_at")
+        )
     except Exception as exc:
         return None, None, f"runs.parquet does not fit the runs schema ({type(exc).__name__})"
     return _index_row(path, manifest, files), runs, None

@@ -41,6 +41,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from functools import cache
@@ -267,11 +268,13 @@ def quarantine(data_dir: Path, path: Path, reason: str) -> Path:
 _said: set[str] = set()
 
 
-def say(message: str) -> None:
-    """One line on stderr (once per process for the same message): the store's only voice."""
-    if message not in _said:
-        _said.add(message)
-        print(f"acclab: {message}", file=sys.stderr, flush=True)
+def say(message: str, *, once: bool = False) -> None:
+    """One line on stderr (``once``: once per process for the same message): the store's
+    only voice."""
+    if once and message in _said:
+        return
+    _said.add(message)
+    print(f"acclab: {message}", file=sys.stderr, flush=True)
 
 
 RECOMPUTE_LATER = "re-running the study that made it computes it again"
@@ -287,7 +290,8 @@ def set_aside(data_dir: Path, path: Path, problem: str, then: str = RECOMPUTE_LA
     except OSError as exc:
         say(
             f"batch {path.name} is damaged ({problem}); not read, and not quarantined "
-            f"(cannot write the store: {exc.strerror or type(exc).__name__})"
+            f"(cannot write the store: {exc.strerror or type(exc).__name__})",
+            once=True,
         )
         return False
     say(f"batch {path.name} is damaged ({problem}); quarantined in store/{QUARANTINE_DIR}; {then}")
@@ -371,9 +375,7 @@ def write_batch(
     try:
         created_at = started.isoformat(timespec="seconds")
         tables = dict(result.tables())
-        tables["runs"] = _stored_runs(
-            tables["runs"], batch_id, case_id, sweep_id, created_at, warnings or []
-        )
+        tables["runs"] = _stored_runs(tables["runs"], batch_id, case_id, sweep_id, warnings or [])
         checksums, rows, sizes = {}, {}, {}
         for name, table in tables.items():
             file = tmp / f"{name}.parquet"
@@ -450,12 +452,17 @@ def write_parquet(table: pa.Table, path: Path) -> None:
     )
 
 
+# runs.parquet holds RUNS_SCHEMA less the time it was written, which only the manifest
+# records (the index puts it back, pipeline.store.index): so every Parquet file of a batch
+# is a pure function of its config, code and sweep, byte for byte
+STORED_RUNS_SCHEMA = pa.schema([f for f in RUNS_SCHEMA if f.name != "created_at"])
+
+
 def _stored_runs(
     runs: pa.Table,
     batch_id: str,
     case_id: str,
     sweep_id: str | None,
-    created_at: str,
     warnings: list[str],
 ) -> pa.Table:
     n = runs.num_rows
@@ -463,11 +470,12 @@ def _stored_runs(
     columns["batch_id"] = pa.array([batch_id] * n, pa.string())
     columns["case_id"] = pa.array([case_id] * n, pa.string())
     columns["sweep_id"] = pa.array([sweep_id] * n, pa.string())
-    columns["created_at"] = pa.array([created_at] * n, pa.string())
     columns["code_version"] = pa.array([code_version()] * n, pa.string())
     text = "; ".join(warnings) if warnings else None
     columns["warnings"] = pa.array([text] * n, pa.string())
-    return pa.table({f.name: columns[f.name] for f in RUNS_SCHEMA}, schema=RUNS_SCHEMA)
+    return pa.table(
+        {f.name: columns[f.name] for f in STORED_RUNS_SCHEMA}, schema=STORED_RUNS_SCHEMA
+    )
 
 
 def _fsync_file(path: Path) -> None:
@@ -536,6 +544,24 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+def require_writable(data_dir: Path) -> None:
+    """One line unless a file can be created in the store (or, before it exists, in its
+    nearest existing ancestor). Called just before something must be computed and written
+    (a batch, a sweep's batches): a command answered wholly from the store never needs it,
+    so a read-only store still answers. Probes with a temporary file: as root, permission
+    bits never refuse, a read-only file system or an immutable directory does."""
+    root = store_root(data_dir)
+    nearest = root
+    while not nearest.exists():
+        nearest = nearest.parent
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".acclab-probe.", suffix=".tmp", dir=nearest)
+    except OSError:
+        raise AcclabError(f"cannot write the store {root}: {nearest} is not writable") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
 def require_data_dir(data_dir: Path) -> None:
     path = Path(data_dir)
     if path.exists() and not path.is_dir():
@@ -567,7 +593,7 @@ def sweep_batches(data_dir: Path) -> list[tuple[str, str]]:
             body = SweepRecord.model_validate_json(path.read_bytes())
         except (OSError, ValueError) as exc:
             why = one_line(exc) if isinstance(exc, ValidationError) else type(exc).__name__
-            say(f"sweep record {path.name} is damaged ({why}); ignored")
+            say(f"sweep record {path.name} is damaged ({why}); ignored", once=True)
             continue
         pairs.extend((body.sweep_id, b) for b in body.batch_ids)
     return pairs

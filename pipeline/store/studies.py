@@ -105,10 +105,26 @@ def save(
         "command": record.command,
         "created_at": record.created_at,
     }
+    if _same_record(folder / f"{study_id}.json", body):
+        return load(data_dir, study_id) or record  # unchanged: a read-only store answers
     tmp = folder / f".tmp-{study_id}-{store.host_name()}-{os.getpid()}.json"
     tmp.write_text(json.dumps(body, indent=2, sort_keys=True, default=str))
     os.replace(tmp, folder / f"{study_id}.json")
     return record
+
+
+def _same_record(path: Path, body: dict[str, Any]) -> bool:
+    """Whether ``path`` already holds ``body`` (its creation time aside)."""
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    new = json.loads(json.dumps(body, default=str))
+    if not isinstance(old, dict):
+        return False
+    return {k: v for k, v in old.items() if k != "created_at"} == {
+        k: v for k, v in new.items() if k != "created_at"
+    }
 
 
 def _parse(body: dict) -> StudyRecord:

@@ -183,3 +183,39 @@ def test_new_outputs_get_the_umask_mode_and_replaced_ones_keep_theirs(tmp_path):
     kept.chmod(0o600)
     outputs.write_text(kept, "new")
     assert kept.stat().st_mode & 0o777 == 0o600 and kept.read_text() == "new"
+
+
+def _hashes(root: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+    }
+
+
+def test_no_output_is_written_into_the_store(store, tmp_path):
+    """Every writer's check (pipeline.outputs.files) refuses a target that resolves inside
+    the data directory's store, through a symbolic link too; the store is unchanged."""
+    data, run_id, _ = store
+    root = data / "store"
+    batch = next(root.glob("micro-*"))
+    (tmp_path / "link").symlink_to(root)
+    before = _hashes(root)
+    targets = [
+        ["sql", "select 1 as x", "--out", str(batch / "events.parquet")],
+        ["sql", "select 1 as x", "--out", str(root / "studies" / "table3.json")],
+        ["sql", "select 1 as x", "--out", str(tmp_path / "link" / batch.name / "runs.parquet")],
+        ["sql", "select 1 as x", "--out", str(root / "x.csv")],
+        ["report", "--out", str(root / "report.html")],
+        ["plot", "amax", "--out", str(root / "figures")],
+        ["view", run_id, "--out", str(batch / "x.rrd")],
+    ]
+    for args in targets:
+        _bad(invoke(data, *args), "is inside the store")
+    assert _hashes(root) == before
+    # the API's Store protects its store the same way
+    import acclab
+
+    other = tmp_path / "other"
+    acclab.Store(other)
+    with pytest.raises(AcclabError, match="inside the store"):
+        outputs.check_target(other / "store" / "a.csv")
+    assert outputs.check_target(tmp_path / "a.csv") == tmp_path / "a.csv"

@@ -32,3 +32,18 @@ def test_step_length_warning_rejects_nonsense():
     for dt_s in (0.0, -0.1, float("nan"), float("inf")):
         with pytest.raises(ValueError):
             runner.step_length_warning("iidm", dt_s, False)
+
+
+def test_a_toml_table_of_some_sub_fields_merges_with_the_defaults(tmp_path):
+    """``[acc]`` with only ``tau_s`` keeps acc's other defaults, as ``--set acc.tau_s`` does."""
+    from pipeline.run.runner import build_config
+    from simulators.micro.config import MicroConfig
+
+    toml = tmp_path / "acc.toml"
+    toml.write_text("[acc]\ntau_s = 0.5\n")
+    from_file = build_config("micro", {}, toml)
+    default_acc = MicroConfig.model_fields["acc"].default
+    assert from_file.acc.tau_s == 0.5
+    assert from_file.acc.g_min_m == default_acc.g_min_m  # not "Field required"
+    assert from_file == build_config("micro", {"acc.tau_s": 0.5})
+    assert from_file != build_config("micro", {})

@@ -207,3 +207,76 @@ def test_unknown_var_name_is_one_line(store):
     r = invoke(store, "analyze", "metric", "throughput", "--var", "no_such_knob=1")
     assert r.exit_code == 2 and "unknown variable 'no_such_knob'" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------- the API's connection, limits
+
+
+def test_store_connect_is_the_sandbox_of_acclab_sql(store):
+    """The API hands out the connection `acclab sql` uses: COPY into the store (where DuckDB
+    itself may write) is refused, and no DuckDB relation or connection comes out of it."""
+    import acclab
+
+    before = _snapshot(store)
+    con = acclab.Store(store).connect()
+    target = store / "store" / "x.csv"
+    for query in (
+        f"COPY (select 1) TO '{target}'",
+        f"COPY runs TO '{store / 'store' / 'studies' / 'table3.json'}'",
+        "ATTACH ':memory:' AS m",
+    ):
+        with pytest.raises(AcclabError, match="only SELECT"):
+            con.sql(query)
+    result = con.sql("select count(*) as n from runs")
+    assert result.fetchall() == [(1,)]
+    assert not hasattr(result, "write_csv") and not hasattr(con, "connection")
+    assert not hasattr(con, "cursor") and not hasattr(con, "register")
+    assert not target.exists() and _snapshot(store) == before
+
+
+def test_time_limit_stops_an_endless_query(store):
+    import time
+
+    import acclab
+
+    con = acclab.Store(store).connect(timeout_s=1)
+    endless = (
+        "with recursive r(n) as (select 1 union all select n + 1 from r) select count(*) from r"
+    )
+    started = time.monotonic()
+    with pytest.raises(AcclabError, match="time limit of 1 s"):
+        con.sql(endless)
+    assert time.monotonic() - started < 10
+    assert con.sql("select 42 as x").fetchall() == [(42,)]  # the connection still works
+
+
+def test_memory_limit_stops_a_large_query(store):
+    import acclab
+
+    con = acclab.Store(store).connect(memory="50MB")
+    with pytest.raises(AcclabError, match="memory limit of 50MB"):
+        con.sql("select list(range) as l from range(20000000)")
+
+
+def test_limits_in_the_cli_are_one_line(store):
+    cross = "select sum(a.range * b.range) from range(100000) a, range(100000) b"
+    for args, message in [
+        (["sql", cross, "--timeout", "1"], "time limit of 1 s"),
+        (["sql", "select list(range) from range(20000000)", "--memory", "50MB"], "50MB"),
+        (["sql", "select 1", "--memory", "lots"], "--memory takes a size"),
+        (["sql", "select 1", "--timeout", "0"], "--timeout takes a positive"),
+    ]:
+        r = invoke(store, *args)
+        assert r.exit_code == 2, r.output
+        assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_a_variable_of_the_wrong_type_is_named(store):
+    r = invoke(store, "analyze", "metric", "safety_vehicles", "--var", "ttc_threshold_s=abc")
+    assert r.exit_code == 2, r.output
+    assert r.stderr.strip() == (
+        "error: --var ttc_threshold_s takes a number (default 1.5), not 'abc'"
+    )
+    with pytest.raises(AcclabError, match="discharge_signal takes a text"):
+        sandbox.check_variables({"discharge_signal": 3}, "discharge_headways")
+    sandbox.check_variables({"ttc_threshold_s": 2, "discharge_signal": "signal_2"})

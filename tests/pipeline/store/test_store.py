@@ -182,13 +182,15 @@ def _quarantined(tmp_path):
     return sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
 
 
-@pytest.mark.parametrize(
-    "damage",
-    ["truncate_steps", "halve_events", "delete_events", "garbage_runs", "bad_manifest"],
-)
-def test_damaged_batch_is_quarantined_never_read(tmp_path, damage):
-    info = _one_batch(tmp_path)
-    path = info.path
+MANIFEST_DAMAGE = {
+    "bad_manifest": ("{not json", "not valid JSON"),
+    "list_manifest": ("[]", "holds a JSON list, not an object"),
+    "empty_manifest": ("{}", "batch_id: Field required"),
+    "no_rows_manifest": (None, "rows: Field required"),  # one key removed
+}
+
+
+def _damage(path: Path, damage: str) -> None:
     if damage == "truncate_steps":
         with (path / "steps.parquet").open("r+b") as f:
             f.truncate(1000)
@@ -199,22 +201,99 @@ def test_damaged_batch_is_quarantined_never_read(tmp_path, damage):
         (path / "events.parquet").unlink()
     elif damage == "garbage_runs":
         (path / "runs.parquet").write_bytes(b"x" * 100)
+    elif damage == "no_rows_manifest":
+        body = json.loads((path / "manifest.json").read_text())
+        del body["rows"]
+        (path / "manifest.json").write_text(json.dumps(body))
     else:
-        (path / "manifest.json").write_text("{not json")
-    notices = []
-    con = open_catalog(tmp_path, notice=notices.append)
+        (path / "manifest.json").write_text(MANIFEST_DAMAGE[damage][0])
+
+
+def _damage_lines(err: str) -> list[str]:
+    return [line for line in err.splitlines() if "is damaged" in line]
+
+
+@pytest.mark.parametrize(
+    "damage",
+    ["truncate_steps", "halve_events", "delete_events", "garbage_runs", *MANIFEST_DAMAGE],
+)
+def test_damaged_batch_is_quarantined_never_read(tmp_path, damage, capsys):
+    info = _one_batch(tmp_path)
+    path = info.path
+    _damage(path, damage)
+    capsys.readouterr()
+    con = open_catalog(tmp_path, notice=None)  # the API's: quarantines are named all the same
     # the first read of the event logs checks the batch's files: it fails, leaves every view
     assert con.execute("select count(*) from events").fetchone()[0] == 0
     assert con.execute("select count(*) from runs").fetchone()[0] == 0
     assert con.execute("select count(*) from steps").fetchone()[0] == 0
-    assert len(notices) == 1 and info.batch_id in notices[0]
-    assert "\n" not in notices[0]
+    lines = _damage_lines(capsys.readouterr().err)
+    assert len(lines) == 1, lines
+    assert info.batch_id in lines[0] and "quarantined" in lines[0]
+    if damage in MANIFEST_DAMAGE:
+        assert MANIFEST_DAMAGE[damage][1] in lines[0]
     assert len(_quarantined(tmp_path)) == 1
     # recomputing restores it, byte for byte
     again = run_batch(tmp_path, "micro", build_config("micro", SMALL))
     assert not again.cached and again.batch_id == info.batch_id
     assert store.verify_batch(again.path, deep=True) is None
     assert open_catalog(tmp_path).execute("select count(*) from runs").fetchone()[0] == 2
+
+
+@pytest.mark.parametrize("damage", ["halve_events", "list_manifest", "empty_manifest"])
+def test_a_rerun_names_the_damage_it_recomputes(tmp_path, damage, capsys):
+    """The batch is asked for again (reproduce, run, sweep) before any catalog saw it."""
+    info = _one_batch(tmp_path)
+    _damage(info.path, damage)
+    capsys.readouterr()
+    again = run_batch(tmp_path, "micro", build_config("micro", SMALL))
+    lines = _damage_lines(capsys.readouterr().err)
+    assert len(lines) == 1 and info.batch_id in lines[0], lines
+    assert "quarantined" in lines[0] and "computing it again" in lines[0]
+    assert not again.cached and store.verify_batch(again.path, deep=True) is None
+
+
+def test_manifest_of_the_wrong_shape_is_refused_by_schema(tmp_path):
+    info = _one_batch(tmp_path)
+    body = json.loads((info.path / "manifest.json").read_text())
+    assert store.read_manifest(info.path) == body
+    for bad, message in [
+        ({**body, "run_ids": body["run_ids"][:1]}, "1 run ids for 2 runs rows"),
+        ({**body, "rows": {**body["rows"], "other": 3}}, "unknown tables"),
+        ({**body, "sha256": {}}, "no SHA-256 for"),
+        ({**body, "seed": "0"}, "seed"),
+        ({**body, "timings_s": {}}, "no simulate time"),
+    ]:
+        (info.path / "manifest.json").write_text(json.dumps(bad))
+        with pytest.raises(store.ManifestError, match=message):
+            store.read_manifest(info.path)
+        assert message.split()[0] in (store.verify_batch(info.path) or "")
+
+
+def test_same_config_gives_the_same_parquet_bytes(tmp_path):
+    """Every Parquet file of a batch (runs included: the write time is only in the manifest)
+    is byte-identical in two stores made from the same config, micro and macro alike."""
+    made = {}
+    for name in ("a", "b"):
+        made[name] = [
+            run_batch(tmp_path / name, "micro", build_config("micro", SMALL)),
+            run_batch(tmp_path / name, "macro", build_config("macro", {"duration_s": 5.0})),
+        ]
+        time.sleep(1.1)  # a second later: created_at (whole seconds) differs
+    for a, b in zip(made["a"], made["b"], strict=True):
+        assert a.batch_id == b.batch_id
+        files = sorted(p.name for p in a.path.glob("*.parquet"))
+        assert "runs.parquet" in files and "events.parquet" in files
+        for name in files:
+            assert (a.path / name).read_bytes() == (b.path / name).read_bytes(), name
+        manifests = [json.loads((x.path / "manifest.json").read_text()) for x in (a, b)]
+        assert manifests[0]["created_at"] != manifests[1]["created_at"]
+        assert manifests[0]["sha256"] == manifests[1]["sha256"]
+    # the time a batch was written still reaches the runs view, from the manifest
+    created = open_catalog(tmp_path / "a").execute("select distinct created_at from runs")
+    assert {r[0] for r in created.fetchall()} == {
+        json.loads((i.path / "manifest.json").read_text())["created_at"] for i in made["a"]
+    }
 
 
 def test_missing_manifest_never_blocks_a_rerun(tmp_path):
@@ -236,3 +315,24 @@ def test_deep_verify_finds_a_same_size_change(tmp_path):
     file.write_bytes(bytes(data))
     assert store.verify_batch(info.path) is None  # the cheap check cannot see it
     assert "SHA-256" in store.verify_batch(info.path, deep=True)
+
+
+@pytest.mark.parametrize("garble", ["{}", "[]", '{"format": "3", "batches": 1}', "x"])
+def test_an_index_of_the_wrong_shape_is_rebuilt(tmp_path, garble):
+    from pipeline.store import index
+
+    info = _one_batch(tmp_path)
+    (tmp_path / "store" / index.INDEX_DIR / "index.json").write_text(garble)
+    state = index.scan(tmp_path)
+    assert state.ids().to_pylist() == [info.batch_id]
+    assert state.runs.num_rows == 2 and not state.quarantined
+
+
+def test_a_sweep_record_of_the_wrong_shape_is_named_and_ignored(tmp_path, capsys):
+    folder = tmp_path / "store" / store.SWEEPS_DIR
+    folder.mkdir(parents=True)
+    (folder / "sweep-good.json").write_text('{"sweep_id": "sweep-good", "batch_ids": ["b1"]}')
+    (folder / "sweep-bad.json").write_text('{"sweep_id": "sweep-bad"}')
+    assert store.sweep_batches(tmp_path) == [("sweep-good", "b1")]
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sweep-bad.json" in err[0] and "batch_ids" in err[0]
