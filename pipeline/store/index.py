@@ -32,6 +32,7 @@ from pydantic import BaseModel, ConfigDict
 
 from eventlog.identity import current_code
 from eventlog.schema import RUNS_SCHEMA
+from pipeline.errors import one_line
 from pipeline.store import store
 
 INDEX_DIR = ".index"
@@ -179,21 +180,33 @@ def _load_cache(root: Path) -> tuple[pa.Table | None, pa.Table | None]:
     the index is a cache, so a damaged one is rebuilt from the batches."""
     folder = root / INDEX_DIR
     try:
-        meta = IndexMeta.model_validate_json((folder / "index.json").read_bytes())
-        if meta.format != FORMAT:
-            return None, None
+        raw = (folder / "index.json").read_bytes()
+    except OSError:
+        return None, None  # no index yet
+    try:
+        meta = IndexMeta.model_validate_json(raw)
+    except ValueError as exc:
+        return _damaged_index(one_line(exc))
+    if meta.format != FORMAT:
+        return None, None  # another layout: rebuilt quietly
+    try:
         batches = pa.ipc.open_file(pa.memory_map(str(folder / "batches.arrow"))).read_all()
         runs = pa.ipc.open_file(pa.memory_map(str(folder / "runs.arrow"))).read_all()
-    except Exception:  # no index, or a damaged one: rebuild
-        return None, None
+    except Exception as exc:  # missing or unreadable Arrow files
+        return _damaged_index(f"{type(exc).__name__}")
     if runs.schema != RUNS_SCHEMA or batches.schema != BATCHES_SCHEMA:
-        return None, None
+        return _damaged_index("its tables do not have the index's schema")
     ids = batches.column("batch_id")
     if batches.num_rows != meta.batches or pc.count_distinct(ids).as_py() != batches.num_rows:
-        return None, None
+        return _damaged_index("its batch list does not match index.json")
     if runs.num_rows and not pc.all(pc.is_in(runs.column("batch_id"), value_set=ids)).as_py():
-        return None, None
+        return _damaged_index("it lists runs of batches it does not hold")
     return batches, runs
+
+
+def _damaged_index(why: str) -> tuple[None, None]:
+    store.say(f"the store's index is damaged ({why}); rebuilt from the batches", once=True)
+    return None, None
 
 
 def _save_cache(root: Path, batches: pa.Table, runs: pa.Table) -> None:

@@ -122,9 +122,10 @@ def test_dask_cluster_sweep_equals_local(tmp_path):
         b = read_manifest(tmp_path / "dask" / "store" / batch_id)
         assert a["sha256"]["steps.parquet"] == b["sha256"]["steps.parquet"]
         assert a["sha256"]["events.parquet"] == b["sha256"]["events.parquet"]
+        # runs.parquet too: the time of writing is only in the manifest
+        assert a["sha256"]["runs.parquet"] == b["sha256"]["runs.parquet"]
         ra = pq.read_table(tmp_path / "local" / "store" / batch_id / "runs.parquet")
-        rb = pq.read_table(tmp_path / "dask" / "store" / batch_id / "runs.parquet")
-        assert ra.drop_columns(["created_at"]).equals(rb.drop_columns(["created_at"]))
+        assert ra.column("batch_id").to_pylist() == [batch_id] * 3
 
 
 def test_unreachable_scheduler_is_one_line(tmp_path):

@@ -318,14 +318,18 @@ def test_deep_verify_finds_a_same_size_change(tmp_path):
 
 
 @pytest.mark.parametrize("garble", ["{}", "[]", '{"format": "3", "batches": 1}', "x"])
-def test_an_index_of_the_wrong_shape_is_rebuilt(tmp_path, garble):
+def test_an_index_of_the_wrong_shape_is_named_and_rebuilt(tmp_path, garble, capsys):
     from pipeline.store import index
 
     info = _one_batch(tmp_path)
     (tmp_path / "store" / index.INDEX_DIR / "index.json").write_text(garble)
+    store._said.clear()
+    capsys.readouterr()
     state = index.scan(tmp_path)
     assert state.ids().to_pylist() == [info.batch_id]
     assert state.runs.num_rows == 2 and not state.quarantined
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "index is damaged" in err[0] and "rebuilt" in err[0], err
 
 
 def test_a_sweep_record_of_the_wrong_shape_is_named_and_ignored(tmp_path, capsys):
@@ -333,6 +337,7 @@ def test_a_sweep_record_of_the_wrong_shape_is_named_and_ignored(tmp_path, capsys
     folder.mkdir(parents=True)
     (folder / "sweep-good.json").write_text('{"sweep_id": "sweep-good", "batch_ids": ["b1"]}')
     (folder / "sweep-bad.json").write_text('{"sweep_id": "sweep-bad"}')
+    store._said.clear()
     assert store.sweep_batches(tmp_path) == [("sweep-good", "b1")]
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "sweep-bad.json" in err[0] and "batch_ids" in err[0]
