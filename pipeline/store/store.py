@@ -375,7 +375,8 @@ def write_batch(
     try:
         created_at = started.isoformat(timespec="seconds")
         tables = dict(result.tables())
-        tables["runs"] = _stored_runs(tables["runs"], batch_id, case_id, sweep_id, warnings or [])
+        runs = _stored_runs(tables["runs"], batch_id, case_id, sweep_id, created_at, warnings or [])
+        tables["runs"] = runs.select(STORED_RUNS_SCHEMA.names)
         checksums, rows, sizes = {}, {}, {}
         for name, table in tables.items():
             file = tmp / f"{name}.parquet"
@@ -463,19 +464,21 @@ def _stored_runs(
     batch_id: str,
     case_id: str,
     sweep_id: str | None,
+    created_at: str,
     warnings: list[str],
 ) -> pa.Table:
+    """A simulator's runs with the columns the store adds (RUNS_SCHEMA, as the views see
+    them); ``write_batch`` stores them without ``created_at``."""
     n = runs.num_rows
     columns = {name: runs.column(name) for name in runs.column_names}
     columns["batch_id"] = pa.array([batch_id] * n, pa.string())
     columns["case_id"] = pa.array([case_id] * n, pa.string())
     columns["sweep_id"] = pa.array([sweep_id] * n, pa.string())
+    columns["created_at"] = pa.array([created_at] * n, pa.string())
     columns["code_version"] = pa.array([code_version()] * n, pa.string())
     text = "; ".join(warnings) if warnings else None
     columns["warnings"] = pa.array([text] * n, pa.string())
-    return pa.table(
-        {f.name: columns[f.name] for f in STORED_RUNS_SCHEMA}, schema=STORED_RUNS_SCHEMA
-    )
+    return pa.table({f.name: columns[f.name] for f in RUNS_SCHEMA}, schema=RUNS_SCHEMA)
 
 
 def _fsync_file(path: Path) -> None:
