@@ -116,7 +116,7 @@ def step_length_warning(model: str, dt_s: float, has_equipped: bool) -> str | No
 
 
 def step_warnings(simulator: str, config: FrozenConfig) -> list[str]:
-    """Issue 7's guard: a step too coarse for the models of the run (recorded, not fatal)."""
+    """The step-length guard: a step too coarse for the models of the run (recorded, not fatal)."""
     if simulator == "micro":
         equipped = config.share > 0 or bool(config.pattern and set(config.pattern) - {"O"})
         found = step_length_warning(config.model, config.dt_s, equipped)
@@ -148,6 +148,7 @@ def ensure_batch(
     found = store.existing_batch(data_dir, batch_id)
     if found is not None:
         return found
+    store.require_writable(data_dir)  # before the work: a read-only store answers cached only
     simulate = SIMULATORS[simulator].load()[1]
     started = time.perf_counter()
     try:

@@ -163,6 +163,11 @@ def save(
             f"study {study_id!r} in the store is a study of kind {existing.definition!r}, "
             f"not {definition!r}: choose another name"
         )
+    unchanged = {"created_at", "command"}
+    if existing is not None and existing.model_dump(exclude=unchanged) == record.model_dump(
+        exclude=unchanged
+    ):
+        return existing  # the same record: nothing to write (a read-only store answers)
     folder = _folder(data_dir)
     folder.mkdir(parents=True, exist_ok=True)
     body = record.model_dump(mode="json", exclude={"command"})
