@@ -33,7 +33,22 @@ import pyarrow as pa
 VTYPES = ("ordinary", "acc", "cacc")
 # events.kind. micro and macro: detector, signal. SUMO: all of them (platoon_* from the
 # platoon manager, emergency_* and the teleport details from SUMO's warning log,
-# sumo_statistics from its --statistic-output, queue from lane halting counts).
+# sumo_statistics from its --statistic-output, queue from lane halting counts). The
+# controller view (SUMO only, simulators/sumo/controller.py; micro and macro write none)
+# and the edge exits, their ``detail`` in the usual ``key=value;key=value`` form (a value
+# holding ``%``, ``;``, ``=`` or, inside a comma list, ``,`` is percent-encoded):
+# - detector_config: one per detector at the run's start; source = detector id; detail
+#   ``device=<tls>;channel=<int>;phase=<int>;function=<stop_bar_presence|advance_count|
+#   stop_bar_count>;lane=<lane>;distance_m=<setback of the detector's downstream end>``.
+# - detector_on / detector_off: a vehicle's front enters / rear leaves a detector (SUMO's
+#   continuous passing times); source = detector id; veh_id, vtype, v = speed; no detail.
+# - phase_config: one per signal group at the start; source = tls; detail
+#   ``phase=<int>;links=<link indices, comma list>;lanes=<incoming lanes, comma list>``.
+# - phase: a signal group changes state; source = tls; detail
+#   ``phase=<int>;state=<green|yellow|red_clearance|red>``.
+# - phase_end: an actuated green ends; source = tls; detail
+#   ``phase=<int>;reason=<gap_out|max_out>`` (force_off is never written by SUMO runs).
+# - edge_exit: a vehicle left an edge; t = SUMO's exit time; source = edge; veh_id, vtype.
 EVENT_KINDS = (
     "detector",
     "signal",
@@ -49,6 +64,13 @@ EVENT_KINDS = (
     "emergency_stop",
     "queue",
     "sumo_statistics",
+    "detector_config",
+    "detector_on",
+    "detector_off",
+    "phase_config",
+    "phase",
+    "phase_end",
+    "edge_exit",
 )
 # steps.platoon_role: SUMO's platoon manager only (null elsewhere, and for non-CACC cars).
 PLATOON_ROLES = ("standalone", "leader", "follower")

@@ -59,6 +59,16 @@ Choices recorded here (each one is a field so that a user can take the other rea
   function of its config, the choice is made before the run (a pipeline step) and the CACC
   configs carry the explicit edge list. A config with ``"auto"`` is therefore valid only
   where no platoon forms (ACC runs, share 0), where it behaves as ``"none"``.
+- ``controller_view`` (default on): what a field signal controller logs, from SUMO's own
+  outputs parsed after the run (:mod:`simulators.sumo.controller`): ``detector_config`` and
+  ``phase_config`` at the start, ``phase`` per signal group, ``phase_end`` (actuated
+  programs), ``detector_on``/``detector_off`` of a stop-bar presence zone
+  (``stop_bar_detector_length_m``, 12 m: about a 40 ft US presence zone, ending where the
+  stop-bar count loop is) and of an advance loop ``advance_detector_setback_m`` (120 m:
+  about the 400 ft of ATSPM's advance counts; at the lane's start on shorter lanes) before
+  the stop line of every lane entering a signal. ``edge_exits`` (default on): one
+  ``edge_exit`` event per vehicle and edge from SUMO's vehroute output with exit times.
+  Both off give the bare run of the benchmark.
 - ``scenario`` may be a SUMO ``.sumocfg`` file (:mod:`simulators.sumo.sumocfg`). Its time
   settings win unless the user sets the field: ``duration_s`` (the demand period: vehicles
   scheduled at or after it are dropped) defaults to the file's ``end``, and ``max_time_s``
@@ -165,6 +175,10 @@ class SumoConfig(FrozenConfig):
     signals: Literal["fixed", "actuated"] = "fixed"
     actuated_max_gap_from: Literal["extension", "gap"] = "extension"
     arterial: ArterialConfig = ArterialConfig()
+    controller_view: bool = True
+    advance_detector_setback_m: float = Field(default=120.0, gt=0)
+    stop_bar_detector_length_m: float = Field(default=12.0, ge=0)
+    edge_exits: bool = True
     cache_dir: Path = Field(default=DEFAULT_CACHE_DIR, exclude=True)
 
     @field_validator("scenario", mode="before")

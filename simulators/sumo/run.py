@@ -82,6 +82,7 @@ from simulators.sumo.arterial import Trip
 from simulators.sumo.config import SumoConfig
 from simulators.sumo.errors import ScenarioError
 from simulators.sumo.manager import PlatoonManager, VehState
+from simulators.sumo.observations import ControllerView
 from simulators.sumo.scenario import Scenario, build_scenario
 
 LEADER_RANGE_M = 100.0
@@ -417,6 +418,7 @@ class RunSetup:
     errors_log: Path
     stats_file: Path
     cmd: tuple[str, ...]
+    view: ControllerView
 
 
 def _build_setup(
@@ -439,6 +441,9 @@ def _build_setup(
     add.write_text(det_xml)
     errors_log = tmp_dir / "errors.log"
     stats_file = tmp_dir / "statistics.xml"
+    view = ControllerView.plan(
+        config, [(s.tls_id, s.in_lanes) for s in scenario.signals], tmp_dir, DETECTOR_SETBACK_M
+    )
     cmd = (
         "sumo",
         "-n",
@@ -446,7 +451,9 @@ def _build_setup(
         "-r",
         str(routes),
         "-a",
-        ",".join([str(add), *(str(f) for f in scenario.additional_files)]),
+        ",".join(
+            [str(add), *(str(f) for f in view.additional), *map(str, scenario.additional_files)]
+        ),
         "--step-length",
         f"{dt}",
         "--begin",
@@ -471,6 +478,7 @@ def _build_setup(
         str(errors_log),
         "--statistic-output",
         str(stats_file),
+        *view.sumo_args,
         *extra_args,
     )
     return RunSetup(
@@ -495,6 +503,7 @@ def _build_setup(
         errors_log=errors_log,
         stats_file=stats_file,
         cmd=cmd,
+        view=view,
     )
 
 
@@ -723,6 +732,7 @@ def _after_run_events(log: _Log, setup: RunSetup, loop: _Loop) -> None:
     entries = parse_message_log(errors.read_text()) if errors.exists() else []
     _teleport_details(log, entries, loop.teleport_rows, loop.teleport_end)
     _emergency_events(log, entries, setup.classes, setup.dt_s)
+    setup.view.finish(log.add, log.cols, setup.classes)
     if setup.stats_file.exists():
         stats = parse_statistics(setup.stats_file.read_text())
         detail = ";".join(f"{k}={v}" for k, v in stats.items())
@@ -769,6 +779,7 @@ def _run_one(
         with _LOCK:
             _start(L, setup)
             try:
+                setup.view.start(L, log.add)
                 loop = _Loop(L, tc, setup, log)
                 loop.run()
             finally:
