@@ -54,10 +54,12 @@ A detector's phase is the group that has the most links from its lane (ties: the
 number; a lane whose links are in no group gets phase 0). Channels are numbered per device
 from 1: presence detectors, then advance, then count detectors, each by lane id.
 
-On/off pairing: a vehicle's ``on`` is matched with its next ``off`` on the same detector. A
-vehicle that enters or leaves a zone by a lane change (rare in the last metres before a stop
-line), or is still on it when the run ends, has no pair there and is not reported by that
-detector.
+On/off pairing: a vehicle's ``on`` is matched with its next ``off`` on the same detector, so
+the presence zone reports every vehicle its stop-bar count loop counts. A vehicle that
+changes lanes into a zone is on from the moment its front passes the zone's downstream end
+(an occupancy shorter than the true one, by the time it spent in the zone before); one that
+changes lanes out of a zone, or is still on a detector when the run ends, is not reported
+by that detector.
 
 **Edge exits** (:func:`parse_vehroute`): SUMO's ``--vehroute-output`` with
 ``--vehroute-output.exit-times`` and ``--vehroute-output.last-route`` (a rerouted vehicle's
@@ -388,27 +390,36 @@ class Actuation:
 
 def actuations(passes: Iterable[LoopPass], specs: Sequence[DetectorSpec]) -> list[Actuation]:
     """Pair each vehicle's ``enter`` at a detector's on loop with its next ``leave`` at the
-    off loop (unpaired passes are dropped, module docstring); sorted by (on time, detector,
-    vehicle)."""
+    off loop (module docstring: a zone entered by a lane change is on from the front's
+    passing of its downstream end; a zone left by a lane change is not reported); sorted by
+    (on time, detector, vehicle)."""
     on_of: dict[str, list[str]] = {}
     off_of: dict[str, list[str]] = {}
+    zones: set[str] = set()
     for d in specs:
         if d.loops:
             on_of.setdefault(d.loops[0][0], []).append(d.det_id)
             off_of.setdefault(d.loops[1][0], []).append(d.det_id)
-    open_: dict[tuple[str, str], list[LoopPass]] = {}
+            if d.loops[0][0] != d.loops[1][0]:
+                zones.add(d.det_id)
+    open_: dict[tuple[str, str], LoopPass] = {}
+    late: dict[tuple[str, str], LoopPass] = {}  # front at a zone's downstream end
     out = []
     for p in sorted(passes, key=lambda p: p.t):
         if p.state == "enter":
             for det in on_of.get(p.loop_id, ()):
-                open_.setdefault((det, p.veh), []).append(p)
-        if p.state == "leave":
+                open_[(det, p.veh)] = p  # a newer entry replaces one left sideways
             for det in off_of.get(p.loop_id, ()):
-                waiting = open_.get((det, p.veh))
-                if waiting:
-                    on = waiting.pop(0)
-                    if on.t <= p.t:
-                        out.append(Actuation(det, p.veh, on.t, on.speed_m_s, p.t, p.speed_m_s))
+                if det in zones:
+                    late[(det, p.veh)] = p
+        else:
+            for det in off_of.get(p.loop_id, ()):
+                on = open_.pop((det, p.veh), None)
+                fallback = late.pop((det, p.veh), None)
+                if on is None or (fallback is not None and fallback.t < on.t):
+                    on = fallback
+                if on is not None and on.t <= p.t:
+                    out.append(Actuation(det, p.veh, on.t, on.speed_m_s, p.t, p.speed_m_s))
     out.sort(key=lambda a: (a.on_t, a.det_id, a.veh))
     return out
 

@@ -13,6 +13,8 @@ EVENT_KINDS = {
     "detector", "signal", "platoon_join", "platoon_leave", "platoon_split",
     "platoon_leader_change", "depart", "arrive", "teleport", "collision", "queue",
     "emergency_braking", "emergency_stop", "sumo_statistics",
+    "detector_config", "detector_on", "detector_off", "phase_config", "phase", "phase_end",
+    "edge_exit",
 }  # fmt: skip
 ROLES = {"standalone", "leader", "follower"}
 

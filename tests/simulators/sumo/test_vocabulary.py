@@ -22,6 +22,8 @@ HAND_EVENT_KINDS = {
     "detector", "signal", "depart", "arrive", "teleport", "collision", "queue",
     "platoon_join", "platoon_leave", "platoon_split", "platoon_leader_change",
     "emergency_braking", "emergency_stop", "sumo_statistics",
+    "detector_config", "detector_on", "detector_off", "phase_config", "phase", "phase_end",
+    "edge_exit",
 }  # fmt: skip
 HAND_VTYPES = {"ordinary", "acc", "cacc"}
 HAND_ROLES = {"standalone", "leader", "follower"}
@@ -73,6 +75,8 @@ def test_sumo_writes_only_known_values(
     kinds |= _check(jam)
     # what these runs are known to produce (collisions and emergency stops are rarer)
     assert {"teleport", "queue", "sumo_statistics", "platoon_join", "depart"} <= kinds
+    controller = {"detector_config", "detector_on", "detector_off", "phase_config", "phase"}
+    assert controller | {"edge_exit"} <= kinds  # phase_end: actuated programs only
     assert _values(cacc_run.steps, "platoon_role") == HAND_ROLES
     assert _values(cacc_run.steps, "vtype") == {"ordinary", "cacc"}
     assert _values(acc_run.steps, "vtype") == {"ordinary", "acc"}
