@@ -176,3 +176,65 @@ def test_switched_off_writes_none(cache_dir: Path, short) -> None:
     new = {"detector_config", "detector_on", "detector_off", "phase_config", "phase"}
     assert kinds & (new | {"phase_end", "edge_exit"}) == set()
     assert {"detector", "signal", "depart"} <= kinds
+
+
+ACTUATED_J1 = """<additional>
+  <tlLogic id="J1" programID="act" type="actuated" offset="0">
+    <param key="max-gap" value="3"/>
+    <phase duration="20" minDur="10" maxDur="30" state="GGrr"/>
+    <phase duration="3" state="yyrr"/>
+    <phase duration="2" state="rrrr"/>
+    <phase duration="10" minDur="5" maxDur="20" state="rrGG"/>
+    <phase duration="3" state="rryy"/>
+    <phase duration="2" state="rrrr"/>
+  </tlLogic>
+</additional>
+"""
+
+
+def test_actuated_program_gaps_out_without_demand_and_maxes_out_saturated(
+    cache_dir: Path, tmp_path: Path
+) -> None:
+    """A user scenario (.sumocfg on the arterial's network) whose J1 runs SUMO's actuated
+    type: the main street, oversaturated, always reaches its maxDur (max_out); the cross
+    street, without any demand, always ends at its minDur (gap_out)."""
+    from simulators.sumo import simulate
+
+    net = build_scenario(SumoConfig(cache_dir=cache_dir, duration_s=60.0)).net_file
+    (tmp_path / "main.rou.xml").write_text(
+        '<routes><flow id="main" from="m0" to="b5" begin="0" end="240" vehsPerHour="3600"/>'
+        "</routes>\n"
+    )
+    (tmp_path / "act.add.xml").write_text(ACTUATED_J1)
+    (tmp_path / "act.sumocfg").write_text(
+        f'<configuration><input><net-file value="{net}"/>'
+        '<route-files value="main.rou.xml"/><additional-files value="act.add.xml"/></input>'
+        '<time><begin value="0"/><end value="240"/></time></configuration>\n'
+    )
+    config = SumoConfig(
+        scenario=tmp_path / "act.sumocfg", cache_dir=cache_dir, record_every_s=0.0,
+        queue_every_s=0.0, max_time_s=400.0,
+    )  # fmt: skip
+    events = [e for e in simulate(config).events.to_pylist() if e["source"] == "J1"]
+    greens: dict[str, float] = {}
+    ends: list[tuple[str, str, float]] = []
+    for e in events:
+        if e["kind"] not in ("phase", "phase_end"):
+            continue
+        d = _details(e["detail"])
+        if e["kind"] == "phase" and d["state"] == "green":
+            greens[d["phase"]] = e["t"]
+        elif e["kind"] == "phase_end":
+            start = greens[d["phase"]]
+            ends.append((d["phase"], d["reason"], round(e["t"] - start, 6), start))
+    cross = [(r, g) for p, r, g, _ in ends if p == "2"]
+    assert len(cross) >= 4
+    assert cross == [("gap_out", 5.0)] * len(cross)
+    # saturated from the second main green (the first starts before the first vehicle
+    # arrives) until the queue clears after the 240 s of demand
+    main = [(r, g) for p, r, g, start in ends if p == "1" and 0.0 < start < 200.0]
+    assert len(main) >= 3
+    assert main == [("max_out", 30.0)] * len(main)
+    # (the state at t = 0 is logged at 0, SUMO's later switches one step after theirs)
+    first = [(r, g) for p, r, g, start in ends if p == "1" and start == 0.0]
+    assert first == [("gap_out", pytest.approx(10.0, abs=0.1 + 1e-6))]
