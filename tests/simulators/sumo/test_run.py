@@ -377,7 +377,8 @@ def test_sumo_acc_cacc_models(cache_dir, short, connect) -> None:
         cache_dir, duration_s=60.0, share=0.5, kind="cacc", equipped_model="sumo_acc_cacc"
     )
     vtypes = {
-        el.get("id"): el.attrib for el in ET.fromstring(f"<r>{vtype_xml(config)}</r>").iter("vType")
+        el.get("id"): el.attrib
+        for el in ET.fromstring(f"<r>{vtype_xml(config)}</r>").iter("vType")
     }
     assert {k: v["carFollowModel"] for k, v in vtypes.items()} == {
         "ordinary": "IDM", "acc": "ACC", "cacc": "CACC", "cacc_follower": "CACC",
