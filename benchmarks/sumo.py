@@ -3,12 +3,17 @@
 Runs the generated arterial (1 h of demand, run until empty) at 50 % CACC with the same
 vehicles in every mode:
 
-- ``bare``: no steps log, no queue events, no platoon manager (platoon_links "none");
+- ``bare``: no steps log, no queue events, no platoon manager (platoon_links "none"), no
+  controller view and no edge exits (``controller_view`` and ``edge_exits`` off): SUMO with
+  the stop-bar crossing loops and the signal polling only;
+- ``controller``: bare plus the controller view (presence and advance detectors, phase
+  events) and the edge exits, SUMO's own outputs parsed after the run;
 - ``manager``: no steps log, no queue events, the platoon manager on the base links (every
   10 steps);
 - ``study``: what a study run records by default with every metric table: the platoon
-  manager on the base links and the queue events every 1 s (approach-lane halting numbers,
-  the input of queue_lengths.sql), no per-vehicle steps;
+  manager on the base links, the queue events every 1 s (approach-lane halting numbers,
+  the input of queue_lengths.sql), the controller view and the edge exits, no per-vehicle
+  steps;
 - ``steps_getters``: steps log every 1 s read with libsumo getters at the record steps (the
   default reader), no manager;
 - ``steps_subscriptions``: the same steps log through libsumo vehicle subscriptions (SUMO
@@ -51,8 +56,16 @@ from simulators.sumo import SumoConfig, simulate
 from simulators.sumo import loop as sumo_loop
 from simulators.sumo.run import run_one
 
-MODES = ("bare", "manager", "study", "steps_getters", "steps_subscriptions", "fcd_parquet")
-DEFAULT_MODES = ("bare", "manager", "study", "steps_getters")
+MODES = (
+    "bare",
+    "controller",
+    "manager",
+    "study",
+    "steps_getters",
+    "steps_subscriptions",
+    "fcd_parquet",
+)
+DEFAULT_MODES = ("bare", "controller", "manager", "study", "steps_getters")
 
 
 def vehicle_steps(events: pa.Table, dt_s: float) -> float:
@@ -78,6 +91,8 @@ def run_mode(
         platoon_links="base" if mode in ("manager", "study") else "none",
         record_every_s=1.0 if mode.startswith("steps_") else 0.0,
         queue_every_s=1.0 if mode == "study" else 0.0,
+        controller_view=mode in ("controller", "study"),
+        edge_exits=mode in ("controller", "study"),
     )
     sumo_loop.READER = "subscriptions" if mode == "steps_subscriptions" else "getters"
     t0, c0 = time.perf_counter(), time.process_time()

@@ -49,9 +49,11 @@ def _sumo(out: str) -> None:
     modes = {m: (float(vs), int(rows)) for m, vs, rows in
              re.findall(r"^(\w+) \| [0-9.]+ \| [0-9.]+ \| ([0-9]+) \| [0-9]+ \| ([0-9]+) \|", out,
                         re.M)}  # fmt: skip
-    assert set(modes) == {"bare", "manager", "study", "steps_getters"}, out
-    assert modes["bare"][0] == modes["steps_getters"][0] > 10_000
-    assert modes["bare"][1] == modes["manager"][1] == modes["study"][1] == 0
+    assert set(modes) == {"bare", "controller", "manager", "study", "steps_getters"}, out
+    # nor must the controller view (SUMO's detectors and vehroute output only observe)
+    assert modes["bare"][0] == modes["steps_getters"][0] == modes["controller"][0] > 10_000
+    assert modes["bare"][1] == modes["controller"][1] == modes["manager"][1] == 0
+    assert modes["study"][1] == 0
     vehicle_s = modes["steps_getters"][0] * 0.1
     assert vehicle_s - 400 <= modes["steps_getters"][1] <= vehicle_s + 400
 
