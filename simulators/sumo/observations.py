@@ -40,8 +40,9 @@ class ControllerView:
     vehroute_out: Path
     additional: tuple[Path, ...]
     sumo_args: tuple[str, ...]
-    start_t: float = 0.0
+    start_t: float = 0.0  # the run's clock starts at 0 (SUMO's at begin_s)
     dt_s: float = 0.1
+    begin_s: float = 0.0
     groups: dict[str, tuple[ctl.SignalGroup, ...]] = field(default_factory=dict)
     programs: dict[str, tuple[ctl.ProgramPhase, ...]] = field(default_factory=dict)
     actuated: dict[str, bool] = field(default_factory=dict)
@@ -53,8 +54,10 @@ class ControllerView:
         signals: Sequence[tuple[str, Sequence[tuple[str, float]]]],
         tmp_dir: Path,
         stop_bar_setback_m: float,
+        begin_s: float = 0.0,
     ) -> ControllerView:
-        """Detector layout and SUMO options; writes the detector file into ``tmp_dir``."""
+        """Detector layout and SUMO options; writes the detector file into ``tmp_dir``.
+        ``begin_s`` is SUMO's clock at the run's start (event times are seconds after it)."""
         loops_out = tmp_dir / "controller_loops.out.xml"
         vehroute_out = tmp_dir / "vehroutes.xml"
         specs: list[ctl.DetectorSpec] = []
@@ -88,6 +91,7 @@ class ControllerView:
             additional,
             args,
             dt_s=config.step_length_s,
+            begin_s=begin_s,
         )
 
     def start(self, L: Any, add: AddEvent) -> None:
@@ -95,7 +99,6 @@ class ControllerView:
         ``detector_config`` at the start time."""
         if not self.controller:
             return
-        self.start_t = float(L.simulation.getTime())
         link_lanes: dict[str, list[list[str]]] = {}
         for tls in sorted(L.trafficlight.getIDList()):
             program_id = L.trafficlight.getProgram(tls)
@@ -145,12 +148,17 @@ class ControllerView:
             if self.loops_out.exists():
                 passes = ctl.parse_instant_loops(self.loops_out)
                 for a in ctl.actuations(passes, self.specs):
-                    cls = classes.get(a.veh)
-                    add(a.on_t, "detector_on", a.det_id, a.veh, cls, a.on_speed_m_s, None, None)
-                    add(a.off_t, "detector_off", a.det_id, a.veh, cls, a.off_speed_m_s, None, None)
+                    cls, on_t, off_t = classes.get(a.veh), self._t(a.on_t), self._t(a.off_t)
+                    add(on_t, "detector_on", a.det_id, a.veh, cls, a.on_speed_m_s, None, None)
+                    add(off_t, "detector_off", a.det_id, a.veh, cls, a.off_speed_m_s, None, None)
         if self.edge_exits and self.vehroute_out.exists():
             for e in ctl.parse_vehroute(self.vehroute_out):
-                add(e.t, "edge_exit", e.edge, e.veh, classes.get(e.veh), None, None, None)
+                cls = classes.get(e.veh)
+                add(self._t(e.t), "edge_exit", e.edge, e.veh, cls, None, None, None)
+
+    def _t(self, sumo_s: float) -> float:
+        """SUMO's clock as the run's (seconds after ``begin_s``)."""
+        return round(sumo_s - self.begin_s, 6) if self.begin_s else sumo_s
 
     def _phases(self, add: AddEvent, cols: dict[str, list[Any]]) -> None:
         """``phase``/``phase_end`` from the ``signal`` events already in the log."""
