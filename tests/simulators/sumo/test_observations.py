@@ -22,7 +22,7 @@ MAIN_IN = {"J1": "m0", "J2": "m1", "J3": "m2", "J4A": "a3", "J5A": "a4", "J4B": 
 def run(cache_dir: Path, short, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     out = tmp_path_factory.mktemp("obs") / "ti.xml"
     config = short(cache_dir, duration_s=300.0, record_every_s=0.0, queue_every_s=0.0)
-    _row, _steps, events = run_one(config, 0, extra_args=("--tripinfo-output", str(out)))
+    events = run_one(config, 0, extra_args=("--tripinfo-output", str(out))).events
     tripinfo = {t.get("id"): t.attrib for t in ET.parse(out).getroot().iter("tripinfo")}
     return {"config": config, "events": events.to_pylist(), "tripinfo": tripinfo}
 
