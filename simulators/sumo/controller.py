@@ -40,8 +40,10 @@ written.
   downstream end is ``stop_bar_setback_m`` before the stop line (the stop-bar count loop's
   place); ``detector_on`` when a vehicle's front passes the zone's upstream end,
   ``detector_off`` when its rear passes the downstream end, so a vehicle occupies it for
-  (vehicle length + zone length) / speed. Two instant loops mark the ends (``<id>_up``,
-  ``<id>_dn``). A zone longer than its lane starts at the lane's start (``distance_m`` is
+  (vehicle length + zone length) / speed. Two instant loops mark the ends: ``<id>_up`` and
+  the stop-bar count loop ``e1_<lane>`` itself (its leave times; one loop less under the
+  standing queue, where an instant loop writes a line per step). A zone longer than its
+  lane starts at the lane's start (``distance_m`` is
   the zone's downstream end either way).
 - ``adv_<lane>``, function ``advance_count``: one instant loop ``advance_setback_m`` before
   the stop line; on/off = front/rear passing it. On a lane shorter than the setback the loop
@@ -81,6 +83,7 @@ STOP_BAR_PRESENCE, ADVANCE_COUNT, STOP_BAR_COUNT = (
     "advance_count",
     "stop_bar_count",
 )
+COUNT_PREFIX = "e1_"  # the run's stop-bar count loops (simulators.sumo.render)
 _FUNCTION_ORDER = {STOP_BAR_PRESENCE: 0, ADVANCE_COUNT: 1, STOP_BAR_COUNT: 2}
 
 
@@ -293,7 +296,7 @@ def detector_specs(
                     lane,
                     STOP_BAR_PRESENCE,
                     round(length_m - dn, 3),
-                    ((f"{sb}_up", up), (f"{sb}_dn", dn)),
+                    ((f"{sb}_up", up), (f"{COUNT_PREFIX}{lane}", dn)),
                 )
             )
             pos = max(0.0, length_m - advance_setback_m)
@@ -304,19 +307,22 @@ def detector_specs(
                 )
             )
             cnt.append(
-                DetectorSpec(f"e1_{lane}", tls, lane, STOP_BAR_COUNT, round(length_m - dn, 3), ())
+                DetectorSpec(
+                    f"{COUNT_PREFIX}{lane}", tls, lane, STOP_BAR_COUNT, round(length_m - dn, 3), ()
+                )
             )
         out += pres + adv + cnt
     return out
 
 
 def detector_xml(specs: Sequence[DetectorSpec], out_file: Path) -> str:
-    """SUMO additional file with the instant loops of ``specs`` (one output file)."""
+    """SUMO additional file with the instant loops of ``specs`` (one output file), but the
+    stop-bar count loops, which the run builds itself."""
     lines = ["<additional>"]
     seen: set[str] = set()
     for d in specs:
         for loop_id, pos in d.loops:
-            if loop_id in seen:
+            if loop_id in seen or loop_id.startswith(COUNT_PREFIX):
                 continue
             seen.add(loop_id)
             lines.append(
@@ -357,7 +363,11 @@ class LoopPass:
 
 
 def parse_instant_loops(path: Path) -> list[LoopPass]:
-    """The enter and leave lines of an instantInductionLoop output file, in file order."""
+    """The enter and leave lines of an instantInductionLoop output file (SUMO's XML, or its
+    Parquet output for a ``.parquet`` file: one string column per attribute), in file order.
+    The ``stay`` lines (one per step while a vehicle is over the loop) are dropped."""
+    if path.suffix == ".parquet":
+        return _parse_instant_parquet(path)
     out = []
     for _, el in ET.iterparse(path):
         if el.tag == "instantOut":
@@ -374,6 +384,25 @@ def parse_instant_loops(path: Path) -> list[LoopPass]:
                 )
         el.clear()
     return out
+
+
+def _parse_instant_parquet(path: Path) -> list[LoopPass]:
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    cols = ["instantOut_" + c for c in ("id", "time", "state", "vehID", "speed")]
+    table = pq.read_table(path, columns=cols)
+    table = table.filter(pc.is_in(table[cols[2]], pa_strings(("enter", "leave"))))
+    ids, states, vehs = (table[c].to_pylist() for c in (cols[0], cols[2], cols[3]))
+    times = pc.cast(table[cols[1]], "float64").to_pylist()
+    speeds = pc.cast(table[cols[4]], "float64").to_pylist()
+    return [LoopPass(*row) for row in zip(ids, times, states, vehs, speeds, strict=True)]
+
+
+def pa_strings(values: Sequence[str]) -> object:
+    import pyarrow as pa
+
+    return pa.array(values, pa.string())
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ class ControllerView:
     start_t: float = 0.0  # the run's clock starts at 0 (SUMO's at begin_s)
     dt_s: float = 0.1
     begin_s: float = 0.0
+    count_out: Path | None = None
     groups: dict[str, tuple[ctl.SignalGroup, ...]] = field(default_factory=dict)
     programs: dict[str, tuple[ctl.ProgramPhase, ...]] = field(default_factory=dict)
     actuated: dict[str, bool] = field(default_factory=dict)
@@ -54,11 +55,14 @@ class ControllerView:
         signals: Sequence[tuple[str, Sequence[tuple[str, float]]]],
         tmp_dir: Path,
         stop_bar_setback_m: float,
+        count_out: Path,
         begin_s: float = 0.0,
     ) -> ControllerView:
         """Detector layout and SUMO options; writes the detector file into ``tmp_dir``.
-        ``begin_s`` is SUMO's clock at the run's start (event times are seconds after it)."""
-        loops_out = tmp_dir / "controller_loops.out.xml"
+        ``count_out`` is the output of the run's stop-bar count loops (the presence zones'
+        downstream ends); ``begin_s`` is SUMO's clock at the run's start (event times are
+        seconds after it)."""
+        loops_out = tmp_dir / "controller_loops.out.parquet"
         vehroute_out = tmp_dir / "vehroutes.xml"
         specs: list[ctl.DetectorSpec] = []
         additional: tuple[Path, ...] = ()
@@ -92,6 +96,7 @@ class ControllerView:
             args,
             dt_s=config.step_length_s,
             begin_s=begin_s,
+            count_out=count_out,
         )
 
     def start(self, L: Any, add: AddEvent) -> None:
@@ -147,6 +152,8 @@ class ControllerView:
             self._phases(add, cols)
             if self.loops_out.exists():
                 passes = ctl.parse_instant_loops(self.loops_out)
+                if self.count_out is not None and self.count_out.exists():
+                    passes += ctl.parse_instant_loops(self.count_out)
                 for a in ctl.actuations(passes, self.specs):
                     cls, on_t, off_t = classes.get(a.veh), self._t(a.on_t), self._t(a.off_t)
                     add(on_t, "detector_on", a.det_id, a.veh, cls, a.on_speed_m_s, None, None)

@@ -90,6 +90,7 @@ def build_setup(
         [(s.tls_id, s.in_lanes) for s in scenario.signals],
         tmp_dir,
         DETECTOR_SETBACK_M,
+        det_out,
         scenario.begin_s,
     )
     cmd = (

@@ -117,14 +117,14 @@ def test_detector_specs_positions_and_channels(tmp_path: Path) -> None:
         stop_bar_setback_m=0.5,
     )
     by_id = {d.det_id: d for d in specs}
-    assert by_id["sb_m0_0"].loops == (("sb_m0_0_up", 387.5), ("sb_m0_0_dn", 399.5))
+    assert by_id["sb_m0_0"].loops == (("sb_m0_0_up", 387.5), ("e1_m0_0", 399.5))
     assert by_id["sb_m0_0"].distance_m == 0.5
     assert by_id["adv_m0_0"].loops == (("adv_m0_0", 280.0),) * 2
     assert by_id["adv_m0_0"].distance_m == 120.0
     # a lane shorter than the setback: the loop at its start, the true distance reported
     assert by_id["adv_short_0"].loops[0][1] == 0.0 and by_id["adv_short_0"].distance_m == 50.0
     # a lane shorter than the zone: the zone starts at the lane's start
-    assert by_id["sb_tiny_0"].loops == (("sb_tiny_0_up", 0.0), ("sb_tiny_0_dn", 7.5))
+    assert by_id["sb_tiny_0"].loops == (("sb_tiny_0_up", 0.0), ("e1_tiny_0", 7.5))
     assert by_id["e1_m0_0"].loops == () and by_id["e1_m0_0"].function == "stop_bar_count"
     chans = ctl.channels(specs)
     assert [chans[f"sb_{x}"] for x in ("m0_0", "short_0", "tiny_0")] == [1, 2, 3]
@@ -134,18 +134,19 @@ def test_detector_specs_positions_and_channels(tmp_path: Path) -> None:
         "device=J1;channel=5;phase=2;function=advance_count;lane=short_0;distance_m=50"
     )
     xml = ctl.detector_xml(specs, tmp_path / "o.xml")
-    assert xml.count("<instantInductionLoop ") == 9  # 2 per zone + 1 per advance loop
+    # 1 per zone (its downstream end is the count loop, which the run builds) + 1 per advance
+    assert xml.count("<instantInductionLoop ") == 6 and 'id="e1_' not in xml
 
 
 LOOPS_XML = """<instantE1>
   <instantOut id="sb_a_up" time="10.00" state="enter" vehID="v1" speed="10.00" length="5"/>
   <instantOut id="sb_a_up" time="10.50" state="leave" vehID="v1" speed="10.00" length="5"/>
   <instantOut id="sb_a_up" time="11.00" state="enter" vehID="v2" speed="9.00" length="5"/>
-  <instantOut id="sb_a_dn" time="11.70" state="enter" vehID="v1" speed="10.00" length="5"/>
-  <instantOut id="sb_a_dn" time="11.90" state="stay" vehID="v1" speed="10.00" length="5"/>
-  <instantOut id="sb_a_dn" time="12.20" state="leave" vehID="v1" speed="10.00" length="5"/>
-  <instantOut id="sb_a_dn" time="12.50" state="enter" vehID="v3" speed="8.50" length="5"/>
-  <instantOut id="sb_a_dn" time="13.00" state="leave" vehID="v3" speed="8.00" length="5"/>
+  <instantOut id="e1_a" time="11.70" state="enter" vehID="v1" speed="10.00" length="5"/>
+  <instantOut id="e1_a" time="11.90" state="stay" vehID="v1" speed="10.00" length="5"/>
+  <instantOut id="e1_a" time="12.20" state="leave" vehID="v1" speed="10.00" length="5"/>
+  <instantOut id="e1_a" time="12.50" state="enter" vehID="v3" speed="8.50" length="5"/>
+  <instantOut id="e1_a" time="13.00" state="leave" vehID="v3" speed="8.00" length="5"/>
   <instantOut id="adv_a" time="5.00" state="enter" vehID="v1" speed="13.00" length="5"/>
   <instantOut id="adv_a" time="5.40" state="leave" vehID="v1" speed="12.00" length="5"/>
 </instantE1>
