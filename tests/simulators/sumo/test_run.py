@@ -64,7 +64,9 @@ def test_classes_follow_the_seeded_draw(cacc_run: Result, cacc_config: SumoConfi
         tr = trips[r["veh_id"]]
         assert r["detail"] == (
             f"route={tr.route};class={r['vtype']};scheduled_s={tr.depart_s:.2f};sumo_id={tr.veh_id}"
-        )
+            f";vtype_id={r['vtype']};vclass=passenger;route_id=;from={tr.edges[0]}"
+            f";to={tr.edges[-1]};length_m=5"
+        )  # the arterial: acclab's vTypes (5 m cars), inline routes
 
 
 def test_platoons_form_only_on_enabled_edges(cacc_run: Result, connect) -> None:
@@ -377,8 +379,7 @@ def test_sumo_acc_cacc_models(cache_dir, short, connect) -> None:
         cache_dir, duration_s=60.0, share=0.5, kind="cacc", equipped_model="sumo_acc_cacc"
     )
     vtypes = {
-        el.get("id"): el.attrib
-        for el in ET.fromstring(f"<r>{vtype_xml(config)}</r>").iter("vType")
+        el.get("id"): el.attrib for el in ET.fromstring(f"<r>{vtype_xml(config)}</r>").iter("vType")
     }
     assert {k: v["carFollowModel"] for k, v in vtypes.items()} == {
         "ordinary": "IDM", "acc": "ACC", "cacc": "CACC", "cacc_follower": "CACC",
