@@ -56,15 +56,6 @@ from simulators.sumo import SumoConfig, simulate
 from simulators.sumo import loop as sumo_loop
 from simulators.sumo.run import run_one
 
-MODES = (
-    "bare",
-    "controller",
-    "manager",
-    "study",
-    "steps_getters",
-    "steps_subscriptions",
-    "fcd_parquet",
-)
 DEFAULT_MODES = ("bare", "controller", "manager", "study", "steps_getters")
 
 

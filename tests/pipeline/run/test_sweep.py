@@ -1,11 +1,13 @@
 """Sweeps: grids, resumability after kill -9, and Dask runs equal to local runs."""
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
@@ -61,7 +63,33 @@ def test_sweep_runs_once_and_records_its_id(tmp_path):
     assert con.execute("select count(*) from sweep_batches").fetchone()[0] == 2
 
 
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (``/proc/<pid>/task/*/children``, recursively)."""
+    found, todo = [], [pid]
+    while todo:
+        for children in Path(f"/proc/{todo.pop()}/task").glob("*/children"):
+            try:
+                kids = [int(k) for k in children.read_text().split()]
+            except OSError:
+                kids = []
+            found += kids
+            todo += kids
+    return found
+
+
+def _running(pid: int) -> bool:
+    """Alive and not a zombie (a zombie has exited; only its exit status is left)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
 def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
+    """kill -9 of the sweep's process alone (not its process group): its fork server and
+    workers go by themselves; the stored batches are whole and a re-run adds the rest."""
     n_points, reps = 8, 40
     args = [
         "sweep",
@@ -80,11 +108,26 @@ def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
     cmd = [sys.executable, "-c", "from cli import main; main()", "--data-dir", str(tmp_path)]
     proc = subprocess.Popen(cmd + args, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)  # fmt: skip
-    deadline = time.time() + 120
-    while time.time() < deadline and len(complete_batches(tmp_path)) < 2:
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    kids: list[int] = []
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and (
+            len(complete_batches(tmp_path)) < 2 or len(kids) < 3  # fork server + 2 workers
+        ):
+            time.sleep(0.05)
+            kids = _descendants(proc.pid)
+        assert len(kids) >= 3, f"the sweep never started its workers: {kids}"
+        os.kill(proc.pid, signal.SIGKILL)  # the parent only: nothing kills the workers but it
+        proc.wait()
+        deadline = time.monotonic() + 60  # a hang guard: they go within about a second
+        left = [k for k in kids if _running(k)]
+        while left and time.monotonic() < deadline:
+            time.sleep(0.1)
+            left = [k for k in left if _running(k)]
+        assert not left, f"processes left behind by kill -9 of the sweep: {left}"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # cleanup only, after the assertion
     done_before = len(complete_batches(tmp_path))
     assert 2 <= done_before < n_points, "the sweep should have been killed mid-way"
     # what the catalog sees is complete: every batch holds all its rows
@@ -106,6 +149,40 @@ def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
     ).fetchone()
     assert per_run == (60 * 1201, 60 * 1201)
     assert not [p for p in (tmp_path / "store").iterdir() if p.name.startswith(".tmp")]
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_kill_9_of_the_sweep_leaves_no_worker_simulating(tmp_path):
+    """Two batches that each take minutes: kill -9 of the sweep's process alone, and its
+    workers are gone long before their batch could end by itself (the 15 s is a hang
+    guard; they go within about a second: prctl PDEATHSIG and the workers' watch)."""
+    args = ["sweep", "micro", "--set", "seed=1,2", "--set", "n_vehicles=120",
+            "--set", "duration_s=120", "--replicates", "20000", "--steps", "none",
+            "--workers", "2"]  # fmt: skip
+    cmd = [sys.executable, "-c", "from cli import main; main()", "--data-dir", str(tmp_path)]
+    proc = subprocess.Popen(cmd + args, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        kids: list[int] = []
+        while time.monotonic() < deadline and len(kids) < 3:  # fork server + 2 workers
+            time.sleep(0.1)
+            kids = _descendants(proc.pid)
+        assert len(kids) >= 3, f"the sweep never started its workers: {kids}"
+        time.sleep(1.0)  # the workers are simulating
+        assert proc.poll() is None and not complete_batches(tmp_path)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 15
+        left = [k for k in kids if _running(k)]
+        while left and time.monotonic() < deadline:
+            time.sleep(0.1)
+            left = [k for k in left if _running(k)]
+        assert not left, f"processes left behind by kill -9 of the sweep: {left}"
+        assert not complete_batches(tmp_path)  # no batch was finished after the kill
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
 
 
 def test_dask_cluster_sweep_equals_local(tmp_path):
@@ -131,3 +208,63 @@ def test_unreachable_scheduler_is_one_line(tmp_path):
     spec = SweepSpec(base=SMALL, grid={"share": [0.5]})
     with pytest.raises(AcclabError, match="cannot reach Dask scheduler"):
         run_sweep(tmp_path, spec, scheduler="tcp://127.0.0.1:1", connect_timeout_s=1.0)
+
+
+def _sweep_keys_on_cluster(client, prefix: str) -> tuple[list[str], list[str]]:
+    """The sweep's task keys the scheduler holds, and those any worker holds (any state:
+    queued, ready, executing, cancelled-but-still-running)."""
+
+    def on_scheduler(dask_scheduler, prefix=prefix):
+        return sorted(str(k) for k in dask_scheduler.tasks if str(k).startswith(prefix))
+
+    def on_worker(dask_worker, prefix=prefix):
+        return sorted(str(k) for k in dask_worker.state.tasks if str(k).startswith(prefix))
+
+    held = client.run(on_worker)
+    return client.run_on_scheduler(on_scheduler), sorted(k for ks in held.values() for k in ks)
+
+
+def test_a_signal_cancels_the_dask_sweep_on_the_cluster(tmp_path):
+    """SIGTERM arrives when the first batch is in (SIGINT takes the same path: the handler of
+    both raises in the main thread): the sweep raises SweepInterrupted, and
+    the cluster (2 single-thread workers) drops every task of the sweep; the tasks that were
+    running end (a thread cannot be stopped) and nothing else of the sweep runs, so the
+    store holds fewer batches than the sweep has, each complete."""
+    distributed = pytest.importorskip("distributed")
+    from pipeline.run.sweep import SweepInterrupted
+
+    n_points, signum = 12, signal.SIGTERM
+    spec = SweepSpec(
+        base={"n_vehicles": 120, "duration_s": 120.0, "record_every": 0},
+        grid={"seed": list(range(n_points))}, replicates=100,
+    )  # fmt: skip
+    seen: list[int] = []
+
+    def progress(done: int, total: int, label: str) -> None:
+        if label.startswith("micro-"):  # a batch came back: now the signal
+            seen.append(done)
+            os.kill(os.getpid(), signum)
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:  # fmt: skip
+        with pytest.raises(SweepInterrupted) as caught:
+            run_sweep(tmp_path, spec, scheduler=cluster.scheduler_address, progress=progress)
+        assert caught.value.signum == signum and seen
+        with distributed.Client(cluster.scheduler_address) as client:
+            deadline = time.monotonic() + 120  # a hang guard: running tasks end first
+            keys = _sweep_keys_on_cluster(client, spec.sweep_id)
+            while (keys[0] or keys[1]) and time.monotonic() < deadline:
+                time.sleep(0.2)
+                keys = _sweep_keys_on_cluster(client, spec.sweep_id)
+            assert keys == ([], []), f"tasks of the sweep left on the cluster: {keys}"
+            stored = complete_batches(tmp_path)
+            time.sleep(1.0)  # nothing of the sweep runs any more: the store stays as it is
+            assert complete_batches(tmp_path) == stored
+    # at most the first batch and the two that were running when the signal came
+    assert 1 <= len(stored) <= 3 < n_points, [p.name for p in stored]
+    assert caught.value.stored <= len(stored)
+    for batch in stored:
+        manifest = read_manifest(batch)
+        for table, rows in manifest["rows"].items():
+            assert pq.read_metadata(batch / f"{table}.parquet").num_rows == rows
+    assert not [p for p in (tmp_path / "store").iterdir() if p.name.startswith(".tmp")]
