@@ -12,7 +12,9 @@ bad as (
     where kind is null or kind not in (
         'detector', 'signal', 'platoon_join', 'platoon_leave', 'platoon_split',
         'platoon_leader_change', 'depart', 'arrive', 'teleport', 'collision', 'queue',
-        'emergency_braking', 'emergency_stop', 'sumo_statistics'
+        'emergency_braking', 'emergency_stop', 'sumo_statistics',
+        'detector_config', 'detector_on', 'detector_off', 'phase_config', 'phase', 'phase_end',
+        'edge_exit'
     )
     union all
     select 'events', 'vtype', vtype
