@@ -671,14 +671,32 @@ def reproduce_arterial(
             + ").",
         ),
     ] = None,
+    seeds: Annotated[
+        str | None,
+        typer.Option(
+            "--seeds",
+            metavar="FIRST-LAST",
+            help="Seeds per case as a range, e.g. 1-40 (instead of repeating --seed).",
+        ),
+    ] = None,
     platoon_links: Annotated[
         str | None,
         typer.Option(
             "--platoon-links",
             metavar="EDGE,EDGE,...",
-            help="The CACC platoon links: edge ids (comma-separated), or base / extra on the "
-            "generated arterial; default: base and extra there, on a --scenario the approaches "
-            "of the most saturated signal of its 0 % runs. Same as --set platoon_links=...",
+            help="The CACC platoon links: edge ids (comma-separated), base / extra where the "
+            "scenario declares them (the generated arterial, North Bethesda, an acclab.json), "
+            "or auto: the approaches of the most saturated signal of the 0 % runs. Default: "
+            "base and extra where declared, else auto. Same as --set platoon_links=...",
+        ),
+    ] = None,
+    arms: Annotated[
+        str | None,
+        typer.Option(
+            "--arms",
+            metavar="ARM,ARM,...",
+            help="The study's arms among none (0 %), acc, cacc_base, cacc_extra, cacc_auto "
+            "(the finder's links); default: none,acc and the scenario's CACC arms.",
         ),
     ] = None,
     sets: Annotated[
@@ -696,8 +714,12 @@ def reproduce_arterial(
     """Tables 6 and 7, the bottleneck test, paired intervals and verdicts: ACC/CACC x 0-75 %,
     base and extra links, 10 seeds per case."""
     params: dict[str, Any] = {"options": commands.parse_sets(sets, "--set")}
+    if seed and seeds:
+        raise AcclabError("give the seeds with --seed or with --seeds, not both")
     if seed:
         params["seeds"] = tuple(seed)
+    if seeds:
+        params["seeds"] = commands.seed_range(seeds, "--seeds")
     if share:
         params["shares"] = tuple(share)
     if duration is not None:
@@ -706,6 +728,8 @@ def reproduce_arterial(
         params["scenario"] = commands.scenario_path(scenario_dir)
     if platoon_links is not None:
         params["platoon_links"] = platoon_links
+    if arms is not None:
+        params["arms"] = arms
     commands.reproduce(
         data_dir(ctx), "arterial", fmt, out, err, workers=workers, scheduler=scheduler, **params
     )

@@ -246,3 +246,14 @@ def scenario_path(path: Path) -> str:
     if path.exists():
         raise AcclabError(f"scenario {path} is neither a directory nor a .sumocfg file")
     raise AcclabError(f"scenario {path} does not exist")
+
+
+def seed_range(text: str, flag: str) -> tuple[int, ...]:
+    """Seeds FIRST-LAST (both included), e.g. ``1-40``; one line for anything else."""
+    first, sep, last = text.strip().partition("-")
+    if not (sep and first.strip().isdigit() and last.strip().isdigit()):
+        raise AcclabError(f"{flag} takes FIRST-LAST, e.g. 1-40, not {text!r}")
+    lo, hi = int(first), int(last)
+    if hi < lo:
+        raise AcclabError(f"{flag} {text}: the last seed is below the first")
+    return tuple(range(lo, hi + 1))

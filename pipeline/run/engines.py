@@ -22,6 +22,7 @@ __all__ = [
     "MicroConfig",
     "config_class",
     "paper_literal",
+    "scenario_link_sets",
     "select_platoon_links",
     "sumo_run_module",
 ]
@@ -49,3 +50,31 @@ def select_platoon_links(rows: list[dict[str, Any]]) -> tuple[str, ...]:
     from simulators.sumo.sumocfg import select_platoon_links as select
 
     return select(rows)
+
+
+def scenario_link_sets(scenario: str) -> tuple[str, ...]:
+    """The names of the platoon link sets (``base``, ``extra``) a SUMO scenario declares, read
+    the way the simulator reads them (nothing is built or run): a directory's
+    ``acclab.json``, else the authors' North Bethesda network (``moco.net.xml``: the links
+    of its SOURCE.md); a ``.sumocfg``'s sidecar ``acclab.json``. The generated arterial has
+    both. An unreadable scenario declares none (its runs report why)."""
+    from pathlib import Path
+
+    from simulators.sumo.errors import ScenarioError
+    from simulators.sumo.inputs import directory_files
+    from simulators.sumo.scenario import read_meta
+    from simulators.sumo.sumocfg_options import meta_file
+
+    if scenario == "arterial":
+        return ("base", "extra")
+    path = Path(scenario).expanduser()
+    try:
+        if path.suffix == ".sumocfg":
+            meta = meta_file(path)
+            return tuple(sorted(read_meta(meta)[1])) if meta is not None else ()
+        if (path / "acclab.json").exists():
+            return tuple(sorted(read_meta(path / "acclab.json")[1]))
+        net_file = directory_files(path)[0]
+    except ScenarioError:
+        return ()
+    return ("base", "extra") if net_file.name == "moco.net.xml" else ()

@@ -1,15 +1,21 @@
 """Sections 5 and 6: the SUMO arterial (or a user's scenario), ACC and CACC at 0-75 %.
 
 The cases: 0 %, ACC and CACC at each share, CACC with platoons on each set of platoon
-links, x seeds, one resumable sweep per arm. On the generated arterial the platoon links
-are the paper's base and extra "P" links; on a user's scenario (a ``.sumocfg`` or a
-directory) the study first runs its 0 % case and chooses the approaches of the most
-saturated signal from that case's queue table (``simulators.sumo.sumocfg
-.select_platoon_links``, the paper's rule: platoon at the bottleneck), and runs CACC with
-that explicit edge list, which every CACC config records. ``platoon_links`` (``--platoon-
-links``, or ``--set platoon_links=...``) bypasses the choice: an edge list, or ``base`` /
-``extra`` on the generated arterial. Read: Tables 6 and 7, their seed-to-seed spread, the
-bottleneck test, the paired same-seed differences and the verdicts.
+links, x seeds, one resumable sweep per arm. The arms (``arms``, ``--arms``) are ``none``
+(0 %), ``acc``, ``cacc_base`` and ``cacc_extra`` (CACC with the paper's "P" and "(P)"
+links) and ``cacc_auto``: CACC on the links the bottleneck finder picks from the study's
+0 % runs (``select_platoon_links``, the paper's rule: platoon at the bottleneck: the
+approaches of the most saturated signal in the 0 % case's queue table; the study runs its
+0 % case first, and every CACC config records the explicit edge list). A scenario that
+declares the base and extra link sets (the generated arterial, the authors' North Bethesda
+directory, an ``acclab.json``) runs none, acc, cacc_base and cacc_extra by default; any
+other runs none, acc and cacc_auto. ``platoon_links`` (``--platoon-links``, or ``--set
+platoon_links=...``) gives the CACC arm's links itself: an edge list, ``base`` / ``extra``
+where the scenario declares them, or ``auto``. Arms that share a configuration share its
+batches: a study of fewer arms or more seeds reuses every batch another study stored.
+Read: Tables 6 and 7, their seed-to-seed spread, the bottleneck test, the paired same-seed
+differences, the verdicts, the mechanism tables and, with cacc_auto beside cacc_base, the
+paired difference of the finder's links to the base links.
 
 Study names: ``arterial`` on the generated arterial (``arterial-<values>`` with ``options``),
 ``arterial-<directory>-<file>`` on a scenario; its id adds a digest of the parameters, which
@@ -35,7 +41,8 @@ from pipeline.studies.base import Execution, Plan, StudyDefinition, StudyParams
 
 SEEDS: tuple[int, ...] = tuple(range(1, 11))  # 10 seeds: 3 cannot resolve the differences
 GENERATED = "arterial"  # the scenario name of the generated arterial
-LINK_KEYWORDS = ("base", "extra")  # the paper's P links, on the generated arterial only
+LINK_KEYWORDS = ("base", "extra")  # the paper's P links, where a scenario declares them
+ARMS = ("none", "acc", "cacc_base", "cacc_extra", "cacc_auto")  # in running order
 # fields every run's config gets from the study itself, never from ``options``
 STUDY_FIELDS = ("scenario", "seed", "share", "kind", "duration_s", "replicates")
 
@@ -69,11 +76,12 @@ def scenario_digest(scenario: str) -> str:
 
 
 def _edges(value: Any) -> str | tuple[str, ...] | None:
-    """``platoon_links`` as given: None or ``auto`` (the study's choice), ``base`` or
-    ``extra``, or edge ids (a comma-separated text, a number, a list): strings always."""
-    if value is None or value == "auto":
+    """``platoon_links`` as given: None (the arms' own), ``auto`` (the finder's choice),
+    ``base`` or ``extra``, or edge ids (a comma-separated text, a number, a list): strings
+    always."""
+    if value is None:
         return None
-    if isinstance(value, str) and value.strip() in LINK_KEYWORDS:
+    if isinstance(value, str) and value.strip() in (*LINK_KEYWORDS, "auto"):
         return value.strip()
     if isinstance(value, str | int):
         edges = tuple(e.strip() for e in str(value).split(",") if e.strip())
@@ -86,6 +94,43 @@ def _edges(value: Any) -> str | tuple[str, ...] | None:
     return edges
 
 
+def scenario_link_sets(scenario: str) -> tuple[str, ...]:
+    """The link sets (base, extra) the scenario declares (nothing is run)."""
+    from pipeline.run.engines import scenario_link_sets as read
+
+    return read(scenario)
+
+
+def _arms(value: Any, scenario: str, links: str | tuple[str, ...] | None) -> tuple[str, ...]:
+    """The arms as given (a comma-separated text or a list), else the scenario's default:
+    none, acc and the CACC arms of its links (see the module docstring)."""
+    if value is None:
+        if links == "auto":
+            return ("none", "acc", "cacc_auto")
+        if links is not None:
+            return ("none", "acc", "cacc_base")
+        has_sets = scenario == GENERATED or "base" in scenario_link_sets(scenario)
+        return ARMS[:4] if has_sets else ("none", "acc", "cacc_auto")
+    items = value.split(",") if isinstance(value, str) else list(value)
+    arms = [str(a).strip() for a in items if str(a).strip()]
+    unknown = sorted(set(arms) - set(ARMS))
+    if unknown:
+        raise ValueError(f"unknown arm {unknown[0]!r} (arms: {', '.join(ARMS)})")
+    if len(set(arms)) != len(arms):
+        raise ValueError("an arm is given twice")
+    if links == "auto" and {"cacc_base", "cacc_extra"} & set(arms):
+        raise ValueError("with platoon_links auto the CACC arm is cacc_auto")
+    if links not in (None, "auto") and {"cacc_extra", "cacc_auto"} & set(arms):
+        raise ValueError("with platoon_links the CACC arm is cacc_base (those links)")
+    if links is None and scenario != GENERATED and {"cacc_base", "cacc_extra"} & set(arms):
+        if "base" not in scenario_link_sets(scenario):
+            raise ValueError(
+                "cacc_base and cacc_extra need a scenario that declares base and extra links "
+                "(an acclab.json does); use cacc_auto or give platoon_links"
+            )
+    return tuple(a for a in ARMS if a in arms)  # running order
+
+
 class ArterialParams(StudyParams):
     scenario: str = GENERATED
     scenario_digest: str | None = None  # computed from the scenario's files
@@ -93,6 +138,7 @@ class ArterialParams(StudyParams):
     duration_s: float | None = paper.ARTERIAL_DURATION_S
     shares: tuple[float, ...] = Field(paper.ARTERIAL_SHARES, min_length=1)
     platoon_links: str | tuple[str, ...] | None = None
+    arms: tuple[str, ...] | None = None  # resolved by _resolve: never None once validated
     options: dict[str, Any] = Field(default_factory=dict)
 
     @model_validator(mode="before")
@@ -116,10 +162,12 @@ class ArterialParams(StudyParams):
             scenario = str(path.resolve())
             if "duration_s" not in values:
                 values["duration_s"] = None  # the scenario's own end
-            if isinstance(values["platoon_links"], str):
+            sets = scenario_link_sets(scenario)
+            links = values["platoon_links"]
+            if links in LINK_KEYWORDS and "base" not in sets:
                 raise ValueError(
-                    f"platoon_links {values['platoon_links']!r}: the base and extra links "
-                    "exist on the generated arterial only; give edge ids of this scenario"
+                    f"platoon_links {links!r}: this scenario declares no base and extra "
+                    "links (an acclab.json does); give edge ids of this scenario, or auto"
                 )
             values["scenario_digest"] = scenario_digest(scenario)
         else:
@@ -127,6 +175,7 @@ class ArterialParams(StudyParams):
             if values.get("duration_s") is None:
                 values["duration_s"] = paper.ARTERIAL_DURATION_S
         values["scenario"] = scenario
+        values["arms"] = _arms(values.get("arms"), scenario, values["platoon_links"])
         return values
 
     @field_validator("seeds")
@@ -185,27 +234,6 @@ def baseline_spec(params: ArterialParams) -> SweepSpec:
     )
 
 
-def specs(params: ArterialParams, cacc_links: list[str | list[str]]) -> list[SweepSpec]:
-    """0 %, ACC and CACC x shares, CACC with each of ``cacc_links``, x seeds. Per-vehicle
-    steps are off: every table of the study comes from events (trips, detectors, platoons,
-    teleports) and the queue events, which cost far less (benchmarks/sumo.py)."""
-    base = _base(params)
-    seeds = {"seed": list(params.seeds)}
-    return [
-        baseline_spec(params),
-        SweepSpec(
-            simulator="sumo", name="arterial-acc",
-            base={**base, "kind": "acc", "platoon_links": "none"},
-            grid={**seeds, "share": list(params.shares)},
-        ),
-        SweepSpec(
-            simulator="sumo", name="arterial-cacc",
-            base={**base, "kind": "cacc"},
-            grid={**seeds, "share": list(params.shares), "platoon_links": cacc_links},
-        ),
-    ]  # fmt: skip
-
-
 def auto_platoon_links(data_dir: Path, baseline_batches: list[str]) -> tuple[str, ...]:
     """The approach edges of the most saturated signal in the 0 % runs' queue table."""
     from pipeline.run.engines import select_platoon_links
@@ -221,18 +249,64 @@ def auto_platoon_links(data_dir: Path, baseline_batches: list[str]) -> tuple[str
     return links
 
 
+def _cacc_links(params: ArterialParams, auto: tuple[str, ...] | None) -> list[str | list[str]]:
+    """The ``platoon_links`` value of each CACC arm of the study, in arm order."""
+    given = params.platoon_links
+    out: list[str | list[str]] = []
+    for arm in params.arms or ():
+        if arm == "cacc_base":
+            if given is None or isinstance(given, str):
+                out.append(given or "base")
+            else:
+                out.append(list(given))
+        elif arm == "cacc_extra":
+            out.append("extra")
+        elif arm == "cacc_auto":
+            assert auto is not None
+            out.append(list(auto))
+    return out
+
+
+def specs(
+    params: ArterialParams, cacc_links: list[str | list[str]] | None = None
+) -> list[SweepSpec]:
+    """The sweeps of the study's arms: 0 %, ACC x shares, CACC x shares x each of
+    ``cacc_links`` (default: the arms' own links; cacc_auto needs them given), x seeds.
+    Per-vehicle steps are off: every table of the study comes from events (trips,
+    detectors, platoons, teleports, edge exits) and the queue events, which cost far less
+    (benchmarks/sumo.py)."""
+    if cacc_links is None:
+        cacc_links = _cacc_links(params, None)
+    base = _base(params)
+    seeds = {"seed": list(params.seeds)}
+    out = [baseline_spec(params)] if "none" in (params.arms or ()) else []
+    if "acc" in (params.arms or ()):
+        out.append(SweepSpec(
+            simulator="sumo", name="arterial-acc",
+            base={**base, "kind": "acc", "platoon_links": "none"},
+            grid={**seeds, "share": list(params.shares)},
+        ))  # fmt: skip
+    if cacc_links:
+        out.append(SweepSpec(
+            simulator="sumo", name="arterial-cacc",
+            base={**base, "kind": "cacc"},
+            grid={**seeds, "share": list(params.shares), "platoon_links": cacc_links},
+        ))  # fmt: skip
+    return out
+
+
 def plan(execution: Execution, params: ArterialParams) -> Plan:
-    links = params.platoon_links
+    """The 0 % runs first when the finder needs them, then every arm's sweep."""
     roles: dict[str, str] = {}
-    if links is None and params.external:
+    auto = None
+    if "cacc_auto" in (params.arms or ()):
         roles.update(execution.sweeps([baseline_spec(params)]))
-        links = auto_platoon_links(execution.data_dir, list(roles))
-    if links is None:
-        arms: list[str | list[str]] = list(LINK_KEYWORDS)
-    else:
-        arms = [links if isinstance(links, str) else list(links)]
-    roles.update(execution.sweeps(specs(params, arms)))
-    return Plan(roles)
+        auto = auto_platoon_links(execution.data_dir, list(roles))
+    todo = specs(params, _cacc_links(params, auto))
+    if auto is not None:  # the 0 % runs are stored already
+        todo = [s for s in todo if s.name != baseline_spec(params).name]
+    roles.update(execution.sweeps(todo))
+    return Plan(roles, detail={"auto_links": list(auto)} if auto is not None else None)
 
 
 def study_name(params: ArterialParams) -> str:
@@ -262,6 +336,8 @@ def flags(params: ArterialParams) -> list[str]:
     links = params.platoon_links
     if links is not None:
         out.append(f"--platoon-links {links if isinstance(links, str) else ','.join(links)}")
+    if params.arms is not None and tuple(params.arms) != _arms(None, params.scenario, links):
+        out.append(f"--arms {','.join(params.arms)}")
     out += [format_set(k, v) for k, v in sorted(params.options.items())]
     return out
 
@@ -291,6 +367,7 @@ DEFINITION = StudyDefinition(
         "duration_s": "--duration",
         "scenario": "--scenario",
         "platoon_links": "--platoon-links",
+        "arms": "--arms",
         "options": "--set",
     },
 )

@@ -10,7 +10,8 @@
 --   n_platoons, mean_platoon_size_veh (veh), max_platoon_size_veh (veh),
 --   follower_time_s (s, total), follower_time_per_joined_s (s)
 -- notes: the platoon links are the run's explicit edge list (run_arms.platoon_edges) when it
---   has one, else every edge on which any run of the case had a platoon_join (the keyword
+--   has one, else every normal edge (junction-internal ':J2_0' edges left out, and joins on
+--   them too) on which any run of the case had a platoon_join (the keyword
 --   link sets, base and extra, are resolved inside the simulator and not logged; an enabled
 --   edge where no run ever formed a platoon is then missing). A CACC vehicle is on the links
 --   when it left one of them (edge_exit) or joined on one; it joined when it has a
@@ -47,7 +48,9 @@ joined_links as (
     select distinct a.case_id, j.edge
     from joins as j
     inner join arms as a on a.run_id = j.run_id
-    where a.case_id not in (select case_id from explicit_links)
+    where
+        a.case_id not in (select case_id from explicit_links)
+        and not starts_with(j.edge, ':')
 ),
 
 links as (

@@ -33,6 +33,8 @@ EVENTS = [
     _ev("k1", 5.0, "platoon_join", "1", 1, detail="role=leader;edge=M"),
     _ev("k1", 5.0, "platoon_join", "1", 2, detail="role=follower;edge=M"),
     _ev("k1", 8.0, "platoon_leave", "1", 2, detail="reason=edge"),
+    # a join on a junction-internal edge: no platoon link, not counted
+    _ev("k1", 9.0, "platoon_join", "1", 3, detail="role=follower;edge=:J1_0"),
     *[_ev("k1", 9.0 + v, "edge_exit", "M", v) for v in (1, 2, 3)],
 ]  # fmt: skip
 

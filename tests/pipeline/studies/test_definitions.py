@@ -83,7 +83,7 @@ def test_platoon_links_are_edge_ids_as_strings():
     assert arterial._edges("85, 86") == ("85", "86")
     assert arterial._edges([85, "a"]) == ("85", "a")
     assert arterial._edges("extra") == "extra"
-    assert arterial._edges(None) is None and arterial._edges("auto") is None
+    assert arterial._edges(None) is None and arterial._edges("auto") == "auto"
     with pytest.raises(ValueError, match="edge ids"):
         arterial._edges("none")
 
@@ -144,3 +144,21 @@ def test_cli_and_python_api_run_the_same_study(tmp_path: Path):
     assert (a.definition, a.params, a.roles) == (b.definition, b.params, b.roles)
     assert a.definition == "table3" and len(a.roles) == 18
     assert json.loads(r.stdout) == json.loads(json.dumps(table.to_pylist(), default=str))
+
+
+def test_arms_default_to_the_scenario_link_sets_and_are_checked():
+    art = studies.definition("arterial")
+    assert art.parse({}).arms == ("none", "acc", "cacc_base", "cacc_extra")
+    assert art.parse({"platoon_links": "auto"}).arms == ("none", "acc", "cacc_auto")
+    assert art.parse({"platoon_links": "extra"}).arms == ("none", "acc", "cacc_base")
+    # given in any order, run in the study's order
+    assert art.parse({"arms": "cacc_auto,none"}).arms == ("none", "cacc_auto")
+    assert "--arms acc,cacc_base" in art.command(art.parse({"arms": ["cacc_base", "acc"]}))
+    assert "--arms" not in art.command(art.parse({}))
+    with pytest.raises(AcclabError, match="unknown arm 'cacc'"):
+        art.parse({"arms": "acc,cacc"})
+    with pytest.raises(AcclabError, match="the CACC arm is cacc_base"):
+        art.parse({"platoon_links": "a,b", "arms": "cacc_auto"})
+    specs = arterial.specs(art.parse({"arms": "acc,cacc_extra", "seeds": (1, 2)}))
+    assert [s.name for s in specs] == ["arterial-acc", "arterial-cacc"]
+    assert specs[1].grid["platoon_links"] == ["extra"]
