@@ -183,12 +183,13 @@ def macro_table(con: duckdb.DuckDBPyConnection, study_id: str = "macro") -> pa.T
 def arterial_tables(con: duckdb.DuckDBPyConnection) -> dict[str, pa.Table]:
     """Tables 6 and 7, the spread, the bottleneck test, the paired differences and the
     verdicts from a catalog over one arterial study."""
-    from pipeline.analysis import paired
+    from pipeline.analysis import mechanism, paired
 
     out = _arterial_sql_tables(con)
     out["paired"] = paired.paired_intervals(con)
     out["verdicts"] = paired.verdicts(con)
     out["verdict_summary"] = paired.verdict_summary(out["verdicts"])
+    out.update(mechanism.mechanism_tables(con))
     return out
 
 

@@ -163,7 +163,19 @@ ARTERIAL_TITLES = {
     "power: mdd_s detectable at n (80 %, paired t), the paper's difference, the seeds it "
     "needs, TOST p at ± the paper's difference",
     "verdict_summary": "Verdicts on the paper's travel-time claims",
+    "segment_delays": "Where the time goes: time and delay per vehicle by signal-to-signal "
+    "segment, route, class and arm (delay: above the run's fastest traversal of each edge)",
+    "approach_service": "Vehicles served per green (green + yellow) and share of greens whose "
+    "queue clears, per signalized approach and arm",
+    "platoon_participation": "Platoons on the platoon links: CACC vehicles that join, sizes, "
+    "time as a follower",
+    "saturation_pairs": "Saturation headway at the stop bars by leader pair (positions >= 5)",
+    "auto_links": "The bottleneck finder's links minus the base links, same seed (95 % intervals)",
+    "why": "Why",
 }
+# on screen the delays of all vehicles only and the approaches of routes A and B (every row
+# with --format csv/json)
+MECHANISM_ALL_ONLY = ("segment_delays",)
 
 
 def print_arterial(tables: dict[str, pa.Table], fmt: str, out: Console) -> None:
@@ -186,6 +198,17 @@ def print_arterial(tables: dict[str, pa.Table], fmt: str, out: Console) -> None:
     verdicts = shown.get("verdicts")
     if verdicts is not None and set(VERDICT_BRIEF_COLUMNS) <= set(verdicts.column_names):
         shown["verdicts"] = verdicts.select(list(VERDICT_BRIEF_COLUMNS))  # the rest: csv/json
+    for name in MECHANISM_ALL_ONLY:
+        table = shown.get(name)
+        if table is not None and table.num_rows and "vtype" in table.column_names:
+            keep = [i for i, v in enumerate(table.column("vtype").to_pylist()) if v == "all"]
+            shown[name] = table.take(pa.array(keep, pa.int64()))
+    service, segments = shown.get("approach_service"), shown.get("segment_delays")
+    if service is not None and segments is not None and segments.num_rows:
+        on_routes = set(segments.column("approach").to_pylist())  # approaches of routes A, B
+        keep = [i for i, a in enumerate(service.column("approach").to_pylist()) if a in on_routes]
+        shown["approach_service"] = service.take(pa.array(keep, pa.int64()))
+    why = shown.pop("why", None)
     for name, table in shown.items():
         title = ARTERIAL_TITLES.get(name, name)
         if table.num_rows == 0:
@@ -193,6 +216,10 @@ def print_arterial(tables: dict[str, pa.Table], fmt: str, out: Console) -> None:
             out.print(f"{title}: empty ({reason})", highlight=False, markup=False)
             continue
         render(table, fmt, title=title, console=out, limit=None)
+    if why is not None:
+        sentences = why.column("sentence").to_pylist()
+        text = " ".join(sentences) if sentences else EMPTY_REASONS["why"]
+        out.print(f"Why: {text}", highlight=False, markup=False)
     out.print(
         "Raw SUMO numbers: the paper's published table was linearly rescaled "
         "(pipeline/errata.md); expect its trends, not its values. See docs/sumo.md."

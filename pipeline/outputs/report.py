@@ -498,6 +498,11 @@ def build_report(
         *[t for sid in _other_arterial_studies(data_dir, studies)
           for t in section(sid, lambda c, sid=sid: verdict_tables(c, sid), f"verdicts-{sid}",
                            f"Verdicts, study {sid}")],
+        *section("arterial", lambda c: mechanism_report(c, "arterial"), "mechanism",
+                 "Why: where the time goes, service per green, platoons, headways"),
+        *[t for sid in _other_arterial_studies(data_dir, studies)
+          for t in section(sid, lambda c, sid=sid: mechanism_report(c, sid), f"mechanism-{sid}",
+                           f"Why, study {sid}")],
         *section("penetration", share_table, "throughput_share", "Throughput against share"),
         *section("penetration", equilibrium_table, "equilibrium", "Equilibrium flows"),
     ]  # fmt: skip
@@ -572,6 +577,54 @@ def verdict_tables(con: duckdb.DuckDBPyConnection, study_id: str) -> list[Report
     ]  # fmt: skip
     if summary.num_rows == 0:
         out[0].not_run = "no paired runs in this study"
+    return out
+
+
+# (table of pipeline.analysis.mechanism, title, columns shown; rows of 'all' vehicles only
+# where the table has classes)
+MECHANISM_TABLES = (
+    ("segment_delays", "Where the time goes: delay per vehicle by signal-to-signal segment",
+     ["arm", "share_pct", "route", "segment", "edges", "n_runs", "n_veh", "time_per_veh_s",
+      "delay_per_veh_s", "delay_share"]),
+    ("approach_service", "Vehicles served per green and greens whose queue clears",
+     ["arm", "share_pct", "tls", "approach", "n_runs", "n_greens", "served_per_green_veh",
+      "served_per_open_hour_veh", "clear_share"]),
+    ("platoon_participation", "Platoons on the platoon links",
+     ["arm", "share_pct", "n_runs", "link_edges", "n_cacc_on_links", "n_joined", "join_share",
+      "n_platoons", "mean_platoon_size_veh", "max_platoon_size_veh",
+      "follower_time_per_joined_s"]),
+    ("saturation_pairs", "Saturation headway at the stop bars by leader pair",
+     ["arm", "share_pct", "leader_vtype", "vtype", "n_runs", "n_headways",
+      "saturation_headway_s", "saturation_flow_veh_per_h"]),
+    ("auto_links", "The bottleneck finder's links minus the base links (same seed)",
+     ["share_pct", "auto_edges", "route", "vtype", "n_seeds", "mean_base_s", "mean_auto_s",
+      "mean_diff_s", "t_low_s", "t_high_s"]),
+)  # fmt: skip
+
+
+def mechanism_report(con: duckdb.DuckDBPyConnection, study_id: str) -> list[ReportTable]:
+    """The mechanism tables of one arterial study and the "why" paragraph computed from
+    them (pipeline.analysis.mechanism)."""
+    from pipeline.analysis import mechanism
+
+    tables = mechanism.mechanism_tables(con)
+    sentences = tables["why"].column("sentence").to_pylist()
+    key = study_id.replace("_", "-")
+    out = []
+    for i, (name, title, columns) in enumerate(MECHANISM_TABLES):
+        rows = tables[name].to_pylist()
+        if "vtype" in tables[name].column_names and name == "segment_delays":
+            rows = [r for r in rows if r["vtype"] == "all"]
+        table = ReportTable(
+            f"{name.replace('_', '-')}-{key}",
+            f"{title} — study {study_id}",
+            columns,
+            rows=[[r[c] for c in columns] for r in rows],
+            note=("Why: " + " ".join(sentences)) if i == 0 and sentences else "",
+        )
+        if not rows:
+            table.not_run = f"no rows in study {study_id}"
+        out.append(table)
     return out
 
 

@@ -57,6 +57,12 @@ EMPTY_REASONS = {
     "paired": "no same-seed pairs of trips on routes A and B",
     "verdicts": "no paired differences to judge",
     "verdict_summary": "no paired differences to judge",
+    "segment_delays": "no edge exits of routes A and B (runs without edge_exits)",
+    "approach_service": "no signalized approach with edge exits in these runs",
+    "platoon_participation": "no CACC runs",
+    "saturation_pairs": "no queue discharging at a stop-bar detector",
+    "auto_links": "no CACC runs with the finder's links beside the base links (arm cacc_auto)",
+    "why": "no edge exits of routes A and B to explain",
 }
 
 
@@ -122,12 +128,12 @@ def _arms(value: Any, scenario: str, links: str | tuple[str, ...] | None) -> tup
         raise ValueError("with platoon_links auto the CACC arm is cacc_auto")
     if links not in (None, "auto") and {"cacc_extra", "cacc_auto"} & set(arms):
         raise ValueError("with platoon_links the CACC arm is cacc_base (those links)")
-    if links is None and scenario != GENERATED and {"cacc_base", "cacc_extra"} & set(arms):
-        if "base" not in scenario_link_sets(scenario):
-            raise ValueError(
-                "cacc_base and cacc_extra need a scenario that declares base and extra links "
-                "(an acclab.json does); use cacc_auto or give platoon_links"
-            )
+    needs_sets = links is None and {"cacc_base", "cacc_extra"} & set(arms)
+    if needs_sets and scenario != GENERATED and "base" not in scenario_link_sets(scenario):
+        raise ValueError(
+            "cacc_base and cacc_extra need a scenario that declares base and extra links "
+            "(an acclab.json does); use cacc_auto or give platoon_links"
+        )
     return tuple(a for a in ARMS if a in arms)  # running order
 
 
@@ -356,9 +362,14 @@ DEFINITION = StudyDefinition(
         "paired_travel_times",
         "paired_summary",
         "route_trips",
+        "segment_delays",
+        "approach_service",
+        "platoon_participation",
+        "saturation_pairs",
+        "auto_links_summary",
     ),
     figures=("queues", "travel-times", "paired-differences"),
-    report_sections=("table6", "table7", "verdicts"),
+    report_sections=("table6", "table7", "verdicts", "mechanism"),
     flags=flags,
     study_name=study_name,
     param_flags={

@@ -8,7 +8,8 @@
 -- outputs: scenario, context_id, case_id, arm, share_pct (%), route, vtype, segment (the
 --   signal the segment ends at, 'none' for the rest of the trip after the last signal),
 --   mean_edge_index (the mean position along the trip of the segment's edges, for ordering),
---   edges (comma list of the segment's edges), n_runs, n_veh, time_per_veh_s (s), delay_per_veh_s
+--   edges (comma list of the segment's edges), approach (the edge that enters the signal,
+--   null for 'none'), n_runs, n_veh, time_per_veh_s (s), delay_per_veh_s
 --   (s), delay_share (of the route's and class's total delay)
 -- notes: a segment is every edge from the one after the previous signal's approach up to and
 --   including the approach of the signal it ends at (vehicle_segments.next_signal), so its
@@ -42,6 +43,7 @@ per_segment as (
         scenario, context_id, case_id, arm, share_pct, route, vtype, next_signal as segment,
         round(avg(edge_index), 1) as mean_edge_index,
         string_agg(distinct edge, ',' order by edge) as edges,
+        min(edge) filter (where approach_of = next_signal) as approach,
         sum(segment_s) as time_s,
         sum(delay_s) as delay_s
     from classed
@@ -70,6 +72,7 @@ final as (
         p.segment,
         p.mean_edge_index,
         p.edges,
+        p.approach,
         v.n_runs,
         v.n_veh,
         round(p.time_s / v.n_veh, 1) as time_per_veh_s,

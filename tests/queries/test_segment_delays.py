@@ -45,12 +45,13 @@ def test_segment_times_free_flow_and_next_signal(log, con):
 
 def test_delay_by_segment_and_class(log, con):
     got = {(r["vtype"], r["segment"]): (r["n_veh"], r["time_per_veh_s"], r["delay_per_veh_s"],
-           r["delay_share"], r["edges"]) for r in log.query(con, "segment_delays")}  # fmt: skip
+           r["delay_share"], r["edges"], r["approach"])
+           for r in log.query(con, "segment_delays")}  # fmt: skip
     assert got == {
-        ("all", "J1"): (2, 42.5, 14.5, pytest.approx(0.853), "e1,e2"),
-        ("all", "none"): (2, 12.5, 2.5, pytest.approx(0.147), "e3"),
-        ("cacc", "J1"): (1, 55.0, 27.0, pytest.approx(0.844), "e1,e2"),
-        ("cacc", "none"): (1, 15.0, 5.0, pytest.approx(0.156), "e3"),
-        ("ordinary", "J1"): (1, 30.0, 2.0, 1.0, "e1,e2"),
-        ("ordinary", "none"): (1, 10.0, 0.0, 0.0, "e3"),
+        ("all", "J1"): (2, 42.5, 14.5, pytest.approx(0.853), "e1,e2", "e2"),
+        ("all", "none"): (2, 12.5, 2.5, pytest.approx(0.147), "e3", None),
+        ("cacc", "J1"): (1, 55.0, 27.0, pytest.approx(0.844), "e1,e2", "e2"),
+        ("cacc", "none"): (1, 15.0, 5.0, pytest.approx(0.156), "e3", None),
+        ("ordinary", "J1"): (1, 30.0, 2.0, 1.0, "e1,e2", "e2"),
+        ("ordinary", "none"): (1, 10.0, 0.0, 0.0, "e3", None),
     }

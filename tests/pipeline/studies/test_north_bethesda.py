@@ -34,8 +34,9 @@ def full():
 
 
 def test_full_study_is_the_default_with_100_runs(full):
-    default = arterial.DEFINITION.parse({"scenario": str(SHARED), "options": {"network":
-                                                                             "repaired"}})
+    default = arterial.DEFINITION.parse(
+        {"scenario": str(SHARED), "options": {"network": "repaired"}}
+    )
     assert full == default  # the full study is `reproduce arterial --scenario ... --set ...`
     configs = _configs(full)
     assert len(configs) == 100
