@@ -1,5 +1,6 @@
 -- headways: time headway and flow of every detector crossing.
--- inputs: events (kind = 'detector'), runs (counting window)
+-- inputs: events (kind = 'detector'), run_windows (the counting window:
+--   queries/intermediate/run_windows.sql)
 -- grain: one row per crossing (run_id, detector, position)
 -- units: t s, headway_s s, flow_vph veh/h, v m/s, gap m
 -- outputs: run_id, detector, position (1 = first vehicle across after green), veh_id, vtype,
@@ -13,11 +14,7 @@ with crossings as (
 ),
 
 windows as (
-    select
-        run_id,
-        coalesce(count_window_start_s, 0.0) as window_start_s,
-        coalesce(count_window_s, duration_s) as window_s
-    from runs
+    select run_id, window_start_s, window_s from run_windows
 ),
 
 ordered as (

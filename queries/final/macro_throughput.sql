@@ -1,6 +1,7 @@
 -- macro_throughput: vehicles through the first signal in the counting window, per macro run, with
 --   the run's variant
--- inputs: runs (simulator = 'macro'), events (kind = 'detector', source =
+-- inputs: runs (simulator = 'macro'), run_windows (the counting window:
+--   queries/intermediate/run_windows.sql), events (kind = 'detector', source =
 --   getvariable('macro_detector') or 'x0')
 -- grain: one row per macro run
 -- units: vehicles; veh/h; s; m/s^2
@@ -18,8 +19,8 @@ with macro_runs as (
         experiment,
         model,
         a_max,
-        count_window_start_s as window_start_s,
-        count_window_s as window_s,
+        w.window_start_s,
+        w.window_s,
         json_extract_string(config_json, '$.flux') as flux,
         json_extract_string(config_json, '$.gap_mode') as gap_mode,
         json_extract_string(config_json, '$.iidm_close_exponent') as iidm_close_exponent,
@@ -27,6 +28,7 @@ with macro_runs as (
         json_extract_string(config_json, '$.red_light_leader') as red_light_leader,
         json_extract_string(config_json, '$.detector_convention') as detector_convention
     from runs
+    inner join run_windows as w using (run_id)
     where simulator = 'macro'
 ),
 

@@ -1,41 +1,29 @@
 -- paired_travel_times: same-seed differences of mean travel time between the arms of the SUMO study
--- inputs: run_travel_times (queries/intermediate/run_travel_times.sql), runs (config_json
---   $.platoon_links, seed, kind, share)
+-- inputs: run_arms (arm, seed, share and context of each run: queries/intermediate/run_arms.sql),
+--   route_run_means (per-run means by route group and class:
+--   queries/intermediate/route_run_means.sql)
 -- grain: one row per (comparison, context_id, share_pct, route, class, seed)
 -- units: seconds; share in percent
 -- outputs: comparison (acc_vs_0, cacc_vs_0, cacc_vs_acc, extra_vs_base, equipped_vs_ordinary,
 --   cacc_step), context_id, share_pct (%, the share of arm b), share_a_pct (%, of arm a),
---   route (A, B), class (all, ordinary, equipped), seed, a_s (s, arm a's run mean), b_s
---   (s, arm b's run mean), diff_s (s, b_s - a_s)
--- notes: an arm is one configuration of the study: 0 % (no equipped vehicle), ACC at a share
---   (no platoons), CACC at a share with platoons on the base ("P") or the extra ("(P)")
---   links. A difference pairs the two arms' runs of the same seed (SUMO's demand and the
---   equipped draw depend on the seed only, so the pair differs in the arm alone) within
---   one context (the configuration less seed, share, kind and platoon links: runs of
---   other durations or demand are never paired). Comparisons, b minus a:
---   acc_vs_0 (ACC s % minus 0 %), cacc_vs_0 (CACC base s % minus 0 %), cacc_vs_acc (CACC base
---   minus ACC, same share), extra_vs_base (CACC extra minus CACC base, same share),
---   equipped_vs_ordinary (equipped minus ordinary vehicles of one run, ACC and CACC base:
---   comparison names the kind in class), cacc_step (CACC base at a share minus the next
---   lower share, 0 % below 25 %).
+--   route (the route group of route_trips.sql: A, B, an O-D or 'all'), class (all, ordinary,
+--   equipped, vclass:..., vtype:...; for equipped_vs_ordinary the arm, acc or cacc_base),
+--   seed, a_s (s, arm a's run mean), b_s (s, arm b's run mean), diff_s (s, b_s - a_s)
+-- notes: an arm is one configuration of the study (run_arms.sql): 0 % (no equipped vehicle),
+--   ACC at a share (no platoons), CACC at a share with platoons on the base ("P", or an
+--   explicit edge list) or the extra ("(P)") links. A difference pairs the two arms' runs of
+--   the same seed (SUMO's demand and the equipped draw depend on the seed only, so the pair
+--   differs in the arm alone) within one context (the configuration less seed, share, kind
+--   and platoon links: runs of other durations or demand are never paired). Comparisons, b
+--   minus a: acc_vs_0 (ACC s % minus 0 %), cacc_vs_0 (CACC base s % minus 0 %), cacc_vs_acc
+--   (CACC base minus ACC, same share), extra_vs_base (CACC extra minus CACC base, same
+--   share), equipped_vs_ordinary (equipped minus ordinary vehicles of one run, ACC and CACC
+--   base: comparison names the kind in class), cacc_step (CACC base at a share minus the
+--   next lower share, 0 % below 25 %).
 with
 arms as (
-    select
-        run_id,
-        seed,
-        config_context(config_json, ['seed', 'share', 'kind', 'platoon_links']) as context_id,
-        cast(round(share * 100) as integer) as share_pct,
-        case
-            when share = 0 then 'none'
-            when kind = 'acc' then 'acc'
-            when coalesce(json_extract_string(config_json, '$.platoon_links'), 'none') = 'extra'
-                then 'cacc_extra'
-            when coalesce(json_extract_string(config_json, '$.platoon_links'), 'none') = 'none'
-                then 'other'
-            else 'cacc_base'  -- 'base', or an explicit edge list (a user's, or 'auto''s choice)
-        end as arm,
-        kind
-    from runs
+    select run_id, seed, context_id, share_pct, arm
+    from run_arms
     where simulator = 'sumo'
 ),
 
@@ -46,16 +34,11 @@ means as (
         a.context_id,
         a.share_pct,
         a.arm,
-        t.route,
-        case
-            when t.vtype = 'all' then 'all'
-            when t.vtype = 'ordinary' then 'ordinary'
-            else 'equipped'
-        end as class,
-        t.mean_travel_time_s as mean_s
-    from run_travel_times as t
+        m.route,
+        m.class,
+        m.travel_s as mean_s
+    from route_run_means as m
     inner join arms as a using (run_id)
-    where t.route in ('A', 'B') and (t.vtype in ('all', 'ordinary') or t.vtype = a.kind)
 ),
 
 pairs as (

@@ -1,10 +1,13 @@
 -- platoons: number, sizes and lifetimes of CACC platoons per edge
 -- inputs: steps (platoon_id, platoon_role, edge, t; needs record_every_s > 0), events (kind =
---   'platoon_join', detail 'edge=...'), runs (kind, share, config_json $.platoon_links)
+--   'platoon_join', detail 'edge=...'), run_arms (kind, share, platoon links:
+--   queries/intermediate/run_arms.sql)
 -- grain: one row per run x edge on which a platoon member was recorded
 -- units: vehicles; seconds
--- outputs: run_id, kind, share_pct (%), links, edge, n_platoons, n_followers (veh), mean_size_veh
---   (veh), max_size_veh (veh), mean_lifetime_s (s), max_lifetime_s (s), follower_share (fraction)
+-- outputs: run_id, kind, share_pct (%), links (base, extra or none: run_arms.sql),
+--   platoon_edges (an explicit edge list standing for base, else null), edge, n_platoons,
+--   n_followers (veh), mean_size_veh (veh), max_size_veh (veh), mean_lifetime_s (s),
+--   max_lifetime_s (s), follower_share (fraction)
 -- A platoon is a platoon id of size >= 2 (the manager gives standalone CACC vehicles no id).
 -- Rows on junction-internal edges (':J2_0') are left out: sizes and lifetimes count members on
 -- normal edges only. Edges are those where the run's platoons formed (the edges named by its
@@ -82,8 +85,9 @@ final as (
     select
         o.run_id,
         r.kind,
-        cast(round(r.share * 100) as integer) as share_pct,
-        json_extract_string(r.config_json, '$.platoon_links') as links,
+        r.share_pct,
+        r.links,
+        r.platoon_edges,
         o.edge,
         o.n_platoons,
         o.n_followers,
@@ -95,7 +99,7 @@ final as (
     from on_edge as o
     inner join edge_lifetimes as l on l.run_id = o.run_id and l.edge = o.edge
     left join cacc_steps as c on c.run_id = o.run_id and c.edge = o.edge
-    left join runs as r on r.run_id = o.run_id
+    left join run_arms as r on r.run_id = o.run_id
 )
 
 select * from final

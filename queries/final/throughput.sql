@@ -1,13 +1,13 @@
 -- throughput: vehicles crossing each detector within the run's counting window.
--- inputs: runs (count_window_start_s, count_window_s; duration_s when no window is set),
---   events (kind = 'detector')
+-- inputs: runs (simulator: micro and macro runs always have a row for 'x0'), run_windows (the
+--   counting window: queries/intermediate/run_windows.sql), events (kind = 'detector')
 -- grain: one row per (run_id, detector)
 -- units: vehicles (count), veh_per_min (veh/min), times in s from the start of green
 -- outputs: run_id, detector, window_start_s (s), window_s (s), vehicles (veh),
 --   veh_per_min (veh/min), last_in_window_s (s, last counted crossing),
 --   first_after_window_s (s, first crossing not counted; null if none was simulated)
 -- notes: a crossing counts when window_start_s <= t < window_start_s + window_s (strictly
---   before the end: the paper's "vehicles per minute" from green, NOTES.md). Micro and macro
+--   before the end: the paper's "vehicles per minute" from green; run_windows.sql). Micro and macro
 --   runs always have a row for the first signal's detector 'x0', with 0 when nothing crossed.
 with crossings as (
     select run_id, source as detector, t
@@ -22,11 +22,7 @@ detectors as (
 ),
 
 windows as (
-    select
-        run_id,
-        coalesce(count_window_start_s, 0.0) as window_start_s,
-        coalesce(count_window_s, duration_s) as window_s
-    from runs
+    select run_id, window_start_s, window_s from run_windows
 ),
 
 counted as (

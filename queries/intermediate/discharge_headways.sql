@@ -1,5 +1,6 @@
 -- discharge_headways: headway of every queued vehicle crossing a stop-bar detector after green
--- inputs: events (kind 'detector'; kind 'signal'), runs (counting window)
+-- inputs: events (kind 'detector'; kind 'signal'), run_windows (the counting window:
+--   queries/intermediate/run_windows.sql)
 -- grain: one row per (run_id, detector, cycle, position): one vehicle of one cycle's
 --   discharging queue
 -- units: seconds, metres, m/s; position 1 is the first vehicle to cross after the start of green
@@ -32,16 +33,8 @@ params as (
         cast(coalesce(getvariable('discharge_signal'), 'signal_1') as varchar) as main_signal
 ),
 
-run_windows as (
-    select
-        run_id,
-        case_id,
-        cast(coalesce(count_window_start_s, 0) as double) as window_start_s,
-        cast(
-            coalesce(count_window_start_s, 0) + coalesce(count_window_s, 'infinity'::double)
-            as double
-        ) as window_end_s
-    from runs
+windows as (
+    select run_id, case_id, window_start_s, window_end_s from run_windows
 ),
 
 crossings as (
@@ -196,7 +189,7 @@ red_onsets as (
 unsignalled_onsets as (
     select d.run_id, d.detector, w.window_start_s as green_start_s
     from detectors as d
-    inner join run_windows as w on d.run_id = w.run_id
+    inner join windows as w on d.run_id = w.run_id
     where d.run_id not in (select distinct run_id from signal_states)
 ),
 
@@ -227,7 +220,7 @@ cycles as (
             w.window_end_s
         ) as cycle_end_s
     from onsets as o
-    inner join run_windows as w on o.run_id = w.run_id
+    inner join windows as w on o.run_id = w.run_id
     left join red_onsets as r
         on o.run_id = r.run_id and o.detector = r.detector and r.red_start_s > o.green_start_s
     where o.green_start_s >= w.window_start_s and o.green_start_s < w.window_end_s
