@@ -10,9 +10,10 @@ Every figure function takes a DuckDB connection with the catalog views (``runs``
 ``steps``, ``events``, ``links``) and an output directory, writes one PNG and returns its
 path. A figure that shows a metric reads its view (``queries/final``: throughput, headways,
 penetration, equilibrium, macro_contours, queue_lengths, travel_times), never its SQL text;
-raw data (trajectories, macro fields, the acceleration at a crossing) comes from small
-SELECTs over the views. A figure whose runs are missing raises :class:`FigureDataError`
-with a one-line message naming the runs it needs.
+raw data (trajectories, macro fields, the acceleration at a crossing) comes from the files
+of ``queries/figures`` (``pipeline.sql.loader.run_query``, parameters as DuckDB variables).
+A figure whose runs are missing raises :class:`FigureDataError` with a one-line message
+naming the runs it needs.
 
 Choices (docs/figures.md has the list of figures):
 - The paper's default case is a_max = 1.5 m/s² and no equipped vehicle (share 0), from
@@ -25,7 +26,15 @@ Choices (docs/figures.md has the list of figures):
   is the virtual blocking vehicle 304 m ahead (red light) or none (free road).
 - The acceleration at a detector crossing is the vehicle's acceleration at the last
   recorded step at or before the crossing time (an ASOF join on ``steps``); runs stored
-  without a steps log (the penetration sweep's default) leave that panel empty, with a note.
+  without a steps log (the penetration sweep's default) have no acceleration: their figure
+  has three panels (flow, gap, speed) and a note, never an empty one.
+- The equilibrium lines are named: the free-road equilibrium flow 60/θ(λ) and, red light,
+  the link's storage capacity (each its own line: the throughput reaches at most the smaller);
+  the ACC-portion figures' reference lines are the equilibrium flows at 0 %, 100 % ACC and
+  100 % CACC, each with its legend entry.
+- Paired differences: a point whose interval is unknown (one seed) is drawn alone with
+  "n = 1" in its legend entry, never as an interval of zero width.
+- Contours use a perceptually uniform colormap (``CONTOUR_CMAP``, viridis).
 - Throughput against share is ``penetration.sql``'s median over the orderings of each
   case of the ``penetration`` study (n = orderings in the caption); share 0 is drawn in both
   the ACC and the CACC panels (it has no equipped vehicle).
@@ -54,14 +63,20 @@ from matplotlib.figure import Figure
 from pipeline.analysis import paper
 from pipeline.errors import AcclabError
 from pipeline.outputs.files import atomic_target
-from pipeline.sql.loader import run_sql
+from pipeline.sql.loader import run_metric, run_query
 
 FIG_SIZE_IN = (15.0, 10.0)
 DPI = 100
 MODEL_COLORS = {"gipps": "tab:blue", "iidm": "tab:orange", "helly": "tab:green"}
 EXPERIMENT_TITLES = {"free_road": "free road ahead", "red_light": "red light ahead"}
+# the reference lines of the ACC-portion figures: (kind, share, legend name, line style)
+EQUILIBRIUM_REFERENCES = (
+    ("acc", 0.0, "0 %", ":"),
+    ("acc", 1.0, "100 % ACC", "--"),
+    ("cacc", 1.0, "100 % CACC", "-."),
+)
+CONTOUR_CMAP = "viridis"  # perceptually uniform (the paper's figure uses jet)
 FIRST_VEHICLES = 10
-EQUILIBRIUM_SQL = "equilibrium"
 MACRO_HINT = "`acclab reproduce macro`"
 SUMO_HINT = "`acclab reproduce arterial`"
 
@@ -83,10 +98,6 @@ def _save(fig: Figure, out_dir: Path | str, name: str) -> Path:
     return path
 
 
-def _sql(con: duckdb.DuckDBPyConnection, sql: str, params: list | None = None) -> pa.Table:
-    return run_sql(con, sql, params=params or None)
-
-
 def _require_columns(tbl: pa.Table, columns: tuple[str, ...], source: str) -> None:
     missing = [c for c in columns if c not in tbl.column_names]
     if missing:
@@ -102,13 +113,7 @@ def baseline_runs(
 ) -> dict[str, str]:
     """{model: run_id} of the micro runs without equipped vehicles for one experiment and
     a_max: exactly one per model in the study, else a FigureDataError."""
-    tbl = _sql(
-        con,
-        "select model, list(run_id order by run_id) as run_ids from runs "
-        "where simulator = 'micro' and experiment = ? and abs(a_max - ?) < 1e-9 "
-        "and coalesce(share, 0) = 0 group by model order by model",
-        [experiment, a_max],
-    )
+    tbl = run_query(con, "baseline_runs", variables={"experiment": experiment, "a_max": a_max})
     return _unique(tbl, "model", f"{experiment}, a_max {a_max}, share 0")
 
 
@@ -147,12 +152,10 @@ def trajectories(
     fig = _new_figure()
     axes = fig.subplots(3, len(models), sharex=True, squeeze=False)
     for j, model in enumerate(models):
-        tbl = _sql(
+        tbl = run_query(
             con,
-            # veh_id is VARCHAR when SUMO runs share the store: compare as numbers
-            "select cast(veh_id as integer) as veh_id, t, x, v, a from steps "
-            "where run_id = ? and cast(veh_id as integer) < ? order by 1, t",
-            [runs[model], FIRST_VEHICLES],
+            "trajectory_steps",
+            variables={"run_id": runs[model], "first_vehicles": FIRST_VEHICLES},
         )
         if tbl.num_rows == 0:
             raise FigureDataError(f"run {runs[model]} has no steps log (record_every = 0?)")
@@ -183,26 +186,9 @@ def _crossings(
     """headways.sql rows of the given runs, with the acceleration at the crossing (ASOF)."""
     if not run_ids:
         return pa.table({})
-    con.register("_fig_runs", pa.table({"run_id": run_ids}))
-    sql = """
-        with sel as (
-            select h.* from headways h join _fig_runs using (run_id) where h.detector = $detector
-        ),
-        s as (
-            select run_id, veh_id, t, a from steps where run_id in (select run_id from _fig_runs)
-        ),
-        final as (
-            select sel.run_id, sel.position, sel.veh_id, sel.vtype, sel.t, sel.headway_s,
-                   sel.flow_vph, sel.v, sel.gap, sel.in_window, s.a
-            from sel asof left join s
-              on sel.run_id = s.run_id and sel.veh_id = s.veh_id and s.t <= sel.t + 1e-9
-        )
-        select * from final order by run_id, position
-    """
-    try:
-        return run_sql(con, sql, params={"detector": detector})
-    finally:
-        con.unregister("_fig_runs")
+    return run_query(
+        con, "detector_crossings", variables={"run_ids": run_ids, "detector": detector}
+    )
 
 
 def equilibrium_curve(con: duckdb.DuckDBPyConnection) -> pa.Table:
@@ -212,22 +198,7 @@ def equilibrium_curve(con: duckdb.DuckDBPyConnection) -> pa.Table:
     sees; a study has one, and two are an error rather than a choice. Output: experiment,
     kind, share, headway_s, free_flow_veh_per_min, storage_veh, veh_per_min, veh_per_h.
     """
-    tbl = run_sql(
-        con,
-        """with sets as (
-            select *, count(distinct (tau_s, g_min_m, tau_equipped_s, g_min_equipped_m,
-                                      v_max_mps, length_m, link_m))
-                over (partition by experiment, kind) as parameter_sets
-            from equilibrium
-        ),
-        final as (
-            select experiment, kind, share, theta_s as headway_s,
-                   flow_free_vpm as free_flow_veh_per_min, capacity_vpm as storage_veh,
-                   flow_vpm as veh_per_min, 60.0 * flow_vpm as veh_per_h, parameter_sets
-            from sets
-        )
-        select * from final order by experiment, kind, share""",
-    )
+    tbl = run_query(con, "equilibrium_curve")
     if tbl.num_rows and max(tbl.column("parameter_sets").to_pylist()) > 1:
         raise FigureDataError(
             "equilibrium curve: the runs hold several parameter sets (tau, g_min, ...); "
@@ -246,40 +217,47 @@ def equilibrium_flow_vph(
     return None
 
 
-def _point_panels(fig: Figure) -> list:
-    axes = fig.subplots(2, 2, sharex=True).ravel()
-    for ax, label in zip(
-        axes,
-        ("flow (veh/h)", "gap to leader (m)", "speed (m/s)", "acceleration (m/s²)"),
-        strict=True,
-    ):
+POINT_PANELS = (
+    ("flow_vph", "flow (veh/h)"),
+    ("gap", "gap to leader (m)"),
+    ("v", "speed (m/s)"),
+    ("a", "acceleration (m/s²)"),
+)
+NO_ACCEL_NOTE = "acceleration not shown: the runs were stored without a steps log"
+
+
+def _has_accel(tbl: pa.Table) -> bool:
+    """Whether any crossing has an acceleration (runs stored without a steps log have none)."""
+    return tbl.num_rows > 0 and tbl.column("a").null_count < tbl.num_rows
+
+
+def _point_panels(fig: Figure, with_accel: bool = True) -> list:
+    """Flow, gap, speed and (when the runs have a steps log) acceleration per crossing: four
+    panels, or three with a note when no acceleration is known (never an empty panel)."""
+    panels = POINT_PANELS if with_accel else POINT_PANELS[:3]
+    if with_accel:
+        axes = list(fig.subplots(2, 2, sharex=True).ravel())
+        bottom = axes[2:]
+    else:
+        axes = list(fig.subplots(3, 1, sharex=True).ravel())
+        bottom = axes[2:]
+        fig.text(0.5, 0.01, NO_ACCEL_NOTE, ha="center", color="gray")
+    for ax, (_, label) in zip(axes, panels, strict=True):
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    for ax in axes[2:]:
+    for ax in bottom:
         ax.set_xlabel("crossing time t (s)")
-    return list(axes)
+    return axes
 
 
 def _plot_points(axes: list, tbl: pa.Table, label: str, color: str | None, marker: str) -> None:
     t_s = _col(tbl, "t")
     head = _col(tbl, "position") == 1
-    for ax, q in zip(axes, ("flow_vph", "gap", "v", "a"), strict=True):
+    for ax, (q, _) in zip(axes, POINT_PANELS, strict=False):
         values = _col(tbl, q)
         if q == "gap":  # the head's leader is the virtual blocking vehicle (or none)
             values = np.where(head, np.nan, values)
         ax.plot(t_s, values, marker=marker, ms=4, lw=0.6, color=color, label=label)
-
-
-def _note_missing_accel(ax: Any, tbl: pa.Table) -> None:
-    if tbl.num_rows and tbl.column("a").null_count == tbl.num_rows:
-        ax.text(
-            0.5,
-            0.5,
-            "no steps log: acceleration unknown",
-            ha="center",
-            transform=ax.transAxes,
-            color="gray",
-        )
 
 
 def detector_points(
@@ -290,11 +268,10 @@ def detector_points(
     models = _need_models(runs, "a_max 1.5, no ACC/CACC", experiment, "throughput")
     data = _crossings(con, [runs[m] for m in models])
     fig = _new_figure()
-    axes = _point_panels(fig)
+    axes = _point_panels(fig, _has_accel(data))
     for model in models:
         sel = data.filter(pc.equal(data["run_id"], runs[model]))
         _plot_points(axes, sel, model, MODEL_COLORS[model], "o")
-    _note_missing_accel(axes[3], data)
     f_eq = equilibrium_flow_vph(con)
     if f_eq is not None:
         axes[0].axhline(f_eq, color="red", lw=1.5, label=f"equilibrium {f_eq:.0f} veh/h")
@@ -355,16 +332,10 @@ def acc_portion_points(
     model: str = "iidm",
 ) -> Path:
     """Paper figs. acc-portion-free / -stop: point measurements at 0, 50, 100 % ACC / CACC."""
-    tbl = _sql(
+    tbl = run_query(
         con,
-        "select coalesce(case when share = 0 then 'none' else kind end, 'none') || ' ' || "
-        "cast(coalesce(share, 0) as varchar) as case_label, "
-        "list(run_id order by run_id) as run_ids from runs "
-        "where simulator = 'micro' and experiment = ? and model = ? and abs(a_max - ?) < 1e-9 "
-        "and (coalesce(share, 0) = 0 or abs(share - 0.5) < 1e-9 or abs(share - 1) < 1e-9) "
-        "and (placement = 'random' or coalesce(share, 0) = 0) and replicate = 0 "
-        "group by all order by case_label",
-        [experiment, model, paper.DEFAULT_A_MAX_MPS2],
+        "acc_portion_runs",
+        variables={"experiment": experiment, "model": model, "a_max": paper.DEFAULT_A_MAX_MPS2},
     )
     chosen = _unique(tbl, "case_label", f"{experiment} {model}")
     cases = []
@@ -378,17 +349,19 @@ def acc_portion_points(
         )
     data = _crossings(con, [c["run_id"] for c in cases])
     fig = _new_figure()
-    axes = _point_panels(fig)
+    axes = _point_panels(fig, _has_accel(data))
     markers = {"none": "o", "acc": "s", "cacc": "^"}
     for case in cases:
         sel = data.filter(pc.equal(data["run_id"], case["run_id"]))
         label = "0 %" if case["kind"] == "none" else f"{case['share']:.0%} {case['kind'].upper()}"
         _plot_points(axes, sel, label, None, markers.get(case["kind"], "o"))
-    _note_missing_accel(axes[3], data)
-    for kind, share in (("acc", 0.0), ("acc", 1.0), ("cacc", 1.0)):
+    # the free-road equilibrium flows of the three homogeneous cases, each with its entry
+    for kind, share, name, style in EQUILIBRIUM_REFERENCES:
         f_eq = equilibrium_flow_vph(con, kind, share)
         if f_eq is not None:
-            axes[0].axhline(f_eq, color="red", lw=1.0)
+            axes[0].axhline(
+                f_eq, color="red", lw=1.0, ls=style, label=f"equilibrium, {name}: {f_eq:.0f} veh/h"
+            )
     axes[0].legend()
     fig.suptitle(f"{model}, {EXPERIMENT_TITLES.get(experiment)}: detector at the first signal")
     return _save(fig, out_dir, f"acc_portion_{experiment}")
@@ -401,30 +374,17 @@ def throughput_by_share(con: duckdb.DuckDBPyConnection) -> pa.Table:
     """Median, quartiles and n (orderings) of veh/min per (experiment, model, kind, share)
     at a_max 1.5, from the ``penetration`` view over one study: one case per cell (random
     placements and the share-0 baseline), else a FigureDataError."""
-    tbl = run_sql(
-        con,
-        """
-        with chosen as (
-            select * from penetration
-            where abs(a_max - $a_max) < 1e-9 and (placement = 'random' or share = 0)
-        ),
-        final as (
-            select experiment, model, kind, share,
-                   median * 60.0 / window_s as median_veh_per_min,
-                   q1 * 60.0 / window_s as q1_veh_per_min, q3 * 60.0 / window_s as q3_veh_per_min,
-                   orderings, count(*) over (partition by experiment, model, kind, share)
-                       as cases_in_cell
-            from chosen
-        )
-        select * from final order by experiment, model, kind, share""",
-        params={"a_max": paper.DEFAULT_A_MAX_MPS2},
-    )
+    tbl = run_query(con, "throughput_by_share", variables={"a_max": paper.DEFAULT_A_MAX_MPS2})
     if tbl.num_rows and max(tbl.column("cases_in_cell").to_pylist()) > 1:
         raise FigureDataError(
             "throughput against share: the selection holds several configurations for one "
             "cell (see `acclab analyze metric penetration`); a figure draws one"
         )
     return tbl
+
+
+EQUILIBRIUM_LABEL = "equilibrium flow 60/θ(λ)"
+CAPACITY_LABEL = "link capacity kΔ/(λg′ + (1 − λ)g_min + l)"
 
 
 def throughput_share(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
@@ -459,20 +419,25 @@ def throughput_share(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Pat
                     ax.fill_between(
                         np.array(s) * 100, q1, q3, color=MODEL_COLORS[model], alpha=0.15, lw=0
                     )
-            curve = [
-                (r["share"], r["veh_per_min"])
+            curve = sorted(
+                (r["share"], r["free_flow_veh_per_min"], r["storage_veh"])
                 for r in eq_rows
                 if r["experiment"] == exp and r["kind"] == kind
-            ]
+            )
             if curve:
-                s, v = zip(*curve, strict=True)
-                ax.plot(np.array(s) * 100, v, color="red", lw=1.5, ls="--", label="equilibrium")
+                s, free, storage = (np.array(v, dtype=float) for v in zip(*curve, strict=True))
+                # both bounds, each named: the equilibrium flow and (red light) the link's
+                # storage; the throughput can reach at most the smaller one
+                ax.plot(s * 100, free, color="red", lw=1.5, ls="--", label=EQUILIBRIUM_LABEL)
+                if not np.all(np.isnan(storage)):
+                    ax.plot(s * 100, storage, color="purple", lw=1.5, ls=":",
+                            label=CAPACITY_LABEL)  # fmt: skip
             ax.set_title(f"{kind.upper()} — {EXPERIMENT_TITLES[exp]}")
             ax.grid(alpha=0.3)
             if j == 0:
                 ax.set_ylabel("throughput (veh/min)")
-            if i == 1:
-                ax.set_xlabel(f"{kind.upper()} share (%)")
+            ax.set_xlabel(f"{kind.upper()} share (%)")  # every panel: its own kind's share
+            ax.tick_params(labelbottom=True)
             ax.legend(fontsize=8)
     return _save(fig, out_dir, "throughput_share")
 
@@ -487,26 +452,9 @@ def macro_contours(
 
     Reads ``macro_contours.sql`` (flow_vph, speed_mps: null where a link is empty).
     """
-    candidates = _sql(
-        con,
-        "select r.a_max, list(distinct r.run_id order by r.run_id) as run_ids "
-        "from runs r join study_batches sb on sb.batch_id = r.batch_id "
-        "where sb.name = 'macro' and split_part(sb.role, '/', 1) = 'default' "
-        "and r.simulator = 'macro' and r.experiment = 'red_light' and r.model = ? "
-        "group by r.a_max order by r.a_max",
-        [model],
-    )
+    candidates = run_query(con, "macro_contour_runs", variables={"model": model})
     chosen = _unique(candidates, "a_max", f"macro {model} red light (default variant)")
-    con.register("_fig_runs", pa.table({"run_id": list(chosen.values())}))
-    try:
-        tbl = run_sql(
-            con,
-            """select c.a_max, c.run_id, c.t, c.x_m, c.flow_vph, c.speed_mps
-            from macro_contours c join _fig_runs using (run_id)
-            order by c.a_max, c.x_m, c.t""",
-        )
-    finally:
-        con.unregister("_fig_runs")
+    tbl = run_query(con, "macro_contour_cells", variables={"run_ids": list(chosen.values())})
     if tbl.num_rows == 0:
         raise FigureDataError(
             f"no red_light {model} macro runs in the catalog: run {MACRO_HINT} first"
@@ -525,7 +473,7 @@ def macro_contours(
             grid = np.full((len(xu), len(tu)), np.nan)
             grid[xi, ti] = _col(sel, q)
             ax = axes[i][j]
-            mesh = ax.pcolormesh(tu, xu, grid, shading="nearest", cmap="jet")
+            mesh = ax.pcolormesh(tu, xu, grid, shading="nearest", cmap=CONTOUR_CMAP)
             fig.colorbar(mesh, ax=ax, label=label)
             ax.set_title(f"{label.split(' ')[0]}, a_max {a_max} m/s²")
             if j == 0:
@@ -556,23 +504,7 @@ def queue_dynamics(
     longest run of cycles whose green does not serve the queue (``uncleared_streak``), the
     paper's test.
     """
-    tbl = _sql(
-        con,
-        """with q as (select * from queue_lengths),
-        worst as (
-            select approach from q group by approach
-            order by max(uncleared_streak) desc, max(max_halting_veh) desc, approach limit 1
-        )
-        select q.*, r.kind, r.share
-        from q join runs r using (run_id)
-        where q.approach = coalesce(?, (select approach from worst))
-          -- one line per case: the study's first seed, platoons on the base links
-          and r.seed = (select min(seed) from runs where simulator = 'sumo')
-          and coalesce(json_extract_string(r.config_json, '$.platoon_links'), 'none')
-              in ('base', 'none')
-        order by r.kind, r.share, q.run_id, q.cycle_start_s""",
-        [approach],
-    )
+    tbl = run_query(con, "queue_dynamics", variables={"approach": approach})
     _require_columns(tbl, QUEUE_COLUMNS, "queue_lengths.sql")
     if tbl.num_rows == 0:
         raise FigureDataError(
@@ -624,7 +556,7 @@ def travel_times_table(
 ) -> pa.Table:
     """``travel_times.sql`` rows (paper Table 6 layout), optionally for other platoon links."""
     variables = None if platoon_links is None else {"platoon_links": platoon_links}
-    tbl = run_sql(con, "select * from travel_times", variables=variables)  # restores it after
+    tbl = run_metric(con, "travel_times", variables=variables)  # restores it after
     _require_columns(tbl, TRAVEL_TIME_COLUMNS, "travel_times.sql")
     return tbl
 
@@ -683,9 +615,16 @@ def draw_travel_times(tbl: pa.Table, out_dir: Path | str) -> Path:
     return _save(fig, out_dir, "travel_times")
 
 
+PAIRED_COMPARISONS = (
+    ("acc_vs_0", "ACC - 0 %"),
+    ("cacc_vs_acc", "CACC - ACC"),
+    ("extra_vs_base", "CACC extra - base links"),
+)
+
+
 def paired_differences(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
     """The study's same-seed differences with their 95 % intervals (paired t as bars,
-    bootstrap as whiskers' caps): CACC - ACC, extra - base links, ACC - 0 %, per route."""
+    bootstrap as ticks): CACC - ACC, extra - base links, ACC - 0 %, per route group."""
     from pipeline.analysis.paired import paired_intervals
 
     tbl = paired_intervals(con)
@@ -694,32 +633,53 @@ def paired_differences(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> P
         raise FigureDataError(f"no paired SUMO runs in the catalog: run {SUMO_HINT} first")
     if len({r["context_id"] for r in rows}) > 1:
         raise FigureDataError("paired differences: the selection holds several studies")
-    comparisons = (
-        ("acc_vs_0", "ACC - 0 %"),
-        ("cacc_vs_acc", "CACC - ACC"),
-        ("extra_vs_base", "CACC extra - base links"),
-    )
+    return draw_paired_differences(rows, out_dir)
+
+
+def _finite(value: object) -> bool:
+    return value is not None and bool(np.isfinite(float(value)))  # type: ignore[arg-type]
+
+
+def draw_paired_differences(rows: list[dict[str, Any]], out_dir: Path | str) -> Path:
+    """Draw paired_intervals rows of class 'all' (share_pct, route, comparison, mean_diff_s,
+    t_low_s, t_high_s, boot_low_s, boot_high_s, n_seeds): one panel per route group. A point
+    whose interval is known (n >= 2 seeds) gets its t interval as a bar and the bootstrap's
+    bounds as ticks; a point without one (n = 1) is drawn alone, hollow, and its legend entry
+    says n = 1: never an interval of zero width."""
+    routes = sorted({r["route"] for r in rows})
     fig = _new_figure()
-    axes = fig.subplots(1, 2, squeeze=False, sharey=True)[0]
-    for ax, route in zip(axes, ("A", "B"), strict=True):
-        for k, (comparison, label) in enumerate(comparisons):
+    axes = fig.subplots(1, max(len(routes), 1), squeeze=False, sharey=True)[0]
+    for ax, route in zip(axes, routes, strict=False):
+        for k, (comparison, label) in enumerate(PAIRED_COMPARISONS):
             pts = sorted(
-                (r["share_pct"], r["mean_diff_s"], r["t_low_s"], r["t_high_s"],
-                 r["boot_low_s"], r["boot_high_s"], r["n_seeds"])
-                for r in rows if r["route"] == route and r["comparison"] == comparison
-            )  # fmt: skip
+                (r for r in rows if r["route"] == route and r["comparison"] == comparison),
+                key=lambda r: r["share_pct"],
+            )
             if not pts:
                 continue
-            columns = (np.array(v, dtype=float) for v in zip(*pts, strict=True))
-            share, mean, lo, hi, blo, bhi, n = columns  # None (one seed) reads as nan
-            x = share + (k - 1) * 2.5
-            yerr = np.vstack([mean - np.where(np.isnan(lo), mean, lo),
-                              np.where(np.isnan(hi), mean, hi) - mean])  # fmt: skip
-            ax.errorbar(
-                x, mean, yerr=yerr, fmt="o", capsize=4, label=f"{label} (n = {n.min():.0f})"
-            )
-            ax.plot(x, blo, "_", color="black", ms=10)
-            ax.plot(x, bhi, "_", color="black", ms=10)
+            color = f"C{k}"
+            known = [r for r in pts if _finite(r["t_low_s"]) and _finite(r["t_high_s"])]
+            alone = [r for r in pts if r not in known]
+            if known:
+                x = np.array([r["share_pct"] for r in known], dtype=float) + (k - 1) * 2.5
+                mean = np.array([r["mean_diff_s"] for r in known], dtype=float)
+                lo = np.array([r["t_low_s"] for r in known], dtype=float)
+                hi = np.array([r["t_high_s"] for r in known], dtype=float)
+                n_min = min(r["n_seeds"] for r in known)
+                ax.errorbar(x, mean, yerr=np.vstack([mean - lo, hi - mean]), fmt="o",
+                            capsize=4, color=color,
+                            label=f"{label}, t 95 % (n ≥ {n_min})")  # fmt: skip
+                boot = [(xi, r) for xi, r in zip(x, known, strict=True)
+                        if _finite(r["boot_low_s"]) and _finite(r["boot_high_s"])]  # fmt: skip
+                if boot:
+                    bx = [b[0] for b in boot]
+                    ax.plot(bx, [b[1]["boot_low_s"] for b in boot], "_", color="black", ms=10)
+                    ax.plot(bx, [b[1]["boot_high_s"] for b in boot], "_", color="black", ms=10)
+            if alone:
+                x = np.array([r["share_pct"] for r in alone], dtype=float) + (k - 1) * 2.5
+                ns = ", ".join(str(n) for n in sorted({r["n_seeds"] for r in alone}))
+                ax.plot(x, [r["mean_diff_s"] for r in alone], "o", mfc="none", color=color,
+                        label=f"{label}, n = {ns}: no interval")  # fmt: skip
         ax.axhline(0.0, color="black", lw=1)
         shares = sorted({r["share_pct"] for r in rows if r["route"] == route})
         if shares:  # ticks at the study's shares only (the points are dodged around them)

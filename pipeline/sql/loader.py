@@ -7,6 +7,10 @@
 - ``final/``: the tables users and outputs read (throughput, headways, travel_times, ...);
 - ``analyses/``: SQL that is not a catalog view (``compare.sql`` reads a table that
   ``pipeline.analysis.compare`` registers);
+- ``tables/`` and ``figures/``: the queries the Python stages run themselves (the layouts of
+  the study tables and reports, the rows a figure or the viewer draws), each run by name with
+  :func:`run_query`; their parameters are DuckDB variables (``getvariable('run_ids')``, cast
+  to their type, so that the file binds without them), never text pasted into SQL;
 - ``tests/``: data tests in the dbt sense (singular tests): each returns the rows that break
   one rule, so an empty answer is a pass.
 
@@ -48,8 +52,9 @@ import pyarrow as pa
 
 from pipeline.errors import AcclabError
 
-LAYERS = ("staging", "intermediate", "final", "analyses", "tests")
+LAYERS = ("staging", "intermediate", "final", "analyses", "tables", "figures", "tests")
 VIEW_LAYERS = ("intermediate", "final")  # the layers whose files are catalog views
+QUERY_LAYERS = ("tables", "figures")  # the queries Python runs by name (run_query)
 HEADER_FIELDS = ("inputs", "grain", "units", "outputs")  # required in every file
 BASE_TABLE_ORDER = ("steps", "events", "links")  # the event-log tables (Parquet)
 BASE_TABLES = frozenset(BASE_TABLE_ORDER)
@@ -196,10 +201,18 @@ class Queries:
     analyses: dict[str, SqlFile]
     tests: dict[str, SqlFile]
     order: tuple[str, ...]  # the views, each after the views it declares as inputs
+    stage_queries: dict[str, SqlFile] = field(default_factory=dict)  # tables/, figures/
 
     def files(self) -> list[SqlFile]:
         return [*self.staging.values(), *self.views.values(), *self.analyses.values(),
-                *self.tests.values()]  # fmt: skip
+                *self.stage_queries.values(), *self.tests.values()]  # fmt: skip
+
+    def query(self, name: str) -> SqlFile:
+        """A file of ``queries/tables`` or ``queries/figures`` by name."""
+        found = self.stage_queries.get(name)
+        if found is None:
+            raise AcclabError(f"no query {name!r} in queries/tables or queries/figures")
+        return found
 
     def get(self, name: str) -> SqlFile:
         """A view or analysis by name (what ``acclab analyze metric NAME`` takes)."""
@@ -259,14 +272,16 @@ def _load(root: Traversable | Path) -> Queries:
                 seen[sql.name] = sql.label
             by_layer[layer][sql.name] = sql
     views = {**by_layer["intermediate"], **by_layer["final"]}
-    for sql in (*views.values(), *by_layer["tests"].values()):
+    stage_queries = {name: sql for layer in QUERY_LAYERS for name, sql in by_layer[layer].items()}
+    for sql in (*views.values(), *stage_queries.values(), *by_layer["tests"].values()):
         for name in sql.inputs:
             if name not in views and name not in CATALOG_TABLES:
                 raise AcclabError(
                     f"{sql.label}: declared input {name!r} is neither a view of queries/ nor "
                     f"a catalog table ({', '.join(sorted(CATALOG_TABLES))})"
                 )
-    checked = (*views.values(), *by_layer["analyses"].values(), *by_layer["tests"].values())
+    checked = (*views.values(), *by_layer["analyses"].values(), *stage_queries.values(),
+               *by_layer["tests"].values())  # fmt: skip
     texts = {sql.label: sql.text for sql in checked}
     for sql in by_layer["staging"].values():  # syntax only: a staging file is a template
         texts[sql.label] = sql.text.replace("{source}", "_source")
@@ -291,6 +306,7 @@ def _load(root: Traversable | Path) -> Queries:
         analyses=by_layer["analyses"],
         tests=by_layer["tests"],
         order=_order(views),
+        stage_queries=stage_queries,
     )
 
 
@@ -349,10 +365,14 @@ VariableValue = bool | int | float | str | Sequence[str]
 
 
 def _check_value(value: object) -> object:
+    """A variable's value: a scalar, a list of strings, or a list of records (mappings of
+    scalars: a small table a query file reads with ``unnest``, cast to its struct type)."""
     if isinstance(value, float) and value != value:
         raise AcclabError("a tunable cannot be NaN")
     if isinstance(value, bool | int | float | str) or value is None:
         return value
+    if isinstance(value, Sequence) and value and all(isinstance(v, Mapping) for v in value):
+        return [{str(k): _check_value(x) for k, x in v.items()} for v in value]
     if isinstance(value, Sequence):
         return [str(v) for v in value]
     raise TypeError(f"unsupported tunable value {value!r}")
@@ -419,8 +439,9 @@ def run_metric(
     return run_sql(con, metric_sql(name), variables=variables)
 
 
-def sql_file(path: Path) -> str:
-    """A user's SQL file (``acclab sql --file``)."""
-    if not path.is_file():
-        raise AcclabError(f"SQL file {path} does not exist")
-    return path.read_text()
+def run_query(
+    con: duckdb.DuckDBPyConnection, name: str, *, variables: Mapping[str, object] | None = None
+) -> pa.Table:
+    """The rows of one file of ``queries/tables`` or ``queries/figures`` (its parameters are
+    ``variables``, set for this query and restored afterwards)."""
+    return run_sql(con, load_queries().query(name).text, variables=variables)

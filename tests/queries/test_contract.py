@@ -75,8 +75,10 @@ def test_every_sql_file_keeps_its_contract(path, real_con):
             "key": pa.array([], pa.string()), "value": pa.array([], pa.float64())}))  # fmt: skip
         sql = text
     else:
-        sql = text
-        if layer != "tests":  # a view's layer is its folder, its name the file's
+        sql = text  # the query layers bind with their variables unset (typed casts)
+        if layer in ("tables", "figures"):
+            assert load_queries().query(name).layer == layer
+        elif layer != "tests":  # a view's layer is its folder, its name the file's
             assert load_queries().get(name).layer == layer
     columns = [row[0] for row in real_con.execute(f"describe {sql}").fetchall()]
     assert declared == columns

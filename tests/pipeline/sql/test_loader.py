@@ -105,7 +105,7 @@ def test_the_installed_folder_loads_and_every_file_is_read():
     loaded = {(f.layer, f.name) for f in queries.files()}
     assert loaded == on_disk
     assert {layer for layer, _ in on_disk} == {"staging", "intermediate", "final", "analyses",
-                                               "tests"}  # fmt: skip
+                                               "tables", "figures", "tests"}  # fmt: skip
 
 
 def test_views_are_created_lazily_with_what_they_declare():
@@ -115,8 +115,9 @@ def test_views_are_created_lazily_with_what_they_declare():
     ensure_views(con, "select * from penetration")
     listed = "select view_name from duckdb_views() where not internal"
     views = {v for (v,) in con.execute(listed).fetchall()}
-    # penetration declares throughput; nothing else is bound (runs, events: the registrations)
-    assert views - {"runs", "events"} == {"penetration", "throughput"}
+    # penetration declares throughput, which declares run_windows; nothing else is bound
+    # (runs, events: the registrations)
+    assert views - {"runs", "events"} == {"penetration", "throughput", "run_windows"}
 
 
 def test_run_sql_restores_the_tunables_it_sets():
