@@ -59,7 +59,9 @@ def test_leader_vtype_is_the_previous_crossing(log):
 def test_signal_cycles_per_detector(log):
     # SUMO-like: the loop 'E1' has its own signal stream; green 0-7, yellow 7-10, red 10-60,
     # green again 60-90. Yellow crossings count, red ones do not; positions restart per cycle.
-    runs = log.runs_table([{"run_id": "s1", "simulator": "sumo", "count_window_s": None, "duration_s": 3600.0}])
+    runs = log.runs_table(
+        [{"run_id": "s1", "simulator": "sumo", "count_window_s": None, "duration_s": 3600.0}]
+    )
     events = [
         log.signal_event("s1", 0.0, "E1", "G"),
         log.signal_event("s1", 7.0, "E1", "y"),
@@ -116,7 +118,9 @@ def test_main_signal_fallback_and_unsignalled_detectors(log):
 def test_sumo_lane_letters_of_the_signal_state(log):
     # signal J2 controls links 0-1 (main road lanes) and 2-3 (cross street); each detector's
     # detail names its signal and its lane's link index, so it follows its own letter
-    runs = log.runs_table([{"run_id": "s1", "simulator": "sumo", "count_window_s": None, "duration_s": 3600.0}])
+    runs = log.runs_table(
+        [{"run_id": "s1", "simulator": "sumo", "count_window_s": None, "duration_s": 3600.0}]
+    )
     states = [(0.0, "GGrr"), (30.0, "yyrr"), (33.0, "rrGG"), (60.0, "rryy"), (63.0, "GGrr")]
     events = [
         log.signal_event("s1", t, "J2", f"phase={i};state={state};in=m1,c1")

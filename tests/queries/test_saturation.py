@@ -40,7 +40,9 @@ def test_tunable_positions(log):
 def test_cycles_are_pooled_per_position(log):
     cycle_1 = [3.0, 2.5, 2.2, 2.0, 2.0, 2.0]
     cycle_2 = [4.0, 3.0, 2.4, 2.2, 2.2, 2.2]
-    runs = log.runs_table([{"run_id": "s1", "simulator": "sumo", "count_window_s": None, "duration_s": 3600.0}])
+    runs = log.runs_table(
+        [{"run_id": "s1", "simulator": "sumo", "count_window_s": None, "duration_s": 3600.0}]
+    )
     events = [
         log.signal_event("s1", 0.0, "E1", "G"),
         log.signal_event("s1", 40.0, "E1", "r"),

@@ -32,6 +32,7 @@ def _new(route_id, vtype_id, vclass, frm, to, length_m, sumo_id, scheduled_s):
             f"length_m={length_m}")  # fmt: skip
 
 
+BUS = _new("r1", "bus%3Bline%3D7", "bus", "e1", "e9", 12, "f.1", 1)
 EVENTS = [
     # OLD: the detail of batches written before the new keys (SUMO stamps one step late: 0.1 s)
     _depart(OLD, 10.1, 1, "ordinary", "route=A;class=ordinary;scheduled_s=10.00;sumo_id=a.1"),
@@ -44,14 +45,14 @@ EVENTS = [
     # a truck on a trip (empty route_id)
     _depart(NEW0, 0.1, 1, "ordinary", _new("r1", "car", "passenger", "e1", "e9", 5, "f.0", 0)),
     _arrive(NEW0, 100.1, 1, "ordinary"),
-    _depart(NEW0, 2.1, 2, "ordinary", _new("r1", "bus%3Bline%3D7", "bus", "e1", "e9", 12, "f.1", 1)),
+    _depart(NEW0, 2.1, 2, "ordinary", BUS),
     _arrive(NEW0, 202.1, 2, "ordinary"),
     _depart(NEW0, 4.1, 3, "ordinary", _new("", "truck", "truck", "e2", "e8", 7.5, "t%25.0", 4)),
     _arrive(NEW0, 154.1, 3, "ordinary"),
     # NEW1 (50 % ACC, same seed): the car is equipped; the truck never arrives
     _depart(NEW1, 0.1, 1, "acc", _new("r1", "car", "passenger", "e1", "e9", 5, "f.0", 0)),
     _arrive(NEW1, 80.1, 1, "acc"),
-    _depart(NEW1, 2.1, 2, "ordinary", _new("r1", "bus%3Bline%3D7", "bus", "e1", "e9", 12, "f.1", 1)),
+    _depart(NEW1, 2.1, 2, "ordinary", BUS),
     _arrive(NEW1, 192.1, 2, "ordinary"),
     _depart(NEW1, 4.1, 3, "ordinary", _new("", "truck", "truck", "e2", "e8", 7.5, "t%25.0", 4)),
 ]

@@ -172,3 +172,91 @@ def test_queue_and_travel_time_drawings(tmp_path: Path) -> None:
         for c in ("ordinary", "equipped", "all")
     ]
     assert_png(figures.draw_travel_times(pa.Table.from_pylist(rows), tmp_path))
+
+
+@pytest.fixture
+def drawn(monkeypatch) -> dict:
+    """The Figure objects the figure functions save, by name (no PNG written)."""
+    out: dict = {}
+
+    def save(fig, out_dir, name):
+        out[name] = fig
+        return Path(out_dir) / f"{name}.png"
+
+    monkeypatch.setattr(figures, "_save", save)
+    return out
+
+
+def _legend_labels(ax) -> list[str]:
+    legend = ax.get_legend()
+    return [] if legend is None else [t.get_text() for t in legend.get_texts()]
+
+
+def test_throughput_share_names_both_bounds(con, drawn, tmp_path: Path) -> None:
+    figures.throughput_share(con, tmp_path)
+    axes = drawn["throughput_share"].axes
+    titles = {ax.get_title(): ax for ax in axes}
+    red_acc = titles["ACC — red light ahead"]
+    labels = _legend_labels(red_acc)
+    assert "equilibrium" not in labels  # the min of two bounds is never called equilibrium
+    assert figures.EQUILIBRIUM_LABEL in labels and figures.CAPACITY_LABEL in labels
+    # red light, 100 % CACC: the capacity line is k Delta / (g' + l) = 300 / 8 veh/min
+    cacc = titles["CACC — red light ahead"]
+    (cap_cacc,) = [ln for ln in cacc.get_lines() if ln.get_label() == figures.CAPACITY_LABEL]
+    assert cap_cacc.get_ydata()[-1] == pytest.approx(37.5)
+    # free road has no storage bound: only the equilibrium line
+    assert figures.CAPACITY_LABEL not in _legend_labels(titles["ACC — free road ahead"])
+    # every panel is labelled with its own kind's share
+    assert {ax.get_xlabel() for t, ax in titles.items() if t.startswith("ACC")} == {"ACC share (%)"}
+    assert {ax.get_xlabel() for t, ax in titles.items() if t.startswith("CACC")} == {
+        "CACC share (%)"
+    }
+
+
+def test_acc_portion_reference_lines_have_entries_and_no_empty_panel(con, drawn, tmp_path):
+    figures.acc_portion_points(con, tmp_path, "red_light")
+    fig = drawn["acc_portion_red_light"]
+    # the penetration study is stored without a steps log: no acceleration panel at all
+    assert len(fig.axes) == 3
+    assert all("acceleration" not in ax.get_ylabel() for ax in fig.axes)
+    assert figures.NO_ACCEL_NOTE in [t.get_text() for t in fig.texts]
+    labels = _legend_labels(fig.axes[0])
+    # the three horizontal lines: the free-road equilibrium at 0 %, 100 % ACC, 100 % CACC
+    assert [lab for lab in labels if lab.startswith("equilibrium")] == [
+        "equilibrium, 0 %: 1440 veh/h",
+        "equilibrium, 100 % ACC: 2400 veh/h",
+        "equilibrium, 100 % CACC: 3000 veh/h",
+    ]
+
+
+def test_macro_contours_use_a_perceptually_uniform_colormap(built, drawn, tmp_path):
+    con = open_catalog(built.data_dir, study=built.studies.get("macro", "macro"))
+    figures.macro_contours(con, tmp_path)
+    meshes = [c for ax in drawn["macro_contours"].axes for c in ax.collections]
+    assert meshes and {m.get_cmap().name for m in meshes} == {"viridis"}
+
+
+def _paired_row(route, comparison, share, mean, n, low=None, high=None):
+    return {"route": route, "comparison": comparison, "share_pct": share, "mean_diff_s": mean,
+            "t_low_s": low, "t_high_s": high, "boot_low_s": low, "boot_high_s": high,
+            "n_seeds": n, "class": "all", "context_id": "c"}  # fmt: skip
+
+
+def test_paired_differences_draw_no_interval_at_one_seed(drawn, tmp_path):
+    rows = [
+        _paired_row("all", "cacc_vs_acc", 25, -4.0, 1),  # one seed: no interval
+        _paired_row("all", "cacc_vs_acc", 50, -6.0, 3, -9.0, -2.0),
+        _paired_row("all", "acc_vs_0", 25, 1.0, 1),
+    ]
+    figures.draw_paired_differences(rows, tmp_path)
+    (ax,) = drawn["paired_differences"].axes  # one route group ('all'), one panel
+    assert ax.get_title().startswith("route all")
+    # exactly one error bar: the 50 % point with 3 seeds, from -9 to -2
+    bars = [c for c in ax.containers if c.__class__.__name__ == "ErrorbarContainer"]
+    assert len(bars) == 1
+    (segments,) = [lc.get_segments() for lc in bars[0].lines[2]]
+    assert len(segments) == 1 and sorted(segments[0][:, 1]) == [-9.0, -2.0]
+    labels = _legend_labels(ax)
+    assert "ACC - 0 %, n = 1: no interval" in labels
+    assert "CACC - ACC, n = 1: no interval" in labels
+    assert "CACC - ACC, t 95 % (n ≥ 3)" in labels
