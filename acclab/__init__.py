@@ -31,7 +31,7 @@ from pipeline.run.runner import build_config, run_batch
 from pipeline.run.sweep import SweepSpec, run_sweep
 from pipeline.sql import sandbox
 from pipeline.sql.catalog import Catalog, ensure_views, open_catalog, study_status
-from pipeline.sql.loader import metric_names, run_sql
+from pipeline.sql.loader import metric_names, read_table, run_sql
 from pipeline.store import index, studies
 
 __all__ = ["AcclabError", "RunResult", "Store", "SweepResult"]
@@ -120,7 +120,7 @@ class Store:
             raise AcclabError(f"unknown table {name!r} (known: {', '.join(sorted(known))})")
         sandbox.check_variables(variables, name if name in metric_names() else None)
         con = self.connect(study=study, where=where, run_ids=run_ids)
-        return _frame(run_sql(con, f'select * from "{name}"', variables=variables), arrow)
+        return _frame(read_table(con, name, variables=variables), arrow)
 
     def runs(self, *, study: str | None = None, where: str | None = None) -> Frame:
         return self.table("runs", study=study, where=where)

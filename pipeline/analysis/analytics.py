@@ -27,7 +27,7 @@ import duckdb
 import pyarrow as pa
 
 from pipeline.errors import AcclabError
-from pipeline.sql.loader import VariableValue, load_queries, run_sql
+from pipeline.sql.loader import VariableValue, load_queries, run_query, run_sql
 
 # The metric files of each ``acclab analyze`` topic, in the order they are shown.
 ANALYSES: dict[str, tuple[str, ...]] = {
@@ -195,9 +195,7 @@ def configuration_note(con: duckdb.DuckDBPyConnection, table: pa.Table) -> str |
         return None
     import json
 
-    configs = run_sql(
-        con, "select case_id, any_value(config_json) as config from runs group by case_id"
-    ).to_pylist()
+    configs = run_query(con, "case_configs").to_pylist()
     if len(configs) < 2:
         return None
     flat = [_flatten(json.loads(r["config"])) for r in configs]

@@ -25,7 +25,14 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from pipeline.errors import AcclabError
-from pipeline.sql.loader import VariableValue, load_queries, metric_sql, run_sql
+from pipeline.sql.loader import (
+    VariableValue,
+    load_queries,
+    metric_sql,
+    read_table,
+    run_sql,
+    runs_matching,
+)
 
 Selection = str | Sequence[str]
 
@@ -84,19 +91,14 @@ def resolve_selection(con: duckdb.DuckDBPyConnection, selection: Selection) -> l
     if isinstance(selection, str):
         if not selection.strip():
             raise AcclabError("an empty run selection")
-        table = run_sql(con, f"select run_id from runs where {selection} order by run_id")
-        run_ids = [str(r) for r in table.column("run_id").to_pylist()]
+        run_ids = runs_matching(con, selection)
         if not run_ids:
             raise AcclabError(f"the selection {selection!r} matches no run")
         return run_ids
     wanted = [str(r) for r in selection]
     if not wanted:
         raise AcclabError("an empty list of run ids")
-    table = run_sql(
-        con, "select run_id from runs where list_contains($run_ids, run_id)",
-        params={"run_ids": wanted},
-    )  # fmt: skip
-    found = set(table.column("run_id").to_pylist())
+    found = set(read_table(con, "runs", run_ids=wanted).column("run_id").to_pylist())
     missing = [r for r in wanted if r not in found]
     if missing:
         raise AcclabError(f"no run {missing[0]!r} in the catalog (see `acclab runs`)")
@@ -114,9 +116,8 @@ def _selected_rows(
             return None
         raise AcclabError(f"no view {source.name!r} in queries/")
     # the view itself (created with what it reads by run_sql), never its SQL pasted in here
-    sql = f'select * from "{source.name}" where list_contains($run_ids, run_id)'
     try:
-        return run_sql(con, sql, variables=variables, params={"run_ids": run_ids})
+        return read_table(con, source.name, variables=variables, run_ids=run_ids)
     except AcclabError:
         if source.optional:
             return None

@@ -27,7 +27,7 @@ import duckdb
 import numpy as np
 import pyarrow as pa
 
-from pipeline.sql.loader import run_sql
+from pipeline.sql.loader import run_metric
 
 LEVEL = 0.95
 BOOTSTRAP_RESAMPLES = 10_000
@@ -164,7 +164,7 @@ INTERVAL_SCHEMA = pa.schema(
 def paired_intervals(con: duckdb.DuckDBPyConnection) -> pa.Table:
     """One row per (comparison, context, share, route, class): n, mean difference (b - a)
     and both 95 % intervals, from ``paired_travel_times`` over the connection's runs."""
-    rows = run_sql(con, "select * from paired_travel_times").to_pylist()
+    rows = run_metric(con, "paired_travel_times").to_pylist()
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         key = (
@@ -260,7 +260,7 @@ VERDICT_SCHEMA = pa.schema(
 
 def verdicts(con: duckdb.DuckDBPyConnection) -> pa.Table:
     """One row per (claim, route, evidence): the interval behind it and the verdict."""
-    rows = run_sql(con, "select * from paired_travel_times").to_pylist()
+    rows = run_metric(con, "paired_travel_times").to_pylist()
     contexts = {r["context_id"] for r in rows}
     if len(contexts) > 1:
         from pipeline.errors import AcclabError

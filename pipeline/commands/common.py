@@ -22,7 +22,7 @@ from pipeline.outputs.present import (
 )
 from pipeline.run.assignments import parse_sets as parse_sets  # the one --set parser
 from pipeline.sql import sandbox
-from pipeline.sql.catalog import open_catalog
+from pipeline.sql.catalog import open_catalog, stored_run_ids
 from pipeline.sql.loader import run_metric
 from pipeline.store.store import BatchInfo, store_root
 
@@ -214,7 +214,7 @@ def show_run_summary(summary: RunSummary, fmt: str, out: Console) -> None:
 def _check_runs_exist(con: Any, run_ids: list[str] | None) -> None:
     if not run_ids:
         return
-    found = {r for (r,) in con.execute("select run_id from _all_runs").fetchall()}
+    found = set(stored_run_ids(con))
     missing = [r for r in run_ids if r not in found]
     if missing:
         raise AcclabError(f"no run {missing[0]!r} in the store (see `acclab runs`)")

@@ -28,8 +28,8 @@ from pipeline.outputs.present import (
     write_json,
 )
 from pipeline.sql import sandbox
-from pipeline.sql.catalog import ensure_views
-from pipeline.sql.loader import metric_sql, run_metric, run_sql
+from pipeline.sql.catalog import ensure_views, stored_run_ids
+from pipeline.sql.loader import metric_sql, run_metric, run_query
 from pipeline.store.store import store_root
 
 
@@ -138,15 +138,8 @@ def list_runs(
         stale_only = "batch_id in (select batch_id from batches where status = 'stale')"
         where = f"({where}) and {stale_only}" if where else stale_only
     con = catalog(data_dir, where, study=study, include_stale=stale, notice=None, checked=True)
-    table = run_sql(
-        con,
-        """select run_id, simulator, experiment, model, a_max, kind, share, placement,
-                   case when length(pattern) > 24 then pattern[1:24] || '...' else pattern end
-                       as pattern,
-                   seed, replicate, batch_id, sweep_id, created_at
-            from runs order by created_at, run_id""",
-    )
-    total = run_sql(con, "select count(*) as n from _all_runs").column("n")[0].as_py()
+    table = run_query(con, "run_list")
+    total = len(stored_run_ids(con))
     title = f"runs ({total} in the store)"
     if where is not None:
         title = f"runs ({table.num_rows} selected of {total} in the store)"

@@ -33,7 +33,7 @@ from pipeline.run.runner import build_config, run_batch
 from pipeline.run.sweep import Progress as SweepProgress
 from pipeline.run.sweep import SweepSpec, run_sweep
 from pipeline.sql.catalog import open_catalog
-from pipeline.sql.loader import run_sql
+from pipeline.sql.loader import run_metric
 from pipeline.store import studies
 
 Progress = Callable[[str], None]
@@ -395,7 +395,7 @@ def auto_platoon_links(data_dir: Path, baseline_batches: list[str]) -> tuple[str
     from pipeline.run.engines import select_platoon_links
 
     con = open_catalog(data_dir, batch_ids=baseline_batches, notice=None)
-    rows = run_sql(con, "select * from queue_lengths").to_pylist()
+    rows = run_metric(con, "queue_lengths").to_pylist()
     links = tuple(select_platoon_links(rows))
     if not links:
         raise AcclabError("no saturated signal found in the 0 % runs: give --platoon-links")

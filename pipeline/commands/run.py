@@ -33,7 +33,7 @@ from pipeline.outputs.present import (
     render_tables,
 )
 from pipeline.run.runner import build_config, run_batch
-from pipeline.sql.loader import run_sql
+from pipeline.sql.loader import run_query
 from pipeline.store.store import BatchInfo
 
 
@@ -395,18 +395,7 @@ def run_sumo(
     config = build_config("sumo", overrides, _config_file(config_file))
     info = _sumo_with_progress(data_dir, config)
     con = catalog(data_dir, batch_ids=[info.batch_id])
-    table = run_sql(
-        con,
-        """select t.run_id, t.route, t.vtype, t.n_departed, t.n_arrived,
-                  t.mean_travel_time_s, t.mean_insertion_delay_s,
-                  (select count(*) from events e where e.run_id = t.run_id
-                     and e.kind = 'teleport') as teleports,
-                  (select count(*) from events e where e.run_id = t.run_id
-                     and e.kind = 'collision') as collisions
-           from run_travel_times t
-           where t.route in ('A', 'B', 'all')
-           order by t.run_id, t.route, t.vtype""",
-    )
+    table = run_query(con, "sumo_run_summary")
     return RunSummary(info, table, title="travel times (s) per route and vehicle type")
 
 
@@ -443,6 +432,11 @@ def reproduce_arterial(
         "table6_travel_times": "Table 6: mean travel time (s) by route, class, ACC/CACC and "
         "share; *_delay_s: the wait to enter the network",
         "table7_platoon_links": "Table 7: CACC, platooning on the base (P) vs extra (P) links",
+        "route_travel_times": "Table 6 on any scenario: mean travel time (s) per route group "
+        "(labelled routes, O-D or all vehicles), class (equipped class, vClass, vType), "
+        "ACC/CACC and share",
+        "route_platoon_links": "Table 7 on any scenario: CACC, base vs extra links, per route "
+        "group and class",
         "spread": "Seed-to-seed spread of the run means (all vehicles)",
         "bottleneck": "Bottleneck test: approaches whose queue is not served in every cycle",
         "paired": "Paired same-seed differences b - a (s), 95 % intervals: paired t and bootstrap",

@@ -41,7 +41,7 @@ from pipeline.analysis import tables
 from pipeline.errors import AcclabError
 from pipeline.outputs import figures
 from pipeline.outputs.files import write_text
-from pipeline.sql.loader import metric_names, metric_sql, run_sql
+from pipeline.sql.loader import metric_names, metric_sql, run_query, run_sql
 from pipeline.store.store import code_version
 
 NOT_RUN = "not run"
@@ -146,12 +146,9 @@ def table3(con: duckdb.DuckDBPyConnection) -> ReportTable:
 def _config_values(
     con: duckdb.DuckDBPyConnection, simulator: str, json_path: str
 ) -> list[Any] | None:
-    rows = _rows(
-        con,
-        "select distinct json_extract(config_json, ?) as v from runs where simulator = ? "
-        "and json_extract(config_json, ?) is not null order by 1",
-        [json_path, simulator, json_path],
-    )
+    rows = run_query(
+        con, "config_values", variables={"simulator": simulator, "json_path": json_path}
+    ).to_pylist()
     if not rows:
         return None
     values = []
@@ -184,12 +181,7 @@ def parameter_table(
 
 
 def macro_jam_density(con: duckdb.DuckDBPyConnection) -> list[Any] | None:
-    rows = _rows(
-        con,
-        "select distinct 1.0 / (cast(json_extract(config_json, '$.g_min_m') as double) + "
-        "cast(json_extract(config_json, '$.length_m') as double)) as rho_j from runs "
-        "where simulator = 'macro' order by 1",
-    )
+    rows = run_query(con, "macro_jam_density").to_pylist()
     return [r["rho_j"] for r in rows if r["rho_j"] is not None] or None
 
 
@@ -347,14 +339,7 @@ def equilibrium_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
 
 
 def runs_table(con: duckdb.DuckDBPyConnection) -> ReportTable:
-    rows = _rows(
-        con,
-        """select simulator, coalesce(experiment, '') as experiment, coalesce(model, '') as model,
-                  count(*) as runs, count(distinct batch_id) as batches,
-                  string_agg(distinct code_version, ', ') as code_versions,
-                  min(created_at) as first_created, max(created_at) as last_created
-           from runs group by all order by simulator, experiment, model""",
-    )
+    rows = run_query(con, "runs_overview").to_pylist()
     out = ReportTable(
         "runs",
         "Runs in the catalog",

@@ -42,6 +42,7 @@ import rerun as rr
 from pipeline.errors import AcclabError
 from pipeline.outputs import blueprint
 from pipeline.outputs import files as outputs
+from pipeline.sql.loader import run_query
 
 VTYPE_RGB: dict[str, tuple[int, int, int]] = {
     "ordinary": (40, 110, 255),
@@ -72,16 +73,12 @@ class Recording:
     spawned: bool
 
 
-def _arrow(con: duckdb.DuckDBPyConnection, sql: str, params: Sequence[Any] = ()) -> pa.Table:
-    return con.sql(sql, params=list(params)).to_arrow_table()
-
-
 def _np(tbl: pa.Table, col: str) -> np.ndarray:
     return tbl.column(col).to_numpy(zero_copy_only=False)
 
 
 def _runs_rows(con: duckdb.DuckDBPyConnection, run_ids: Sequence[str]) -> dict[str, dict[str, Any]]:
-    tbl = _arrow(con, "select * from runs where list_contains(?, run_id)", [list(run_ids)])
+    tbl = run_query(con, "viewer_runs", variables={"run_ids": list(run_ids)})
     rows = {r["run_id"]: r for r in tbl.to_pylist()}
     missing = [r for r in run_ids if r not in rows]
     if missing:
@@ -131,12 +128,7 @@ def log_micro_run(
 ) -> Any:
     """Log one micro run (trajectories, v, a per vehicle, detector crossings); return its view."""
     root = blueprint.run_root(run_id)
-    steps = _arrow(
-        con,
-        "select veh_id, t, x, v, a, cast(vtype as varchar) as vtype from steps "
-        "where run_id = ? order by veh_id, t",
-        [run_id],
-    )
+    steps = run_query(con, "viewer_micro_steps", variables={"run_id": run_id})
     if steps.num_rows == 0:
         raise ViewerDataError(f"run {run_id} has no steps in the catalog")
     veh = _np(steps, "veh_id")
@@ -202,12 +194,7 @@ def _log_detectors(
     rec: rr.RecordingStream, con: duckdb.DuckDBPyConnection, run_id: str, t0_s: float
 ) -> list[str]:
     root = blueprint.run_root(run_id)
-    ev = _arrow(
-        con,
-        "select source, t, veh_id, vtype, v, gap from events "
-        "where run_id = ? and kind = 'detector' order by source, t",
-        [run_id],
-    )
+    ev = run_query(con, "viewer_detectors", variables={"run_id": run_id})
     sources = np.asarray(ev.column("source").to_pylist(), dtype=object)
     t_s = _np(ev, "t")
     v_ms = np.asarray(ev.column("v").to_pylist(), dtype=np.float64)  # null -> nan
@@ -259,9 +246,7 @@ def macro_fields(
     con: duckdb.DuckDBPyConnection, run_id: str
 ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """(t_s, x_m, {rho, V, f}) of a macro run, each field shaped (n_links, n_times)."""
-    links = _arrow(
-        con, 'select t, link, x, rho, "V", f from links where run_id = ? order by t, link', [run_id]
-    )
+    links = run_query(con, "viewer_links", variables={"run_id": run_id})
     if links.num_rows == 0:
         raise ViewerDataError(f"run {run_id} has no links rows in the catalog")
     t_all, link = _np(links, "t"), _np(links, "link")
@@ -397,14 +382,7 @@ def log_sumo_run(
     import sumolib
 
     root = blueprint.run_root(run_id)
-    steps = _arrow(
-        con,
-        "select t, cast(veh_id as varchar) as veh_id, cast(edge as varchar) as edge, "
-        "cast(lane as varchar) as lane, odometer_m, cast(vtype as varchar) as vtype, "
-        "cast(platoon_role as varchar) as platoon_role from steps where run_id = ? "
-        "order by veh_id, t",
-        [run_id],
-    )
+    steps = run_query(con, "viewer_sumo_steps", variables={"run_id": run_id})
     if steps.num_rows == 0:
         raise ViewerDataError(f"run {run_id} has no steps in the catalog")
     edge = np.asarray(steps.column("edge").to_pylist(), dtype=object)
@@ -536,11 +514,8 @@ def _log_runs(
         sim = str(row["simulator"])
         t0_s = 0.0
         if align_start:
-            table = "links" if sim == "macro" else "steps"
-            # con.sql(...).fetchall(), not con.execute(...).fetchone(): duckdb 2 refuses the
-            # next query while an execute() result is not fully read
-            first = con.sql(f"select min(t) from {table} where run_id = ?", params=[run_id])
-            t0_s = float(first.fetchall()[0][0] or 0.0)
+            first = run_query(con, "viewer_first_t", variables={"run_id": run_id, "simulator": sim})
+            t0_s = float(first.column("t0_s")[0].as_py() or 0.0)
         rec.log(
             f"{blueprint.run_root(run_id)}/info",
             rr.TextDocument(_info_markdown(row), media_type=rr.MediaType.MARKDOWN),

@@ -406,5 +406,11 @@ def referenced_names(sql: str) -> set[str]:
     return names
 
 
+def stored_run_ids(con: Any) -> list[str]:
+    """Every run id of the catalog's store, before any selection (``where``, ``study``)."""
+    raw = con.connection if isinstance(con, Catalog) else con
+    return [r for (r,) in raw.execute("select run_id from _all_runs order by run_id").fetchall()]
+
+
 def _first_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())

@@ -445,3 +445,30 @@ def run_query(
     """The rows of one file of ``queries/tables`` or ``queries/figures`` (its parameters are
     ``variables``, set for this query and restored afterwards)."""
     return run_sql(con, load_queries().query(name).text, variables=variables)
+
+
+def read_table(
+    con: duckdb.DuckDBPyConnection,
+    name: str,
+    *,
+    variables: Mapping[str, object] | None = None,
+    run_ids: Sequence[str] | None = None,
+) -> pa.Table:
+    """Every row of one view or catalog table (``runs``, ``events``, ``penetration``, ...),
+    optionally of the given runs only: the one place that turns a table's name into SQL (the
+    name must be a known view or table, the run ids are bound, never pasted)."""
+    queries = load_queries()
+    if name not in queries.views and name not in queries.analyses and name not in CATALOG_TABLES:
+        raise AcclabError(f"unknown table {name!r}")
+    sql = f'select * from "{name}"'
+    if run_ids is None:
+        return run_sql(con, sql, variables=variables)
+    sql += " where list_contains($run_ids, run_id)"
+    return run_sql(con, sql, variables=variables, params={"run_ids": [str(r) for r in run_ids]})
+
+
+def runs_matching(con: duckdb.DuckDBPyConnection, predicate: str) -> list[str]:
+    """The sorted run ids of the ``runs`` rows a user's predicate selects (``model =
+    'iidm'``; checked by the caller with ``pipeline.sql.sandbox.check_expression``)."""
+    table = run_sql(con, f"select run_id from runs where ({predicate}) order by run_id")
+    return [str(r) for r in table.column("run_id").to_pylist()]
