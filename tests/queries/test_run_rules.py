@@ -5,6 +5,7 @@ from there. Expected values by hand from the runs below."""
 from __future__ import annotations
 
 import json
+import re
 
 from pipeline.sql.loader import load_queries
 
@@ -67,15 +68,15 @@ def test_counting_window_one_default_everywhere(log):
 
 
 def test_rules_are_read_not_rewritten():
-    """No file but run_arms.sql parses platoon_links, and none but run_windows.sql reads the
-    runs' window columns; every file needing them declares the intermediate view."""
+    """No file but run_arms.sql parses platoon_links, and none but run_windows.sql gives the
+    counting window a default; every file needing them declares the intermediate view."""
     queries = load_queries()
     for sql in queries.files():
         body = "\n".join(line for line in sql.text.splitlines() if not line.startswith("--"))
         if sql.name != "run_arms":
             assert "$.platoon_links" not in body, sql.label
-        if sql.name != "run_windows" and sql.layer != "staging":  # staging names the column
-            assert "count_window" not in body, sql.label
+        if sql.name != "run_windows":  # a default for the window is decided there only
+            assert not re.search(r"coalesce\(\s*(count_window|duration_s)", body), sql.label
     for name in ("travel_times", "platoon_links", "paired_travel_times", "travel_time_spread",
                  "platoons"):  # fmt: skip
         assert "run_arms" in queries.closure([name]), name
