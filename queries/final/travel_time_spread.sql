@@ -12,7 +12,8 @@
 --   seeds (list)
 -- notes: the cells of travel_times.sql and route_travel_times.sql are means over runs; this
 --   says how far apart the runs are. With sigma 0 all spread comes from which vehicles are
---   equipped and from the demand draw of each seed. Run means are over the arrived vehicles
+--   equipped and from the demand draw of each seed (pipeline/errata.md: SD up to about 220 s
+--   on the authors' network). Run means are over the arrived vehicles
 --   of the group and class, the same vehicles for travel time and insertion delay
 --   (route_run_means.sql).
 with
