@@ -366,8 +366,8 @@ def test_reproduce_arterial_short(tmp_path):
     assert r.exit_code == 0, r.output
     body = json.loads(r.stdout)
     assert set(body) == {
-        "table6_travel_times", "table7_platoon_links", "spread", "bottleneck", "paired",
-        "verdicts", "verdict_summary",
+        "table6_travel_times", "table7_platoon_links", "route_travel_times",
+        "route_platoon_links", "spread", "bottleneck", "paired", "verdicts", "verdict_summary",
     }  # fmt: skip
     # one seed per case: no interval, so no claim can be told either way
     assert body["verdicts"] and {r["verdict"] for r in body["verdicts"]} == {"cannot tell"}

@@ -9,14 +9,15 @@
 -- notes: THE grouping of every travel-time table (route_run_means.sql and the tables built on
 --   it: travel_times, platoon_links, route_travel_times, route_platoon_links,
 --   travel_time_spread, paired_travel_times). The grouping is the tunable trip_grouping:
---   'route': the route labels of the config ('routes' in the SUMO config or the scenario's
---     acclab.json: route=A/B in the depart events); vehicles on no labelled route ('other',
---     'none') are left out, as in the paper's Tables 6 and 7;
+--   'route': the route labels of the depart events (route=A/B from 'routes' in the SUMO
+--     config or the scenario's acclab.json, else the scenario's own route id); vehicles on no
+--     labelled route ('other', 'none') are left out, as in the paper's Tables 6 and 7;
 --   'od': every vehicle by its first and last edge (from_edge>to_edge; 'none' where the depart
 --     event does not name them, as in batches written before those keys existed);
 --   'none': every vehicle in one group 'all';
---   'auto' (the default): 'route' for the runs of a scenario whose vehicles have labelled
---     routes, else 'none'.
+--   'auto' (the default): 'route' for the runs of a scenario whose vehicles have route labels
+--     of the config (a label other than the vehicle's own route id: a scenario's named
+--     routes without an acclab.json are no grouping), else 'none'.
 --   The classes are those of vehicle_trips.sql (its class column is the one classing rule);
 --   vehicles that have not arrived are left out.
 -- tunables: trip_grouping ('auto')
@@ -29,7 +30,8 @@ trips as (
     select
         t.*,
         r.scenario,
-        bool_or(t.route not in ('other', 'none')) over (partition by r.scenario) as labelled
+        bool_or(t.route not in ('other', 'none') and t.route is distinct from t.route_id)
+            over (partition by r.scenario) as labelled
     from vehicle_trips as t
     inner join runs as r on t.run_id = r.run_id
 ),

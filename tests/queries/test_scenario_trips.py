@@ -154,3 +154,23 @@ def test_paired_differences_and_spread_on_an_unlabelled_scenario(log, con):
     cell = spread[(50, "all", "all")]
     assert (cell["n_runs"], cell["mean_s"], cell["sd_s"], cell["links"]) == (1, 135.0, None,
                                                                              "none")  # fmt: skip
+
+
+def test_a_scenarios_own_route_ids_are_no_grouping(log):
+    """Without an acclab.json a vehicle on a named route carries route=<its route id>: auto
+    reports all vehicles (the trip too); 'route' groups by those ids and leaves the trip out."""
+    run = "named-r000"
+    named = _new("r9", "car", "passenger", "a", "b", 5, "c.0", 0).replace("=other", "=r9")
+    events = [
+        _depart(run, 0.1, 1, "ordinary", named),
+        _arrive(run, 50.1, 1, "ordinary"),
+        _depart(run, 0.1, 2, "ordinary", _new("", "car", "passenger", "a", "c", 5, "t.0", 0)),
+        _arrive(run, 70.1, 2, "ordinary"),
+    ]
+    runs = log.runs_table([{"run_id": run, "simulator": "sumo", "scenario": "named",
+                            "config_json": CONFIG}])  # fmt: skip
+    con = log.connect(runs, events)
+    auto = {r["veh_id"]: r["route"] for r in log.query(con, "route_trips") if r["class"] == "all"}
+    assert auto == {1: "all", 2: "all"}
+    by_route = log.query(con, "route_trips", trip_grouping="route")
+    assert {(r["veh_id"], r["route"]) for r in by_route} == {(1, "r9")}
