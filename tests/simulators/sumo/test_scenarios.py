@@ -378,3 +378,25 @@ def test_scenario_route_file_retypes_only_the_equipped() -> None:
     a, b = root.findall("vehicle")
     assert a.attrib == {"id": "a", "depart": "0.00", "departLane": "1", "type": "cacc"}
     assert a.find("stop") is not None and b.attrib["type"] == "bus"
+
+
+def test_travel_time_tables_over_all_vehicles_and_per_class(zero: SimulationResult) -> None:
+    """route_travel_times on a scenario without an acclab.json: one route group 'all', a row
+    per class (equipped class, vClass, vType), each the mean (arrive - depart) of its
+    vehicles, recomputed here from the depart details (SUMO's step stamp cancels out)."""
+    from pipeline.sql.catalog import connect_tables
+    from pipeline.sql.loader import run_metric
+
+    con = connect_tables(zero.runs, events=zero.events)
+    rows = {(r["route"], r["class"]): r for r in run_metric(con, "route_travel_times").to_pylist()}
+    assert {route for route, _ in rows} == {"all"}
+    trips = [t for t in _trips(zero).values() if "arrive_t" in t]
+    for cls, members in (
+        ("all", trips),
+        ("ordinary", trips),
+        ("vclass:bus", [t for t in trips if t["vclass"] == "bus"]),
+        ("vtype:truck", [t for t in trips if t["vtype_id"] == "truck"]),
+    ):
+        expected = statistics.mean(float(t["arrive_t"]) - float(t["depart_t"]) for t in members)
+        assert rows[("all", cls)]["acc_s"] == pytest.approx(round(expected, 1), abs=0.051), cls
+        assert rows[("all", cls)]["vehicles_per_run"] == len(members), cls
