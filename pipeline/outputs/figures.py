@@ -359,9 +359,8 @@ def acc_portion_points(
     for kind, share, name, style in EQUILIBRIUM_REFERENCES:
         f_eq = equilibrium_flow_vph(con, kind, share)
         if f_eq is not None:
-            axes[0].axhline(
-                f_eq, color="red", lw=1.0, ls=style, label=f"equilibrium, {name}: {f_eq:.0f} veh/h"
-            )
+            label = f"free-road equilibrium, {name}: {f_eq:.0f} veh/h"
+            axes[0].axhline(f_eq, color="red", lw=1.0, ls=style, label=label)
     axes[0].legend()
     fig.suptitle(f"{model}, {EXPERIMENT_TITLES.get(experiment)}: detector at the first signal")
     return _save(fig, out_dir, f"acc_portion_{experiment}")

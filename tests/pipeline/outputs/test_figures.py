@@ -222,10 +222,10 @@ def test_acc_portion_reference_lines_have_entries_and_no_empty_panel(con, drawn,
     assert figures.NO_ACCEL_NOTE in [t.get_text() for t in fig.texts]
     labels = _legend_labels(fig.axes[0])
     # the three horizontal lines: the free-road equilibrium at 0 %, 100 % ACC, 100 % CACC
-    assert [lab for lab in labels if lab.startswith("equilibrium")] == [
-        "equilibrium, 0 %: 1440 veh/h",
-        "equilibrium, 100 % ACC: 2400 veh/h",
-        "equilibrium, 100 % CACC: 3000 veh/h",
+    assert [lab for lab in labels if "equilibrium" in lab] == [
+        "free-road equilibrium, 0 %: 1440 veh/h",
+        "free-road equilibrium, 100 % ACC: 2400 veh/h",
+        "free-road equilibrium, 100 % CACC: 3000 veh/h",
     ]
 
 
