@@ -3,7 +3,7 @@
 -- grain: one row per run_id
 -- units: a_max m/s^2; share 0-1
 -- outputs: run_id, simulator, experiment, model, a_max (m/s^2), kind, share (0-1), placement,
---   pattern (shortened to 24 characters and '...'), seed, replicate, batch_id, sweep_id,
+--   pattern (whole: a table display elides, csv and json never do), seed, replicate, batch_id, sweep_id,
 --   created_at
 with
 final as (
@@ -16,7 +16,7 @@ final as (
         kind,
         share,
         placement,
-        case when length(pattern) > 24 then pattern[1:24] || '...' else pattern end as pattern,
+        pattern,
         seed,
         replicate,
         batch_id,
