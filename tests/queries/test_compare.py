@@ -1,8 +1,12 @@
-"""compare.sql: Welch's difference and 95 % CI over a registered run_metrics table."""
+"""compare.sql (n, mean, sd a side, the difference) and the Welch interval that
+compare_runs appends to its rows (pipeline.analysis.compare.with_welch), over a registered
+run_metrics table; expectations worked by hand or from SciPy."""
 
 import duckdb
 import pyarrow as pa
 import pytest
+
+from pipeline.analysis.compare import with_welch
 
 SCHEMA = pa.schema(
     [
@@ -31,7 +35,7 @@ def _compare(log, values_a, values_b, metric="saturation_headway_s", key="detect
     ]
     con = duckdb.connect()
     con.register("run_metrics", pa.Table.from_pylist(rows, schema=SCHEMA))
-    return con.sql(log.sql("compare")).to_arrow_table().to_pylist()
+    return with_welch(con.sql(log.sql("compare")).to_arrow_table()).to_pylist()
 
 
 def test_welch_known_answer(log):
@@ -42,6 +46,7 @@ def test_welch_known_answer(log):
     assert (row["mean_a"], row["mean_b"]) == (pytest.approx(2.0), pytest.approx(5.0))
     assert row["diff"] == pytest.approx(3.0)
     assert row["rel_diff"] == pytest.approx(1.5)
+    assert (row["sd_a"], row["sd_b"]) == (pytest.approx(1.0), pytest.approx((20 / 3) ** 0.5))
     assert row["se_diff"] == pytest.approx(2**0.5)
     assert row["welch_df"] == pytest.approx(4.075471698)
     assert row["t_crit"] == pytest.approx(2.756285, rel=2e-3)
