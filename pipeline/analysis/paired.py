@@ -295,8 +295,13 @@ def verdicts(con: duckdb.DuckDBPyConnection) -> pa.Table:
         for g in groups
     }
     shares = sorted({g["share_pct"] for g in groups})
+    # the paper's claims are about its routes A and B: judged there when the scenario labels
+    # them; on any other scenario, every route group it has (its O-D pairs, or 'all' when it
+    # has no route grouping)
+    present = {g["route"] for g in groups}
+    routes = [r for r in ("A", "B") if r in present] or sorted(present)
     out: list[dict[str, Any]] = []
-    for route in ("A", "B"):
+    for route in routes:
         for claim in CLAIMS:
             if not set(claim.needs_shares) <= set(shares):
                 continue

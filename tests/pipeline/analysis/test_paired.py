@@ -329,3 +329,27 @@ def test_one_seed_has_no_power() -> None:
     rows = paired.verdicts(con).to_pylist()
     assert rows and all(r["reason"] == paired.ONE_SEED and r["mdd_s"] is None for r in rows)
     assert all(r["paper_diff_s"] is not None for r in rows)
+
+
+def test_verdicts_on_a_scenario_without_routes_a_and_b() -> None:
+    # a user's scenario has no route labels: the claims are judged over all its vehicles
+    # (route group 'all'), with the same numbers as the labelled log's vehicles
+    runs, events = _study_log({"none": 0.0, "acc": -10.0, "cacc_base": -20.0,
+                               "cacc_extra": -20.0}, range(1, 6))  # fmt: skip
+    unlabelled = events.to_pylist()
+    for e in unlabelled:
+        if e["kind"] == "depart":
+            e["detail"] = e["detail"].replace("route=A;", "route=;").replace("route=B;", "route=;")
+    con = connect_tables(runs, events=pa.Table.from_pylist(unlabelled, schema=events_schema()))
+    rows = paired.verdicts(con).to_pylist()
+    assert {r["route"] for r in rows} == {"all"}
+    claims = {c.key: c.text for c in paired.CLAIMS}
+    summary = {(r["claim"], r["route"]): r["verdict"] for r in
+               paired.verdict_summary(paired.verdicts(con)).to_pylist()}  # fmt: skip
+    assert summary[(claims["acc_reduces"], "all")] == paired.SUPPORTS
+    assert summary[(claims["cacc_beats_acc"], "all")] == paired.SUPPORTS
+    # CACC - ACC at 50 %: -20 s for every vehicle, as on the labelled routes
+    (cacc_50,) = [r for r in rows if r["claim"] == claims["cacc_beats_acc"]
+                  and r["evidence"].endswith("50 %")] or [None]  # fmt: skip
+    if cacc_50 is not None:
+        assert cacc_50["mean_diff_s"] == pytest.approx(-20.0)
