@@ -366,8 +366,8 @@ def test_reproduce_arterial_short(tmp_path):
     assert r.exit_code == 0, r.output
     body = json.loads(r.stdout)
     assert set(body) == {
-        "table6_travel_times", "table7_platoon_links", "spread", "bottleneck", "paired",
-        "verdicts", "verdict_summary",
+        "table6_travel_times", "table7_platoon_links", "route_travel_times",
+        "route_platoon_links", "spread", "bottleneck", "paired", "verdicts", "verdict_summary",
     }  # fmt: skip
     # one seed per case: no interval, so no claim can be told either way
     assert body["verdicts"] and {r["verdict"] for r in body["verdicts"]} == {"cannot tell"}
@@ -796,16 +796,17 @@ def test_penetration_title_keeps_brackets():
     import pyarrow as pa
     from rich.console import Console
 
-    from pipeline.commands import reproduce, show_penetration
+    from pipeline.analysis.paper import MODELS
+    from pipeline.commands.reproduce import print_penetration
 
     rows = [
         {"experiment": "red_light", "kind": "acc", "share": 0.5, "model": m, "median": 20.0,
          "q1": 19.0, "q3": 21.0, "orderings": 3, "equilibrium_vpm": 24.0,
          "link_capacity_vpm": 30.0, "seeds": "0"}
-        for m in reproduce.MODELS
+        for m in MODELS
     ]  # fmt: skip
     buf = io.StringIO()
-    show_penetration(pa.Table.from_pylist(rows), Console(file=buf, width=300))
+    print_penetration(pa.Table.from_pylist(rows), "table", Console(file=buf, width=300))
     assert "median [q1-q3] over orderings" in buf.getvalue()
     assert "20 [19-21]" in buf.getvalue()
 

@@ -2,10 +2,11 @@
 
 The flow is simulators -> eventlog <- pipeline.store <- pipeline.sql <- pipeline.analysis
 <- pipeline.outputs, with pipeline.run (the only stage that imports ``simulators``) beside
-SQL/analysis/outputs, above the store, and the CLI glue (pipeline.commands, cli.py, the
-``acclab`` Python API) on top. Benchmarks may import every stage and the simulators
-(several time a simulator's own kernel, which no stage offers); the tests may import
-everything; ``queries`` holds SQL files only.
+SQL/analysis/outputs, above the store, pipeline.studies (the study definitions) above run
+and analysis, and the CLI glue (pipeline.commands, cli.py, the ``acclab`` Python API) on
+top. Benchmarks may import every stage and the simulators (several time a simulator's own
+kernel, which no stage offers); the tests may import everything; ``queries`` holds SQL
+files only.
 
 What the checker reads, so that no import escapes it:
 
@@ -45,7 +46,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 BELOW_OUTPUTS = {"analysis", "sql", "store", "eventlog", "errors"}
-GLUE = {"commands", "run", "outputs", *BELOW_OUTPUTS}
+GLUE = {"commands", "studies", "run", "outputs", *BELOW_OUTPUTS}
 
 # stage -> the stages it may import (besides itself)
 ALLOWED: dict[str, frozenset[str]] = {
@@ -58,6 +59,9 @@ ALLOWED: dict[str, frozenset[str]] = {
     "analysis": frozenset({"sql", "store", "eventlog", "errors"}),
     "outputs": frozenset(BELOW_OUTPUTS),
     "run": frozenset({"simulators", "store", "eventlog", "errors"}),
+    # the study definitions: above run and analysis (they run batches, read tables), below
+    # the CLI glue
+    "studies": frozenset({"run", "analysis", "sql", "store", "eventlog", "errors"}),
     "commands": frozenset(GLUE),
     "cli": frozenset(GLUE),
     "acclab": frozenset({*GLUE, "cli"}),
@@ -65,7 +69,7 @@ ALLOWED: dict[str, frozenset[str]] = {
     "queries": frozenset(),  # the SQL files' package: no code
 }
 ALLOWED["tests"] = frozenset(ALLOWED)  # every stage
-PIPELINE_STAGES = ("store", "sql", "analysis", "outputs", "run", "commands")
+PIPELINE_STAGES = ("store", "sql", "analysis", "outputs", "run", "studies", "commands")
 TOP_LEVEL = frozenset({"eventlog", "simulators", "pipeline", "acclab", "benchmarks", "cli",
                        "queries", "tests"})  # fmt: skip
 

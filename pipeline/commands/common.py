@@ -21,7 +21,7 @@ from pipeline.outputs.present import (
 )
 from pipeline.run.assignments import parse_sets as parse_sets  # the one --set parser
 from pipeline.sql import sandbox
-from pipeline.sql.catalog import open_catalog
+from pipeline.sql.catalog import open_catalog, stored_run_ids
 from pipeline.sql.loader import run_metric
 from pipeline.store.store import BatchInfo, store_root
 
@@ -211,7 +211,7 @@ def show_run_summary(summary: RunSummary, fmt: str, out: Console) -> None:
 def _check_runs_exist(con: Any, run_ids: list[str] | None) -> None:
     if not run_ids:
         return
-    found = {r for (r,) in con.execute("select run_id from _all_runs").fetchall()}
+    found = set(stored_run_ids(con))
     missing = [r for r in run_ids if r not in found]
     if missing:
         raise AcclabError(f"no run {missing[0]!r} in the store (see `acclab runs`)")
@@ -219,7 +219,7 @@ def _check_runs_exist(con: Any, run_ids: list[str] | None) -> None:
 
 def study_map(items: list[str] | None) -> dict[str, str] | None:
     """``--study NAME=ID`` pairs: read study ID where a figure or section reads NAME."""
-    from pipeline.store.studies import check_name
+    from pipeline.store.studies import check_id, check_name
 
     out: dict[str, str] = {}
     for item in items or []:
@@ -228,7 +228,7 @@ def study_map(items: list[str] | None) -> dict[str, str] | None:
             raise AcclabError(f"--study takes NAME=ID, not {item!r}")
         if name in out:
             raise AcclabError(f"--study {name} given twice")
-        out[check_name(name)] = check_name(study_id)
+        out[check_name(name)] = check_id(study_id)
     return out or None
 
 

@@ -266,7 +266,8 @@ def _study_batches(data_dir: Path, study_id: str, state: index.StoreState) -> li
     """The batch ids of a study that is ready (every batch present and current)."""
     status = study_status(data_dir, study_id, state)
     if not status.ready:
-        raise AcclabError(status.problem(study_id))
+        how = studies.advice_for(data_dir, study_id, status.record)
+        raise AcclabError(status.problem(study_id, how))
     return status.record.batch_ids  # type: ignore[union-attr]
 
 
@@ -398,6 +399,12 @@ def referenced_names(sql: str) -> set[str]:
             end = tokens[i + 1][0] if i + 1 < len(tokens) else len(sql)
             names.add(sql[start:end].strip().strip('"').lower())
     return names
+
+
+def stored_run_ids(con: Any) -> list[str]:
+    """Every run id of the catalog's store, before any selection (``where``, ``study``)."""
+    raw = con.connection if isinstance(con, Catalog) else con
+    return [r for (r,) in raw.execute("select run_id from _all_runs order by run_id").fetchall()]
 
 
 def _first_line(exc: BaseException) -> str:
