@@ -122,6 +122,7 @@ def after_run_events(log: EventLog, setup: RunSetup, loop: Loop) -> None:
     entries = parse_message_log(errors.read_text()) if errors.exists() else []
     teleport_details(log, entries, loop.teleport_rows, loop.teleport_end)
     emergency_events(log, entries, setup.classes, setup.dt_s, loop.begin_s)
+    setup.view.finish(log.add, log.cols, setup.classes)
     if setup.stats_file.exists():
         stats = parse_statistics(setup.stats_file.read_text())
         detail = ";".join(f"{k}={v}" for k, v in stats.items())
@@ -222,6 +223,7 @@ def run_one(config: SumoConfig, replicate: int, extra_args: tuple[str, ...] = ()
         with _LOCK:
             start_sumo(L, setup)
             try:
+                setup.view.start(L, log.add)
                 loop = Loop(L, tc, setup, log)
                 loop.run(PROGRESS)
             finally:
