@@ -52,6 +52,8 @@ EMPTY_REASONS = {
     "acclab.json, which this scenario does not have",
     "table7_platoon_links": "no CACC trips on routes A and B with platoons on the base and "
     "the extra links (both arms of the generated arterial)",
+    "route_travel_times": "no arrived trips in these runs",
+    "route_platoon_links": "no CACC trips with platoons on both the base and the extra links",
     "spread": "no trips on routes A and B",
     "bottleneck": "no signal with a queue in these runs",
     "paired": "no same-seed pairs of trips on routes A and B",
