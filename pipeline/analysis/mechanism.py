@@ -103,8 +103,18 @@ def _rows(table: pa.Table, **match: Any) -> list[dict[str, Any]]:
 
 
 def _one(table: pa.Table, **match: Any) -> dict[str, Any] | None:
-    rows = _rows(table, **match)
-    return rows[0] if len(rows) == 1 else None
+    """The one row matching; ``arm`` may be ``cacc_auto``: CACC with an explicit edge list
+    beside CACC with the keyword ``base`` links (both are arm cacc_base in run_arms.sql), and
+    ``cacc_base`` then means the keyword's rows (the explicit list's when there is none)."""
+    arm = match.pop("arm", None)
+    if arm not in ("cacc_base", "cacc_auto"):
+        rows = _rows(table, **match, **({} if arm is None else {"arm": arm}))
+        return rows[0] if len(rows) == 1 else None
+    rows = _rows(table, arm="cacc_base", **match)
+    keyword = [r for r in rows if r.get("platoon_links") == "base"]
+    listed = [r for r in rows if str(r.get("platoon_links") or "").startswith("[")]
+    chosen = (keyword or listed or rows) if arm == "cacc_base" else (listed if keyword else [])
+    return chosen[0] if len(chosen) == 1 else None
 
 
 def _comparison_share(tables: dict[str, pa.Table], context: str) -> int | None:
@@ -183,10 +193,16 @@ def _context_sentences(tables: dict[str, pa.Table], context: str) -> list[str]:
                 f"links ({', '.join(sorted(link_edges))})."
             )
         out += _service_sentence(tables, context, top["segment"], approach, share)
-    if links_row is not None:
-        r = links_row
+    auto_row = (
+        _one(tables["platoon_participation"], context_id=context, arm="cacc_auto",
+             share_pct=share) if share is not None else None
+    )  # fmt: skip
+    for r, auto in ((links_row, False), (auto_row, True)):
+        if r is None:
+            continue
+        label = f"the finder's links {r['link_edges']}" if auto else "base links"
         out.append(
-            f"At {share} % CACC (base links), {r['n_joined']} of the {r['n_cacc_on_links']} "
+            f"At {share} % CACC ({label}), {r['n_joined']} of the {r['n_cacc_on_links']} "
             f"CACC vehicles on the platoon links joined a platoon ({_pct(r['join_share'])}, "
             f"n = {r['n_runs']} runs); {r['n_platoons']} platoons of "
             f"{r['mean_platoon_size_veh']} vehicles on average (at most "

@@ -4,7 +4,8 @@
 --   view of queries/intermediate/run_arms.sql: arm, share, context)
 -- grain: one row per case_id x signal x approach edge (a case: one configuration over seeds)
 -- units: vehicles per green; seconds; share of greens in [0, 1]
--- outputs: scenario, context_id, case_id, arm, share_pct (%), tls, approach, n_runs,
+-- outputs: scenario, context_id, case_id, arm, platoon_links (the config's value: base,
+--   extra, none or an edge list), share_pct (%), tls, approach, n_runs,
 --   n_greens, served_per_green_veh (veh), sd_served_per_green_veh (veh), mean_open_s (s),
 --   served_per_open_hour_veh (veh/h of green + yellow), clear_share, n_greens_with_queue
 -- notes: greens of every seed are pooled (each green one observation); n_runs counts the
@@ -14,7 +15,7 @@
 --   3600 x served vehicles / open seconds, the approach's discharge rate while it may go.
 with
 joined as (
-    select a.scenario, a.context_id, a.case_id, a.arm, a.share_pct, c.*
+    select a.scenario, a.context_id, a.case_id, a.arm, a.platoon_links, a.share_pct, c.*
     from approach_cycles as c
     inner join run_arms as a on a.run_id = c.run_id
 ),
@@ -25,6 +26,7 @@ final as (
         context_id,
         case_id,
         arm,
+        platoon_links,
         share_pct,
         tls,
         approach,

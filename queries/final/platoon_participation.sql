@@ -5,7 +5,8 @@
 --   queries/intermediate/run_arms.sql: arm, platoon_edges)
 -- grain: one row per case_id with CACC vehicles (a case: one configuration over seeds)
 -- units: vehicles; seconds; shares in [0, 1]
--- outputs: scenario, context_id, case_id, arm, share_pct (%), n_runs, n_link_edges,
+-- outputs: scenario, context_id, case_id, arm, platoon_links (the config's value: base,
+--   extra or an edge list), share_pct (%), n_runs, n_link_edges,
 --   link_edges (comma list), n_cacc_on_links (veh), n_joined (veh), join_share,
 --   n_platoons, mean_platoon_size_veh (veh), max_platoon_size_veh (veh),
 --   follower_time_s (s, total), follower_time_per_joined_s (s)
@@ -22,7 +23,7 @@
 --   (the end of the run's log when none follows). Runs without CACC vehicles give no row.
 with
 arms as (
-    select run_id, scenario, context_id, case_id, arm, share_pct, platoon_edges
+    select run_id, scenario, context_id, case_id, arm, platoon_links, share_pct, platoon_edges
     from run_arms
 ),
 
@@ -119,6 +120,7 @@ per_case as (
         a.context_id,
         a.case_id,
         a.arm,
+        a.platoon_links,
         a.share_pct,
         count(distinct a.run_id) as n_runs
     from arms as a
@@ -160,6 +162,7 @@ final as (
         p.context_id,
         p.case_id,
         p.arm,
+        p.platoon_links,
         p.share_pct,
         p.n_runs,
         coalesce(l.n_link_edges, 0) as n_link_edges,

@@ -4,7 +4,8 @@
 --   run_arms (the view of queries/intermediate/run_arms.sql)
 -- grain: one row per case_id x leader_vtype x vtype (detectors pooled)
 -- units: seconds; vehicles per hour per lane
--- outputs: scenario, context_id, case_id, arm, share_pct (%), leader_vtype, vtype, n_runs,
+-- outputs: scenario, context_id, case_id, arm, platoon_links (the config's value: base,
+--   extra, none or an edge list), share_pct (%), leader_vtype, vtype, n_runs,
 --   n_headways, saturation_headway_s (s), sd_headway_s (s), saturation_flow_veh_per_h
 --   (veh/h/lane)
 -- notes: as saturation.sql (the HCM rule), only headways of queue positions >=
@@ -15,7 +16,8 @@
 -- tunables: saturation_from_position (5), discharge_max_headway_s (10)
 with
 headways as (
-    select a.scenario, a.context_id, a.case_id, a.arm, a.share_pct, h.run_id, h.vtype,
+    select a.scenario, a.context_id, a.case_id, a.arm, a.platoon_links, a.share_pct, h.run_id,
+        h.vtype,
         h.leader_vtype, h.headway_s
     from discharge_headways as h
     inner join run_arms as a on a.run_id = h.run_id
@@ -28,6 +30,7 @@ final as (
         context_id,
         case_id,
         arm,
+        platoon_links,
         share_pct,
         leader_vtype,
         vtype,

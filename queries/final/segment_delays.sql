@@ -5,7 +5,8 @@
 --   routes A and B)
 -- grain: one row per case_id x route x vtype (ordinary, acc, cacc and 'all') x segment
 -- units: seconds per vehicle; shares in [0, 1]
--- outputs: scenario, context_id, case_id, arm, share_pct (%), route, vtype, segment (the
+-- outputs: scenario, context_id, case_id, arm, platoon_links (the config's value: base,
+--   extra, none or an edge list), share_pct (%), route, vtype, segment (the
 --   signal the segment ends at, 'none' for the rest of the trip after the last signal),
 --   mean_edge_index (the mean position along the trip of the segment's edges, for ordering),
 --   edges (comma list of the segment's edges), approach (the edge that enters the signal,
@@ -26,7 +27,7 @@ trips as (
 ),
 
 segs as (
-    select a.scenario, a.context_id, a.case_id, a.arm, a.share_pct, s.*
+    select a.scenario, a.context_id, a.case_id, a.arm, a.platoon_links, a.share_pct, s.*
     from vehicle_segments as s
     inner join run_arms as a on a.run_id = s.run_id
     semi join trips as t on t.run_id = s.run_id and t.veh_id = s.veh_id
@@ -40,7 +41,8 @@ classed as (
 
 per_segment as (
     select
-        scenario, context_id, case_id, arm, share_pct, route, vtype, next_signal as segment,
+        scenario, context_id, case_id, arm, platoon_links, share_pct, route, vtype,
+        next_signal as segment,
         round(avg(edge_index), 1) as mean_edge_index,
         string_agg(distinct edge, ',' order by edge) as edges,
         min(edge) filter (where approach_of = next_signal) as approach,
@@ -66,6 +68,7 @@ final as (
         p.context_id,
         p.case_id,
         p.arm,
+        p.platoon_links,
         p.share_pct,
         p.route,
         p.vtype,

@@ -85,3 +85,16 @@ def test_auto_links_interval_is_scipy_paired_t(monkeypatch):
         in text
         and "n = 4 seeds" in text
     )
+
+
+def test_the_finder_arm_is_told_from_the_base_links():
+    tables = _tables()
+    base = tables["platoon_participation"].to_pylist()[0]
+    rows = [
+        {**base, "platoon_links": "base"},
+        {**base, "platoon_links": '["m1"]', "link_edges": "m1", "n_joined": 150},
+    ]
+    tables["platoon_participation"] = pa.Table.from_pylist(rows)
+    text = " ".join(mechanism.why_sentences(tables))
+    assert "At 50 % CACC (base links), 196 of the 255" in text
+    assert "At 50 % CACC (the finder's links m1), 150 of the 255" in text
