@@ -1,0 +1,448 @@
+"""Import a signal controller's high-resolution event log (the Indiana enumeration).
+
+``import_hires(data_dir, events, config)`` reads a log with the columns TimeStamp, DeviceId,
+EventId, Parameter (Parquet or CSV, as the ``atspm`` package and UDOT's ATSPM read them) and
+optionally its detector configuration (DeviceId, Phase, Parameter, Function, and the
+optional DistanceFromStopBar in feet), checks both, and writes one verified batch per device
+(simulator ``hires``) through the store's normal batch writing (``pipeline.store.store``:
+atomic, manifest, verified reads). The events follow the event-log contract
+(``eventlog.schema``) as docs/atspm.md describes:
+
+- 1 / 8 / 10 / 11 (begin green, begin yellow clearance, begin red clearance, end red
+  clearance) -> kind ``phase``, ``source`` = device, detail ``phase=<P>;state=<green|yellow|
+  red_clearance|red>``;
+- 4 / 5 / 6 (gap-out, max-out, force-off) -> kind ``phase_end``, detail
+  ``phase=<P>;reason=<gap_out|max_out|force_off>``;
+- 82 / 81 (detector on / off) -> kinds ``detector_on`` / ``detector_off``, ``source`` = the
+  detector channel;
+- every other known code -> kind ``controller``, ``source`` = device, detail
+  ``event_id=<E>;parameter=<P>``;
+- each configured detector -> one ``detector_config`` event at the device's first event,
+  ``source`` = channel, detail ``device=..;channel=..;phase=..;function=..;lane=;
+  distance_m=..;label=<the configuration's Function as written>``.
+
+Time: ``t`` is seconds since midnight of the file's first timestamp (``origin`` in each
+run's ``config_json``), the same origin for every device of the file, so that ``t`` is the
+time of day on the first day. Timestamps are kept to the microsecond.
+
+Identity: a batch id is ``hires-<digest>`` of the SHA-256 of the log file's bytes, of the
+configuration file's bytes (or none), of the device and of the event-log contract's code
+(``eventlog.identity.code_digest('hires')``): the same file imported twice is stored once;
+a change of the contract makes the import stale (import it again).
+
+Refused, with one line and nothing written: a file that is neither ``.parquet`` nor ``.csv``
+or cannot be read, a missing or unknown column, an empty log, a null value, a non-integer
+EventId or Parameter, a timestamp earlier than the one before it of the same device (in the
+file's row order), an event id outside the known codes (:data:`KNOWN_EVENT_RANGES`), a
+configuration with an unknown Function, a row twice, or a detector the log never reports
+(no event 81 or 82 of that device and channel).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.csv as pacsv
+import pyarrow.parquet as pq
+
+from eventlog.identity import code_digest, run_id_for
+from eventlog.schema import SIM_RUNS_SCHEMA, SimulationResult, events_schema, steps_schema
+from pipeline.errors import AcclabError
+from pipeline.store import store
+
+SIMULATOR = "hires"
+EVENTS_COLUMNS = ("TimeStamp", "DeviceId", "EventId", "Parameter")
+CONFIG_COLUMNS = ("DeviceId", "Phase", "Parameter", "Function")
+CONFIG_OPTIONAL = ("DistanceFromStopBar",)  # feet, as UDOT's ATSPM configures detectors
+FEET_M = 0.3048
+
+# Known event ids: the Indiana enumeration's range (0-255, its reserved codes included), the
+# MAXTIME extensions the atspm package reads (300-320: split and coordination reports) and
+# MaxView's communication status codes (400, 500-503). Anything else (negative ids, the
+# synthetic 900s the atspm package keeps between its own runs) is refused.
+KNOWN_EVENT_RANGES = ((0, 255), (300, 320), (400, 400), (500, 503))
+PHASE_STATES = {1: "green", 8: "yellow", 10: "red_clearance", 11: "red"}
+PHASE_ENDS = {4: "gap_out", 5: "max_out", 6: "force_off"}
+DETECTOR_KINDS = {82: "detector_on", 81: "detector_off"}
+# the configuration's Function (case, spaces and underscores ignored) -> acclab's function
+FUNCTIONS = {
+    "presence": "stop_bar_presence",
+    "advance": "advance_count",
+    "stopbarcount": "stop_bar_count",
+    "yellowred": "stop_bar_count",
+}
+_MAX_CODE = 1024
+_CHUNK_ROWS = 1 << 20
+
+Progress = Callable[[str, int, int], None]  # (what, done, total)
+
+
+@dataclass(frozen=True)
+class ImportedLog:
+    """What one import wrote: a batch per device."""
+
+    batches: tuple[store.BatchInfo, ...]
+    devices: tuple[str, ...]
+    n_events: int
+    n_detectors: int
+
+
+def known_event_id(event_id: np.ndarray) -> np.ndarray:
+    """True where an event id is one of :data:`KNOWN_EVENT_RANGES`."""
+    ok = np.zeros(event_id.shape, dtype=bool)
+    for low, high in KNOWN_EVENT_RANGES:
+        ok |= (event_id >= low) & (event_id <= high)
+    return ok
+
+
+def _encode(values: pa.Array) -> pa.Array:
+    """Percent-encode ``%``, ``;`` and ``=`` in detail values (eventlog.schema)."""
+    out = pc.replace_substring(values, "%", "%25")
+    out = pc.replace_substring(out, ";", "%3B")
+    return pc.replace_substring(out, "=", "%3D")
+
+
+def _read(path: Path, what: str) -> pa.Table:
+    if not path.is_file():
+        raise AcclabError(f"{what} {path} does not exist")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".parquet":
+            return pq.read_table(path)
+        if suffix == ".csv":
+            return pacsv.read_csv(path)
+    except (pa.ArrowException, OSError) as exc:
+        raise AcclabError(f"{what} {path.name} is not readable: {' '.join(str(exc).split())}")
+    raise AcclabError(f"{what} {path.name} must be a .parquet or .csv file")
+
+
+def _columns(
+    table: pa.Table, required: tuple[str, ...], optional: tuple[str, ...], what: str
+) -> pa.Table:
+    """The table with its columns renamed to the canonical spelling (names are matched
+    without regard to case); a missing or unknown column is an error."""
+    canonical = {c.lower(): c for c in (*required, *optional)}
+    names = []
+    for name in table.column_names:
+        if name.lower() not in canonical:
+            expected = ", ".join(required)
+            raise AcclabError(f"{what}: unknown column {name!r} (expected {expected})")
+        names.append(canonical[name.lower()])
+    if len(set(names)) != len(names):
+        raise AcclabError(f"{what}: a column appears twice")
+    missing = [c for c in required if c not in names]
+    if missing:
+        raise AcclabError(f"{what}: missing column {missing[0]!r}")
+    table = table.rename_columns(names)
+    for name in table.column_names:
+        if table.column(name).null_count:
+            raise AcclabError(f"{what}: column {name} has empty values")
+    return table
+
+
+def _integers(table: pa.Table, name: str, what: str) -> np.ndarray:
+    try:
+        return table.column(name).cast(pa.int64()).to_numpy()
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+        raise AcclabError(f"{what}: column {name} must hold integers") from None
+
+
+def _devices(table: pa.Table, what: str) -> pa.Array:
+    column = table.column("DeviceId")
+    if pa.types.is_floating(column.type):
+        column = column.cast(pa.int64())  # 1136.0 -> 1136; 1136.5 is an error
+    try:
+        return pc.utf8_trim_whitespace(column.cast(pa.string())).combine_chunks()
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+        raise AcclabError(f"{what}: column DeviceId must hold integers or text") from None
+
+
+def _timestamps_us(table: pa.Table) -> np.ndarray:
+    column = table.column("TimeStamp")
+    try:
+        if pa.types.is_timestamp(column.type):
+            column = column.cast(pa.timestamp("us", tz=column.type.tz))
+        else:
+            column = column.cast(pa.string()).cast(pa.timestamp("us"))
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+        raise AcclabError("EVENTS: column TimeStamp must hold timestamps") from None
+    return column.cast(pa.int64()).to_numpy()
+
+
+def _sha256(path: Path | None) -> str | None:
+    if path is None:
+        return None
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class _Config:
+    device: pa.Array
+    phase: np.ndarray
+    channel: np.ndarray
+    function: pa.Array  # acclab's name
+    label: pa.Array  # as written
+    distance_m: pa.Array  # float, null when unknown
+
+
+def read_config(path: Path) -> _Config:
+    """The detector configuration, checked on its own (functions known, no row twice)."""
+    what = "CONFIG"
+    table = _columns(_read(path, what), CONFIG_COLUMNS, CONFIG_OPTIONAL, what)
+    if table.num_rows == 0:
+        raise AcclabError(f"{what} {path.name} names no detector")
+    label = pc.utf8_trim_whitespace(table.column("Function").cast(pa.string())).combine_chunks()
+    keys = pc.replace_substring_regex(pc.utf8_lower(label), "[ _]", "")
+    functions = []
+    for key, written in zip(keys.to_pylist(), label.to_pylist(), strict=True):
+        if key not in FUNCTIONS:
+            known = ", ".join(("Presence", "Advance", "Yellow_Red", "stop bar count"))
+            raise AcclabError(f"{what}: unknown Function {written!r} (known: {known})")
+        functions.append(FUNCTIONS[key])
+    if "DistanceFromStopBar" in table.column_names:
+        try:
+            feet = table.column("DistanceFromStopBar").cast(pa.float64())
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+            raise AcclabError(f"{what}: column DistanceFromStopBar must hold numbers") from None
+        distance = pc.multiply(feet, FEET_M).combine_chunks()
+    else:
+        distance = pa.nulls(table.num_rows, pa.float64())
+    config = _Config(
+        device=_devices(table, what),
+        phase=_integers(table, "Phase", what),
+        channel=_integers(table, "Parameter", what),
+        function=pa.array(functions, pa.string()),
+        label=label,
+        distance_m=distance,
+    )
+    seen: set[tuple[str, int, int]] = set()
+    for row in zip(config.device.to_pylist(), config.channel.tolist(), config.phase.tolist(),
+                   strict=True):  # fmt: skip
+        if row in seen:
+            raise AcclabError(f"{what}: detector {row[1]} of device {row[0]} phase {row[2]} twice")
+        seen.add(row)
+    return config
+
+
+@dataclass
+class _Log:
+    device: pa.Array  # text, dictionary-encodable
+    device_index: np.ndarray  # index into devices
+    devices: list[str]
+    ts_us: np.ndarray
+    event_id: np.ndarray
+    parameter: np.ndarray
+
+
+def read_log(path: Path) -> _Log:
+    """The event log, checked: columns, values, known ids, time order within a device."""
+    what = "EVENTS"
+    table = _columns(_read(path, what), EVENTS_COLUMNS, (), what)
+    if table.num_rows == 0:
+        raise AcclabError(f"{what} {path.name} has no events")
+    event_id = _integers(table, "EventId", what)
+    parameter = _integers(table, "Parameter", what)
+    unknown = ~known_event_id(event_id)
+    if unknown.any():
+        bad = np.unique(event_id[unknown])
+        raise AcclabError(
+            f"{what}: unknown event id {bad[0]} ({int(unknown.sum())} events; known: "
+            + ", ".join(f"{a}-{b}" if a != b else f"{a}" for a, b in KNOWN_EVENT_RANGES)
+            + ")"
+        )
+    ts_us = _timestamps_us(table)
+    device = _devices(table, what)
+    encoded = device.dictionary_encode()
+    devices = encoded.dictionary.to_pylist()
+    index = encoded.indices.to_numpy().astype(np.int64)
+    order = np.lexsort((np.arange(len(index)), index))  # by device, file order within
+    ts_sorted = ts_us[order]
+    same = index[order][1:] == index[order][:-1]
+    backwards = np.flatnonzero(same & (np.diff(ts_sorted) < 0))
+    if backwards.size:
+        row = int(order[backwards[0] + 1])
+        raise AcclabError(
+            f"{what}: timestamps go backwards for device {devices[index[row]]} at row "
+            f"{row + 1} (each device's events must be in time order)"
+        )
+    return _Log(device, index, devices, ts_us, event_id, parameter)
+
+
+def _check_detectors(log: _Log, config: _Config) -> None:
+    """Every configured detector appears in the log (an 81 or 82 of its device and channel)."""
+    is_det = (log.event_id == 81) | (log.event_id == 82)
+    reported = set(zip(log.device_index[is_det].tolist(), log.parameter[is_det].tolist(),
+                       strict=True))  # fmt: skip
+    position = {d: i for i, d in enumerate(log.devices)}
+    for device, channel in zip(config.device.to_pylist(), config.channel.tolist(), strict=True):
+        if (position.get(device, -1), channel) not in reported:
+            raise AcclabError(
+                f"CONFIG: detector {channel} of device {device} never reports in the log "
+                "(no event 81 or 82)"
+            )
+
+
+def _lookup(mapping: dict[int, str], default: str | None) -> pa.Array:
+    values = [mapping.get(code, default) for code in range(_MAX_CODE)]
+    return pa.array(values, pa.string())
+
+
+_KIND = _lookup(
+    {**dict.fromkeys(PHASE_STATES, "phase"), **dict.fromkeys(PHASE_ENDS, "phase_end"),
+     **DETECTOR_KINDS}, "controller",
+)  # fmt: skip
+_KEY1 = _lookup({**dict.fromkeys(PHASE_STATES, "phase="), **dict.fromkeys(PHASE_ENDS, "phase=")},
+                "event_id=")  # fmt: skip
+_KEY2 = _lookup({**dict.fromkeys(PHASE_STATES, ";state="),
+                 **dict.fromkeys(PHASE_ENDS, ";reason=")}, ";parameter=")  # fmt: skip
+_VALUE2 = _lookup({**PHASE_STATES, **PHASE_ENDS}, None)
+
+
+def _events_chunk(
+    run_id: pa.Array, source_device: pa.Array, t_s: np.ndarray, event_id: np.ndarray,
+    parameter: np.ndarray,
+) -> pa.Table:  # fmt: skip
+    """The events of one chunk of the log in the event-log schema."""
+    codes = pa.array(event_id.astype(np.int32))
+    kind = _KIND.take(codes)
+    param_text = pa.array(parameter).cast(pa.string())
+    is_det = pa.array((event_id == 81) | (event_id == 82))
+    source = pc.if_else(is_det, param_text, source_device)
+    named = pa.array(np.isin(event_id, [*PHASE_STATES, *PHASE_ENDS]))
+    value1 = pc.if_else(named, param_text, pa.array(event_id).cast(pa.string()))
+    value2 = pc.if_else(named, _VALUE2.take(codes), param_text)
+    detail = pc.binary_join_element_wise(_KEY1.take(codes), value1, _KEY2.take(codes), value2, "")
+    detail = pc.if_else(is_det, pa.nulls(len(codes), pa.string()), detail)
+    n = len(codes)
+    return pa.table(
+        {
+            "run_id": run_id, "t": pa.array(t_s, pa.float64()), "kind": kind, "source": source,
+            "veh_id": pa.nulls(n, pa.int32()), "vtype": pa.nulls(n, pa.string()),
+            "v": pa.nulls(n, pa.float64()), "gap": pa.nulls(n, pa.float64()), "detail": detail,
+        },
+        schema=events_schema(),
+    )  # fmt: skip
+
+
+def _config_events(run_id: str, device: str, t0_s: float, config: _Config) -> pa.Table:
+    mask = pc.equal(config.device, device)
+    idx = np.flatnonzero(mask.to_numpy(zero_copy_only=False))
+    rows = []
+    for i in idx:
+        distance = config.distance_m[int(i)].as_py()
+        label = _encode(pa.array([config.label[int(i)].as_py()])).to_pylist()[0]
+        dev = _encode(pa.array([device])).to_pylist()[0]
+        rows.append(
+            {
+                "run_id": run_id, "t": t0_s, "kind": "detector_config",
+                "source": str(int(config.channel[i])),
+                "detail": f"device={dev};channel={int(config.channel[i])};"
+                f"phase={int(config.phase[i])};function={config.function[int(i)].as_py()};"
+                f"lane=;distance_m={'' if distance is None else repr(round(distance, 6))};"
+                f"label={label}",
+            }
+        )  # fmt: skip
+    return pa.Table.from_pylist(rows, schema=events_schema())
+
+
+def import_hires(
+    data_dir: Path,
+    events: Path,
+    config: Path | None = None,
+    *,
+    progress: Progress | None = None,
+) -> ImportedLog:
+    """Check the log (and its configuration) whole, then write one batch per device."""
+    events, config = Path(events), (Path(config) if config is not None else None)
+    started = time.perf_counter()
+    say = progress or (lambda _what, _done, _total: None)
+    say("reading", 0, 1)
+    log = read_log(events)
+    cfg = read_config(config) if config is not None else None
+    if cfg is not None:
+        _check_detectors(log, cfg)
+    say("reading", 1, 1)
+    origin_us = int(np.min(log.ts_us)) // 86_400_000_000 * 86_400_000_000
+    origin = np.datetime64(origin_us, "us").astype("datetime64[s]").item().isoformat()
+    sha_events, sha_config = _sha256(events), _sha256(config)
+    order = np.lexsort((log.ts_us, log.device_index))  # device, then time (stable in file)
+    n = len(order)
+    bounds = np.searchsorted(log.device_index[order], np.arange(len(log.devices) + 1))
+    written: list[store.BatchInfo] = []
+    done = 0
+    for d, device in enumerate(log.devices):
+        rows = order[bounds[d] : bounds[d + 1]]
+        identity = {
+            "config": {"events_sha256": sha_events, "config_sha256": sha_config,
+                       "device": device},
+            "code": code_digest(SIMULATOR), "engine": "", "inputs": "",
+        }  # fmt: skip
+        digest = hashlib.sha256(
+            json.dumps(identity, sort_keys=True, separators=(",", ":")).encode()
+        ).hexdigest()[:12]
+        batch_id = f"{SIMULATOR}-{digest}"
+        run_id = run_id_for(SIMULATOR, digest, 0)
+        t_s = (log.ts_us[rows] - origin_us) / 1e6
+        chunks = []
+        run_ids = pa.array([run_id], pa.string())
+        device_text = pa.array([device], pa.string())
+        for start in range(0, len(rows), _CHUNK_ROWS):
+            part = rows[start : start + _CHUNK_ROWS]
+            zeros = np.zeros(len(part), dtype=np.int32)
+            chunks.append(
+                _events_chunk(
+                    run_ids.take(zeros), device_text.take(zeros),
+                    t_s[start : start + len(part)], log.event_id[part], log.parameter[part],
+                )
+            )  # fmt: skip
+            done += len(part)
+            say("importing", done, n)
+        if cfg is not None:
+            chunks.insert(0, _config_events(run_id, device, float(t_s[0]), cfg))
+        events_table = pa.concat_tables(chunks)
+        run_config = {
+            "device": device, "origin": origin, "events_file": events.name,
+            "events_sha256": sha_events,
+            "config_file": config.name if config is not None else None,
+            "config_sha256": sha_config,
+        }  # fmt: skip
+        config_json = json.dumps(run_config, sort_keys=True, separators=(",", ":"))
+        runs = pa.table(
+            {
+                "run_id": [run_id], "simulator": [SIMULATOR], "scenario": [device],
+                "experiment": ["field log"], "model": [None], "a_max": [None],
+                "kind": [None], "share": [None], "placement": [None], "pattern": [None],
+                "seed": [None], "replicate": [0], "dt_s": [None],
+                "duration_s": [float(t_s[-1] - t_s[0])],
+                "count_window_start_s": [float(t_s[0])], "count_window_s": [None],
+                "config_json": [config_json],
+            },
+            schema=SIM_RUNS_SCHEMA,
+        )  # fmt: skip
+        result = SimulationResult(runs=runs, steps=steps_schema().empty_table(),
+                                  events=events_table)  # fmt: skip
+        written.append(
+            store.write_batch(
+                data_dir, batch_id, result, simulator=SIMULATOR, config=run_config,
+                identity=identity, case_id=batch_id, seed=0, sweep_id=None,
+                simulate_s=time.perf_counter() - started,
+            )
+        )  # fmt: skip
+    return ImportedLog(
+        batches=tuple(written),
+        devices=tuple(log.devices),
+        n_events=n,
+        n_detectors=0 if cfg is None else len(cfg.channel),
+    )

@@ -1,0 +1,110 @@
+-- yellow_red_actuations: stop-bar actuations in green, yellow and red, by offset from red
+-- inputs: hires_events (the view of queries/intermediate/hires_events.sql), detector_config
+--   (the view of queries/intermediate/detector_config.sql)
+-- grain: one row per (run_id, device, bin of the cycle's begin red clearance, phase, signal
+--   state, red offset rounded to 0.5 s)
+-- units: seconds, counts; bins of 15 minutes
+-- outputs: run_id, device, bin_start (timestamp of the bin of the cycle's begin red
+--   clearance), phase, signal_state (1 green, 8 yellow, 10 red), red_offset_s (s from the
+--   begin red clearance, rounded to 0.5 s; negative before it), actuations (count)
+-- notes: see docs/atspm.md. ATSPM's yellow and red actuations as the atspm package counts
+--   them: the on events (82) of the phase's yellow-red detectors (the imported
+--   configuration's Yellow_Red detectors where a device has any, else its stop-bar count
+--   detectors), each cycle from a begin green (1) to the next, its state the last of 1, 8,
+--   10 seen (ties: the phase event first); only cycles with exactly one 1, 8 and 10.
+-- tunables: atspm_bin_minutes (15)
+with
+params as (
+    select cast(coalesce(getvariable('atspm_bin_minutes'), 15) as integer) as bin_minutes
+),
+
+labelled as (
+    select
+        run_id,
+        device,
+        channel,
+        phase,
+        bool_or(label = 'Yellow_Red') over (partition by run_id, device) as device_has_label,
+        label,
+        function
+    from detector_config
+),
+
+yr_detectors as (
+    select distinct run_id, device, channel, phase
+    from labelled
+    where (device_has_label and label = 'Yellow_Red')
+        or (not device_has_label and function = 'stop_bar_count')
+),
+
+actuations as (
+    select h.run_id, h.device, d.phase, h.t_s, h.timestamp, h.event_id
+    from hires_events as h
+    inner join yr_detectors as d
+        on h.run_id = d.run_id and h.device = d.device and h.parameter = d.channel
+    where h.event_id = 82
+),
+
+phase_events as (
+    select h.run_id, h.device, h.parameter as phase, h.t_s, h.timestamp, h.event_id
+    from hires_events as h
+    inner join (select distinct run_id, device, phase from yr_detectors) as p
+        on h.run_id = p.run_id and h.device = p.device and h.parameter = p.phase
+    where h.event_id in (1, 8, 10)
+),
+
+combined as (
+    select * from phase_events
+    union all
+    select * from actuations
+),
+
+with_cycle as (
+    select
+        *,
+        sum(case when event_id = 1 then 1 else 0 end) over (
+            partition by run_id, device, phase order by t_s, event_id
+        ) as cycle
+    from combined
+),
+
+with_state as (
+    select
+        *,
+        max(case when event_id < 81 then event_id else 0 end) over (
+            partition by run_id, device, phase, cycle order by t_s, event_id
+        ) as signal_state
+    from with_cycle
+),
+
+valid_cycles as (
+    select run_id, device, phase, cycle, min(t_s) filter (where event_id = 10) as red_s,
+        min(timestamp) filter (where event_id = 10) as red_timestamp
+    from with_state
+    where cycle > 0
+    group by run_id, device, phase, cycle
+    having count(*) filter (where event_id = 1) = 1
+        and count(*) filter (where event_id = 8) = 1
+        and count(*) filter (where event_id = 10) = 1
+),
+
+final as (
+    select
+        s.run_id,
+        s.device,
+        time_bucket(to_minutes(p.bin_minutes), v.red_timestamp) as bin_start,
+        s.phase,
+        s.signal_state,
+        round(round((s.t_s - v.red_s) * 1000) * 2 / 1000) / 2 as red_offset_s,
+        count(*) as actuations
+    from with_state as s
+    inner join valid_cycles as v
+        on s.run_id = v.run_id and s.device = v.device and s.phase = v.phase
+        and s.cycle = v.cycle
+    cross join params as p
+    where s.event_id = 82
+    group by all
+)
+
+select * from final
+order by run_id, device, bin_start, phase, signal_state, red_offset_s

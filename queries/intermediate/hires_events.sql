@@ -1,0 +1,173 @@
+-- hires_events: every run's controller log in the Indiana enumeration (device, time, code)
+-- inputs: events (kinds phase, phase_end, detector_on, detector_off, controller; signal and
+--   detector of micro and macro runs), detector_config (the view of
+--   queries/intermediate/detector_config.sql), runs (simulator, scenario, config_json)
+-- grain: one row per controller event of a run
+-- units: t_s seconds of the run's clock; timestamp = the log's origin + t_s
+-- outputs: run_id, device, t_s (s), timestamp (origin + t_s; the origin is the imported
+--   log's midnight, 1970-01-01 for simulated runs), event_id (Indiana code), parameter
+--   (phase for phase events, detector channel for 81/82, the logged one for the rest),
+--   source (the events' source: the device, or the detector id for 81/82)
+-- notes: see docs/atspm.md.
+--   phase: green 1, yellow 8, red_clearance 10, red 11; phase_end: gap_out 4, max_out 5,
+--   force_off 6; detector_on 82, detector_off 81 (channel and device from detector_config;
+--   an imported log's detector missing there keeps its channel, the source, and the run's
+--   device); controller: 'event_id=' and 'parameter=' of its detail.
+--   micro and macro: each signal is one device with one phase, 2; a change to green is 1, to
+--   yellow 8, to red 10 and 11 at the same instant (after a green without yellow also 8);
+--   each crossing of a detector at the first signal is 82 and 81 at the same instant
+--   (a count detector: no occupancy).
+with
+origins as (
+    select
+        run_id,
+        simulator,
+        scenario,
+        coalesce(
+            try_cast(json_extract_string(config_json, '$.origin') as timestamp),
+            timestamp '1970-01-01 00:00:00'
+        ) as origin
+    from runs
+),
+
+configured as (
+    select distinct run_id, detector, device, channel from detector_config
+),
+
+phase_events as (
+    select
+        run_id,
+        source as device,
+        t as t_s,
+        case regexp_extract(detail, '(^|;)state=([^;]*)', 2)
+            when 'green' then 1
+            when 'yellow' then 8
+            when 'red_clearance' then 10
+            when 'red' then 11
+        end as event_id,
+        try_cast(regexp_extract(detail, '(^|;)phase=([^;]*)', 2) as integer) as parameter,
+        source
+    from events
+    where kind = 'phase'
+),
+
+phase_ends as (
+    select
+        run_id,
+        source as device,
+        t as t_s,
+        case regexp_extract(detail, '(^|;)reason=([^;]*)', 2)
+            when 'gap_out' then 4
+            when 'max_out' then 5
+            when 'force_off' then 6
+        end as event_id,
+        try_cast(regexp_extract(detail, '(^|;)phase=([^;]*)', 2) as integer) as parameter,
+        source
+    from events
+    where kind = 'phase_end'
+),
+
+controller_events as (
+    select
+        run_id,
+        source as device,
+        t as t_s,
+        try_cast(regexp_extract(detail, '(^|;)event_id=([^;]*)', 2) as integer) as event_id,
+        try_cast(regexp_extract(detail, '(^|;)parameter=([^;]*)', 2) as integer) as parameter,
+        source
+    from events
+    where kind = 'controller'
+),
+
+detector_events as (
+    select
+        e.run_id,
+        coalesce(c.device, case when o.simulator = 'hires' then o.scenario end) as device,
+        e.t as t_s,
+        case e.kind when 'detector_on' then 82 else 81 end as event_id,
+        coalesce(c.channel, try_cast(e.source as integer)) as parameter,
+        e.source
+    from events as e
+    inner join origins as o on e.run_id = o.run_id
+    left join configured as c on e.run_id = c.run_id and e.source = c.detector
+    where e.kind in ('detector_on', 'detector_off')
+),
+
+signal_states as (
+    -- micro and macro: the detail is the state ('green', 'red'); SUMO has phase events
+    select
+        e.run_id,
+        e.source as device,
+        e.t,
+        case
+            when regexp_matches(e.detail, '[Gg]') then 'green'
+            when regexp_matches(e.detail, '[Yy]') then 'yellow'
+            else 'red'
+        end as state
+    from events as e
+    inner join origins as o on e.run_id = o.run_id
+    where e.kind = 'signal' and o.simulator in ('micro', 'macro')
+),
+
+signal_changes as (
+    select
+        *,
+        lag(state) over (partition by run_id, device order by t) as previous_state
+    from signal_states
+),
+
+signal_codes as (
+    select run_id, device, t as t_s, unnest(
+        case
+            when state = 'green' then [1]
+            when state = 'yellow' then [8]
+            when previous_state = 'green' then [8, 10, 11]
+            else [10, 11]
+        end
+    ) as event_id, 2 as parameter, device as source
+    from signal_changes
+    where state is distinct from previous_state
+),
+
+crossings as (
+    select
+        e.run_id,
+        c.device,
+        e.t as t_s,
+        unnest([82, 81]) as event_id,
+        c.channel as parameter,
+        e.source
+    from events as e
+    inner join configured as c on e.run_id = c.run_id and e.source = c.detector
+    where e.kind = 'detector'
+),
+
+all_events as (
+    select * from phase_events
+    union all
+    select * from phase_ends
+    union all
+    select * from controller_events
+    union all
+    select * from detector_events
+    union all
+    select * from signal_codes
+    union all
+    select * from crossings
+),
+
+final as (
+    select
+        a.run_id,
+        a.device,
+        a.t_s,
+        o.origin + to_microseconds(cast(round(a.t_s * 1e6) as bigint)) as timestamp,
+        a.event_id,
+        a.parameter,
+        a.source
+    from all_events as a
+    inner join origins as o on a.run_id = o.run_id
+)
+
+select * from final
+order by run_id, device, t_s, event_id, parameter
