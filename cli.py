@@ -120,7 +120,8 @@ def _figure_names() -> list[str]:
     return [*figure_names(), "all"]
 
 
-Figure = _choices("Figure", _figure_names())  # pipeline.outputs.figures.FIGURES, and all
+# pipeline.outputs.figures.FIGURES, all, and the Purdue Coordination Diagram of one phase
+Figure = _choices("Figure", [*_figure_names(), "pcd"])
 
 app = typer.Typer(
     name="acclab",
@@ -139,6 +140,8 @@ analyze_app = typer.Typer(
 app.add_typer(run_app, name="run")
 app.add_typer(reproduce_app, name="reproduce")
 app.add_typer(analyze_app, name="analyze")
+import_app = typer.Typer(help="Import logs that no simulator wrote.", no_args_is_help=True)
+app.add_typer(import_app, name="import")
 
 out = Console(soft_wrap=False, width=200)
 err = Console(stderr=True)
@@ -719,8 +722,26 @@ def plot(
     ),
     where: WhereOpt = None,
     study: StudyMapOpt = None,
+    run: RunIdsOpt = None,
+    device: Annotated[
+        str | None, typer.Option(help="pcd: the device (signal controller, SUMO tls id).")
+    ] = None,
+    phase: Annotated[int | None, typer.Option(help="pcd: the phase.")] = None,
 ) -> None:
-    """PNG figures of the paper's plots from the stored runs."""
+    """PNG figures of the paper's plots from the stored runs; ``pcd`` draws the Purdue
+    Coordination Diagram of one phase (--device, --phase) of --run ID or --study ID."""
+    if name == "pcd":
+        if device is None or phase is None:
+            raise AcclabError("plot pcd needs --device and --phase")
+        if (run is None) == (study is None) or (study is not None and len(study) != 1):
+            raise AcclabError("plot pcd needs --run ID (repeatable) or one --study ID")
+        target = out_dir / f"pcd-{device}-phase{phase}.png"
+        out_dir.mkdir(parents=True, exist_ok=True)
+        study_id = study[0].split("=", 1)[-1] if study else None
+        commands.plot_pcd(data_dir(ctx), target, device, phase, run, study_id, out)
+        return
+    if run or device is not None or phase is not None:
+        raise AcclabError("--run, --device and --phase are options of plot pcd")
     commands.plot(data_dir(ctx), name, out_dir, where, out, studies=commands.study_map(study))
 
 
@@ -733,6 +754,30 @@ def report(
 ) -> None:
     """One self-contained HTML report: the paper's tables and figures beside ours."""
     commands.report(data_dir(ctx), out_file, where, out, studies=commands.study_map(study))
+
+
+@import_app.command("hires")
+def import_hires(
+    ctx: typer.Context,
+    events: Annotated[
+        Path,
+        typer.Argument(
+            help="Controller log: Parquet or CSV with TimeStamp, DeviceId, "
+            "EventId, Parameter (Indiana event codes)."
+        ),
+    ],
+    config: Annotated[
+        Path | None,
+        typer.Option(
+            "--config",
+            help="Detector configuration: DeviceId, Phase, Parameter, "
+            "Function (Presence, Advance, Yellow_Red, stop bar count).",
+        ),
+    ] = None,
+) -> None:
+    """Import a high-resolution controller event log as batches of simulator hires (one per
+    device; docs/atspm.md)."""
+    commands.import_log(data_dir(ctx), events, config, out, err)
 
 
 # ---------------------------------------------------------------- the store

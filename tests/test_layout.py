@@ -25,7 +25,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 BELOW_OUTPUTS = {"analysis", "sql", "store", "eventlog", "errors"}
-GLUE = {"commands", "run", "outputs", *BELOW_OUTPUTS}
+GLUE = {"commands", "run", "ingest", "outputs", *BELOW_OUTPUTS}
 
 # stage -> the stages it may import (besides itself)
 ALLOWED: dict[str, frozenset[str]] = {
@@ -38,12 +38,13 @@ ALLOWED: dict[str, frozenset[str]] = {
     "analysis": frozenset({"sql", "store", "eventlog", "errors"}),
     "outputs": frozenset(BELOW_OUTPUTS),
     "run": frozenset({"simulators", "store", "eventlog", "errors"}),
+    "ingest": frozenset({"store", "eventlog", "errors"}),  # logs no simulator wrote
     "commands": frozenset(GLUE),
     "cli": frozenset(GLUE),
     "acclab": frozenset({*GLUE, "cli"}),
     "benchmarks": frozenset({*GLUE, "cli", "acclab", "simulators"}),
 }
-PIPELINE_STAGES = ("store", "sql", "analysis", "outputs", "run", "commands")
+PIPELINE_STAGES = ("store", "sql", "analysis", "outputs", "run", "ingest", "commands")
 SCANNED = ("eventlog", "simulators", "pipeline", "acclab", "benchmarks", "cli.py")
 
 

@@ -23,6 +23,7 @@ from pipeline.commands.common import (
     study_map,
     writable_store,
 )
+from pipeline.commands.hires import import_log, plot_pcd
 from pipeline.commands.query import (
     analyze,
     analyze_topic,
@@ -62,12 +63,14 @@ __all__ = [
     "check_limit",
     "compare",
     "export",
+    "import_log",
     "list_runs",
     "list_studies",
     "merge_flags",
     "parse_sets",
     "parse_steps",
     "plot",
+    "plot_pcd",
     "progress_bar",
     "prune",
     "readable_store",

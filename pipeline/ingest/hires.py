@@ -120,7 +120,8 @@ def _read(path: Path, what: str) -> pa.Table:
         if suffix == ".csv":
             return pacsv.read_csv(path)
     except (pa.ArrowException, OSError) as exc:
-        raise AcclabError(f"{what} {path.name} is not readable: {' '.join(str(exc).split())}")
+        message = " ".join(str(exc).split())
+        raise AcclabError(f"{what} {path.name} is not readable: {message}") from None
     raise AcclabError(f"{what} {path.name} must be a .parquet or .csv file")
 
 
