@@ -25,10 +25,12 @@ Time: ``t`` is seconds since midnight of the file's first timestamp (``origin`` 
 run's ``config_json``), the same origin for every device of the file, so that ``t`` is the
 time of day on the first day. Timestamps are kept to the microsecond.
 
-Identity: a batch id is ``hires-<digest>`` of the SHA-256 of the log file's bytes, of the
-configuration file's bytes (or none), of the device and of the event-log contract's code
-(``eventlog.identity.code_digest('hires')``): the same file imported twice is stored once;
-a change of the contract makes the import stale (import it again).
+Identity: a batch id is ``hires-<digest>`` of the device, the origin, a SHA-256 of the
+device's content (its events' times, ids and parameters in time order, and its configured
+detectors) and the event-log contract's code (``eventlog.identity.code_digest('hires')``):
+the same device's log imported twice, from any file name or format, is stored once; a
+change of the contract makes the import stale (import it again). The SHA-256 of the files
+themselves is recorded in each run's ``config_json``.
 
 Refused, with one line and nothing written: a file that is neither ``.parquet`` nor ``.csv``
 or cannot be read, a missing or unknown column, an empty log, a null value, a non-integer
@@ -358,6 +360,22 @@ def _config_events(run_id: str, device: str, t0_s: float, config: _Config) -> pa
     return pa.Table.from_pylist(rows, schema=events_schema())
 
 
+def _content_digest(log: _Log, rows: np.ndarray, config: _Config | None, device: str) -> str:
+    """SHA-256 of one device's events (time, id, parameter, in time order) and its
+    configured detectors: the same device's log from any file names the same batch."""
+    h = hashlib.sha256()
+    for values in (log.ts_us[rows], log.event_id[rows], log.parameter[rows]):
+        h.update(np.ascontiguousarray(values, dtype=np.int64).tobytes())
+    if config is not None:
+        mask = np.asarray(pc.equal(config.device, device).to_numpy(zero_copy_only=False))
+        for i in np.flatnonzero(mask):
+            h.update(
+                f"|{config.channel[i]},{config.phase[i]},{config.label[int(i)].as_py()},"
+                f"{config.distance_m[int(i)].as_py()}".encode()
+            )
+    return h.hexdigest()
+
+
 def import_hires(
     data_dir: Path,
     events: Path,
@@ -386,8 +404,8 @@ def import_hires(
     for d, device in enumerate(log.devices):
         rows = order[bounds[d] : bounds[d + 1]]
         identity = {
-            "config": {"events_sha256": sha_events, "config_sha256": sha_config,
-                       "device": device},
+            "config": {"device": device, "origin": origin,
+                       "content_sha256": _content_digest(log, rows, cfg, device)},
             "code": code_digest(SIMULATOR), "engine": "", "inputs": "",
         }  # fmt: skip
         digest = hashlib.sha256(
