@@ -81,7 +81,8 @@ arrival_bins as (
         s.run_id,
         s.device,
         time_bucket(
-            to_minutes(p.bin_minutes), o.origin + to_microseconds(cast(round(s.t_s * 1e6) as bigint))
+            to_minutes(p.bin_minutes),
+            o.origin + to_microseconds(cast(round(s.t_s * 1e6) as bigint))
         ) as bin_start,
         s.phase,
         count(*) as arrivals,

@@ -201,7 +201,8 @@ final as (
         c.t_s,
         o.origin + to_microseconds(cast(round(c.t_s * 1e6) as bigint)) as timestamp,
         time_bucket(
-            to_minutes(p.bin_minutes), o.origin + to_microseconds(cast(round(c.t_s * 1e6) as bigint))
+            to_minutes(p.bin_minutes),
+            o.origin + to_microseconds(cast(round(c.t_s * 1e6) as bigint))
         ) as bin_start,
         c.green_s,
         c.green_on_s / c.green_s as green_occupancy,

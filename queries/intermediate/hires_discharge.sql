@@ -1,0 +1,115 @@
+-- hires_discharge: queue discharge headways over stop-bar presence detectors of any log
+-- inputs: hires_events (the view of queries/intermediate/hires_events.sql), detector_config
+--   (the view of queries/intermediate/detector_config.sql), hires_cycles (the view of
+--   queries/intermediate/hires_cycles.sql)
+-- grain: one row per (run_id, device, phase, detector, cycle, position): one vehicle of the
+--   queue a saturated green discharges over one stop-bar presence detector (one lane)
+-- units: seconds
+-- outputs: run_id, device, phase, detector (channel), cycle, green_start_s (s), position
+--   (1 = the first vehicle to leave the detector after the begin green), t_s (s, the
+--   detector off event), time_since_green_s (s), headway_s (s; position 1 from the begin
+--   green)
+-- notes: see docs/atspm.md. A green is saturated on a detector when the detector is
+--   occupied at the begin green (its last on/off event before it is an on: a queue
+--   stands on the stop bar). Its vehicles are the detector's off events (the rear leaving
+--   the stop-bar zone) from the begin green to the begin yellow; the queue ends at the
+--   first headway longer than hires_discharge_max_headway_s. With a detection zone of
+--   length L, position 1's headway includes the time to clear L.
+-- tunables: hires_discharge_max_headway_s (4)
+with
+params as (
+    select cast(coalesce(getvariable('hires_discharge_max_headway_s'), 4) as double)
+        as max_headway_s
+),
+
+presence as (
+    select distinct run_id, device, channel, phase
+    from detector_config
+    where function = 'stop_bar_presence'
+),
+
+detector_events as (
+    select h.run_id, h.device, p.phase, h.parameter as detector, h.t_s, h.event_id
+    from hires_events as h
+    inner join presence as p
+        on h.run_id = p.run_id and h.device = p.device and h.parameter = p.channel
+    where h.event_id in (81, 82)
+),
+
+greens as (
+    select
+        c.run_id, c.device, c.phase, p.channel as detector, c.cycle, c.green_start_s,
+        coalesce(c.yellow_start_s, c.next_green_s) as green_end_s
+    from hires_cycles as c
+    inner join presence as p
+        on c.run_id = p.run_id and c.device = p.device and c.phase = p.phase
+    where coalesce(c.yellow_start_s, c.next_green_s) is not null
+),
+
+occupied_at_green as (
+    select
+        g.*,
+        (
+            select arg_max(d.event_id, d.t_s)
+            from detector_events as d
+            where d.run_id = g.run_id and d.device = g.device and d.phase = g.phase
+                and d.detector = g.detector and d.t_s < g.green_start_s
+        ) = 82 as occupied
+    from greens as g
+),
+
+departures as (
+    select
+        g.run_id, g.device, g.phase, g.detector, g.cycle, g.green_start_s, d.t_s,
+        row_number() over (
+            partition by g.run_id, g.device, g.phase, g.detector, g.cycle order by d.t_s
+        ) as position
+    from occupied_at_green as g
+    inner join detector_events as d
+        on d.run_id = g.run_id and d.device = g.device and d.phase = g.phase
+        and d.detector = g.detector and d.event_id = 81
+        and d.t_s >= g.green_start_s and d.t_s < g.green_end_s
+    where g.occupied
+),
+
+with_headways as (
+    select
+        *,
+        t_s - coalesce(
+            lag(t_s) over (
+                partition by run_id, device, phase, detector, cycle order by position
+            ),
+            green_start_s
+        ) as headway_s
+    from departures
+),
+
+queued as (
+    select
+        h.*,
+        sum(case when h.headway_s > p.max_headway_s then 1 else 0 end) over (
+            partition by h.run_id, h.device, h.phase, h.detector, h.cycle order by h.position
+            rows between unbounded preceding and current row
+        ) as n_long
+    from with_headways as h
+    cross join params as p
+),
+
+final as (
+    select
+        run_id,
+        device,
+        phase,
+        detector,
+        cycle,
+        green_start_s,
+        position,
+        t_s,
+        t_s - green_start_s as time_since_green_s,
+        headway_s
+    from queued
+    where n_long = 0
+)
+
+select * from final
+order by run_id, device, phase, detector, cycle, position
