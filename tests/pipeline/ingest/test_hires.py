@@ -93,8 +93,11 @@ def test_one_batch_per_device_with_its_events(imported):
 def test_events_are_mapped_as_documented(imported):
     data, _ = imported
     con = open_catalog(data, notice=None)
-    got = run_sql(con, """select e.t, e.kind, e.source, e.detail from events as e
-        join runs as r using (run_id) where r.scenario = '7' order by e.t, e.kind""")
+    got = run_sql(
+        con,
+        """select e.t, e.kind, e.source, e.detail from events as e
+        join runs as r using (run_id) where r.scenario = '7' order by e.t, e.kind""",
+    )
     midnight = 7.5 * 3600
     assert list(zip(*[got[c].to_pylist() for c in got.column_names], strict=True)) == [
         (midnight, "detector_config", "5", "device=7;channel=5;phase=2;"
