@@ -1,6 +1,6 @@
 -- arrivals_on_green: arrivals on green and platoon ratio per phase in time bins (advance detectors)
 -- inputs: hires_events (the view of queries/intermediate/hires_events.sql), detector_config
---   (the view of queries/intermediate/detector_config.sql)
+--   (the view of queries/intermediate/detector_config.sql), runs (the log's origin)
 -- grain: one row per (run_id, device, bin, phase) with an arrival or green time in the bin
 -- units: counts, ratios 0-1, seconds; bins of 15 minutes by the arrival at the stop bar
 -- outputs: run_id, device, bin_start (timestamp), phase, arrivals (count), arrivals_on_green
@@ -23,6 +23,13 @@ params as (
         cast(coalesce(getvariable('aog_speed_m_per_s'), 13.4) as double) as speed_m_per_s
 ),
 
+log as materialized (
+    -- the log once (a view read twice is computed twice)
+    select run_id, device, t_s, event_id, parameter
+    from hires_events
+    where event_id in (1, 8, 10, 82)
+),
+
 advance as (
     select run_id, device, channel, phase, max(distance_m) as distance_m
     from detector_config
@@ -37,7 +44,7 @@ arrivals as (
         a.phase,
         h.t_s + coalesce(a.distance_m, 0) / p.speed_m_per_s as t_s,
         82 as event_id
-    from hires_events as h
+    from log as h
     inner join advance as a
         on h.run_id = a.run_id and h.device = a.device and h.parameter = a.channel
     cross join params as p
@@ -46,16 +53,20 @@ arrivals as (
 
 phase_events as (
     select h.run_id, h.device, h.parameter as phase, h.t_s, h.event_id
-    from hires_events as h
+    from log as h
     inner join (select distinct run_id, device, phase from advance) as a
         on h.run_id = a.run_id and h.device = a.device and h.parameter = a.phase
     where h.event_id in (1, 8, 10)
 ),
 
 origins as (
-    select run_id, min(timestamp - to_microseconds(cast(round(t_s * 1e6) as bigint))) as origin
-    from hires_events
-    group by run_id
+    select
+        run_id,
+        coalesce(
+            try_cast(json_extract_string(config_json, '$.origin') as timestamp),
+            timestamp '1970-01-01 00:00:00'
+        ) as origin
+    from runs
 ),
 
 with_cycle as (

@@ -18,9 +18,14 @@ params as (
         cast(coalesce(getvariable('lost_time_positions'), 4) as bigint) as lost_positions
 ),
 
+headways as materialized (
+    -- the discharge once (a view read twice is computed twice)
+    select * from hires_discharge
+),
+
 per_position as (
     select run_id, device, phase, detector, position, avg(headway_s) as mean_headway_s
-    from hires_discharge
+    from headways
     group by all
 ),
 
@@ -28,7 +33,7 @@ saturated as (
     select
         h.run_id, h.device, h.phase, h.detector,
         count(*) as n_saturated_headways, avg(h.headway_s) as saturation_headway_s
-    from hires_discharge as h
+    from headways as h
     cross join params as p
     where h.position >= p.from_position
     group by all
@@ -48,7 +53,7 @@ totals as (
     select
         run_id, device, phase, detector,
         count(distinct cycle) as n_cycles, count(*) as n_vehicles
-    from hires_discharge
+    from headways
     group by all
 ),
 

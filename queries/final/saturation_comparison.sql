@@ -22,9 +22,14 @@ params as (
         cast(coalesce(getvariable('lost_time_positions'), 4) as bigint) as lost_positions
 ),
 
+headways as materialized (
+    -- the discharge once (a view read twice is computed twice)
+    select * from hires_discharge
+),
+
 per_position as (
     select run_id, position, avg(headway_s) as mean_headway_s
-    from hires_discharge
+    from headways
     group by run_id, position
 ),
 
@@ -34,7 +39,7 @@ pooled as (
         count(distinct (h.device, h.phase, h.detector, h.cycle)) as n_cycles,
         count(*) filter (where h.position >= p.from_position) as n_saturated_headways,
         avg(h.headway_s) filter (where h.position >= p.from_position) as saturation_headway_s
-    from hires_discharge as h
+    from headways as h
     cross join params as p
     group by h.run_id
 ),

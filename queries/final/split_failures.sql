@@ -1,6 +1,6 @@
 -- split_failures: ATSPM split failures per phase and cycle from stop-bar presence detectors
 -- inputs: hires_events (the view of queries/intermediate/hires_events.sql), detector_config
---   (the view of queries/intermediate/detector_config.sql)
+--   (the view of queries/intermediate/detector_config.sql), runs (the log's origin and end)
 -- grain: one row per (run_id, device, phase, cycle) with a complete cycle (begin green,
 --   one begin yellow, the end of the red window)
 -- units: seconds, ratios 0-1
@@ -14,8 +14,8 @@
 --   after an on within 2 s gets an off at the same instant, after more than 2 s an off
 --   halfway; an off after an off an on halfway; a first off an on 1 ms before it); a cycle
 --   runs from a begin green (1) to the next; its red window ends split_failure_red_s after
---   the begin red clearance (10), and only before the end of the bin of the run's last
---   event; a cycle counts with exactly one begin yellow (8) and one red-window end and the
+--   the begin red clearance (10), and only before the end of the bin of the run's end (an
+--   imported log's last event, a simulation's duration); a cycle counts with exactly one begin yellow (8) and one red-window end and the
 --   detector state known throughout. Occupancy of the red window = occupied time between
 --   10 and its end / split_failure_red_s.
 -- tunables: split_failure_red_s (5), split_failure_green_threshold (0.80),
@@ -31,6 +31,13 @@ params as (
         cast(coalesce(getvariable('atspm_bin_minutes'), 15) as integer) as bin_minutes
 ),
 
+log as materialized (
+    -- the log once (a view read twice is computed twice)
+    select run_id, device, t_s, event_id, parameter
+    from hires_events
+    where event_id in (1, 8, 10, 81, 82)
+),
+
 presence as (
     select distinct run_id, device, channel, phase
     from detector_config
@@ -39,7 +46,7 @@ presence as (
 
 detector_events as (
     select h.run_id, h.device, h.parameter as detector, p.phase, h.t_s, h.event_id
-    from hires_events as h
+    from log as h
     inner join presence as p
         on h.run_id = p.run_id and h.device = p.device and h.parameter = p.channel
     where h.event_id in (81, 82)
@@ -97,20 +104,23 @@ approach_states as (
 
 phase_events as (
     select h.run_id, h.device, h.parameter as phase, h.t_s, h.event_id
-    from hires_events as h
+    from log as h
     inner join (select distinct run_id, device, phase from presence) as p
         on h.run_id = p.run_id and h.device = p.device and h.parameter = p.phase
     where h.event_id in (1, 8, 10)
 ),
 
 cutoffs as (
-    -- a red window ends before the end of the bin of the run's last event
+    -- a red window ends before the end of the bin of the run's end (an imported log: its
+    -- last event, count_window_start_s + duration_s; a simulation: duration_s)
     select
-        h.run_id,
-        (floor(max(h.t_s) / (60.0 * p.bin_minutes)) + 1) * 60.0 * p.bin_minutes as cutoff_s
-    from hires_events as h
+        r.run_id,
+        (floor(
+            case when r.simulator = 'hires' then r.count_window_start_s + r.duration_s
+                else r.duration_s end / (60.0 * p.bin_minutes)
+        ) + 1) * 60.0 * p.bin_minutes as cutoff_s
+    from runs as r
     cross join params as p
-    group by h.run_id, p.bin_minutes
 ),
 
 barriers as (
@@ -187,9 +197,13 @@ per_cycle as (
 ),
 
 origins as (
-    select run_id, min(timestamp - to_microseconds(cast(round(t_s * 1e6) as bigint))) as origin
-    from hires_events
-    group by run_id
+    select
+        run_id,
+        coalesce(
+            try_cast(json_extract_string(config_json, '$.origin') as timestamp),
+            timestamp '1970-01-01 00:00:00'
+        ) as origin
+    from runs
 ),
 
 final as (

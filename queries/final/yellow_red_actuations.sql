@@ -18,6 +18,13 @@ params as (
     select cast(coalesce(getvariable('atspm_bin_minutes'), 15) as integer) as bin_minutes
 ),
 
+log as materialized (
+    -- the log once (a view read twice is computed twice)
+    select run_id, device, t_s, timestamp, event_id, parameter
+    from hires_events
+    where event_id in (1, 8, 10, 82)
+),
+
 labelled as (
     select
         run_id,
@@ -39,7 +46,7 @@ yr_detectors as (
 
 actuations as (
     select h.run_id, h.device, d.phase, h.t_s, h.timestamp, h.event_id
-    from hires_events as h
+    from log as h
     inner join yr_detectors as d
         on h.run_id = d.run_id and h.device = d.device and h.parameter = d.channel
     where h.event_id = 82
@@ -47,7 +54,7 @@ actuations as (
 
 phase_events as (
     select h.run_id, h.device, h.parameter as phase, h.t_s, h.timestamp, h.event_id
-    from hires_events as h
+    from log as h
     inner join (select distinct run_id, device, phase from yr_detectors) as p
         on h.run_id = p.run_id and h.device = p.device and h.parameter = p.phase
     where h.event_id in (1, 8, 10)

@@ -28,7 +28,7 @@ presence as (
     where function = 'stop_bar_presence'
 ),
 
-detector_events as (
+detector_events as materialized (
     select h.run_id, h.device, p.phase, h.parameter as detector, h.t_s, h.event_id
     from hires_events as h
     inner join presence as p
@@ -47,15 +47,12 @@ greens as (
 ),
 
 occupied_at_green as (
-    select
-        g.*,
-        (
-            select arg_max(d.event_id, d.t_s)
-            from detector_events as d
-            where d.run_id = g.run_id and d.device = g.device and d.phase = g.phase
-                and d.detector = g.detector and d.t_s < g.green_start_s
-        ) = 82 as occupied
+    -- the detector's last on/off event before the begin green
+    select g.*, coalesce(d.event_id = 82, false) as occupied
     from greens as g
+    asof left join detector_events as d
+        on d.run_id = g.run_id and d.device = g.device and d.phase = g.phase
+        and d.detector = g.detector and d.t_s < g.green_start_s
 ),
 
 departures as (
