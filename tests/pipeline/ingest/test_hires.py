@@ -220,3 +220,17 @@ def test_the_cli_imports_and_prints_the_batches(tmp_path):
     assert result.exit_code == 0, result.output
     assert "device 7: 10 events stored" in result.stdout  # 9 log events + 1 configuration
     assert not _store_is_empty(data)
+
+
+def test_the_indiana_export_gives_back_the_files(imported):
+    """hires_indiana and hires_indiana_config, the export for other ATSPM software, are the
+    imported files again."""
+    data, _ = imported
+    con = open_catalog(data, notice=None)
+    got = run_sql(con, 'select "TimeStamp", "DeviceId", "EventId", "Parameter" '
+                       "from hires_indiana")  # fmt: skip
+    rows = sorted(zip(*[got[c].to_pylist() for c in got.column_names], strict=True))
+    assert rows == sorted((at(s), d, e, p) for s, d, e, p in LOG)
+    cfg = run_sql(con, 'select "DeviceId", "Phase", "Parameter", "Function" '
+                       "from hires_indiana_config")  # fmt: skip
+    assert sorted(tuple(r.values()) for r in cfg.to_pylist()) == sorted(CONFIG)
