@@ -28,7 +28,8 @@ final as (
         c.phase as "Phase",
         c.channel as "Parameter",
         case
-            when c.label in ('Presence', 'Advance', 'Yellow_Red', 'stop bar count') then c.label
+            when c.label in ('Presence', 'Advance', 'Yellow_Red', 'stop bar count')
+                then c.label
             when c.function = 'stop_bar_presence' then 'Presence'
             when c.function = 'advance_count' then 'Advance'
             else 'Yellow_Red'
