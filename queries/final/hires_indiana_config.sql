@@ -3,8 +3,8 @@
 --   hires_events (the view of queries/intermediate/hires_events.sql: the devices)
 -- grain: one row per (run_id, device, phase, detector channel)
 -- units: none
--- outputs: run_id, DeviceId (integer, numbered as in hires_indiana.sql), Phase, Parameter (channel),
---   Function (Presence, Advance, Yellow_Red or stop bar count)
+-- outputs: run_id, DeviceId (integer, numbered as in hires_indiana.sql), Phase,
+--   Parameter (channel), Function (Presence, Advance, Yellow_Red or stop bar count)
 -- notes: see docs/atspm.md. An imported log's own Function word where it has one; else
 --   stop_bar_presence -> Presence, advance_count -> Advance, stop_bar_count -> Yellow_Red
 --   (a simulation's stop-bar counters are its yellow-red detectors, as in

@@ -15,8 +15,9 @@
 --   halfway; an off after an off an on halfway; a first off an on 1 ms before it); a cycle
 --   runs from a begin green (1) to the next; its red window ends split_failure_red_s after
 --   the begin red clearance (10), and only before the end of the bin of the run's end (an
---   imported log's last event, a simulation's duration); a cycle counts with exactly one begin yellow (8) and one red-window end and the
---   detector state known throughout. Occupancy of the red window = occupied time between
+--   imported log's last event, a simulation's duration); a cycle counts with exactly one
+--   begin yellow (8) and one red-window end and the detector state known throughout.
+--   Occupancy of the red window = occupied time between
 --   10 and its end / split_failure_red_s.
 -- tunables: split_failure_red_s (5), split_failure_green_threshold (0.80),
 --   split_failure_red_threshold (0.80), atspm_bin_minutes (15)
