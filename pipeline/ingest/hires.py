@@ -241,9 +241,9 @@ def read_config(path: Path) -> _Config:
 
 @dataclass
 class _Log:
-    device: pa.Array  # text, dictionary-encodable
     device_index: np.ndarray  # index into devices
     devices: list[str]
+    order: np.ndarray  # the rows by device, in time order within each
     ts_us: np.ndarray
     event_id: np.ndarray
     parameter: np.ndarray
@@ -255,7 +255,7 @@ def read_log(path: Path) -> _Log:
     table = _columns(_read(path, what), EVENTS_COLUMNS, (), what)
     if table.num_rows == 0:
         raise AcclabError(f"{what} {path.name} has no events")
-    event_id = _integers(table, "EventId", what)
+    event_id = _integers(table, "EventId", what).astype(np.int32)
     parameter = _integers(table, "Parameter", what)
     unknown = ~known_event_id(event_id)
     if unknown.any():
@@ -266,21 +266,38 @@ def read_log(path: Path) -> _Log:
             + ")"
         )
     ts_us = _timestamps_us(table)
-    device = _devices(table, what)
-    encoded = device.dictionary_encode()
-    devices = encoded.dictionary.to_pylist()
-    index = encoded.indices.to_numpy().astype(np.int64)
-    order = np.lexsort((np.arange(len(index)), index))  # by device, file order within
+    index, devices = _device_index(table, what)
+    del table
+    # by device, file order within (stable); the file order must be time order
+    order = np.argsort(index, kind="stable")
     ts_sorted = ts_us[order]
     same = index[order][1:] == index[order][:-1]
     backwards = np.flatnonzero(same & (np.diff(ts_sorted) < 0))
+    del ts_sorted, same
     if backwards.size:
         row = int(order[backwards[0] + 1])
         raise AcclabError(
             f"{what}: timestamps go backwards for device {devices[index[row]]} at row "
             f"{row + 1} (each device's events must be in time order)"
         )
-    return _Log(device, index, devices, ts_us, event_id, parameter)
+    return _Log(index, devices, order, ts_us, event_id, parameter)
+
+
+def _device_index(table: pa.Table, what: str) -> tuple[np.ndarray, list[str]]:
+    """(index of each row's device in the list, the devices as text): the few distinct
+    values are converted, never the column."""
+    column = table.column("DeviceId")
+    if pa.types.is_floating(column.type):
+        try:
+            column = column.cast(pa.int64())  # 1136.0 -> 1136; 1136.5 is an error
+        except pa.ArrowInvalid:
+            raise AcclabError(f"{what}: column DeviceId must hold integers or text") from None
+    uniques = pc.unique(column)
+    position = pc.index_in(column, value_set=uniques).to_numpy().astype(np.int32)
+    names = [str(v).strip() for v in uniques.to_pylist()]
+    devices = sorted(set(names), key=names.index)
+    remap = np.array([devices.index(n) for n in names], dtype=np.int32)
+    return remap[position], devices
 
 
 def _check_detectors(log: _Log, config: _Config) -> None:
@@ -396,7 +413,7 @@ def import_hires(
     origin_us = int(np.min(log.ts_us)) // 86_400_000_000 * 86_400_000_000
     origin = np.datetime64(origin_us, "us").astype("datetime64[s]").item().isoformat()
     sha_events, sha_config = _sha256(events), _sha256(config)
-    order = np.lexsort((log.ts_us, log.device_index))  # device, then time (stable in file)
+    order = log.order
     n = len(order)
     bounds = np.searchsorted(log.device_index[order], np.arange(len(log.devices) + 1))
     written: list[store.BatchInfo] = []

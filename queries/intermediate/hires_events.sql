@@ -34,63 +34,47 @@ configured as (
     select distinct run_id, detector, device, channel from detector_config
 ),
 
-phase_events as (
-    select
-        run_id,
-        source as device,
-        t as t_s,
-        case regexp_extract(detail, '(^|;)state=([^;]*)', 2)
-            when 'green' then 1
-            when 'yellow' then 8
-            when 'red_clearance' then 10
-            when 'red' then 11
-        end as event_id,
-        try_cast(regexp_extract(detail, '(^|;)phase=([^;]*)', 2) as integer) as parameter,
-        source
-    from events
-    where kind = 'phase'
-),
-
-phase_ends as (
-    select
-        run_id,
-        source as device,
-        t as t_s,
-        case regexp_extract(detail, '(^|;)reason=([^;]*)', 2)
-            when 'gap_out' then 4
-            when 'max_out' then 5
-            when 'force_off' then 6
-        end as event_id,
-        try_cast(regexp_extract(detail, '(^|;)phase=([^;]*)', 2) as integer) as parameter,
-        source
-    from events
-    where kind = 'phase_end'
-),
-
-controller_events as (
-    select
-        run_id,
-        source as device,
-        t as t_s,
-        try_cast(regexp_extract(detail, '(^|;)event_id=([^;]*)', 2) as integer) as event_id,
-        try_cast(regexp_extract(detail, '(^|;)parameter=([^;]*)', 2) as integer) as parameter,
-        source
-    from events
-    where kind = 'controller'
-),
-
-detector_events as (
+stored as (
+    -- imported logs and SUMO: the kinds of the controller view, in one scan
     select
         e.run_id,
-        coalesce(c.device, case when o.simulator = 'hires' then o.scenario end) as device,
+        case when e.kind in ('detector_on', 'detector_off')
+            then coalesce(c.device, case when o.simulator = 'hires' then o.scenario end)
+            else e.source
+        end as device,
         e.t as t_s,
-        case e.kind when 'detector_on' then 82 else 81 end as event_id,
-        coalesce(c.channel, try_cast(e.source as integer)) as parameter,
+        case e.kind
+            when 'detector_on' then 82
+            when 'detector_off' then 81
+            when 'phase' then
+                case regexp_extract(e.detail, '(^|;)state=([^;]*)', 2)
+                    when 'green' then 1
+                    when 'yellow' then 8
+                    when 'red_clearance' then 10
+                    when 'red' then 11
+                end
+            when 'phase_end' then
+                case regexp_extract(e.detail, '(^|;)reason=([^;]*)', 2)
+                    when 'gap_out' then 4
+                    when 'max_out' then 5
+                    when 'force_off' then 6
+                end
+            else try_cast(regexp_extract(e.detail, '(^|;)event_id=([^;]*)', 2) as integer)
+        end as event_id,
+        case e.kind
+            when 'detector_on' then coalesce(c.channel, try_cast(e.source as integer))
+            when 'detector_off' then coalesce(c.channel, try_cast(e.source as integer))
+            when 'controller'
+                then try_cast(regexp_extract(e.detail, '(^|;)parameter=([^;]*)', 2) as integer)
+            else try_cast(regexp_extract(e.detail, '(^|;)phase=([^;]*)', 2) as integer)
+        end as parameter,
         e.source
     from events as e
     inner join origins as o on e.run_id = o.run_id
-    left join configured as c on e.run_id = c.run_id and e.source = c.detector
-    where e.kind in ('detector_on', 'detector_off')
+    left join configured as c
+        on e.run_id = c.run_id and e.source = c.detector
+        and e.kind in ('detector_on', 'detector_off')
+    where e.kind in ('phase', 'phase_end', 'controller', 'detector_on', 'detector_off')
 ),
 
 signal_states as (
@@ -143,13 +127,7 @@ crossings as (
 ),
 
 all_events as (
-    select * from phase_events
-    union all
-    select * from phase_ends
-    union all
-    select * from controller_events
-    union all
-    select * from detector_events
+    select * from stored
     union all
     select * from signal_codes
     union all
