@@ -181,3 +181,12 @@ def test_actuations_and_terminations_in_bins(log):
     assert counts == [("2024-04-15 00:00:00", 5, 2), ("2024-04-15 00:15:00", 5, 1)]
     (term,) = log.query(con, "terminations")
     assert (term["phase"], term["termination"], term["terminations"]) == (2, "max_out", 1)
+
+
+def test_signal_performance_per_hour(log):
+    # the run lasts 60 s (duration_s): one split failure in 1/60 h is 60 per hour
+    con = log.connect(hires_runs(log), split_failure_log())
+    (row,) = log.query(con, "signal_performance")
+    assert (row["device"], row["phase"], row["n_cycles"], row["split_failures"]) == ("D1", 2, 2, 1)
+    assert row["split_failures_per_hour"] == pytest.approx(60.0)
+    assert row["arrivals"] == 0 and row["percent_aog"] is None  # no advance detector
