@@ -14,7 +14,8 @@ as subprocesses of their own, so each one's peak resident memory is its own:
   platoon_ratio, yellow_red, terminations and split_failures on the same Parquet files.
   Without the environment that half is skipped with a message.
 
-Printed: events, wall seconds and peak memory of each half, and the counts both give
+Printed: events, wall and CPU seconds (user + system, all threads: less sensitive to a
+shared machine than the wall clock) and peak memory of each half, and the counts both give
 (actuations, split-failure cycles, split failures) so a reader sees they did the same work.
 
     python benchmarks/atspm.py               # 10.0 M events (27 devices x 10 days)
@@ -88,6 +89,11 @@ def tile(out_dir: Path, devices: int, days: int) -> tuple[Path, Path, int]:
     return path, config_path, n
 
 
+def _cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def acclab_half(events: Path, config: Path, data_dir: Path) -> dict:
     """Inside its own process: import, then every measure; timings and counts."""
     from pipeline.ingest.hires import import_hires
@@ -109,6 +115,7 @@ def acclab_half(events: Path, config: Path, data_dir: Path) -> dict:
         "import_s": import_s,
         "measures_s": times,
         "wall_s": time.perf_counter() - started,
+        "cpu_s": _cpu_s(),
         "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "actuations": pc.sum(tables["actuations"]["actuations"]).as_py(),
         "split_failure_cycles": sf.num_rows,
@@ -160,8 +167,8 @@ def main() -> None:
         ours = json.loads(done.stdout.strip().splitlines()[-1])
         theirs = atspm_half(events, config, args.venv)
     print(f"acclab: {ours['events']:,} events | import {ours['import_s']:.1f} s | "
-          f"measures {sum(ours['measures_s'].values()):.1f} s | total {ours['wall_s']:.1f} s | "
-          f"peak {ours['peak_mb']:.0f} MB")  # fmt: skip
+          f"measures {sum(ours['measures_s'].values()):.1f} s | total {ours['wall_s']:.1f} s "
+          f"(CPU {ours['cpu_s']:.1f} s) | peak {ours['peak_mb']:.0f} MB")  # fmt: skip
     for name, seconds in ours["measures_s"].items():
         print(f"  {name:<22} {seconds:7.2f} s  {ours['rows'][name]:>9,} rows")
     print(
@@ -175,12 +182,16 @@ def main() -> None:
         )
         return
     print(f"atspm {theirs['atspm']}: {theirs['events']:,} events | load + aggregate "
-          f"{theirs['wall_s']:.1f} s | peak {theirs['peak_mb']:.0f} MB")  # fmt: skip
+          f"{theirs['wall_s']:.1f} s (CPU {theirs['cpu_s']:.1f} s) | "
+          f"peak {theirs['peak_mb']:.0f} MB")  # fmt: skip
     print(
         f"atspm counts: actuations {theirs['actuations']} | split-failure cycles "
         f"{theirs['split_failure_cycles']} | split failures {theirs['split_failures']}"
     )
-    print(f"acclab / atspm wall time: {ours['wall_s'] / theirs['wall_s']:.2f}")
+    print(
+        f"acclab / atspm: wall time {ours['wall_s'] / theirs['wall_s']:.2f}, CPU time "
+        f"{ours['cpu_s'] / theirs['cpu_s']:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -14,6 +14,18 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _atspm(out: str) -> None:
+    # two devices, each the atspm sample as it is: twice the sample's own numbers, as atspm
+    # computed them (tests/fixtures/atspm/sample: 12 595 actuations, 344 split-failure
+    # cycles, 5 split failures); the atspm half, when its environment exists, agrees
+    counts = re.findall(r"^(acclab|atspm) counts: actuations (\d+) \| split-failure cycles "
+                        r"(\d+) \| split failures (\d+)$", out, re.M)  # fmt: skip
+    assert counts and counts[0][0] == "acclab", out
+    for _who, actuations, cycles, failures in counts:
+        assert (int(actuations), int(cycles), int(failures)) == (2 * 12595, 2 * 344, 2 * 5)
+    assert len(counts) == 2 or "atspm: skipped" in out, out
+
+
 def _catalog(out: str) -> None:
     # per store size: runs counted through the catalog = batches written (one run each);
     # one batch's events counted through the catalog = the rows its Parquet file holds
@@ -67,6 +79,7 @@ def _sweep(out: str) -> None:
 
 
 CHECKS: dict[str, Callable[[str], None]] = {
+    "atspm.py": _atspm,
     "catalog.py": _catalog,
     "cli_output.py": _cli_output,
     "macro.py": _macro,
