@@ -4,10 +4,10 @@
 -- grain: one row per run: field logs and SUMO runs pooled over their stop-bar presence
 --   detectors; micro runs per their stop-bar detector (saturation.sql)
 -- units: seconds, vehicles per hour per lane
--- outputs: run_id, simulator, model, a_max (m/s2), kind, share, method (stop-bar presence
---   off events, or the micro model's detector crossings), n_cycles, n_saturated_headways,
---   saturation_headway_s (s), saturation_flow_veh_per_h (veh/h/lane), start_up_lost_time_s
---   (s)
+-- outputs: run_id, simulator, experiment, model, a_max (m/s2), kind, share, method
+--   (stop-bar presence off events, or the micro model's detector crossings), n_cycles,
+--   n_saturated_headways, saturation_headway_s (s), saturation_flow_veh_per_h
+--   (veh/h/lane), start_up_lost_time_s (s)
 -- notes: see docs/atspm.md. A field log or SUMO run: the headways of hires_discharge.sql
 --   over every saturated green of every stop-bar presence detector of the run, pooled (the
 --   mean of positions >= saturation_from_position; lost time from the pooled mean per
@@ -56,6 +56,7 @@ presence_rows as (
     select
         o.run_id,
         r.simulator,
+        r.experiment,
         r.model,
         r.a_max,
         r.kind,
@@ -78,6 +79,7 @@ micro_rows as (
     select
         run_id,
         simulator,
+        experiment,
         model,
         a_max,
         kind,
@@ -99,4 +101,4 @@ final as (
 )
 
 select * from final
-order by simulator, model, a_max, kind, share, run_id
+order by simulator, experiment, model, a_max, kind, share, run_id
