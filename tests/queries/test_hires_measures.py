@@ -190,3 +190,17 @@ def test_signal_performance_per_hour(log):
     assert (row["device"], row["phase"], row["n_cycles"], row["split_failures"]) == ("D1", 2, 2, 1)
     assert row["split_failures_per_hour"] == pytest.approx(60.0)
     assert row["arrivals"] == 0 and row["percent_aog"] is None  # no advance detector
+
+
+def test_saturation_comparison_function_sets_the_tunables(log):
+    from pipeline.analysis.hires import saturation_comparison
+
+    con = log.connect(hires_runs(log), discharge_log())
+    (row,) = saturation_comparison(con).to_pylist()
+    assert row["saturation_headway_s"] == pytest.approx(2.1)
+    # a queue ends at the first headway above 2.2 s: position 1 (3.0 s) ends it at once
+    assert saturation_comparison(con, presence_max_headway_s=2.2).num_rows == 0
+    (row,) = saturation_comparison(con, saturation_from_position=3,
+                                   lost_time_positions=2).to_pylist()  # fmt: skip
+    assert row["saturation_headway_s"] == pytest.approx(2.1)
+    assert row["start_up_lost_time_s"] == pytest.approx(3.0 + 2.5 - 2 * 2.1)
