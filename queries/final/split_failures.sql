@@ -12,7 +12,8 @@
 --   atspm package computes it, by approach: the phase's stop-bar presence detectors are
 --   one (occupied when any is); missing on/off events are imputed per detector (an on
 --   after an on within 2 s gets an off at the same instant, after more than 2 s an off
---   halfway; an off after an off an on halfway; a first off an on 1 ms before it); a cycle
+--   halfway; an off after an off an on halfway; a first off an on 1 ms before it; an on
+--   and an off of one detector at the same instant: the off first); a cycle
 --   runs from a begin green (1) to the next; its red window ends split_failure_red_s after
 --   the begin red clearance (10), and only before the end of the bin of the run's end (an
 --   imported log's last event, a simulation's duration); a cycle counts with exactly one
@@ -59,7 +60,7 @@ lagged as (
         lag(event_id) over w as previous_event_id,
         t_s - lag(t_s) over w as previous_gap_s
     from detector_events
-    window w as (partition by run_id, device, detector, phase order by t_s)
+    window w as (partition by run_id, device, detector, phase order by t_s, event_id)
 ),
 
 combined as (
@@ -84,7 +85,7 @@ imputed as (
     select run_id, device, detector, phase, t_s - 0.001, 82
     from (
         select *, row_number() over (
-            partition by run_id, device, detector, phase order by t_s
+            partition by run_id, device, detector, phase order by t_s, event_id
         ) as row_number
         from combined
     )

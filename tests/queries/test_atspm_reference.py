@@ -39,6 +39,19 @@ def case(request, tmp_path_factory) -> tuple[str, duckdb.DuckDBPyConnection]:
     for name in ("actuations", "arrivals_on_green", "yellow_red_actuations", "terminations",
                  "split_failures"):  # fmt: skip
         con.register(f"ours_{name}", run_sql(catalog, f"select * from {name}"))
+    # on/off ties of one presence detector at the same millisecond
+    con.register(
+        "ours_ties",
+        run_sql(
+            catalog,
+            """
+        select h.device, c.phase, h.t_s from hires_events as h
+        join detector_config as c
+            on h.run_id = c.run_id and h.device = c.device and h.parameter = c.channel
+        where c.function = 'stop_bar_presence' and h.event_id in (81, 82)
+        group by all having count(distinct h.event_id) = 2""",
+        ),
+    )
     for csv in folder.glob("*.csv"):
         table = pacsv.read_csv(csv)
         con.register(f"ref_{csv.stem}", table)
@@ -151,13 +164,23 @@ def test_platoon_ratio_equal(case):
 
 
 def test_split_failures_equal_by_cycle(case):
-    _, con = case
+    """Every cycle on both sides, the same green time and verdict; the occupancies within
+    1e-6, except (convention 9 of docs/atspm.md) in a cycle where an on and an off of one
+    presence detector share a millisecond: atspm orders such a tie as its sort leaves it
+    (not deterministic), acclab puts the off first. The bundled real log has no such cycle
+    whose numbers move; a simulated log (SUMO's steps) has a few."""
+    name, con = case
     joined = rows(
         con,
         """
         select r."TimeStamp", r."Phase", o.cycle, r."Green_Time", o.green_s,
             r."Green_Occupancy", o.green_occupancy, r."Red_Occupancy", o.red_occupancy,
-            r."Split_Failure", cast(o.split_failure as integer)
+            r."Split_Failure", cast(o.split_failure as integer),
+            exists (
+                select 1 from ours_ties as t
+                where t.device = o.device and t.phase = o.phase
+                    and t.t_s between o.t_s - 300 and o.t_s
+            ) as has_tie
         from ref_split_failures as r
         full join ours_split_failures as o
             on date_trunc('millisecond', o.timestamp) = r."TimeStamp" and o.phase = r."Phase"
@@ -165,11 +188,18 @@ def test_split_failures_equal_by_cycle(case):
         order by all""",
     )
     assert len(joined) > 5
-    for ts, phase, cycle, ref_g, our_g, ref_go, our_go, ref_ro, our_ro, ref_f, our_f in joined:
+    moved = 0
+    for row in joined:
+        ts, phase, cycle, ref_g, our_g, ref_go, our_go, ref_ro, our_ro, ref_f, our_f, tie = row
         assert cycle is not None and ts is not None, (ts, phase)
         assert abs(our_g - ref_g) <= 1e-6 * max(1.0, ref_g) * 10
-        assert _close(our_go, ref_go) and _close(our_ro, ref_ro), (ts, phase)
-        assert our_f == ref_f
+        assert our_f == ref_f, (ts, phase)
+        if not (_close(our_go, ref_go) and _close(our_ro, ref_ro)):
+            assert tie, (ts, phase)
+            moved += 1
+    assert moved <= 0.05 * len(joined)
+    if name == "sample":
+        assert moved == 0
 
 
 def test_the_sample_has_split_failures_and_every_measure(case):
