@@ -102,7 +102,7 @@ def acclab_half(events: Path, config: Path, data_dir: Path) -> dict:
 
     started = time.perf_counter()
     imported = import_hires(data_dir, events, config)
-    import_s = time.perf_counter() - started
+    import_s, import_cpu_s = time.perf_counter() - started, _cpu_s()
     con = open_catalog(data_dir, notice=None)
     times, tables = {}, {}
     for name in MEASURES:
@@ -113,6 +113,7 @@ def acclab_half(events: Path, config: Path, data_dir: Path) -> dict:
     return {
         "events": imported.n_events,
         "import_s": import_s,
+        "import_cpu_s": import_cpu_s,
         "measures_s": times,
         "wall_s": time.perf_counter() - started,
         "cpu_s": _cpu_s(),
@@ -166,7 +167,8 @@ def main() -> None:
         )  # fmt: skip
         ours = json.loads(done.stdout.strip().splitlines()[-1])
         theirs = atspm_half(events, config, args.venv)
-    print(f"acclab: {ours['events']:,} events | import {ours['import_s']:.1f} s | "
+    print(f"acclab: {ours['events']:,} events | import {ours['import_s']:.1f} s "
+          f"(CPU {ours['import_cpu_s']:.1f} s) | "
           f"measures {sum(ours['measures_s'].values()):.1f} s | total {ours['wall_s']:.1f} s "
           f"(CPU {ours['cpu_s']:.1f} s) | peak {ours['peak_mb']:.0f} MB")  # fmt: skip
     for name, seconds in ours["measures_s"].items():
