@@ -18,6 +18,12 @@ Columns beyond DESIGN.md, each documented here:
 - ``runs.dt_s``, ``runs.duration_s``: step length and simulated duration.
 - ``runs.count_window_start_s``, ``runs.count_window_s``: the counting window the
   throughput query uses (crossings with start <= t < start + window).
+
+``events.detail`` is ``key=value;key=value``; a value holding ``%``, ``;`` or ``=`` has them
+percent-encoded (``%25``, ``%3B``, ``%3D``), so splitting at ``;`` and the first ``=`` is
+always right. SUMO's ``depart`` detail: ``route``, ``class``, ``scheduled_s``, ``sumo_id``,
+``vtype_id`` (the scenario's vType id), ``vclass``, ``route_id`` (empty for trips and inline
+routes), ``from``, ``to`` (first and last edge of the route), ``length_m`` (docs/sumo.md).
 """
 
 from __future__ import annotations
@@ -165,6 +171,9 @@ class SimulationResult:
     """What a simulator returns: Arrow tables in the schemas above, nothing else.
 
     ``links`` is only produced by the macroscopic model; other simulators leave it None.
+    ``warnings`` are one line each: what the simulator changed against its input or found
+    not to work as asked (SUMO: a user's scenario it modified, CACC runs in which no
+    platoon can form); the pipeline stores them with the batch (``runs.warnings``).
     """
 
     runs: pa.Table
@@ -172,6 +181,7 @@ class SimulationResult:
     events: pa.Table
     links: pa.Table | None = None
     extra: dict[str, str] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def tables(self) -> dict[str, pa.Table]:
         out = {"runs": self.runs, "steps": self.steps, "events": self.events}

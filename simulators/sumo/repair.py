@@ -1,4 +1,4 @@
-"""Repaired variant of the authors' North Bethesda network (issue 11), built at run time.
+"""Repaired variant of the authors' North Bethesda network, built at run time.
 
 ``repair_network(scenario_dir, cache_dir)`` reads the authors' ``*.net.xml`` (never modified,
 never copied into the repository), writes a small plain-XML overlay derived from it, and
@@ -11,7 +11,7 @@ header comment (date, paths) is replaced by a fixed one, so the same inputs give
 bytes.
 
 The causes removed (measured on SUMO 1.28, IDM, 0.1 s steps, seed 1, 1 h of demand, the
-project's routes and options; the full evidence is in the findings the lead keeps):
+project's routes and options; docs/sumo.md, "North Bethesda teleports", has the measurements):
 
 - **Towne Rd westbound approach, one shared lane** (``towne_rd_left_pocket``). Edge
   ``-50846720#0`` (30 m, 1 lane) carries 80 % of Montrose Rd's westbound traffic
@@ -91,6 +91,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+from simulators.sumo.binaries import binary
 from simulators.sumo.errors import ScenarioError, tool_error
 
 REPAIR_VERSION = 3
@@ -182,12 +183,6 @@ class RepairedNetwork:
     digest: str
 
 
-def _binary(name: str) -> str:
-    import sumolib
-
-    return sumolib.checkBinary(name)
-
-
 def _xml(root: ET.Element) -> str:
     ET.indent(root, space="    ")
     return ET.tostring(root, encoding="unicode") + "\n"
@@ -266,7 +261,7 @@ def overlay(net_file: Path, fixes: tuple[Fix, ...] = FIXES) -> dict[str, str]:
 
 def _netconvert_version() -> str:
     proc = subprocess.run(
-        [_binary("netconvert"), "--version"], capture_output=True, text=True, check=False
+        [binary("netconvert"), "--version"], capture_output=True, text=True, check=False
     )
     first = proc.stdout.strip().splitlines()
     return first[0] if first else "unknown"
@@ -312,7 +307,7 @@ def repair_network(scenario_dir: Path, cache_dir: Path) -> RepairedNetwork:
         for k, text in parts.items():
             (t / f"overlay.{k}.xml").write_text(text)
         cmd = [
-            _binary("netconvert"),
+            binary("netconvert"),
             "--sumo-net-file",
             str(net_file.resolve()),
             "--node-files",
