@@ -37,7 +37,7 @@ log as materialized (
     -- the log once (a view read twice is computed twice)
     select run_id, device, t_s, event_id, parameter
     from hires_events
-    where event_id in (1, 8, 10, 81, 82)
+    where event_id between 81 and 82 or event_id = 1 or event_id = 8 or event_id = 10
 ),
 
 presence as (

@@ -22,7 +22,7 @@ final as (
         count(*) as terminations
     from hires_events as h
     cross join params as p
-    where h.event_id in (4, 5, 6)
+    where h.event_id between 4 and 6
     group by all
 )
 

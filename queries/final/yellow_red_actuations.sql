@@ -22,7 +22,7 @@ log as materialized (
     -- the log once (a view read twice is computed twice)
     select run_id, device, t_s, timestamp, event_id, parameter
     from hires_events
-    where event_id in (1, 8, 10, 82)
+    where event_id = 82 or event_id = 1 or event_id = 8 or event_id = 10
 ),
 
 labelled as (

@@ -13,7 +13,7 @@ with
 phase_events as (
     select run_id, device, parameter as phase, t_s, timestamp, event_id
     from hires_events
-    where event_id in (1, 8, 10, 11)
+    where event_id between 10 and 11 or event_id = 1 or event_id = 8
 ),
 
 numbered as (

@@ -33,7 +33,7 @@ detector_events as materialized (
     from hires_events as h
     inner join presence as p
         on h.run_id = p.run_id and h.device = p.device and h.parameter = p.channel
-    where h.event_id in (81, 82)
+    where h.event_id between 81 and 82
 ),
 
 greens as (
