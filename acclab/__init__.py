@@ -195,6 +195,17 @@ class Store:
         info = run_batch(self.data_dir, simulator, build_config(simulator, config))
         return RunResult(info.batch_id, info.run_ids, info.cached)
 
+    def import_hires(self, events: str | Path, config: str | Path | None = None) -> list[RunResult]:
+        """Import a controller event log (``acclab import hires``, docs/atspm.md): one batch
+        of one run per device, in the order the devices first appear in the log."""
+        from pipeline.ingest.hires import import_hires
+
+        commands.writable_store(self.data_dir)
+        imported = import_hires(
+            self.data_dir, Path(events), Path(config) if config is not None else None
+        )
+        return [RunResult(b.batch_id, b.run_ids, b.cached) for b in imported.batches]
+
     def sweep(
         self,
         simulator: str,

@@ -234,3 +234,15 @@ def test_the_indiana_export_gives_back_the_files(imported):
     cfg = run_sql(con, 'select "DeviceId", "Phase", "Parameter", "Function" '
                        "from hires_indiana_config")  # fmt: skip
     assert sorted(tuple(r.values()) for r in cfg.to_pylist()) == sorted(CONFIG)
+
+
+def test_the_python_api_imports_and_reads_back(tmp_path):
+    import acclab
+
+    events, config, _ = bad_cases(tmp_path)["good"]
+    lab = acclab.Store(tmp_path / "data")
+    first = lab.import_hires(events, config)
+    assert [r.cached for r in first] == [False, False] and len(first[0].run_ids) == 1
+    assert [r.cached for r in lab.import_hires(events, config)] == [True, True]
+    table = lab.table("detector_config")
+    assert sorted(table["channel"].to_list()) == [1, 5]
