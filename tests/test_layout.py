@@ -2,10 +2,11 @@
 
 The flow is simulators -> eventlog <- pipeline.store <- pipeline.sql <- pipeline.analysis
 <- pipeline.outputs, with pipeline.run (the only stage that imports ``simulators``) beside
-SQL/analysis/outputs, above the store, and the CLI glue (pipeline.commands, cli.py, the
-``acclab`` Python API) on top. Benchmarks may import every stage and the simulators
-(several time a simulator's own kernel, which no stage offers); the tests may import
-everything; ``queries`` holds SQL files only.
+SQL/analysis/outputs, above the store, pipeline.studies (the study definitions) above run
+and analysis, and the CLI glue (pipeline.commands, cli.py, the ``acclab`` Python API) on
+top. Benchmarks may import every stage and the simulators (several time a simulator's own
+kernel, which no stage offers); the tests may import everything; ``queries`` holds SQL
+files only.
 
 What the checker reads, so that no import escapes it:
 
@@ -45,7 +46,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 BELOW_OUTPUTS = {"analysis", "sql", "store", "eventlog", "errors"}
-GLUE = {"commands", "run", "ingest", "outputs", *BELOW_OUTPUTS}
+GLUE = {"commands", "studies", "run", "ingest", "outputs", *BELOW_OUTPUTS}
 
 # stage -> the stages it may import (besides itself)
 ALLOWED: dict[str, frozenset[str]] = {
@@ -59,6 +60,9 @@ ALLOWED: dict[str, frozenset[str]] = {
     "outputs": frozenset(BELOW_OUTPUTS),
     "run": frozenset({"simulators", "store", "eventlog", "errors"}),
     "ingest": frozenset({"store", "eventlog", "errors"}),  # logs no simulator wrote
+    # the study definitions: above run and analysis (they run batches, read tables), below
+    # the CLI glue
+    "studies": frozenset({"run", "analysis", "sql", "store", "eventlog", "errors"}),
     "commands": frozenset(GLUE),
     "cli": frozenset(GLUE),
     "acclab": frozenset({*GLUE, "cli"}),
@@ -66,7 +70,8 @@ ALLOWED: dict[str, frozenset[str]] = {
     "queries": frozenset(),  # the SQL files' package: no code
 }
 ALLOWED["tests"] = frozenset(ALLOWED)  # every stage
-PIPELINE_STAGES = ("store", "sql", "analysis", "outputs", "run", "ingest", "commands")
+PIPELINE_STAGES = ("store", "sql", "analysis", "outputs", "run", "ingest", "studies",
+                   "commands")  # fmt: skip
 TOP_LEVEL = frozenset({"eventlog", "simulators", "pipeline", "acclab", "benchmarks", "cli",
                        "queries", "tests"})  # fmt: skip
 

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 import acclab
 from cli import app
-from pipeline.run.runner import SIMULATORS, batch_id_for, build_config, case_id_for, run_batch
+from pipeline.run.runner import SIMULATORS, batch_id_for, build_config, case_id_for, ensure_batch
 from pipeline.sql.checks import data_test_names
 from pipeline.store import store
 
@@ -37,7 +37,7 @@ def summary_rows(output: str) -> dict[str, tuple[int, str]]:
 @pytest.fixture(scope="module")
 def micro_store(tmp_path_factory):
     data_dir = tmp_path_factory.mktemp("check_micro")
-    run_batch(data_dir, "micro", build_config("micro", MICRO))
+    ensure_batch(data_dir, "micro", build_config("micro", MICRO))
     return data_dir
 
 
@@ -52,7 +52,7 @@ def test_a_real_micro_store_passes_every_test(micro_store):
 
 def test_a_real_sumo_store_with_platoons_passes(tmp_path):
     config = {"share": 0.5, "kind": "cacc", "duration_s": 240.0, "max_time_s": 900.0}
-    run_batch(tmp_path, "sumo", build_config("sumo", config))
+    ensure_batch(tmp_path, "sumo", build_config("sumo", config))
     # the platoon test has followers to check: a pass is not vacuous
     roles = acclab.Store(tmp_path).sql("select platoon_role, count(*) as n from steps group by 1")
     assert dict(zip(*roles.to_dict(as_series=False).values(), strict=True))["follower"] > 0

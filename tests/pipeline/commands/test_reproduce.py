@@ -1,62 +1,158 @@
-"""The section 4 reproductions on few orderings: structure, bounds and the paper's claims."""
+"""The CLI around studies: names checked before any work, unknown study ids refused before
+anything is written, garbled records set aside with one line, --study on every analyze
+topic, and the arterial printer on tables without rows."""
 
+from __future__ import annotations
+
+import io
+import json
+import shutil
+from pathlib import Path
+
+import pyarrow as pa
 import pytest
+from rich.console import Console
+from typer.testing import CliRunner
 
-from pipeline.commands.reproduce import reproduce_ordering, reproduce_penetration
+import cli
+from pipeline.store import studies as records
+from pipeline.store.store import QUARANTINE_DIR, STUDIES_DIR, store_root
 
-
-@pytest.fixture(scope="module")
-def data_dir(tmp_path_factory):
-    return tmp_path_factory.mktemp("repro")
-
-
-def test_penetration_table(data_dir):
-    rows = reproduce_penetration(data_dir, orderings=3, seed=1).to_pylist()
-    # 2 experiments x 2 kinds x 7 shares (0 and 100 % included) x 3 models
-    assert len(rows) == 84
-    by = {(r["experiment"], r["kind"], r["share"], r["model"]): r for r in rows}
-    assert by[("free_road", "acc", 0.0, "gipps")]["median"] == 26  # Table 3
-    assert by[("red_light", "cacc", 0.5, "iidm")]["orderings"] == 3
-    assert by[("red_light", "cacc", 1.0, "iidm")]["orderings"] == 1
-    for r in rows:
-        assert r["q1"] <= r["median"] <= r["q3"]
-        assert r["seeds"] == "1"  # every case records the seed of its orderings
-    # equilibrium: 1440, 2400 and 3000 veh/h at 0 %, 100 % ACC, 100 % CACC
-    assert by[("free_road", "acc", 0.0, "iidm")]["equilibrium_vpm"] == pytest.approx(24.0)
-    assert by[("free_road", "acc", 1.0, "iidm")]["equilibrium_vpm"] == pytest.approx(40.0)
-    assert by[("free_road", "cacc", 1.0, "iidm")]["equilibrium_vpm"] == pytest.approx(50.0)
-    # red light: the 300 m link holds 300 / 8 = 37.5 equipped vehicles
-    assert by[("red_light", "cacc", 1.0, "iidm")]["bound_vpm"] == pytest.approx(37.5)
-    for r in rows:
-        if r["experiment"] == "red_light":
-            assert r["max"] <= r["link_capacity_vpm"]
+runner = CliRunner()
 
 
-def test_ordering_claims(data_dir):
-    rows = reproduce_ordering(data_dir, orderings=5).to_pylist()
-    assert len(rows) == 24
-    assert all(r["head25_beats_tail50"] for r in rows)
-    assert all(r["interleave_gain_over_acc"] == 0 for r in rows)
-    # at the tail, the first minute's vehicles are all ordinary: the 0 % count
-    assert all(r["tail"] == r["baseline"] for r in rows)
+def invoke(data_dir: Path, *args: str):
+    return runner.invoke(cli.app, ["--data-dir", str(data_dir), *args])
 
 
-def test_arterial_study_options_and_shares_reach_every_run(tmp_path):
-    """--share and --set make a study of their own, and every one of its runs has them."""
-    import json
+def one_line(r, *words: str) -> None:
+    assert r.exit_code == 2, r.output
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.output, r.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
 
-    from pipeline.commands import reproduce
-    from pipeline.sql.catalog import open_catalog
-    from pipeline.store import studies
 
-    reproduce.reproduce_arterial(
-        tmp_path, seeds=(1,), duration_s=120.0, shares=(0.5,), workers=1,
-        options={"equipped_model": "sumo_acc_cacc"},
-    )  # fmt: skip
-    (record,) = studies.all_studies(tmp_path)
-    assert record.study_id.startswith("arterial-sumo_acc_cacc-")
-    assert len(record.roles) == 4  # 0 %, ACC 50 %, CACC 50 % base and extra
-    con = open_catalog(tmp_path, study=record.study_id)
-    configs = [json.loads(c) for (c,) in con.execute("select config_json from runs").fetchall()]
-    assert {c["equipped_model"] for c in configs} == {"sumo_acc_cacc"}
-    assert sorted({c["share"] for c in configs}) == [0.0, 0.5]
+def listing(path: Path) -> list[str]:
+    return sorted(str(p.relative_to(path)) for p in path.rglob("*")) if path.exists() else []
+
+
+@pytest.fixture
+def store_copy(study_store, tmp_path: Path):
+    """A private copy of the shared study store (table3, macro, a 3-ordering penetration)."""
+    target = tmp_path / "data"
+    shutil.copytree(study_store.data_dir, target)
+    return target, study_store.studies
+
+
+@pytest.mark.parametrize("name", ["table3", "arterial", "penetration-1a2b3c4d", "Bad Name!"])
+def test_a_sweep_name_is_checked_before_any_work(tmp_path: Path, name: str):
+    r = invoke(tmp_path / "d", "sweep", "micro", "--set", "share=0,0.5", "--name", name)
+    one_line(r, repr(name) if name != "Bad Name!" else "study name")
+    assert not (tmp_path / "d").exists()  # nothing run, nothing written
+
+
+def test_a_sweep_cannot_take_over_a_built_in_study(store_copy):
+    data_dir, _ = store_copy
+    before = (store_root(data_dir) / STUDIES_DIR / "table3.json").read_bytes()
+    one_line(invoke(data_dir, "sweep", "micro", "--name", "table3"), "reserved")
+    assert (store_root(data_dir) / STUDIES_DIR / "table3.json").read_bytes() == before
+
+
+def test_unknown_study_names_and_ids_write_nothing(store_copy, tmp_path: Path):
+    data_dir, ids = store_copy
+    out = tmp_path / "figs" / "deeper"
+    one_line(invoke(data_dir, "report", "--study", "foo=bar", "--out", str(tmp_path / "r.html")),
+             "'foo'")  # fmt: skip
+    assert not (tmp_path / "r.html").exists()
+    one_line(invoke(data_dir, "plot", "all", "--study", "penetration=nope", "--out", str(out)),
+             "no study 'nope'")  # fmt: skip
+    one_line(invoke(data_dir, "plot", "all", "--study", "penetration=table3", "--out", str(out)),
+             "kind 'table3'")  # fmt: skip
+    assert not (tmp_path / "figs").exists()
+    # a figure that fails for want of data leaves no folder it made either
+    one_line(invoke(data_dir, "plot", "queues", "--out", str(out)), "arterial")
+    assert not (tmp_path / "figs").exists()
+    # the known variant id works
+    r = invoke(data_dir, "plot", "throughput-share", "--study", f"penetration={ids['penetration']}",
+               "--out", str(out))  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert (out / "throughput_share.png").is_file()
+
+
+def test_a_missing_study_suggests_the_variant_in_the_store(store_copy, tmp_path: Path):
+    """After a small arterial study, plot and report point at --study arterial=<its id>."""
+    data_dir, _ = store_copy
+    table3 = records.load(data_dir, "table3")
+    assert table3 is not None
+    records.save(data_dir, "arterial-1a2b3c4d", "arterial", "arterial",
+                 {"seeds": [1], "shares": [0.5], "duration_s": 120.0}, table3.roles)  # fmt: skip
+    r = invoke(data_dir, "plot", "queues", "--out", str(tmp_path / "f"))
+    one_line(r, "--study arterial=arterial-1a2b3c4d")
+    r = invoke(data_dir, "report", "--out", str(tmp_path / "r.html"))
+    assert r.exit_code == 0, r.output
+    assert "--study arterial=arterial-1a2b3c4d" in (tmp_path / "r.html").read_text()
+
+
+def test_a_garbled_study_record_is_one_line_and_the_rest_works(store_copy):
+    data_dir, _ = store_copy
+    record = store_root(data_dir) / STUDIES_DIR / "table3.json"
+    record.write_text("x\n1\n")  # what a CSV export over the record would leave
+    r = invoke(data_dir, "studies", "-f", "json")
+    assert r.exit_code == 0, r.output
+    assert [ln for ln in r.stderr.splitlines() if ln.strip()] == [
+        ln for ln in r.stderr.splitlines() if "store/studies/table3.json" in ln
+    ]
+    assert len(r.stderr.strip().splitlines()) == 1
+    listed = {row["study"]: row for row in json.loads(r.stdout)}
+    assert "table3" not in listed and "macro" in listed
+    assert listed["macro"]["command"] == "acclab reproduce macro"
+    assert not record.exists()
+    assert any((store_root(data_dir) / QUARANTINE_DIR).glob("study-table3-*/table3.json"))
+    r = invoke(data_dir, "sql", "select count(*) as n from runs", "--study", "macro", "-f", "json")
+    assert r.exit_code == 0 and json.loads(r.stdout) == [{"n": 27}]
+    one_line(invoke(data_dir, "analyze", "throughput", "--study", "table3"),
+             "run `acclab reproduce throughput`")  # fmt: skip
+
+
+@pytest.mark.parametrize("topic", ["throughput", "headways", "discharge", "fundamental", "safety"])
+def test_every_analyze_topic_takes_study(study_store, topic: str):
+    r = invoke(study_store.data_dir, "analyze", topic, "--study", "macro", "-f", "json")
+    assert r.exit_code == 0, r.output
+    body = json.loads(r.stdout)
+    rows = body if isinstance(body, list) else [x for t in body.values() for x in t]
+    runs = {row["run_id"] for row in rows if row.get("run_id") is not None}
+    con_runs = json.loads(invoke(study_store.data_dir, "sql", "select run_id from runs",
+                                 "--study", "macro", "-f", "json").stdout)  # fmt: skip
+    # the macro study's runs only: its 9 micro runs (and, for throughput, the macro ones)
+    assert runs and runs <= {row["run_id"] for row in con_runs}
+    one_line(invoke(study_store.data_dir, "analyze", topic, "--study", "nope"), "'nope'")
+
+
+def test_analyze_metric_offers_no_analysis():
+    r = runner.invoke(cli.app, ["analyze", "metric", "compare"])
+    assert r.exit_code == 2 and "compare" in r.stderr
+    assert "compare" not in {m.value for m in cli.Metric}
+    assert {"penetration", "travel_times", "route_trips"} <= {m.value for m in cli.Metric}
+
+
+def test_the_arterial_printer_says_why_a_table_is_empty():
+    from pipeline.commands.reproduce import ARTERIAL_TITLES, print_arterial
+
+    empty = {name: pa.table({"x": pa.array([], pa.int64())}) for name in ARTERIAL_TITLES}
+    buf = io.StringIO()
+    print_arterial(empty, "table", Console(file=buf, width=300))
+    text = buf.getvalue()
+    for title in ARTERIAL_TITLES.values():
+        assert f"{title}: empty (" in text, title
+    paired = pa.table(
+        {
+            "class": ["all", "all", "equipped"],
+            "comparison": ["cacc_vs_acc", "acc_vs_0", "cacc_vs_acc"],
+            "mean_diff_s": [1.0, 2.0, 3.0],
+        }
+    )
+    buf = io.StringIO()
+    print_arterial({**empty, "paired": paired}, "table", Console(file=buf, width=300))
+    shown = buf.getvalue()
+    assert "cacc_vs_acc" in shown and "acc_vs_0" not in shown and "3.0" not in shown
