@@ -70,3 +70,28 @@ def test_a_phase_without_cycles_is_one_line(sample_con, tmp_path):
     with pytest.raises(AcclabError, match="no cycles of phase 3 of device '1136'"):
         pcd.draw(sample_con, tmp_path / "x.png", device="1136", phase=3)
     assert not (tmp_path / "x.png").exists()
+
+
+def test_the_cli_imports_the_sample_then_queries_and_plots(tmp_path):
+    """acclab import hires, acclab sql over split_failures (atspm's own count on this log:
+    344 cycles, 5 split failures), acclab plot pcd."""
+    from typer.testing import CliRunner
+
+    import cli
+
+    data = str(tmp_path / "data")
+    runner = CliRunner()
+    done = runner.invoke(cli.app, ["--data-dir", data, "import", "hires",
+                                   str(SAMPLE / "events.parquet"), "--config",
+                                   str(SAMPLE / "config.parquet")])  # fmt: skip
+    assert done.exit_code == 0, done.output
+    run_id = done.stdout.split("(run ")[1].split(")")[0]
+    sql = runner.invoke(cli.app, ["--data-dir", data, "sql", "-f", "csv",
+                                  "select count(*) as n, sum(cast(split_failure as int)) as f "
+                                  "from split_failures"])  # fmt: skip
+    assert sql.exit_code == 0 and sql.stdout.split() == ["n,f", "344,5"], sql.output
+    plot = runner.invoke(cli.app, ["--data-dir", data, "plot", "pcd", "--run", run_id,
+                                   "--device", "1136", "--phase", "6", "--out",
+                                   str(tmp_path / "figs")])  # fmt: skip
+    assert plot.exit_code == 0, plot.output
+    assert Image.open(tmp_path / "figs" / "pcd-1136-phase6.png").size == (1500, 500)
