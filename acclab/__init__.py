@@ -37,7 +37,7 @@ from pipeline.run.runner import build_config, ensure_batch
 from pipeline.run.sweep import SweepSpec, run_sweep
 from pipeline.sql import sandbox
 from pipeline.sql.catalog import Catalog, open_catalog, study_status
-from pipeline.sql.loader import metric_names, run_sql
+from pipeline.sql.loader import metric_names, read_table
 from pipeline.store import index, studies
 from pipeline.store.store import store_root
 from pipeline.studies import check_sweep_name, command_for, run_named_sweep
@@ -198,7 +198,7 @@ class Store:
             raise AcclabError(f"unknown table {name!r} (known: {', '.join(sorted(known))})")
         sandbox.check_variables(variables, name if name in metric_names() else None)
         con = self._catalog(study=study, where=where, run_ids=run_ids)
-        return _frame(run_sql(con, f'select * from "{name}"', variables=variables), arrow)
+        return _frame(read_table(con, name, variables=variables), arrow)
 
     @_api
     def runs(self, *, study: str | None = None, where: str | None = None) -> Frame:

@@ -16,7 +16,7 @@ from rich.console import Console
 from pipeline.commands.common import catalog
 from pipeline.outputs.present import render
 from pipeline.sql.checks import DataTestResult, run_data_tests
-from pipeline.sql.loader import run_sql
+from pipeline.sql.loader import run_query
 
 FAILING_ROWS_SHOWN = 10  # per failing test; `acclab sql` over the test's file shows them all
 
@@ -24,7 +24,7 @@ FAILING_ROWS_SHOWN = 10  # per failing test; `acclab sql` over the test's file s
 def data_tests(data_dir: Path, study: str | None = None) -> tuple[list[DataTestResult], int]:
     """Every data test's result on the store (or one study), and the number of runs read."""
     con = catalog(data_dir, study=study)
-    n_runs = run_sql(con, "select count(*) as n from runs").column("n")[0].as_py()
+    n_runs = run_query(con, "run_count").column("n")[0].as_py()
     return run_data_tests(con, study_id=study), n_runs
 
 

@@ -27,7 +27,8 @@ from pipeline.outputs.present import (
     write_json,
 )
 from pipeline.sql import sandbox
-from pipeline.sql.loader import metric_sql, run_metric, run_sql
+from pipeline.sql.catalog import stored_run_ids
+from pipeline.sql.loader import metric_sql, run_metric, run_query
 from pipeline.store.store import store_root
 
 
@@ -141,13 +142,10 @@ def list_runs(
     # or damaged since it was indexed is listed (the catalog itself checks only what it reads)
     index.scan(readable_store(data_dir), check_files=True)
     con = catalog(data_dir, where, study=study, include_stale=stale, notice=None, checked=True)
-    table = run_sql(  # whole values: a table display elides, csv and json never do
-        con,
-        """select run_id, simulator, experiment, model, a_max, kind, share, placement, pattern,
-                   seed, replicate, batch_id, sweep_id, created_at
-            from runs order by created_at, run_id""",
-    )
-    total = run_sql(con, "select count(*) as n from _all_runs").column("n")[0].as_py()
+    table = run_query(
+        con, "run_list"
+    )  # whole values: a table display elides, csv and json never do
+    total = len(stored_run_ids(con))
     title = f"runs ({total} in the store)"
     if where is not None:
         title = f"runs ({table.num_rows} selected of {total} in the store)"

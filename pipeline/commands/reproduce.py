@@ -156,6 +156,11 @@ ARTERIAL_TITLES = {
     "table6_travel_times": "Table 6: mean travel time (s) by route, class, ACC/CACC and "
     "share; *_delay_s: the wait to enter the network",
     "table7_platoon_links": "Table 7: CACC, platooning on the base (P) vs extra (P) links",
+    "route_travel_times": "Table 6 on any scenario: mean travel time (s) per route group "
+    "(labelled routes, O-D or all vehicles), class (equipped class, vClass, vType), "
+    "ACC/CACC and share",
+    "route_platoon_links": "Table 7 on any scenario: CACC, base vs extra links, per route "
+    "group and class",
     "spread": "Seed-to-seed spread of the run means (all vehicles)",
     "bottleneck": "Bottleneck test: approaches whose queue is not served in every cycle",
     "paired": "Paired same-seed differences b - a (s), 95 % intervals: paired t and bootstrap",

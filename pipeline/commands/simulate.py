@@ -30,7 +30,7 @@ from pipeline.outputs.present import (
     render,
 )
 from pipeline.run.runner import build_config, ensure_batch
-from pipeline.sql.loader import run_sql
+from pipeline.sql.loader import run_query
 from pipeline.store.store import BatchInfo
 
 
@@ -241,23 +241,5 @@ def run_sumo(
     config = build_config("sumo", overrides, _config_file(config_file))
     info = _sumo_with_progress(data_dir, config)
     con = catalog(data_dir, batch_ids=[info.batch_id])
-    table = run_sql(
-        con,
-        """select t.run_id, t.route, t.vtype, t.n_departed, t.n_arrived,
-                  t.mean_travel_time_s, t.mean_insertion_delay_s,
-                  (select count(*) from events e join vehicle_trips v
-                     on v.run_id = e.run_id and v.veh_id = e.veh_id
-                     where e.run_id = t.run_id and e.kind = 'teleport'
-                       and t.route in ('all', v.route) and t.vtype in ('all', v.vtype))
-                     as teleports,
-                  (select count(*) from events e join vehicle_trips v
-                     on v.run_id = e.run_id and v.veh_id = e.veh_id
-                     where e.run_id = t.run_id and e.kind = 'collision'
-                       and t.route in ('all', v.route) and t.vtype in ('all', v.vtype))
-                     as collisions
-           from run_travel_times t
-           where t.route in ('A', 'B', 'all')
-           order by t.run_id, t.route, t.vtype""",
-    )
-    # teleports and collisions: of the row's vehicles (a collision counts for its collider)
+    table = run_query(con, "sumo_run_summary")
     return RunSummary(info, table, title="travel times (s) per route and vehicle type")

@@ -5,8 +5,9 @@
 -- units: seconds; share in percent; seeds
 -- outputs: comparison (those of paired_travel_times, and cacc_vs_acc_change,
 --   cacc_step_change), context_id, share_pct (%, arm b's share), share_a_pct (%, arm a's;
---   for a _change row the lower share), route (A, B), class (all, ordinary, equipped, or
---   the arm of equipped_vs_ordinary), n_seeds, mean_a_s (s), mean_b_s (s), mean_diff_s (s,
+--   for a _change row the lower share), route (the route group of route_trips.sql: A, B,
+--   an O-D or 'all'), class (all, ordinary, equipped, vclass:..., vtype:..., or the arm of
+--   equipped_vs_ordinary), n_seeds, mean_a_s (s), mean_b_s (s), mean_diff_s (s,
 --   mean of b_s - a_s over the seeds), sd_diff_s (s, sample sd of the differences; null with
 --   one seed), seeds (the seeds, ascending), diffs_s (s, the differences in the order of
 --   seeds)
