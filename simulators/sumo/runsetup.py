@@ -12,8 +12,14 @@ from simulators.sumo.build import build_scenario
 from simulators.sumo.classes import vehicle_classes
 from simulators.sumo.config import SumoConfig
 from simulators.sumo.errors import ScenarioError
+from simulators.sumo.observations import ControllerView
 from simulators.sumo.outputs import edge_of
-from simulators.sumo.render import detector_xml, route_xml, scenario_route_xml
+from simulators.sumo.render import (
+    DETECTOR_SETBACK_M,
+    detector_xml,
+    route_xml,
+    scenario_route_xml,
+)
 from simulators.sumo.scenario import Scenario, Trip
 
 # The SUMO options of the paper's runs (acclab's own scenarios, and a .sumocfg run with
@@ -51,6 +57,7 @@ class RunSetup:
     errors_log: Path
     stats_file: Path
     cmd: tuple[str, ...]
+    view: ControllerView
 
 
 def build_setup(
@@ -78,6 +85,14 @@ def build_setup(
     add.write_text(det_xml)
     errors_log = tmp_dir / "errors.log"
     stats_file = tmp_dir / "statistics.xml"
+    view = ControllerView.plan(
+        config,
+        [(s.tls_id, s.in_lanes) for s in scenario.signals],
+        tmp_dir,
+        DETECTOR_SETBACK_M,
+        det_out,
+        scenario.begin_s,
+    )
     cmd = (
         "sumo",
         "-n",
@@ -85,7 +100,9 @@ def build_setup(
         "-r",
         str(routes),
         "-a",
-        ",".join([str(add), *(str(f) for f in scenario.additional_files)]),
+        ",".join(
+            [str(add), *(str(f) for f in view.additional), *map(str, scenario.additional_files)]
+        ),
         "--step-length",
         f"{dt}",
         "--begin",
@@ -107,6 +124,7 @@ def build_setup(
         str(errors_log),
         "--statistic-output",
         str(stats_file),
+        *view.sumo_args,
         *extra_args,
     )
     return RunSetup(
@@ -131,6 +149,7 @@ def build_setup(
         errors_log=errors_log,
         stats_file=stats_file,
         cmd=cmd,
+        view=view,
     )
 
 
