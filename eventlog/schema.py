@@ -55,6 +55,11 @@ VTYPES = ("ordinary", "acc", "cacc")
 # - phase_end: an actuated green ends; source = tls; detail
 #   ``phase=<int>;reason=<gap_out|max_out>`` (force_off is never written by SUMO runs).
 # - edge_exit: a vehicle left an edge; t = SUMO's exit time; source = edge; veh_id, vtype.
+# An imported controller log (simulator ``hires``, pipeline/ingest/hires.py, docs/atspm.md)
+# writes detector_config (detail as above, plus ``label=<its configuration's Function>``),
+# detector_on / detector_off (source = the detector channel; no vehicle), phase, phase_end
+# (also ``reason=force_off``) and, for every other Indiana event code:
+# - controller: source = device; detail ``event_id=<int>;parameter=<int>``.
 EVENT_KINDS = (
     "detector",
     "signal",
@@ -77,6 +82,7 @@ EVENT_KINDS = (
     "phase",
     "phase_end",
     "edge_exit",
+    "controller",
 )
 # steps.platoon_role: SUMO's platoon manager only (null elsewhere, and for non-CACC cars).
 PLATOON_ROLES = ("standalone", "leader", "follower")

@@ -14,7 +14,7 @@ bad as (
         'platoon_leader_change', 'depart', 'arrive', 'teleport', 'collision', 'queue',
         'emergency_braking', 'emergency_stop', 'sumo_statistics',
         'detector_config', 'detector_on', 'detector_off', 'phase_config', 'phase', 'phase_end',
-        'edge_exit'
+        'edge_exit', 'controller'
     )
     union all
     select 'events', 'vtype', vtype

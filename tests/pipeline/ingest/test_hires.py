@@ -246,3 +246,20 @@ def test_the_python_api_imports_and_reads_back(tmp_path):
     assert [r.cached for r in lab.import_hires(events, config)] == [True, True]
     table = lab.table("detector_config")
     assert sorted(table["channel"].to_list()) == [1, 5]
+
+
+def test_the_data_tests_pass_on_an_imported_store(tmp_path):
+    """acclab check: kinds (controller included), runs, batches of an imported field log."""
+    from pipeline.sql.checks import run_data_tests
+
+    data = tmp_path / "data"
+    sample = Path(__file__).resolve().parents[2] / "fixtures" / "atspm" / "sample"
+    import_hires(data, sample / "events.parquet", sample / "config.parquet")
+    con = open_catalog(data, notice=None)
+    results = run_data_tests(con)
+    assert results and all(r.passed for r in results), [
+        (r.name, r.failing.to_pylist()[:3]) for r in results if not r.passed
+    ]
+    kinds = run_sql(con, "select distinct kind from events order by kind")["kind"].to_pylist()
+    assert kinds == ["controller", "detector_config", "detector_off", "detector_on", "phase",
+                     "phase_end"]  # fmt: skip
