@@ -59,7 +59,9 @@ VTYPES = ("ordinary", "acc", "cacc")
 # writes detector_config (detail as above, plus ``label=<its configuration's Function>``),
 # detector_on / detector_off (source = the detector channel; no vehicle), phase, phase_end
 # (also ``reason=force_off``) and, for every other Indiana event code:
-# - controller: source = device; detail ``event_id=<int>;parameter=<int>``.
+# - controller: source = device; detail ``event_id=<int>;parameter=<int>``. That kind is
+#   the importer's alone (no simulator writes it), so it is declared beside the importer
+#   (pipeline.ingest.hires.IMPORTED_EVENT_KINDS), not in this tuple of what simulators write.
 EVENT_KINDS = (
     "detector",
     "signal",
@@ -82,7 +84,6 @@ EVENT_KINDS = (
     "phase",
     "phase_end",
     "edge_exit",
-    "controller",
 )
 # steps.platoon_role: SUMO's platoon manager only (null elsewhere, and for non-CACC cars).
 PLATOON_ROLES = ("standalone", "leader", "follower")

@@ -74,6 +74,10 @@ KNOWN_EVENT_RANGES = ((0, 255), (300, 320), (400, 400), (500, 503))
 PHASE_STATES = {1: "green", 8: "yellow", 10: "red_clearance", 11: "red"}
 PHASE_ENDS = {4: "gap_out", 5: "max_out", 6: "force_off"}
 DETECTOR_KINDS = {82: "detector_on", 81: "detector_off"}
+# the event kind only an imported log writes (every Indiana code without an acclab kind);
+# eventlog.schema.EVENT_KINDS holds what the simulators write
+CONTROLLER_KIND = "controller"
+IMPORTED_EVENT_KINDS = (CONTROLLER_KIND,)
 # the configuration's Function (case, spaces and underscores ignored) -> acclab's function
 FUNCTIONS = {
     "presence": "stop_bar_presence",
@@ -321,7 +325,7 @@ def _lookup(mapping: dict[int, str], default: str | None) -> pa.Array:
 
 _KIND = _lookup(
     {**dict.fromkeys(PHASE_STATES, "phase"), **dict.fromkeys(PHASE_ENDS, "phase_end"),
-     **DETECTOR_KINDS}, "controller",
+     **DETECTOR_KINDS}, CONTROLLER_KIND,
 )  # fmt: skip
 _KEY1 = _lookup({**dict.fromkeys(PHASE_STATES, "phase="), **dict.fromkeys(PHASE_ENDS, "phase=")},
                 "event_id=")  # fmt: skip

@@ -23,7 +23,7 @@ HAND_EVENT_KINDS = {
     "platoon_join", "platoon_leave", "platoon_split", "platoon_leader_change",
     "emergency_braking", "emergency_stop", "sumo_statistics",
     "detector_config", "detector_on", "detector_off", "phase_config", "phase", "phase_end",
-    "edge_exit", "controller",
+    "edge_exit",
 }  # fmt: skip
 HAND_VTYPES = {"ordinary", "acc", "cacc"}
 HAND_ROLES = {"standalone", "leader", "follower"}
