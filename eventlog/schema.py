@@ -55,6 +55,13 @@ VTYPES = ("ordinary", "acc", "cacc")
 # - phase_end: an actuated green ends; source = tls; detail
 #   ``phase=<int>;reason=<gap_out|max_out>`` (force_off is never written by SUMO runs).
 # - edge_exit: a vehicle left an edge; t = SUMO's exit time; source = edge; veh_id, vtype.
+# An imported controller log (simulator ``hires``, pipeline/ingest/hires.py, docs/atspm.md)
+# writes detector_config (detail as above, plus ``label=<its configuration's Function>``),
+# detector_on / detector_off (source = the detector channel; no vehicle), phase, phase_end
+# (also ``reason=force_off``) and, for every other Indiana event code:
+# - controller: source = device; detail ``event_id=<int>;parameter=<int>``. That kind is
+#   the importer's alone (no simulator writes it), so it is declared beside the importer
+#   (pipeline.ingest.hires.IMPORTED_EVENT_KINDS), not in this tuple of what simulators write.
 EVENT_KINDS = (
     "detector",
     "signal",

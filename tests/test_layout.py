@@ -46,7 +46,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 BELOW_OUTPUTS = {"analysis", "sql", "store", "eventlog", "errors"}
-GLUE = {"commands", "studies", "run", "outputs", *BELOW_OUTPUTS}
+GLUE = {"commands", "studies", "run", "ingest", "outputs", *BELOW_OUTPUTS}
 
 # stage -> the stages it may import (besides itself)
 ALLOWED: dict[str, frozenset[str]] = {
@@ -59,6 +59,7 @@ ALLOWED: dict[str, frozenset[str]] = {
     "analysis": frozenset({"sql", "store", "eventlog", "errors"}),
     "outputs": frozenset(BELOW_OUTPUTS),
     "run": frozenset({"simulators", "store", "eventlog", "errors"}),
+    "ingest": frozenset({"store", "eventlog", "errors"}),  # logs no simulator wrote
     # the study definitions: above run and analysis (they run batches, read tables), below
     # the CLI glue
     "studies": frozenset({"run", "analysis", "sql", "store", "eventlog", "errors"}),
@@ -69,7 +70,8 @@ ALLOWED: dict[str, frozenset[str]] = {
     "queries": frozenset(),  # the SQL files' package: no code
 }
 ALLOWED["tests"] = frozenset(ALLOWED)  # every stage
-PIPELINE_STAGES = ("store", "sql", "analysis", "outputs", "run", "studies", "commands")
+PIPELINE_STAGES = ("store", "sql", "analysis", "outputs", "run", "ingest", "studies",
+                   "commands")  # fmt: skip
 TOP_LEVEL = frozenset({"eventlog", "simulators", "pipeline", "acclab", "benchmarks", "cli",
                        "queries", "tests"})  # fmt: skip
 
