@@ -368,7 +368,10 @@ def test_reproduce_arterial_short(tmp_path):
     assert set(body) == {
         "table6_travel_times", "table7_platoon_links", "route_travel_times",
         "route_platoon_links", "spread", "bottleneck", "paired", "verdicts", "verdict_summary",
+        "segment_delays", "approach_service", "platoon_participation", "saturation_pairs",
+        "auto_links", "why",
     }  # fmt: skip
+    assert body["why"] and body["why"][0]["sentence"].startswith("Route A: at 0 %")
     # one seed per case: no interval, so no claim can be told either way
     assert body["verdicts"] and {r["verdict"] for r in body["verdicts"]} == {"cannot tell"}
     # every verdict carries its power fields; with one seed there is no sd to compute them
