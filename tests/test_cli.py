@@ -367,11 +367,19 @@ def test_reproduce_arterial_short(tmp_path):
     body = json.loads(r.stdout)
     assert set(body) == {
         "table6_travel_times", "table7_platoon_links", "route_travel_times",
-        "route_platoon_links", "spread", "bottleneck", "paired", "verdicts", "verdict_summary",
-        "segment_delays", "approach_service", "platoon_participation", "saturation_pairs",
-        "auto_links", "why",
+        "route_platoon_links", "spread", "bottleneck", "signal_performance", "paired",
+        "verdicts", "verdict_summary", "segment_delays", "approach_service",
+        "platoon_participation", "saturation_pairs", "auto_links", "why",
     }  # fmt: skip
     assert body["why"] and body["why"][0]["sentence"].startswith("Route A: at 0 %")
+    # practitioners' terms: every signal's phases for each of the study's 10 cases, named by
+    # arm (one seed each)
+    perf = body["signal_performance"]
+    cases = {(r["arm"], r["share_pct"]) for r in perf}
+    assert cases == {("none", 0)} | {(arm, share) for arm in ("acc", "cacc_base", "cacc_extra")
+                                     for share in (25, 50, 75)}  # fmt: skip
+    assert {r["device"] for r in perf} == {"J1", "J2", "J3", "J4A", "J5A", "J4B", "J5B"}
+    assert all(r["n_runs"] == 1 and 0 <= r["percent_aog"] <= 1 for r in perf)
     # one seed per case: no interval, so no claim can be told either way
     assert body["verdicts"] and {r["verdict"] for r in body["verdicts"]} == {"cannot tell"}
     # every verdict carries its power fields; with one seed there is no sd to compute them

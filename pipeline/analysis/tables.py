@@ -114,4 +114,5 @@ def _arterial_sql_tables(con: duckdb.DuckDBPyConnection) -> dict[str, pa.Table]:
         "route_platoon_links": run_metric(con, "route_platoon_links"),
         "spread": run_query(con, "arterial_spread"),
         "bottleneck": run_query(con, "bottleneck"),
+        "signal_performance": run_query(con, "arterial_signal_performance"),
     }

@@ -163,6 +163,8 @@ ARTERIAL_TITLES = {
     "group and class",
     "spread": "Seed-to-seed spread of the run means (all vehicles)",
     "bottleneck": "Bottleneck test: approaches whose queue is not served in every cycle",
+    "signal_performance": "Split failures per hour and arrivals on green (ATSPM) at every "
+    "signal and phase, by arm and share",
     "paired": "Paired same-seed differences b - a (s), 95 % intervals: paired t and bootstrap",
     "verdicts": "Verdicts on the paper's travel-time claims (each piece of evidence) with "
     "power: mdd_s detectable at n (80 %, paired t), the paper's difference, the seeds it "

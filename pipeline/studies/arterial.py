@@ -56,6 +56,8 @@ EMPTY_REASONS = {
     "route_platoon_links": "no CACC trips with platoons on both the base and the extra links",
     "spread": "no trips on routes A and B",
     "bottleneck": "no signal with a queue in these runs",
+    "signal_performance": "no stop-bar presence or advance detectors in these runs (the "
+    "controller view is off)",
     "paired": "no same-seed pairs of trips on routes A and B",
     "verdicts": "no paired differences to judge",
     "verdict_summary": "no paired differences to judge",
