@@ -610,7 +610,32 @@ def mechanism_report(con: duckdb.DuckDBPyConnection, study_id: str) -> list[Repo
         if not rows:
             table.not_run = f"no rows in study {study_id}"
         out.append(table)
+    out.append(_signal_performance(con, study_id, key))
     return out
+
+
+SIGNAL_PERFORMANCE_COLUMNS = [
+    "arm", "share_pct", "device", "phase", "n_runs", "n_cycles", "split_failures_per_hour",
+    "percent_aog", "platoon_ratio",
+]  # fmt: skip
+
+
+def _signal_performance(con: duckdb.DuckDBPyConnection, study_id: str, key: str) -> ReportTable:
+    """The study in practitioners' terms (ATSPM): split failures per hour and arrivals on
+    green at every signal and phase, by arm and share."""
+    rows = run_query(con, "arterial_signal_performance").to_pylist()
+    table = ReportTable(
+        f"signal-performance-{key}",
+        f"Split failures per hour and arrivals on green (ATSPM) — study {study_id}",
+        SIGNAL_PERFORMANCE_COLUMNS,
+        rows=[[r[c] for c in SIGNAL_PERFORMANCE_COLUMNS] for r in rows],
+        note="Split failures: green and first 5 s of red both at least 80 % occupied at the "
+        "stop-bar presence detectors; arrivals on green at the advance detectors projected to "
+        "the stop bar (docs/atspm.md). Per case, n runs (seeds) pooled.",
+    )
+    if not rows:
+        table.not_run = f"no controller view in study {study_id}"
+    return table
 
 
 def _interval(low: float | None, high: float | None) -> str:
