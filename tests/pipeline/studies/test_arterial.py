@@ -79,7 +79,15 @@ def test_no_signal_user_links_and_no_collision(scenarios, tmp_path: Path):
     r = invoke(data, "reproduce", "arterial", "--scenario", str(town), *small,
                "--set", "platoon_links=B0B1", "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
-    assert set(json.loads(r.stdout)) >= {"table6_travel_times", "paired", "verdict_summary"}
+    body = json.loads(r.stdout)
+    assert set(body) >= {"table6_travel_times", "paired", "verdict_summary"}
+    # a scenario without routes A and B: Table 6 over all its vehicles and per class, the
+    # paired differences and the verdicts on the route group 'all'
+    groups = {(row["route"], row["class"]) for row in body["route_travel_times"]}
+    assert {("all", "all"), ("all", "ordinary"), ("all", "equipped")} <= groups
+    assert any(c.startswith("vclass:") for _, c in groups), groups
+    assert body["paired"] and {row["route"] for row in body["paired"]} == {"all"}
+    assert body["verdicts"] and {row["route"] for row in body["verdicts"]} == {"all"}
     listed = {row["study"]: row for row in json.loads(invoke(data, "studies", "-f", "json").stdout)}
     city_ids = [s for s in listed if s.startswith("arterial-city-run-")]
     town_ids = [s for s in listed if s.startswith("arterial-town-run-")]
