@@ -224,9 +224,9 @@ def print_arterial(tables: dict[str, pa.Table], fmt: str, out: Console) -> None:
             continue
         render(table, fmt, title=title, console=out, limit=None)
     if why is not None:
-        sentences = why.column("sentence").to_pylist()
-        text = " ".join(sentences) if sentences else EMPTY_REASONS["why"]
-        out.print(f"Why: {text}", highlight=False, markup=False)
+        sentences = why.column("sentence").to_pylist() if why.num_rows else []
+        text = " ".join(sentences) if sentences else f"empty ({EMPTY_REASONS['why']})"
+        out.print(f"{ARTERIAL_TITLES['why']}: {text}", highlight=False, markup=False)
     out.print(
         "Raw SUMO numbers: the paper's published table was linearly rescaled "
         "(pipeline/errata.md); expect its trends, not its values. See docs/sumo.md."
