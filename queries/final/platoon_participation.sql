@@ -1,7 +1,8 @@
 -- platoon_participation: on the platoon links, the share of CACC vehicles that join a platoon,
 --   platoon sizes and time as a follower, per case over its seeds (from events only)
 -- inputs: events (kind 'platoon_join': source = platoon id, detail 'role=follower;edge=e1';
---   kind 'platoon_leave'; kind 'edge_exit'; kind 'depart'), run_arms (the view of
+--   kind 'platoon_leave'; kind 'edge_exit'), vehicle_trips (the view of
+--   queries/intermediate/vehicle_trips.sql: which vehicles are CACC), run_arms (the view of
 --   queries/intermediate/run_arms.sql: arm, platoon_edges)
 -- grain: one row per case_id with CACC vehicles (a case: one configuration over seeds)
 -- units: vehicles; seconds; shares in [0, 1]
@@ -61,7 +62,7 @@ links as (
 ),
 
 cacc as (
-    select distinct run_id, veh_id from events where kind = 'depart' and vtype = 'cacc'
+    select distinct run_id, veh_id from vehicle_trips where vtype = 'cacc'
 ),
 
 on_links as (
