@@ -692,6 +692,63 @@ def draw_paired_differences(rows: list[dict[str, Any]], out_dir: Path | str) -> 
     return _save(fig, out_dir, "paired_differences")
 
 
+SIGNAL_PERFORMANCE_ARMS = (
+    ("acc", "ACC"), ("cacc_base", "CACC, base links"), ("cacc_extra", "CACC, extra links"),
+)  # fmt: skip
+SIGNAL_PERFORMANCE_PANELS = 3  # the signal phases with the most split failures per hour
+
+
+def signal_performance(con: duckdb.DuckDBPyConnection, out_dir: Path | str) -> Path:
+    """A SUMO study in practitioners' terms: split failures per hour and arrivals on green
+    against the equipped share, one line per arm (the 0 % case shared), for the signal
+    phases with the most split failures per hour in any case of the study (ATSPM measures
+    of ``arterial_signal_performance``; docs/atspm.md)."""
+    rows = run_query(con, "arterial_signal_performance").to_pylist()
+    if not rows:
+        raise FigureDataError(
+            f"no SUMO runs with a controller view in the catalog: run {SUMO_HINT} first"
+        )
+    return draw_signal_performance(rows, out_dir)
+
+
+def draw_signal_performance(rows: list[dict[str, Any]], out_dir: Path | str) -> Path:
+    """Draw arterial_signal_performance rows (arm, share_pct, device, phase, n_runs,
+    split_failures_per_hour, percent_aog): a row of two panels per signal phase, for the
+    ``SIGNAL_PERFORMANCE_PANELS`` phases whose largest split failures per hour are highest
+    (ties by signal and phase name)."""
+    worst: dict[tuple[str, int], float] = {}
+    for r in rows:
+        key = (r["device"], r["phase"])
+        worst[key] = max(worst.get(key, 0.0), r["split_failures_per_hour"] or 0.0)
+    chosen = sorted(worst, key=lambda k: (-worst[k], k))[:SIGNAL_PERFORMANCE_PANELS]
+    fig = _new_figure()
+    axes = fig.subplots(len(chosen), 2, squeeze=False, sharex=True)
+    for (ax_sf, ax_aog), (device, phase) in zip(axes, chosen, strict=True):
+        sel = [r for r in rows if (r["device"], r["phase"]) == (device, phase)]
+        zero = [r for r in sel if r["arm"] == "none"]
+        for k, (arm, label) in enumerate(SIGNAL_PERFORMANCE_ARMS):
+            pts = sorted(zero + [r for r in sel if r["arm"] == arm],
+                         key=lambda r: r["share_pct"])  # fmt: skip
+            if len(pts) == len(zero):
+                continue
+            n = min(r["n_runs"] for r in pts)
+            x = [r["share_pct"] for r in pts]
+            ax_sf.plot(x, [r["split_failures_per_hour"] for r in pts], "o-", color=f"C{k}",
+                       label=f"{label} (n ≥ {n} runs)")  # fmt: skip
+            ax_aog.plot(x, [100.0 * (r["percent_aog"] or 0.0) for r in pts], "o-",
+                        color=f"C{k}")  # fmt: skip
+        ax_sf.set_title(f"{device}, phase {phase}: split failures per hour")
+        ax_aog.set_title(f"{device}, phase {phase}: arrivals on green (%)")
+        ax_sf.set_ylabel("split failures / h")
+        ax_aog.set_ylabel("arrivals on green (%)")
+        for ax in (ax_sf, ax_aog):
+            ax.grid(alpha=0.3)
+        ax_sf.legend(fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("equipped share (%)")
+    return _save(fig, out_dir, "signal_performance")
+
+
 # --- registry ---------------------------------------------------------------------------------
 
 
@@ -785,6 +842,14 @@ FIGURES: dict[str, FigureSpec] = {
             "SUMO: same-seed differences of mean travel time with 95 % intervals (paired t "
             "bars, bootstrap ticks): the evidence behind the verdicts.",
             paired_differences,
+            study="arterial",
+        ),
+        FigureSpec(
+            "signal-performance",
+            "atspm-signal-performance",
+            "SUMO in practitioners' terms: split failures per hour and arrivals on green "
+            "against the equipped share at the signal phases with the most split failures.",
+            signal_performance,
             study="arterial",
         ),
     )

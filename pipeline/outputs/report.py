@@ -419,6 +419,7 @@ def _figure_file(name: str) -> str:
         "queues": "queues",
         "travel-times": "travel_times",
         "paired-differences": "paired_differences",
+        "signal-performance": "signal_performance",
     }[name]
 
 

@@ -372,7 +372,7 @@ DEFINITION = StudyDefinition(
         "saturation_pairs",
         "auto_links_summary",
     ),
-    figures=("queues", "travel-times", "paired-differences"),
+    figures=("queues", "travel-times", "paired-differences", "signal-performance"),
     report_sections=("table6", "table7", "verdicts", "mechanism"),
     flags=flags,
     study_name=study_name,

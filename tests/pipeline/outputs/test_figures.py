@@ -56,7 +56,9 @@ def test_every_figure_with_data_is_written(built, tmp_path: Path):
     assert {p.name for p in result.paths} == EXPECTED_FILES
     for p in result.paths:
         assert_png(p)
-    assert {name for name, _ in result.skipped} == {"queues", "travel-times", "paired-differences"}
+    assert {name for name, _ in result.skipped} == {
+        "queues", "travel-times", "paired-differences", "signal-performance"
+    }  # fmt: skip
     assert all("acclab reproduce arterial" in why for _, why in result.skipped)
 
 
@@ -267,3 +269,32 @@ def test_paired_differences_draw_no_interval_at_one_seed(drawn, tmp_path):
     assert "ACC - 0 %, n = 1: no interval" in labels
     assert "CACC - ACC, n = 1: no interval" in labels
     assert "CACC - ACC, t 95 % (n ≥ 3)" in labels
+
+
+def _perf_row(arm: str, share: int, device: str, phase: int, sf_h: float, aog: float) -> dict:
+    return {"arm": arm, "share_pct": share, "device": device, "phase": phase, "n_runs": 3,
+            "split_failures_per_hour": sf_h, "percent_aog": aog}  # fmt: skip
+
+
+def test_signal_performance_draws_the_worst_phases_by_arm(drawn, tmp_path):
+    # four signal phases; J9 phase 2 never fails and is left out (three panels), the 0 %
+    # point starts every arm's line
+    rows = [_perf_row("none", 0, d, p, 0.0, 0.1) for d, p in
+            (("J1", 1), ("J2", 1), ("J3", 2), ("J9", 2))]  # fmt: skip
+    for arm in ("acc", "cacc_base", "cacc_extra"):
+        rows += [
+            _perf_row(arm, 50, "J2", 1, 16.0, 0.2), _perf_row(arm, 50, "J1", 1, 4.0, 0.5),
+            _perf_row(arm, 50, "J3", 2, 9.0, 0.3), _perf_row(arm, 50, "J9", 2, 0.0, 0.9),
+        ]  # fmt: skip
+    figures.draw_signal_performance(rows, tmp_path)
+    fig = drawn["signal_performance"]
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles[0::2] == [f"{d}, phase {p}: split failures per hour"
+                            for d, p in (("J2", 1), ("J3", 2), ("J1", 1))]  # fmt: skip
+    first = fig.axes[0]
+    assert _legend_labels(first) == ["ACC (n ≥ 3 runs)", "CACC, base links (n ≥ 3 runs)",
+                                     "CACC, extra links (n ≥ 3 runs)"]  # fmt: skip
+    for line in first.get_lines():
+        assert list(line.get_xdata()) == [0, 50] and list(line.get_ydata()) == [0.0, 16.0]
+    aog = fig.axes[1].get_lines()[0]
+    assert list(aog.get_ydata()) == pytest.approx([10.0, 20.0])  # percent

@@ -81,7 +81,9 @@ def _figure_data(data_dir: Path, study_ids: dict[str, str], monkeypatch, tmp: Pa
     monkeypatch.setattr(figures, "_save", save)
     result = figures.plot(data_dir, "all", tmp, studies=study_ids)
     # no SUMO study here
-    assert {n for n, _ in result.skipped} == {"queues", "travel-times", "paired-differences"}
+    assert {n for n, _ in result.skipped} == {
+        "queues", "travel-times", "paired-differences", "signal-performance"
+    }  # fmt: skip
     return captured
 
 
