@@ -261,8 +261,9 @@ def test_a_signal_cancels_the_dask_sweep_on_the_cluster(tmp_path):
             stored = complete_batches(tmp_path)
             time.sleep(1.0)  # nothing of the sweep runs any more: the store stays as it is
             assert complete_batches(tmp_path) == stored
-    # at most the first batch and the two that were running when the signal came
-    assert 1 <= len(stored) <= 3 < n_points, [p.name for p in stored]
+    # the batches that came back before the handler ran (one per worker at most, on a busy
+    # machine) and the two that were running when it did; never the rest of the sweep
+    assert 1 <= len(stored) <= 2 + 2 < n_points, [p.name for p in stored]
     assert caught.value.stored <= len(stored)
     for batch in stored:
         manifest = read_manifest(batch)
