@@ -24,6 +24,28 @@ def _paper_table3() -> list[dict[str, object]]:
     ]
 
 
+def _paper_table6() -> list[dict[str, object]]:
+    """The paper's Table 6 as records (its class "[C]ACC" as ours, "equipped"): the
+    ``paper_table6`` variable of ``queries/tables/table6_beside_paper.sql``."""
+    names = {"ordinary": "ordinary", "[C]ACC": "equipped", "all": "all"}
+    return [
+        {"share_pct": share, "class": names[cls], "a_acc": v[0], "a_cacc": v[1],
+         "b_acc": v[2], "b_cacc": v[3]}
+        for (share, cls), v in paper.TABLE6.items()
+    ]  # fmt: skip
+
+
+def _paper_table7() -> list[dict[str, object]]:
+    """The paper's Table 7 as records (its "original" links as ours, base; "additional" as
+    extra; "[C]ACC" as cacc): the ``paper_table7`` variable of its beside-paper query."""
+    names = {"ordinary": "ordinary", "[C]ACC": "cacc", "all": "all"}
+    return [
+        {"share_pct": share, "class": names[cls], "a_base": v[0], "a_extra": v[1],
+         "b_base": v[2], "b_extra": v[3]}
+        for (share, cls), v in paper.TABLE7.items()
+    ]  # fmt: skip
+
+
 def table3(con: duckdb.DuckDBPyConnection) -> pa.Table:
     """Table 3 from a catalog over the ``table3`` study (``queries/tables/table3.sql``)."""
     return run_query(
@@ -110,6 +132,12 @@ def _arterial_sql_tables(con: duckdb.DuckDBPyConnection) -> dict[str, pa.Table]:
     return {
         "table6_travel_times": run_metric(con, "travel_times"),
         "table7_platoon_links": run_metric(con, "platoon_links"),
+        "table6_beside_paper": run_query(
+            con, "table6_beside_paper", variables={"paper_table6": _paper_table6()}
+        ),
+        "table7_beside_paper": run_query(
+            con, "table7_beside_paper", variables={"paper_table7": _paper_table7()}
+        ),
         "route_travel_times": run_metric(con, "route_travel_times"),
         "route_platoon_links": run_metric(con, "route_platoon_links"),
         "spread": run_query(con, "arterial_spread"),

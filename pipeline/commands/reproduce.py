@@ -156,6 +156,9 @@ ARTERIAL_TITLES = {
     "table6_travel_times": "Table 6: mean travel time (s) by route, class, ACC/CACC and "
     "share; *_delay_s: the wait to enter the network",
     "table7_platoon_links": "Table 7: CACC, platooning on the base (P) vs extra (P) links",
+    "table6_beside_paper": "Table 6 beside the paper's (paper_*: the authors' North Bethesda "
+    "numbers, rescaled by their script; n_runs: runs per cell)",
+    "table7_beside_paper": "Table 7 beside the paper's (paper_*; n_runs: runs per cell)",
     "route_travel_times": "Table 6 on any scenario: mean travel time (s) per route group "
     "(labelled routes, O-D or all vehicles), class (equipped class, vClass, vType), "
     "ACC/CACC and share",

@@ -284,3 +284,30 @@ def test_travel_time_tables_from_a_hand_made_log(tmp_path: Path) -> None:
     for draw in (figures.queue_dynamics, figures.travel_times, figures.paired_differences):
         path = draw(con, tmp_path)
         assert path.is_file() and path.stat().st_size > 10_000
+
+
+def test_tables_6_and_7_beside_the_paper_with_n_per_cell() -> None:
+    """pipeline.analysis.tables' beside-paper tables over the hand-made log: our cells as
+    computed by hand above, the paper's typed here from its Tables 6 and 7 (the 0 % row is
+    the paper's ordinary vehicles, beside our ordinary and all rows), n = the runs behind
+    each cell."""
+    from pipeline.analysis import tables
+
+    out = tables._arterial_sql_tables(_sumo_con())
+    t6 = {(r["share_pct"], r["class"]): r for r in out["table6_beside_paper"].to_pylist()}
+    for cls in ("ordinary", "all"):
+        row = t6[(0, cls)]
+        assert (row["paper_a_acc_s"], row["paper_b_cacc_s"]) == (711, 622)
+        assert row["a_acc_s"] == 700.0 and row["b_acc_s"] == 600.0
+    row = t6[(25, "equipped")]
+    assert (row["paper_a_acc_s"], row["paper_a_cacc_s"], row["paper_b_acc_s"]) == (691, 688, 604)
+    assert row["a_acc_s"] == 685.0 and row["a_cacc_s"] == 675.0
+    assert (row["n_runs_acc"], row["n_runs_cacc"]) == (1, 1)
+    assert t6[(25, "all")]["paper_b_cacc_s"] == 605
+    t7 = {(r["share_pct"], r["class"]): r for r in out["table7_beside_paper"].to_pylist()}
+    row = t7[(25, "cacc")]
+    paper_cells = (row["paper_a_base_s"], row["paper_a_extra_s"], row["paper_b_extra_s"])
+    assert paper_cells == (688, 686, 599)
+    assert row["a_base_s"] == 675.0 and row["a_extra_s"] == 665.0
+    assert (row["n_runs_base"], row["n_runs_extra"]) == (1, 1)
+    assert t7[(25, "ordinary")]["paper_b_base_s"] == 607
