@@ -366,8 +366,9 @@ def test_reproduce_arterial_short(tmp_path):
     assert r.exit_code == 0, r.output
     body = json.loads(r.stdout)
     assert set(body) == {
-        "table6_travel_times", "table7_platoon_links", "route_travel_times",
-        "route_platoon_links", "spread", "bottleneck", "signal_performance", "paired",
+        "table6_travel_times", "table7_platoon_links", "table6_beside_paper",
+        "table7_beside_paper", "route_travel_times", "route_platoon_links", "spread",
+        "bottleneck", "signal_performance", "paired",
         "verdicts", "verdict_summary", "segment_delays", "approach_service",
         "platoon_participation", "saturation_pairs", "auto_links", "why",
     }  # fmt: skip
@@ -394,6 +395,12 @@ def test_reproduce_arterial_short(tmp_path):
     assert {row["share_pct"] for row in table6} == {0, 25, 50, 75}
     assert {row["class"] for row in table6} >= {"ordinary", "equipped", "all"}
     assert {row["share_pct"] for row in body["table7_platoon_links"]} == {25, 50, 75}
+    # the paper's cells beside ours, typed from its Table 6: route A at 50 %, all vehicles
+    beside = {(r["share_pct"], r["class"]): r for r in body["table6_beside_paper"]}
+    ours = {(r["share_pct"], r["class"]): r for r in table6}
+    cell = beside[(50, "all")]
+    assert (cell["paper_a_acc_s"], cell["paper_a_cacc_s"]) == (671, 658)
+    assert cell["a_acc_s"] == ours[(50, "all")]["a_acc_s"]
     assert all(row["n_runs"] == 1 for row in body["spread"])
     # cells recomputed from the store's Parquet files with polars (not the project's SQL):
     # travel time = arrive t - depart t, mean over the route's arrived vehicles of the class
