@@ -136,9 +136,13 @@ def test_actuated_phases_stay_within_the_table(tmp_path: Path) -> None:
         max_time_s=900.0,
         record_every_s=0.0,
         queue_every_s=0.0,
+        controller_view=False,  # the test reads the signal events only
+        edge_exits=False,
         seed=1,
     )
-    fixed = _phase_durations(simulate(SumoConfig(**base)).events, FARM_HAVEN)
+    # three fixed cycles are enough to see phase 0 repeat
+    short = dict(base, duration_s=450.0, max_time_s=450.0)
+    fixed = _phase_durations(simulate(SumoConfig(**short)).events, FARM_HAVEN)
     main_fixed = [d for p, d in fixed[1:] if p == 0]
     assert main_fixed and max(main_fixed) - min(main_fixed) < 0.15
     events = simulate(SumoConfig(signals="actuated", **base)).events
