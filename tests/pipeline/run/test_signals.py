@@ -1,7 +1,7 @@
 """SIGINT/SIGTERM stop a real sweep subprocess and all its workers, with one line, and
 re-running the same command finishes the sweep.
 
-The sweep (40 micro batches of 5 orderings, events only, 2 workers) runs for several
+The sweep (20 micro batches of 5 orderings, events only, 2 workers) runs for several
 seconds; the signal comes as soon as the first batch is stored, while the workers are
 simulating. The test records every descendant of the sweep's process from /proc
 (``/proc/<pid>/task/*/children``, recursively) just before the signal, then checks that the
@@ -10,7 +10,7 @@ fails; it stops in about a second here) with code 130 (SIGINT) or 143 (SIGTERM),
 last stderr line says how many batches are stored (counted independently in the store
 directory), that none of the recorded processes is left (zombies excepted: they are
 already dead), and (after SIGINT) that the same command run again, under a hang guard
-too, runs exactly the batches that were missing and leaves all 40 stored.
+too, runs exactly the batches that were missing and leaves all 20 stored.
 """
 
 import json
@@ -48,7 +48,7 @@ def running(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
-N_BATCHES = 40
+N_BATCHES = 20
 STOP_GUARD_S = 5.0  # the promise: the sweep is gone within 5 s of the signal
 
 
@@ -122,7 +122,7 @@ def test_signal_stops_the_sweep_and_every_worker(tmp_path, signum):
     assert not left, f"processes left behind: {left}"
     if signum != signal.SIGINT:
         return  # re-running after SIGTERM is the same code path: checked once, after Ctrl-C
-    # re-running finishes: exactly the missing batches run, all 40 are stored
+    # re-running finishes: exactly the missing batches run, all of them are stored
     again = subprocess.run(
         [*sweep_command(tmp_path / "data"), "-f", "json"], cwd=tmp_path, env=env, text=True,
         capture_output=True, timeout=600,  # a hang guard

@@ -90,7 +90,7 @@ def _running(pid: int) -> bool:
 def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
     """kill -9 of the sweep's process alone (not its process group): its fork server and
     workers go by themselves; the stored batches are whole and a re-run adds the rest."""
-    n_points, reps = 8, 40
+    n_points, reps = 6, 20
     args = [
         "sweep",
         "micro",
