@@ -16,13 +16,15 @@
 -- events (recorded before they existed, or queue_every_s = 0) fall back to the steps log: vehicles
 -- of the edge with speed below getvariable('halting_speed_m_s') (default 0.1 m/s, SUMO's
 -- threshold) at every recorded step. Either way every sample counts, an empty edge as 0.
--- An approach is green while any state character of its links (the 'links' list gives the
--- approach edge of each character) is G or g. residual_veh = halting vehicles at the last sample
--- at or before the end of the green: vehicles still standing when their green ends were not
--- served. A cycle clears when residual_veh <= getvariable('residual_queue_veh') (default 0).
--- (The minimum over the cycle is no test: a discharging queue moves as a whole, so it reaches 0
--- halting even when the green cannot serve it.) uncleared_streak counts the cycles in a row, up
--- to this one, that did not clear: an approach whose streak keeps growing is a bottleneck.
+-- An approach is green while any state character of its links (the 'links' list gives the approach
+-- edge of each character) is G or g; a link that is G, g, y or Y in every signal state of the run
+-- (a permanent green arrow) does not count, so that its approach still cycles with its other links
+-- (no link left: the approach has no cycles). residual_veh = halting vehicles at the last sample at
+-- or before the end of the green: vehicles still standing when their green ends were not served. A
+-- cycle clears when residual_veh <= getvariable('residual_queue_veh') (default 0). (The minimum
+-- over the cycle is no test: a discharging queue moves as a whole, so it reaches 0 halting even
+-- when the green cannot serve it.) uncleared_streak counts the cycles in a row, up to this one,
+-- that did not clear: an approach whose streak keeps growing is a bottleneck.
 -- Runs with neither queue events nor a steps log give no rows (never zeros).
 with signal_events as (
     select
@@ -46,9 +48,19 @@ link_states as (
     from signal_events
 ),
 
+closing_links as (
+    -- a link open in every signal state of the run (a right turn on a permanent green arrow)
+    -- never ends a green: left out, else its approach would never cycle
+    select *
+    from link_states
+    qualify not bool_and(substring(state, idx, 1) in ('G', 'g', 'y', 'Y')) over (
+        partition by run_id, tls, idx
+    )
+),
+
 approach_states as (
     select run_id, tls, approach, t, bool_or(substring(state, idx, 1) in ('G', 'g')) as green
-    from link_states
+    from closing_links
     where approach <> ''
     group by all
 ),

@@ -8,13 +8,14 @@
 -- outputs: run_id, tls, approach, cycle, green_start_s (s), open_end_s (s, the end of green
 --   + yellow), open_s (s), served_veh (veh), clears (bool, null without queue samples)
 -- notes: an approach is open while any state letter of its links (the 'links=' list names the
---   approach edge of each letter) is G, g, y or Y; it opens at a change to open and closes at
---   the next change to closed (the end of the run's signal log when it never closes: that
---   last open interval is left out, it is not a whole green). served_veh counts the
---   vehicles whose exit from the approach edge (SUMO's vehroute exit time: the vehicle's
---   front leaves the edge at the stop line) falls in green_start_s <= t < open_end_s.
---   cycle numbers the greens of the approach in order, as queue_lengths.sql does (both start
---   at the same change to green), and clears is that cycle's queue_lengths.clears.
+--   approach edge of each letter) is G, g, y or Y, leaving out a link that is open in every signal
+--   state of the run (a permanent green arrow, as queue_lengths.sql does); it opens at a change to
+--   open and closes at the next change to closed (the end of the run's signal log when it never
+--   closes: that last open interval is left out, it is not a whole green). served_veh counts the
+--   vehicles whose exit from the approach edge (SUMO's vehroute exit time: the vehicle's front
+--   leaves the edge at the stop line) falls in green_start_s <= t < open_end_s. cycle numbers the
+--   greens of the approach in order, as queue_lengths.sql does (both start at the same change to
+--   green), and clears is that cycle's queue_lengths.clears.
 with
 signal_events as (
     select
@@ -32,6 +33,16 @@ link_states as (
     from signal_events
 ),
 
+closing_links as (
+    -- as queue_lengths.sql: a link open in every signal state of the run never closes its
+    -- approach and is left out
+    select *
+    from link_states
+    qualify not bool_and(substring(state, idx, 1) in ('G', 'g', 'y', 'Y')) over (
+        partition by run_id, tls, idx
+    )
+),
+
 approach_states as (
     select
         run_id,
@@ -40,7 +51,7 @@ approach_states as (
         t,
         bool_or(substring(state, idx, 1) in ('G', 'g', 'y', 'Y')) as open,
         bool_or(substring(state, idx, 1) in ('G', 'g')) as green
-    from link_states
+    from closing_links
     where approach <> ''
     group by all
 ),

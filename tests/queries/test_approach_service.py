@@ -72,3 +72,25 @@ def test_service_pools_the_greens_of_the_case_seeds(log, con):
     assert (a["clear_share"], a["n_greens_with_queue"]) == (0.5, 2)
     b = rows["b"]
     assert (b["n_greens"], b["served_per_green_veh"], b["clear_share"]) == (2, 1.5, 1.0)
+
+
+def test_a_permanent_green_arrow_does_not_stop_its_approach_cycling(log):
+    """Edge a also has a right turn on a green arrow (link 1, 'g' in every state): a's
+    greens are those of its other link, exactly as without the arrow; in queue_lengths.sql
+    too (its cycles start at the same greens, so both tables still pair up)."""
+    states = [(0.0, "gGr"), (30.0, "gyr"), (34.0, "grG"), (60.0, "gry"), (64.0, "gGr")]
+    events = [
+        *[_ev("r1", t, "signal", "J1", detail=f"phase=0;state={s};in=x;links=a,a,b")
+          for t, s in states],
+        *_exits("r1", "a", [5.0, 33.0, 40.0, 50.0]),  # 2 in a's green + yellow, 2 on red
+        _ev("r1", 29.0, "queue", "a_0", detail="edge=a;halting=1"),
+    ]  # fmt: skip
+    runs = log.runs_table([{"run_id": "r1", "case_id": "c", "seed": 1, "simulator": "sumo",
+                            "scenario": "arterial", "kind": "acc", "share": 0.5}])  # fmt: skip
+    con = log.connect(runs, events)
+    got = {(r["approach"], r["cycle"]): (r["green_start_s"], r["open_end_s"], r["served_veh"])
+           for r in log.query(con, "approach_cycles")}  # fmt: skip
+    assert got == {("a", 1): (0.0, 34.0, 2), ("b", 1): (34.0, 64.0, 0)}
+    queues = {(r["approach"], r["cycle"]): (r["cycle_start_s"], r["green_end_s"], r["clears"])
+              for r in log.query(con, "queue_lengths")}  # fmt: skip
+    assert queues[("a", 1)] == (0.0, 30.0, False)
