@@ -23,6 +23,11 @@ batch_id). Every file of ``queries/intermediate`` and ``queries/final`` is a vie
 own name (``pipeline.sql.loader``: the order comes from each file's declared inputs), created
 when a query first reads it (:func:`ensure_views`, called by ``pipeline.sql.loader.run_sql``),
 so that opening a store of 10 000 batches does not bind 25 views over 10 000 files each.
+A file whose header says ``-- materialized: per connection`` (``hires_events``, read by
+every ATSPM measure) is computed once into an in-memory temporary table
+``_materialized_<name>`` that its view reads; it is computed again when a tunable it reads
+(itself or through its inputs) has another value than when it was computed. The temporary
+table lives in the connection's memory (the sandbox allows no spill file) and goes with it.
 """
 
 from __future__ import annotations
@@ -91,6 +96,8 @@ class Catalog:
     def __init__(self, con: duckdb.DuckDBPyConnection, pending: _Pending) -> None:
         self.connection = con
         self._pending = pending
+        # materialized view -> the values of its tunables when its table was computed
+        self._materialized: dict[str, tuple[Any, ...]] = {}
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.connection, name)
@@ -350,12 +357,15 @@ def create_metric_views(con: Any, queries: Queries | None = None) -> None:
     queries = queries or load_queries()
     for name in queries.order:
         _create_view(raw, queries.views[name])
+    if isinstance(con, Catalog):  # plain views again: ensure_views computes their tables
+        con._materialized.clear()
 
 
 def ensure_views(con: Any, sql: str) -> None:
     """Create the views that ``sql`` reads (the views of the SQL files, with the views they
-    declare as inputs, and the event-log views they read), once. ``con`` is a
-    :class:`Catalog` or a plain connection over tables."""
+    declare as inputs, and the event-log views they read), once; on a :class:`Catalog`, a
+    materialized file's table is computed here (again when its tunables changed). ``con`` is
+    a :class:`Catalog` or a plain connection over tables."""
     queries = load_queries()
     names = referenced_names(sql)
     wanted = queries.closure(sorted(names & set(queries.views)))
@@ -367,11 +377,37 @@ def ensure_views(con: Any, sql: str) -> None:
         return
     existing = {v for (v,) in raw.execute("select view_name from duckdb_views()").fetchall()}
     todo = [n for n in wanted if n not in existing]
-    if not todo:
+    if todo:
+        raw.execute(CONFIG_CONTEXT_MACRO)
+        for name in todo:
+            _create_view(raw, queries.views[name])
+    if isinstance(con, Catalog):
+        for name in wanted:  # in creation order: an input's table before its reader's
+            if queries.views[name].materialized:
+                _ensure_materialized(con, queries, name)
+
+
+def _ensure_materialized(catalog: Catalog, queries: Queries, name: str) -> None:
+    """Compute a materialized view's table, unless it holds the rows for the tunables the
+    connection has now; then point the view at it."""
+    raw = catalog.connection
+    variables = queries.variables(name)
+    values: tuple[Any, ...] = ()
+    if variables:
+        listed = ", ".join(f"getvariable('{v}')" for v in variables)
+        values = tuple(raw.execute(f"select {listed}").fetchall()[0])
+    if catalog._materialized.get(name, ...) == values:
         return
-    raw.execute(CONFIG_CONTEXT_MACRO)
-    for name in todo:
-        _create_view(raw, queries.views[name])
+    sql = queries.views[name]
+    table = f"_materialized_{name}"
+    try:
+        # the file's own view first, so that the table's rows are the file's
+        raw.execute(f'create or replace view "{name}" as {sql.text}')
+        raw.execute(f'create or replace temp table "{table}" as select * from "{name}"')
+        raw.execute(f'create or replace view "{name}" as select * from "{table}"')
+    except duckdb.Error as exc:
+        raise AcclabError(f"{sql.label}: {_first_line(exc)}") from None
+    catalog._materialized[name] = values
 
 
 def _create_view(con: duckdb.DuckDBPyConnection, sql: SqlFile) -> None:

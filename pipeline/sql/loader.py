@@ -18,7 +18,7 @@ The layer is the folder, not the name: the view of ``final/throughput.sql`` is
 ``throughput`` and names are unique over every layer. Every file is read by
 :func:`read_sql_file` and starts with a header comment (``-- name: summary``, then
 ``-- inputs:``, ``-- grain:``, ``-- units:``, ``-- outputs:``, optionally ``-- tunables:`` and
-``-- notes:``). ``-- inputs:`` DECLARES what the file reads: a list of names separated by
+``-- notes:`` and ``-- materialized:``). ``-- inputs:`` DECLARES what the file reads: a list of names separated by
 commas or semicolons, each optionally followed by a parenthesized remark
 (``events (kind = 'detector'), runs``). :func:`load_queries` checks, when it loads the
 folder, that
@@ -33,6 +33,14 @@ in the order the declared inputs give (:meth:`Queries.closure`), never by retryi
 
 Tunables are DuckDB variables read with ``coalesce(getvariable('name'), default)``;
 :func:`run_sql` sets them for one query and restores what the connection held before.
+
+``-- materialized: per connection`` (views only) asks a catalog connection
+(``pipeline.sql.catalog``) to compute the view once, into an in-memory temporary table that
+the view then reads, instead of deriving it again in every query that reads it (an
+intermediate view that many measures read, over a big log). The table is computed again
+when a tunable that the file or its inputs read (:meth:`Queries.variables`) has changed
+since; a plain connection over tables (``connect_tables``) keeps it an ordinary view. The
+rows are the same either way.
 """
 
 from __future__ import annotations
@@ -56,13 +64,15 @@ LAYERS = ("staging", "intermediate", "final", "analyses", "tables", "figures", "
 VIEW_LAYERS = ("intermediate", "final")  # the layers whose files are catalog views
 QUERY_LAYERS = ("tables", "figures")  # the queries Python runs by name (run_query)
 HEADER_FIELDS = ("inputs", "grain", "units", "outputs")  # required in every file
+MATERIALIZED = "per connection"  # the one value of ``-- materialized:`` (views only)
 BASE_TABLE_ORDER = ("steps", "events", "links")  # the event-log tables (Parquet)
 BASE_TABLES = frozenset(BASE_TABLE_ORDER)
 # every table a catalog has besides the views of the SQL files (pipeline.sql.catalog)
 CATALOG_TABLES = BASE_TABLES | {"runs", "batches", "study_batches", "sweep_batches"}
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_FIELD = re.compile(r"^(inputs|grain|units|outputs|tunables|notes?):\s*(.*)$")
+_FIELD = re.compile(r"^(inputs|grain|units|outputs|tunables|materialized|notes?):\s*(.*)$")
+_GETVARIABLE = re.compile(r"getvariable\(\s*'([A-Za-z_][A-Za-z0-9_]*)'\s*\)", re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -84,6 +94,16 @@ class SqlFile:
     def is_view(self) -> bool:
         return self.layer in VIEW_LAYERS
 
+    @property
+    def materialized(self) -> bool:
+        """Whether a catalog computes the view once per connection (``-- materialized:``)."""
+        return self.header.get("materialized") == MATERIALIZED
+
+    @property
+    def variables(self) -> frozenset[str]:
+        """The DuckDB variables the file's own text reads (``getvariable('name')``)."""
+        return frozenset(m.lower() for m in _GETVARIABLE.findall(self.text))
+
 
 def read_sql_file(path: Traversable | Path, layer: str) -> SqlFile:
     """THE reader of every SQL file: its text, header fields and declared inputs (a header
@@ -96,6 +116,13 @@ def read_sql_file(path: Traversable | Path, layer: str) -> SqlFile:
     if missing:
         raise AcclabError(f"{label}: the header has no -- {missing[0]}: line")
     inputs = () if layer == "staging" else _parse_inputs(header["inputs"], label)
+    if "materialized" in header:
+        if layer not in VIEW_LAYERS:
+            raise AcclabError(f"{label}: only a view (intermediate, final) can be materialized")
+        if header["materialized"] != MATERIALIZED:
+            raise AcclabError(
+                f"{label}: -- materialized: takes {MATERIALIZED!r}, not {header['materialized']!r}"
+            )
     return SqlFile(name, layer, text, header, inputs)
 
 
@@ -233,6 +260,11 @@ class Queries:
                 needed.add(name)
                 todo.extend(i for i in self.views[name].inputs if i in self.views)
         return [n for n in self.order if n in needed]
+
+    def variables(self, name: str) -> tuple[str, ...]:
+        """The DuckDB variables a view reads, itself or through the views it reads (sorted):
+        what a materialized view's rows depend on besides the store."""
+        return tuple(sorted({v for n in self.closure([name]) for v in self.views[n].variables}))
 
     def base_tables(self, names: Sequence[str]) -> frozenset[str]:
         """The event-log tables (steps, events, links) that the views ``names`` read."""

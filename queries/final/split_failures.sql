@@ -33,82 +33,82 @@ params as (
         cast(coalesce(getvariable('atspm_bin_minutes'), 15) as integer) as bin_minutes
 ),
 
-log as materialized (
-    -- the log once (a view read twice is computed twice)
-    select run_id, device, t_s, event_id, parameter
-    from hires_events
-    where event_id between 81 and 82 or event_id = 1 or event_id = 8 or event_id = 10
+presence as (
+    -- integer keys: detector_key per detector and phase, approach_key per phase (the
+    -- window functions below sort integers, not run ids and device names)
+    select
+        run_id, device, channel, phase,
+        row_number() over (order by run_id, device, channel, phase) as detector_key,
+        dense_rank() over (order by run_id, device, phase) as approach_key
+    from (
+        select distinct run_id, device, channel, phase
+        from detector_config
+        where function = 'stop_bar_presence'
+    )
 ),
 
-presence as (
-    select distinct run_id, device, channel, phase
-    from detector_config
-    where function = 'stop_bar_presence'
+approaches as (
+    select distinct run_id, device, phase, approach_key from presence
 ),
 
 detector_events as (
-    select h.run_id, h.device, h.parameter as detector, p.phase, h.t_s, h.event_id
-    from log as h
+    select p.detector_key, p.approach_key, h.t_s, h.event_id
+    from hires_events as h
     inner join presence as p
         on h.run_id = p.run_id and h.device = p.device and h.parameter = p.channel
-    where h.event_id in (81, 82)
+    where h.event_id between 81 and 82
 ),
 
 lagged as (
+    -- one pass per detector: the previous event (imputations) and whether the detector's
+    -- first event, after imputation, is an off (a first off; or two ons at its first
+    -- instant, whose imputed off comes first)
     select
         *,
         lag(event_id) over w as previous_event_id,
-        t_s - lag(t_s) over w as previous_gap_s
+        t_s - lag(t_s) over w as previous_gap_s,
+        lag(event_id) over w is null and (
+            event_id = 81 or (lead(event_id) over w = 82 and lead(t_s) over w = t_s)
+        ) as first_off
     from detector_events
-    window w as (partition by run_id, device, detector, phase order by t_s, event_id)
-),
-
-combined as (
-    select run_id, device, detector, phase, t_s, event_id from detector_events
-    union all
-    select run_id, device, detector, phase, t_s, 81
-    from lagged
-    where event_id = 82 and previous_event_id = 82 and previous_gap_s <= 2.0
-    union all
-    select run_id, device, detector, phase, t_s - previous_gap_s / 2, 81
-    from lagged
-    where event_id = 82 and previous_event_id = 82 and previous_gap_s > 2.0
-    union all
-    select run_id, device, detector, phase, t_s - previous_gap_s / 2, 82
-    from lagged
-    where event_id = 81 and previous_event_id = 81
+    window w as (partition by detector_key order by t_s, event_id)
 ),
 
 imputed as (
-    select * from combined
+    -- +1 for an on, -1 for an off, imputed ones included
+    select approach_key, t_s, case when event_id = 82 then 1 else -1 end as change
+    from detector_events
     union all
-    select run_id, device, detector, phase, t_s - 0.001, 82
-    from (
-        select *, row_number() over (
-            partition by run_id, device, detector, phase order by t_s, event_id
-        ) as row_number
-        from combined
-    )
-    where row_number = 1 and event_id = 81
+    select approach_key, t_s, -1
+    from lagged
+    where event_id = 82 and previous_event_id = 82 and previous_gap_s <= 2.0
+    union all
+    select approach_key, t_s - previous_gap_s / 2, -1
+    from lagged
+    where event_id = 82 and previous_event_id = 82 and previous_gap_s > 2.0
+    union all
+    select approach_key, t_s - previous_gap_s / 2, 1
+    from lagged
+    where event_id = 81 and previous_event_id = 81
+    union all
+    select approach_key, t_s - 0.001, 1
+    from lagged
+    where first_off
 ),
 
-approach_states as (
-    select
-        run_id,
-        device,
-        phase,
-        t_s,
-        case when sum(case when event_id = 82 then 1 else -1 end) over (
-            partition by run_id, device, phase order by t_s
-        ) > 0 then 82 else 81 end as event_id
+approach_changes as (
+    -- the approach (any of its detectors occupied) changes state at most once per instant:
+    -- one row per instant, after every phase event of that instant
+    select approach_key, t_s, 90 as event_id, sum(change) as change
     from imputed
+    group by approach_key, t_s
 ),
 
 phase_events as (
-    select h.run_id, h.device, h.parameter as phase, h.t_s, h.event_id
-    from log as h
-    inner join (select distinct run_id, device, phase from presence) as p
-        on h.run_id = p.run_id and h.device = p.device and h.parameter = p.phase
+    select a.approach_key, h.t_s, h.event_id, 0 as change
+    from hires_events as h
+    inner join approaches as a
+        on h.run_id = a.run_id and h.device = a.device and h.parameter = a.phase
     where h.event_id in (1, 8, 10)
 ),
 
@@ -116,86 +116,82 @@ cutoffs as (
     -- a red window ends before the end of the bin of the run's end (an imported log: its
     -- last event, count_window_start_s + duration_s; a simulation: duration_s)
     select
-        r.run_id,
+        a.approach_key,
         (floor(
             case when r.simulator = 'hires' then r.count_window_start_s + r.duration_s
                 else r.duration_s end / (60.0 * p.bin_minutes)
         ) + 1) * 60.0 * p.bin_minutes as cutoff_s
     from runs as r
+    inner join approaches as a on r.run_id = a.run_id
     cross join params as p
 ),
 
 barriers as (
-    select e.run_id, e.device, e.phase, e.t_s + p.red_s as t_s, 11 as event_id
+    select e.approach_key, e.t_s + p.red_s as t_s, 11 as event_id, 0 as change
     from phase_events as e
     cross join params as p
-    inner join cutoffs as c on e.run_id = c.run_id
+    inner join cutoffs as c on e.approach_key = c.approach_key
     where e.event_id = 10 and e.t_s + p.red_s < c.cutoff_s
 ),
 
-sequence as (
+signals as (
+    -- the phase's own events (small): the cycle (count of 1 so far) and the signal state
+    -- (the highest of 1, 8, 10, 11 since the cycle's 1), as cycle * 100 + state
     select
-        *,
-        case when event_id = 81 then 0 when event_id = 82 then 1 end as detector_change
+        approach_key, t_s, event_id, change,
+        cycle * 100 + max(event_id) over (
+            partition by approach_key, cycle order by t_s, event_id
+        ) as signal_code
     from (
-        select * from phase_events
-        union all
-        select * from approach_states
-        union all
-        select * from barriers
+        select
+            *,
+            sum(case when event_id = 1 then 1 else 0 end) over (
+                partition by approach_key order by t_s, event_id
+            ) as cycle
+        from (select * from phase_events union all select * from barriers)
     )
 ),
 
-with_groups as (
-    select
-        *,
-        sum(case when event_id = 1 then 1 else 0 end) over w as cycle,
-        count(detector_change) over w as detector_group
-    from sequence
-    window w as (partition by run_id, device, phase order by t_s, event_id)
-),
-
 with_states as (
+    -- one pass per approach in time order (ties: phase events first, an instant's change
+    -- last): the signal's cycle and state of its last event so far, the approach's state
+    -- after its last change (null before any), the time to the next row
     select
         *,
-        max(case when event_id < 81 then event_id else 0 end) over (
-            partition by run_id, device, phase, cycle order by t_s, event_id
-        ) as signal_state,
-        max(detector_change) over (
-            partition by run_id, device, phase, detector_group order by t_s, event_id
-        ) as detector_state,
-        lead(t_s) over (partition by run_id, device, phase order by t_s, event_id) - t_s
-            as duration_s
-    from with_groups
+        coalesce(last_value(signal_code ignore nulls) over w, 0) as code,
+        case when last_value(case when event_id = 90 then 1 end ignore nulls) over w = 1
+            then case when sum(change) over w > 0 then 1 else 0 end
+        end as detector_state,
+        lead(t_s) over w - t_s as duration_s
+    from (
+        select * from signals
+        union all
+        select *, cast(null as bigint) from approach_changes
+    )
+    window w as (partition by approach_key order by t_s, event_id)
 ),
 
-valid_cycles as (
-    select run_id, device, phase, cycle
-    from with_states
-    where cycle > 0
-    group by run_id, device, phase, cycle
-    having count(*) filter (where event_id = 8) = 1
-        and count(*) filter (where event_id = 11) = 1
-        and count(*) filter (where detector_state is null) = 0
+signal_states as (
+    select *, code // 100 as cycle, code % 100 as signal_state from with_states
 ),
 
 per_cycle as (
+    -- a cycle counts with one 8, one end of the red window and the detector state known
     select
-        s.run_id,
-        s.device,
-        s.phase,
-        s.cycle,
-        max(s.t_s) filter (where s.signal_state in (1, 10) or s.event_id = 11) as t_s,
-        coalesce(sum(s.duration_s) filter (where s.signal_state = 1 and s.detector_state = 1), 0)
+        approach_key,
+        cycle,
+        max(t_s) filter (where signal_state in (1, 10) or event_id = 11) as t_s,
+        coalesce(sum(duration_s) filter (where signal_state = 1 and detector_state = 1), 0)
             as green_on_s,
-        coalesce(sum(s.duration_s) filter (where s.signal_state = 1), 0) as green_s,
-        coalesce(sum(s.duration_s) filter (where s.signal_state = 10 and s.detector_state = 1), 0)
+        coalesce(sum(duration_s) filter (where signal_state = 1), 0) as green_s,
+        coalesce(sum(duration_s) filter (where signal_state = 10 and detector_state = 1), 0)
             as red_on_s
-    from with_states as s
-    inner join valid_cycles as v
-        on s.run_id = v.run_id and s.device = v.device and s.phase = v.phase
-        and s.cycle = v.cycle
-    group by s.run_id, s.device, s.phase, s.cycle
+    from signal_states
+    where cycle > 0
+    group by approach_key, cycle
+    having count(*) filter (where event_id = 8) = 1
+        and count(*) filter (where event_id = 11) = 1
+        and count(*) filter (where detector_state is null) = 0
 ),
 
 origins as (
@@ -210,9 +206,9 @@ origins as (
 
 final as (
     select
-        c.run_id,
-        c.device,
-        c.phase,
+        a.run_id,
+        a.device,
+        a.phase,
         c.cycle,
         c.t_s,
         o.origin + to_microseconds(cast(round(c.t_s * 1e6) as bigint)) as timestamp,
@@ -226,7 +222,8 @@ final as (
         c.green_on_s / c.green_s >= p.green_threshold and c.red_on_s / p.red_s >= p.red_threshold
             as split_failure
     from per_cycle as c
-    inner join origins as o on c.run_id = o.run_id
+    inner join approaches as a on c.approach_key = a.approach_key
+    inner join origins as o on a.run_id = o.run_id
     cross join params as p
 )
 

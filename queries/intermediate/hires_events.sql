@@ -8,6 +8,7 @@
 --   log's midnight, 1970-01-01 for simulated runs), event_id (Indiana code), parameter
 --   (phase for phase events, detector channel for 81/82, the logged one for the rest),
 --   source (the events' source: the device, or the detector id for 81/82)
+-- materialized: per connection
 -- notes: see docs/atspm.md.
 --   phase: green 1, yellow 8, red_clearance 10, red 11; phase_end: gap_out 4, max_out 5,
 --   force_off 6; detector_on 82, detector_off 81 (channel and device from detector_config;
