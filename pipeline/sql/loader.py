@@ -17,9 +17,9 @@
 The layer is the folder, not the name: the view of ``final/throughput.sql`` is
 ``throughput`` and names are unique over every layer. Every file is read by
 :func:`read_sql_file` and starts with a header comment (``-- name: summary``, then
-``-- inputs:``, ``-- grain:``, ``-- units:``, ``-- outputs:``, optionally ``-- tunables:`` and
-``-- notes:`` and ``-- materialized:``). ``-- inputs:`` DECLARES what the file reads: a list of names separated by
-commas or semicolons, each optionally followed by a parenthesized remark
+``-- inputs:``, ``-- grain:``, ``-- units:``, ``-- outputs:``, optionally ``-- tunables:``,
+``-- materialized:`` and ``-- notes:``). ``-- inputs:`` DECLARES what the file reads: a list of
+names separated by commas or semicolons, each optionally followed by a parenthesized remark
 (``events (kind = 'detector'), runs``). :func:`load_queries` checks, when it loads the
 folder, that
 
@@ -128,7 +128,7 @@ def read_sql_file(path: Traversable | Path, layer: str) -> SqlFile:
 
 def parse_header(text: str) -> dict[str, str]:
     """The header comment as {field: text}: ``summary`` (the first line after ``name:``),
-    inputs, grain, units, outputs, tunables, notes. Continuation lines (``--`` and at least
+    inputs, grain, units, outputs, tunables, materialized, notes. Continuation lines (``--`` and at least
     two spaces) are joined to their field; an unindented line of prose after the fields is
     a note."""
     header: dict[str, str] = {}

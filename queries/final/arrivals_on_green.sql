@@ -37,24 +37,31 @@ advance as (
     group by run_id, device, channel, phase
 ),
 
+approaches as (
+    -- an integer key per phase: the window below sorts integers, not run ids and devices
+    select run_id, device, phase, row_number() over (order by run_id, device, phase) as approach_key
+    from (select distinct run_id, device, phase from advance)
+),
+
 arrivals as (
     select
-        h.run_id,
-        h.device,
-        a.phase,
+        k.approach_key,
         h.t_s + coalesce(a.distance_m, 0) / p.speed_m_per_s as t_s,
-        82 as event_id
+        82 as event_id,
+        cast(null as bigint) as signal_code
     from log as h
     inner join advance as a
         on h.run_id = a.run_id and h.device = a.device and h.parameter = a.channel
+    inner join approaches as k
+        on a.run_id = k.run_id and a.device = k.device and a.phase = k.phase
     cross join params as p
     where h.event_id = 82
 ),
 
 phase_events as (
-    select h.run_id, h.device, h.parameter as phase, h.t_s, h.event_id
+    select h.run_id, h.device, h.parameter as phase, a.approach_key, h.t_s, h.event_id
     from log as h
-    inner join (select distinct run_id, device, phase from advance) as a
+    inner join approaches as a
         on h.run_id = a.run_id and h.device = a.device and h.parameter = a.phase
     where h.event_id in (1, 8, 10)
 ),
@@ -69,37 +76,49 @@ origins as (
     from runs
 ),
 
-with_cycle as (
+signals as (
+    -- the phase's own events (small): the cycle (count of 1 so far) and the signal state
+    -- (the highest of 1, 8, 10 since the cycle's 1), as cycle * 100 + state
     select
-        *,
-        sum(case when event_id = 1 then 1 else 0 end) over (
-            partition by run_id, device, phase order by t_s, event_id
-        ) as cycle
-    from (select * from phase_events union all select * from arrivals)
+        approach_key, t_s, event_id,
+        cycle * 100 + max(event_id) over (
+            partition by approach_key, cycle order by t_s, event_id
+        ) as signal_code
+    from (
+        select
+            *,
+            sum(case when event_id = 1 then 1 else 0 end) over (
+                partition by approach_key order by t_s, event_id
+            ) as cycle
+        from phase_events
+    )
 ),
 
 with_state as (
+    -- each arrival (82, after the phase events of its instant) gets the state of the
+    -- phase's last event before it
     select
         *,
-        max(case when event_id < 81 then event_id else 0 end) over (
-            partition by run_id, device, phase, cycle order by t_s, event_id
-        ) as signal_state
-    from with_cycle
+        coalesce(last_value(signal_code ignore nulls) over (
+            partition by approach_key order by t_s, event_id
+        ), 0) % 100 as signal_state
+    from (select * from signals union all select * from arrivals)
 ),
 
 arrival_bins as (
     select
-        s.run_id,
-        s.device,
+        k.run_id,
+        k.device,
         time_bucket(
             to_minutes(p.bin_minutes),
             o.origin + to_microseconds(cast(round(s.t_s * 1e6) as bigint))
         ) as bin_start,
-        s.phase,
+        k.phase,
         count(*) as arrivals,
         count(*) filter (where s.signal_state = 1) as arrivals_on_green
     from with_state as s
-    inner join origins as o on s.run_id = o.run_id
+    inner join approaches as k on s.approach_key = k.approach_key
+    inner join origins as o on k.run_id = o.run_id
     cross join params as p
     where s.event_id = 82
     group by all

@@ -7,6 +7,7 @@
 --   configuration's own Function for an imported log: Presence, Advance, Yellow_Red, stop
 --   bar count; else the function), lane, distance_m (m upstream of the stop bar, null
 --   when unknown)
+-- materialized: per connection
 -- notes: see docs/atspm.md.
 --   imported logs and SUMO runs: one 'detector_config' event per detector and phase at the
 --   run's start, detail 'device=..;channel=..;phase=..;function=..;lane=..;distance_m=..'

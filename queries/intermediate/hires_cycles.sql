@@ -7,6 +7,7 @@
 --   red_clearance_start_s (s), red_start_s (s), next_green_s (s, null for the last),
 --   green_start (timestamp), green_s (s), yellow_s (s), red_clearance_s (s), red_s (s),
 --   cycle_length_s (s), complete (one 8, 10 and 11 each, in that order, and a next green)
+-- materialized: per connection
 -- notes: see docs/atspm.md. Events before a phase's first begin green belong to no cycle.
 --   Of several 8, 10 or 11 in one cycle the first counts (then complete is false).
 with

@@ -56,39 +56,31 @@ occupied_at_green as (
 ),
 
 departures as (
+    -- each off event within an occupied green: the greens of one detector are disjoint, so
+    -- an off belongs to the last non-empty green starting at or before it, when before its
+    -- end
     select
         g.run_id, g.device, g.phase, g.detector, g.cycle, g.green_start_s, d.t_s,
-        row_number() over (
-            partition by g.run_id, g.device, g.phase, g.detector, g.cycle order by d.t_s
-        ) as position
-    from occupied_at_green as g
-    inner join detector_events as d
+        row_number() over w as position,
+        d.t_s - coalesce(lag(d.t_s) over w, g.green_start_s) as headway_s
+    from detector_events as d
+    asof inner join (
+        select * from occupied_at_green where occupied and green_end_s > green_start_s
+    ) as g
         on d.run_id = g.run_id and d.device = g.device and d.phase = g.phase
-        and d.detector = g.detector and d.event_id = 81
-        and d.t_s >= g.green_start_s and d.t_s < g.green_end_s
-    where g.occupied
-),
-
-with_headways as (
-    select
-        *,
-        t_s - coalesce(
-            lag(t_s) over (
-                partition by run_id, device, phase, detector, cycle order by position
-            ),
-            green_start_s
-        ) as headway_s
-    from departures
+        and d.detector = g.detector and d.t_s >= g.green_start_s
+    where d.event_id = 81 and d.t_s < g.green_end_s
+    window w as (partition by g.run_id, g.device, g.phase, g.detector, g.cycle order by d.t_s)
 ),
 
 queued as (
+    -- the queue ends before the first headway longer than the maximum
     select
         h.*,
-        sum(case when h.headway_s > p.max_headway_s then 1 else 0 end) over (
-            partition by h.run_id, h.device, h.phase, h.detector, h.cycle order by h.position
-            rows between unbounded preceding and current row
-        ) as n_long
-    from with_headways as h
+        min(h.position) filter (where h.headway_s > p.max_headway_s) over (
+            partition by h.run_id, h.device, h.phase, h.detector, h.cycle
+        ) as first_long
+    from departures as h
     cross join params as p
 ),
 
@@ -105,7 +97,7 @@ final as (
         t_s - green_start_s as time_since_green_s,
         headway_s
     from queued
-    where n_long = 0
+    where first_long is null or position < first_long
 )
 
 select * from final
