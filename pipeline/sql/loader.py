@@ -128,9 +128,9 @@ def read_sql_file(path: Traversable | Path, layer: str) -> SqlFile:
 
 def parse_header(text: str) -> dict[str, str]:
     """The header comment as {field: text}: ``summary`` (the first line after ``name:``),
-    inputs, grain, units, outputs, tunables, materialized, notes. Continuation lines (``--`` and at least
-    two spaces) are joined to their field; an unindented line of prose after the fields is
-    a note."""
+    inputs, grain, units, outputs, tunables, materialized, notes. Continuation lines (``--``
+    and at least two spaces) are joined to their field; an unindented line of prose after
+    the fields is a note."""
     header: dict[str, str] = {}
     key = "summary"
     for line in text.splitlines():
