@@ -63,6 +63,10 @@ def test_every_sql_file_keeps_its_contract(path, real_con):
     for field in ("inputs", "grain", "units", "outputs"):
         assert any(line.startswith(f"-- {field}: ") for line in lines), field
     assert max(len(line) for line in lines) <= 100
+    # the one optional key with a fixed value: a view computed once per catalog connection
+    flags = [line for line in lines if line.startswith("-- materialized:")]
+    assert flags in ([], ["-- materialized: per connection"]), flags
+    assert not flags or layer in ("intermediate", "final")
     declared = declared_outputs(parse_header(text)["outputs"])
     if layer == "staging":
         source = f"_contract_{name}"

@@ -108,3 +108,29 @@ def test_missing_data_dir(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(AcclabError, match="is not a directory"):
         open_catalog(tmp_path / "file")
+
+
+def test_a_materialized_view_is_computed_once_and_again_when_its_tunables_change(data_dir):
+    # hires_events says `-- materialized: per connection`: a temporary table holds its rows;
+    # a micro run's detector crossings (kind 'detector', at the first signal) are its 82s,
+    # on the device the tunable discharge_signal names (read by detector_config)
+    con = open_catalog(data_dir, where="model = 'iidm' and replicate = 0")
+    crossings = con.execute("select count(*) from events where kind = 'detector'").fetchall()
+    n = crossings[0][0]
+    assert n > 0
+
+    def devices(variables=None):
+        sql = "select device, count(*) from hires_events where event_id = 82 group by all"
+        return {r["device"]: r["count_star()"] for r in run_sql(con, sql, variables=variables)
+                .to_pylist()}  # fmt: skip
+
+    assert devices() == {"signal_1": n}
+    temp = con.execute("select table_name from duckdb_tables() where temporary").fetchall()
+    assert ("_materialized_hires_events",) in temp
+    assert devices({"discharge_signal": "elsewhere"}) == {"elsewhere": n}
+    assert devices() == {"signal_1": n}  # the variable restored: computed again
+    # the rows and their order are the file's own
+    from pipeline.sql.loader import metric_sql
+
+    plain = con.connection.execute(metric_sql("hires_events")).fetchall()
+    assert con.execute("select * from hires_events").fetchall() == plain

@@ -3,6 +3,7 @@ way a folder of SQL files can be wrong is an error naming the file (a temporary 
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import duckdb
@@ -183,3 +184,29 @@ def test_the_fast_table_scan_agrees_with_a_full_parse_tree_walk():
         assert body_tables(text, sql.label) == _walk_tables(text), sql.label
     tricky = 'with a as (select 1 from "We""ird") select * from a join t2 tablesample 10% using (x)'
     assert body_tables(tricky, "x") == _walk_tables(tricky) == {'we"ird', "t2"}
+
+
+@pytest.mark.parametrize(
+    ("layer", "value", "message"),
+    [
+        ("intermediate", "always", "takes 'per connection'"),
+        ("tables", "per connection", "only a view (intermediate, final) can be materialized"),
+    ],
+)
+def test_a_bad_materialized_header_is_an_error_naming_the_file(tmp_path, layer, value, message):
+    folder = tmp_path / layer
+    folder.mkdir()
+    (folder / "m.sql").write_text(
+        "-- m: one\n-- inputs: runs\n-- grain: g\n-- units: u\n-- outputs: run_id\n"
+        f"-- materialized: {value}\nselect run_id from runs\n"
+    )
+    with pytest.raises(AcclabError, match=f"queries/{layer}/m.sql: .*{re.escape(message)}"):
+        load_queries(tmp_path)
+
+
+def test_materialized_views_and_the_tunables_they_depend_on():
+    queries = load_queries()
+    assert queries.views["hires_events"].materialized
+    assert not queries.views["split_failures"].materialized
+    # hires_events reads detector_config, which reads discharge_signal
+    assert queries.variables("hires_events") == ("discharge_signal",)

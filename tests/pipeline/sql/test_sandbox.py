@@ -280,3 +280,19 @@ def test_a_variable_of_the_wrong_type_is_named(store):
     with pytest.raises(AcclabError, match="discharge_signal takes a text"):
         sandbox.check_variables({"discharge_signal": 3}, "discharge_headways")
     sandbox.check_variables({"ttc_threshold_s": 2, "discharge_signal": "signal_2"})
+
+
+def test_a_materialized_view_writes_nothing_and_user_sql_still_cannot_create(store, monkeypatch):
+    # hires_events (and detector_config) are materialized per connection: `acclab sql` over
+    # them computes their temporary tables in memory, writes no file, and a user's own
+    # CREATE TEMP TABLE is still refused
+    root = store.parent
+    monkeypatch.chdir(root)
+    before = _snapshot(root)
+    r = invoke(store, "sql", "select count(*) as n from hires_events where event_id = 82")
+    assert r.exit_code == 0, r.output
+    crossings = open_catalog(store).sql("select count(*) from events where kind = 'detector'")
+    assert f"{crossings.fetchall()[0][0]}" in r.stdout
+    r = invoke(store, "sql", "create temp table t as select 1")
+    assert r.exit_code == 2 and "only SELECT" in r.stderr, r.output
+    assert _snapshot(root) == before
