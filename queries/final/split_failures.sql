@@ -97,11 +97,9 @@ imputed as (
 ),
 
 approach_changes as (
-    -- the approach (any of its detectors occupied) changes state at most once per instant:
-    -- one row per instant, after every phase event of that instant
-    select approach_key, t_s, 90 as event_id, sum(change) as change
-    from imputed
-    group by approach_key, t_s
+    -- the approach (any of its detectors occupied) after every change of an instant: the
+    -- changes of one instant are peers, after every phase event of that instant
+    select approach_key, t_s, 90 as event_id, change from imputed
 ),
 
 phase_events as (

@@ -38,14 +38,24 @@ labelled as (
 ),
 
 yr_detectors as (
-    select distinct run_id, device, channel, phase
-    from labelled
-    where (device_has_label and label = 'Yellow_Red')
-        or (not device_has_label and function = 'stop_bar_count')
+    select
+        *,
+        -- an integer key per phase: the window below sorts integers, not run ids and devices
+        dense_rank() over (order by run_id, device, phase) as approach_key
+    from (
+        select distinct run_id, device, channel, phase
+        from labelled
+        where (device_has_label and label = 'Yellow_Red')
+            or (not device_has_label and function = 'stop_bar_count')
+    )
+),
+
+approaches as (
+    select distinct run_id, device, phase, approach_key from yr_detectors
 ),
 
 actuations as (
-    select h.run_id, h.device, d.phase, h.t_s, h.timestamp, h.event_id
+    select d.approach_key, h.t_s, h.event_id, cast(null as bigint) as signal_code
     from log as h
     inner join yr_detectors as d
         on h.run_id = d.run_id and h.device = d.device and h.parameter = d.channel
@@ -53,61 +63,70 @@ actuations as (
 ),
 
 phase_events as (
-    select h.run_id, h.device, h.parameter as phase, h.t_s, h.timestamp, h.event_id
+    select a.approach_key, h.t_s, h.timestamp, h.event_id
     from log as h
-    inner join (select distinct run_id, device, phase from yr_detectors) as p
-        on h.run_id = p.run_id and h.device = p.device and h.parameter = p.phase
+    inner join approaches as a
+        on h.run_id = a.run_id and h.device = a.device and h.parameter = a.phase
     where h.event_id in (1, 8, 10)
 ),
 
-combined as (
-    select * from phase_events
-    union all
-    select * from actuations
-),
-
-with_cycle as (
+signals as (
+    -- the phase's own events (small): the cycle (count of 1 so far) and the signal state
+    -- (the highest of 1, 8, 10 since the cycle's 1), as cycle * 100 + state
     select
         *,
-        sum(case when event_id = 1 then 1 else 0 end) over (
-            partition by run_id, device, phase order by t_s, event_id
-        ) as cycle
-    from combined
-),
-
-with_state as (
-    select
-        *,
-        max(case when event_id < 81 then event_id else 0 end) over (
-            partition by run_id, device, phase, cycle order by t_s, event_id
-        ) as signal_state
-    from with_cycle
+        cycle * 100 + max(event_id) over (
+            partition by approach_key, cycle order by t_s, event_id
+        ) as signal_code
+    from (
+        select
+            *,
+            sum(case when event_id = 1 then 1 else 0 end) over (
+                partition by approach_key order by t_s, event_id
+            ) as cycle
+        from phase_events
+    )
 ),
 
 valid_cycles as (
-    select run_id, device, phase, cycle, min(t_s) filter (where event_id = 10) as red_s,
+    select approach_key, cycle, min(t_s) filter (where event_id = 10) as red_s,
         min(timestamp) filter (where event_id = 10) as red_timestamp
-    from with_state
+    from signals
     where cycle > 0
-    group by run_id, device, phase, cycle
+    group by approach_key, cycle
     having count(*) filter (where event_id = 1) = 1
         and count(*) filter (where event_id = 8) = 1
         and count(*) filter (where event_id = 10) = 1
 ),
 
+with_state as (
+    -- each actuation (82, after the phase events of its instant) gets the cycle and state
+    -- of the phase's last event before it
+    select
+        *,
+        coalesce(last_value(signal_code ignore nulls) over (
+            partition by approach_key order by t_s, event_id
+        ), 0) as code
+    from (
+        select approach_key, t_s, event_id, signal_code from signals
+        union all
+        select * from actuations
+    )
+),
+
 final as (
     select
-        s.run_id,
-        s.device,
+        a.run_id,
+        a.device,
         time_bucket(to_minutes(p.bin_minutes), v.red_timestamp) as bin_start,
-        s.phase,
-        s.signal_state,
+        a.phase,
+        cast(s.code % 100 as integer) as signal_state,
         round(round((s.t_s - v.red_s) * 1000) * 2 / 1000) / 2 as red_offset_s,
         count(*) as actuations
     from with_state as s
     inner join valid_cycles as v
-        on s.run_id = v.run_id and s.device = v.device and s.phase = v.phase
-        and s.cycle = v.cycle
+        on s.approach_key = v.approach_key and s.code // 100 = v.cycle
+    inner join approaches as a on s.approach_key = a.approach_key
     cross join params as p
     where s.event_id = 82
     group by all
