@@ -480,9 +480,12 @@ def import_hires(
                 simulate_s=time.perf_counter() - started,
             )
         )  # fmt: skip
+    devices = tuple(log.devices)
+    del log, chunks, events_table
+    pa.default_memory_pool().release_unused()  # the log's buffers back to the system
     return ImportedLog(
         batches=tuple(written),
-        devices=tuple(log.devices),
+        devices=devices,
         n_events=n,
         n_detectors=0 if cfg is None else len(cfg.channel),
     )
