@@ -23,13 +23,17 @@ params as (
 ),
 
 presence as (
-    select distinct run_id, device, channel, phase
-    from detector_config
-    where function = 'stop_bar_presence'
+    -- an integer key per detector and phase: the joins and windows below sort integers
+    select *, row_number() over (order by run_id, device, channel, phase) as detector_key
+    from (
+        select distinct run_id, device, channel, phase
+        from detector_config
+        where function = 'stop_bar_presence'
+    )
 ),
 
 detector_events as materialized (
-    select h.run_id, h.device, p.phase, h.parameter as detector, h.t_s, h.event_id
+    select p.detector_key, h.t_s, h.event_id
     from hires_events as h
     inner join presence as p
         on h.run_id = p.run_id and h.device = p.device and h.parameter = p.channel
@@ -38,8 +42,8 @@ detector_events as materialized (
 
 greens as (
     select
-        c.run_id, c.device, c.phase, p.channel as detector, c.cycle, c.green_start_s,
-        coalesce(c.yellow_start_s, c.next_green_s) as green_end_s
+        p.detector_key, c.run_id, c.device, c.phase, p.channel as detector, c.cycle,
+        c.green_start_s, coalesce(c.yellow_start_s, c.next_green_s) as green_end_s
     from hires_cycles as c
     inner join presence as p
         on c.run_id = p.run_id and c.device = p.device and c.phase = p.phase
@@ -51,8 +55,7 @@ occupied_at_green as (
     select g.*, coalesce(d.event_id = 82, false) as occupied
     from greens as g
     asof left join detector_events as d
-        on d.run_id = g.run_id and d.device = g.device and d.phase = g.phase
-        and d.detector = g.detector and d.t_s < g.green_start_s
+        on d.detector_key = g.detector_key and d.t_s < g.green_start_s
 ),
 
 departures as (
@@ -60,17 +63,17 @@ departures as (
     -- an off belongs to the last non-empty green starting at or before it, when before its
     -- end
     select
-        g.run_id, g.device, g.phase, g.detector, g.cycle, g.green_start_s, d.t_s,
+        g.detector_key, g.run_id, g.device, g.phase, g.detector, g.cycle, g.green_start_s,
+        d.t_s,
         row_number() over w as position,
         d.t_s - coalesce(lag(d.t_s) over w, g.green_start_s) as headway_s
     from detector_events as d
     asof inner join (
         select * from occupied_at_green where occupied and green_end_s > green_start_s
     ) as g
-        on d.run_id = g.run_id and d.device = g.device and d.phase = g.phase
-        and d.detector = g.detector and d.t_s >= g.green_start_s
+        on d.detector_key = g.detector_key and d.t_s >= g.green_start_s
     where d.event_id = 81 and d.t_s < g.green_end_s
-    window w as (partition by g.run_id, g.device, g.phase, g.detector, g.cycle order by d.t_s)
+    window w as (partition by g.detector_key, g.cycle order by d.t_s)
 ),
 
 queued as (
@@ -78,7 +81,7 @@ queued as (
     select
         h.*,
         min(h.position) filter (where h.headway_s > p.max_headway_s) over (
-            partition by h.run_id, h.device, h.phase, h.detector, h.cycle
+            partition by h.detector_key, h.cycle
         ) as first_long
     from departures as h
     cross join params as p
