@@ -169,7 +169,8 @@ def main() -> None:
         theirs = atspm_half(events, config, args.venv)
     print(f"acclab: {ours['events']:,} events | import {ours['import_s']:.1f} s "
           f"(CPU {ours['import_cpu_s']:.1f} s) | "
-          f"measures {sum(ours['measures_s'].values()):.1f} s | total {ours['wall_s']:.1f} s "
+          f"measures {sum(ours['measures_s'].values()):.1f} s "
+          f"(CPU {ours['cpu_s'] - ours['import_cpu_s']:.1f} s) | total {ours['wall_s']:.1f} s "
           f"(CPU {ours['cpu_s']:.1f} s) | peak {ours['peak_mb']:.0f} MB")  # fmt: skip
     for name, seconds in ours["measures_s"].items():
         print(f"  {name:<22} {seconds:7.2f} s  {ours['rows'][name]:>9,} rows")
@@ -190,9 +191,15 @@ def main() -> None:
         f"atspm counts: actuations {theirs['actuations']} | split-failure cycles "
         f"{theirs['split_failure_cycles']} | split failures {theirs['split_failures']}"
     )
+    # the honest comparison: acclab's import + every measure against atspm's load + its
+    # tables (both start from the same Parquet file); the measures alone beside it
+    measures_s = sum(ours["measures_s"].values())
+    measures_cpu_s = ours["cpu_s"] - ours["import_cpu_s"]
     print(
-        f"acclab / atspm: wall time {ours['wall_s'] / theirs['wall_s']:.2f}, CPU time "
-        f"{ours['cpu_s'] / theirs['cpu_s']:.2f}"
+        f"acclab / atspm: import + measures against load + aggregate: wall time "
+        f"{ours['wall_s'] / theirs['wall_s']:.2f}, CPU time {ours['cpu_s'] / theirs['cpu_s']:.2f}"
+        f" | measures alone: wall time {measures_s / theirs['wall_s']:.2f}, CPU time "
+        f"{measures_cpu_s / theirs['cpu_s']:.2f}"
     )
 
 
