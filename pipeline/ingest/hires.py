@@ -87,6 +87,7 @@ FUNCTIONS = {
 }
 _MAX_CODE = 1024
 _CHUNK_ROWS = 1 << 20
+_MAX_PAIRS = 1 << 22  # (event id, parameter) pairs: a table of 4 M booleans at most
 
 Progress = Callable[[str, int, int], None]  # (what, done, total)
 
@@ -307,8 +308,14 @@ def _device_index(table: pa.Table, what: str) -> tuple[np.ndarray, list[str]]:
 def _check_detectors(log: _Log, config: _Config) -> None:
     """Every configured detector appears in the log (an 81 or 82 of its device and channel)."""
     is_det = (log.event_id == 81) | (log.event_id == 82)
-    reported = set(zip(log.device_index[is_det].tolist(), log.parameter[is_det].tolist(),
-                       strict=True))  # fmt: skip
+    devices, channels = log.device_index[is_det].astype(np.int64), log.parameter[is_det]
+    low = int(channels.min()) if channels.size else 0
+    width = int(channels.max()) - low + 1 if channels.size else 1
+    if width * max(len(log.devices), 1) < 1 << 62:  # each (device, channel) as one integer
+        codes = np.unique(devices * width + (channels - low)).tolist()
+        reported = {(c // width, c % width + low) for c in codes}
+    else:
+        reported = set(zip(devices.tolist(), channels.tolist(), strict=True))
     position = {d: i for i, d in enumerate(log.devices)}
     for device, channel in zip(config.device.to_pylist(), config.channel.tolist(), strict=True):
         if (position.get(device, -1), channel) not in reported:
@@ -341,14 +348,14 @@ def _events_chunk(
     """The events of one chunk of the log in the event-log schema."""
     codes = pa.array(event_id.astype(np.int32))
     kind = _KIND.take(codes)
-    param_text = pa.array(parameter).cast(pa.string())
     is_det = pa.array((event_id == 81) | (event_id == 82))
+    combos = _combinations(event_id, parameter)
+    if combos is None:
+        param_text, detail = _texts(event_id, parameter)
+    else:  # the texts of each distinct (event id, parameter), then one take per row
+        inverse, unique_event_id, unique_parameter = combos
+        param_text, detail = (t.take(inverse) for t in _texts(unique_event_id, unique_parameter))
     source = pc.if_else(is_det, param_text, source_device)
-    named = pa.array(np.isin(event_id, [*PHASE_STATES, *PHASE_ENDS]))
-    value1 = pc.if_else(named, param_text, pa.array(event_id).cast(pa.string()))
-    value2 = pc.if_else(named, _VALUE2.take(codes), param_text)
-    detail = pc.binary_join_element_wise(_KEY1.take(codes), value1, _KEY2.take(codes), value2, "")
-    detail = pc.if_else(is_det, pa.nulls(len(codes), pa.string()), detail)
     n = len(codes)
     return pa.table(
         {
@@ -358,6 +365,39 @@ def _events_chunk(
         },
         schema=events_schema(),
     )  # fmt: skip
+
+
+def _texts(event_id: np.ndarray, parameter: np.ndarray) -> tuple[pa.Array, pa.Array]:
+    """(the parameter as text, the detail) of events: 'phase=..;state=..' for phase states,
+    'phase=..;reason=..' for phase ends, 'event_id=..;parameter=..' for the rest, null for
+    detector on/off (eventlog.schema)."""
+    codes = pa.array(event_id.astype(np.int32))
+    param_text = pa.array(parameter).cast(pa.string())
+    is_det = pa.array((event_id == 81) | (event_id == 82))
+    named = pa.array(np.isin(event_id, [*PHASE_STATES, *PHASE_ENDS]))
+    value1 = pc.if_else(named, param_text, pa.array(event_id).cast(pa.string()))
+    value2 = pc.if_else(named, _VALUE2.take(codes), param_text)
+    detail = pc.binary_join_element_wise(_KEY1.take(codes), value1, _KEY2.take(codes), value2, "")
+    detail = pc.if_else(is_det, pa.nulls(len(codes), pa.string()), detail)
+    return param_text, detail
+
+
+def _combinations(
+    event_id: np.ndarray, parameter: np.ndarray
+) -> tuple[pa.Array, np.ndarray, np.ndarray] | None:
+    """(each row's index among the distinct (event id, parameter) pairs, their event ids,
+    their parameters), from a table of every pair the chunk's parameter range allows; None
+    where that range is too wide for one."""
+    low, high = int(parameter.min()), int(parameter.max())
+    width = high - low + 1
+    if width * _MAX_CODE > _MAX_PAIRS:
+        return None
+    key = event_id.astype(np.int64) * width + (parameter - low)
+    present = np.zeros(_MAX_CODE * width, dtype=bool)
+    present[key] = True
+    pairs = np.flatnonzero(present)
+    inverse = pa.array((np.cumsum(present) - 1)[key].astype(np.int32))
+    return inverse, (pairs // width).astype(event_id.dtype), pairs % width + low
 
 
 def _config_events(run_id: str, device: str, t0_s: float, config: _Config) -> pa.Table:
