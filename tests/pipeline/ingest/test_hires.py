@@ -263,3 +263,16 @@ def test_the_data_tests_pass_on_an_imported_store(tmp_path):
     kinds = run_sql(con, "select distinct kind from events order by kind")["kind"].to_pylist()
     assert kinds == ["controller", "detector_config", "detector_off", "detector_on", "phase",
                      "phase_end"]  # fmt: skip
+
+
+def test_the_import_reports_its_progress(tmp_path):
+    # what the progress bar of `acclab import hires` shows: reading, then the events written
+    # so far, up to every event of the log
+    seen = []
+    import_hires(tmp_path / "data", write_log(tmp_path / "log.parquet"),
+                 write_config(tmp_path / "config.parquet"),
+                 progress=lambda what, done, total: seen.append((what, done, total)))  # fmt: skip
+    assert seen[0] == ("reading", 0, 1) and ("reading", 1, 1) in seen
+    importing = [(done, total) for what, done, total in seen if what == "importing"]
+    assert importing[-1] == (len(LOG), len(LOG))
+    assert [d for d, _ in importing] == sorted(d for d, _ in importing)
