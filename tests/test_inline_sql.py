@@ -61,6 +61,15 @@ ALLOWED = {
     ("pipeline/sql/catalog.py", "ensure_views"): "lists the views already created",
     (
         "pipeline/sql/catalog.py",
+        "_ensure_materialized",
+    ): "computes a view whose header says '-- materialized: per connection' into its temp "
+    "table (the file's own SQL, by name) and points the view at it",
+    (
+        "pipeline/sql/catalog.py",
+        "_run_ranges",
+    ): "the catalog's runs in order, to materialize a view a range of runs at a time",
+    (
+        "pipeline/sql/catalog.py",
         "stored_run_ids",
     ): "reads the catalog's internal view of every stored run (_all_runs)",
     ("pipeline/sql/sandbox.py", "lock_down"): "the sandbox's own settings",
