@@ -9,8 +9,9 @@
 --   extra, none or an edge list), share_pct (%), route, vtype, segment (the
 --   signal the segment ends at, 'none' for the rest of the trip after the last signal),
 --   mean_edge_index (the mean position along the trip of the segment's edges, for ordering),
---   edges (comma list of the segment's edges), approach (the edge that enters the signal,
---   null for 'none'), n_runs, n_veh, time_per_veh_s (s), delay_per_veh_s
+--   edges (comma list of the segment's edges), approach (the edge that enters the signal, the
+--   one most of the segment's vehicles leave when a route group reaches it by several; ties:
+--   the first in text order; null for 'none'), n_runs, n_veh, time_per_veh_s (s), delay_per_veh_s
 --   (s), delay_share (of the route's and class's total delay)
 -- notes: a segment is every edge from the one after the previous signal's approach up to and
 --   including the approach of the signal it ends at (vehicle_segments.next_signal), so its
@@ -39,17 +40,35 @@ classed as (
     select * replace ('all' as vtype) from segs
 ),
 
+approach_counts as (
+    select case_id, route, vtype, next_signal, edge, count(*) as n
+    from classed
+    where approach_of = next_signal
+    group by all
+),
+
+main_approaches as (
+    select case_id, route, vtype, next_signal, first(edge order by n desc, edge) as approach
+    from approach_counts
+    group by all
+),
+
 per_segment as (
     select
-        scenario, context_id, case_id, arm, platoon_links, share_pct, route, vtype,
-        next_signal as segment,
-        round(avg(edge_index), 1) as mean_edge_index,
-        string_agg(distinct edge, ',' order by edge) as edges,
-        min(edge) filter (where approach_of = next_signal) as approach,
-        sum(segment_s) as time_s,
-        sum(delay_s) as delay_s
-    from classed
-    group by all
+        c.scenario, c.context_id, c.case_id, c.arm, c.platoon_links, c.share_pct, c.route,
+        c.vtype,
+        c.next_signal as segment,
+        round(avg(c.edge_index), 1) as mean_edge_index,
+        string_agg(distinct c.edge, ',' order by c.edge) as edges,
+        any_value(m.approach) as approach,
+        sum(c.segment_s) as time_s,
+        sum(c.delay_s) as delay_s
+    from classed as c
+    left join main_approaches as m
+        on m.case_id = c.case_id and m.route = c.route and m.vtype = c.vtype
+        and m.next_signal = c.next_signal
+    group by c.scenario, c.context_id, c.case_id, c.arm, c.platoon_links, c.share_pct, c.route,
+        c.vtype, c.next_signal
 ),
 
 vehicles as (

@@ -55,3 +55,26 @@ def test_delay_by_segment_and_class(log, con):
         ("ordinary", "J1"): (1, 30.0, 2.0, 1.0, "e1,e2", "e2"),
         ("ordinary", "none"): (1, 10.0, 0.0, 0.0, "e3", None),
     }
+
+
+def test_the_approach_is_the_one_most_vehicles_leave(log):
+    """Route A reaches J1 by two approaches: vehicles 1 and 2 by z2, vehicle 3 by b2 (first
+    in text order): the segment's approach is z2."""
+
+    def trip(veh, first, approach, t0):
+        return [
+            _ev(t0, "depart", first, veh, "ordinary", "route=A"),
+            _ev(t0 + 10, "edge_exit", first, veh, "ordinary"),
+            _ev(t0 + 30, "edge_exit", approach, veh, "ordinary"),
+            _ev(t0 + 31, "arrive", approach, veh, "ordinary"),
+        ]
+
+    events = [
+        _ev(0.0, "signal", "J1", detail="phase=0;state=GG;in=x;links=z2,b2"),
+        *trip(1, "z1", "z2", 0.0), *trip(2, "z1", "z2", 5.0), *trip(3, "b1", "b2", 0.0),
+    ]  # fmt: skip
+    runs = log.runs_table([{"run_id": "s1", "case_id": "c", "simulator": "sumo",
+                            "kind": "acc", "share": 0.0}])  # fmt: skip
+    rows = log.query(log.connect(runs, events), "segment_delays")
+    got = {(r["vtype"], r["segment"]): r["approach"] for r in rows}
+    assert got[("all", "J1")] == "z2" and got[("ordinary", "J1")] == "z2"
