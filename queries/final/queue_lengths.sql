@@ -19,12 +19,12 @@
 -- An approach is green while any state character of its links (the 'links' list gives the approach
 -- edge of each character) is G or g; a link that is G, g, y or Y in every signal state of the run
 -- (a permanent green arrow) does not count, so that its approach still cycles with its other links
--- (no link left: the approach has no cycles). residual_veh = halting vehicles at the last sample at
--- or before the end of the green: vehicles still standing when their green ends were not served. A
--- cycle clears when residual_veh <= getvariable('residual_queue_veh') (default 0). (The minimum
--- over the cycle is no test: a discharging queue moves as a whole, so it reaches 0 halting even
--- when the green cannot serve it.) uncleared_streak counts the cycles in a row, up to this one,
--- that did not clear: an approach whose streak keeps growing is a bottleneck.
+-- (an approach whose links all are keeps them all). residual_veh = halting vehicles at the last
+-- sample at or before the end of the green: vehicles still standing when their green ends were not
+-- served. A cycle clears when residual_veh <= getvariable('residual_queue_veh') (default 0). (The
+-- minimum over the cycle is no test: a discharging queue moves as a whole, so it reaches 0 halting
+-- even when the green cannot serve it.) uncleared_streak counts the cycles in a row, up to this
+-- one, that did not clear: an approach whose streak keeps growing is a bottleneck.
 -- Runs with neither queue events nor a steps log give no rows (never zeros).
 with signal_events as (
     select
@@ -48,14 +48,22 @@ link_states as (
     from signal_events
 ),
 
+link_openness as (
+    select
+        *,
+        bool_and(substring(state, idx, 1) in ('G', 'g', 'y', 'Y')) over (
+            partition by run_id, tls, idx
+        ) as always_open
+    from link_states
+),
+
 closing_links as (
     -- a link open in every signal state of the run (a right turn on a permanent green arrow)
-    -- never ends a green: left out, else its approach would never cycle
-    select *
-    from link_states
-    qualify not bool_and(substring(state, idx, 1) in ('G', 'g', 'y', 'Y')) over (
-        partition by run_id, tls, idx
-    )
+    -- never ends a green: left out, else its approach would never cycle; unless every link of
+    -- the approach is (then they all count)
+    select * exclude (always_open)
+    from link_openness
+    qualify not always_open or bool_and(always_open) over (partition by run_id, tls, approach)
 ),
 
 approach_states as (

@@ -9,13 +9,14 @@
 --   + yellow), open_s (s), served_veh (veh), clears (bool, null without queue samples)
 -- notes: an approach is open while any state letter of its links (the 'links=' list names the
 --   approach edge of each letter) is G, g, y or Y, leaving out a link that is open in every signal
---   state of the run (a permanent green arrow, as queue_lengths.sql does); it opens at a change to
---   open and closes at the next change to closed (the end of the run's signal log when it never
---   closes: that last open interval is left out, it is not a whole green). served_veh counts the
---   vehicles whose exit from the approach edge (SUMO's vehroute exit time: the vehicle's front
---   leaves the edge at the stop line) falls in green_start_s <= t < open_end_s. cycle numbers the
---   greens of the approach in order, as queue_lengths.sql does (both start at the same change to
---   green), and clears is that cycle's queue_lengths.clears.
+--   state of the run (a permanent green arrow) when another of its links closes, as
+--   queue_lengths.sql does; it opens at a change to open and closes at the next change to closed
+--   (the end of the run's signal log when it never closes: that last open interval is left out, it
+--   is not a whole green). served_veh counts the vehicles whose exit from the approach edge (SUMO's
+--   vehroute exit time: the vehicle's front leaves the edge at the stop line) falls in
+--   green_start_s <= t < open_end_s. cycle numbers the greens of the approach in order, as
+--   queue_lengths.sql does (both start at the same change to green), and clears is that cycle's
+--   queue_lengths.clears.
 with
 signal_events as (
     select
@@ -33,14 +34,21 @@ link_states as (
     from signal_events
 ),
 
+link_openness as (
+    select
+        *,
+        bool_and(substring(state, idx, 1) in ('G', 'g', 'y', 'Y')) over (
+            partition by run_id, tls, idx
+        ) as always_open
+    from link_states
+),
+
 closing_links as (
     -- as queue_lengths.sql: a link open in every signal state of the run never closes its
-    -- approach and is left out
-    select *
-    from link_states
-    qualify not bool_and(substring(state, idx, 1) in ('G', 'g', 'y', 'Y')) over (
-        partition by run_id, tls, idx
-    )
+    -- approach and is left out, unless every link of the approach is (then they all count)
+    select * exclude (always_open)
+    from link_openness
+    qualify not always_open or bool_and(always_open) over (partition by run_id, tls, approach)
 ),
 
 approach_states as (
