@@ -27,27 +27,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[3]
 
 
-def descendants(pid: int) -> list[int]:
-    found, todo = [], [pid]
-    while todo:
-        for children in Path(f"/proc/{todo.pop()}/task").glob("*/children"):
-            try:
-                kids = [int(k) for k in children.read_text().split()]
-            except OSError:
-                kids = []
-            found += kids
-            todo += kids
-    return found
-
-
-def running(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state not in ("Z", "X")
-
-
 N_BATCHES = 20
 STOP_GUARD_S = 5.0  # the promise: the sweep is gone within 5 s of the signal
 
@@ -74,7 +53,7 @@ def stored_batches(data_dir: Path) -> list[Path]:
 
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
-def test_signal_stops_the_sweep_and_every_worker(tmp_path, signum):
+def test_signal_stops_the_sweep_and_every_worker(tmp_path, signum, procs):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(
         sweep_command(tmp_path / "data"), cwd=tmp_path, env=env, text=True,
@@ -91,7 +70,7 @@ def test_signal_stops_the_sweep_and_every_worker(tmp_path, signum):
             )
         ):
             time.sleep(0.05)
-            kids = descendants(proc.pid)
+            kids = procs.descendants(proc.pid)
         assert len(kids) >= 3, f"the sweep never started its workers: {kids}"
         assert proc.poll() is None, "the sweep finished before the signal: make it bigger"
         proc.send_signal(signum)
@@ -115,10 +94,10 @@ def test_signal_stops_the_sweep_and_every_worker(tmp_path, signum):
     stored = stored_batches(tmp_path / "data")
     assert int(m.group(1)) == len(stored) and int(m.group(2)) == N_BATCHES - len(stored)
     deadline = time.monotonic() + 30  # a hang guard: the fork server leaves within ~1 s
-    left = [k for k in kids if running(k)]
+    left = [k for k in kids if procs.running(k)]
     while left and time.monotonic() < deadline:
         time.sleep(0.1)
-        left = [k for k in left if running(k)]
+        left = [k for k in left if procs.running(k)]
     assert not left, f"processes left behind: {left}"
     if signum != signal.SIGINT:
         return  # re-running after SIGTERM is the same code path: checked once, after Ctrl-C

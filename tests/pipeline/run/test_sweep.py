@@ -63,31 +63,8 @@ def test_sweep_runs_once_and_records_its_id(tmp_path):
     assert con.execute("select count(*) from sweep_batches").fetchone()[0] == 2
 
 
-def _descendants(pid: int) -> list[int]:
-    """Every process below ``pid`` (``/proc/<pid>/task/*/children``, recursively)."""
-    found, todo = [], [pid]
-    while todo:
-        for children in Path(f"/proc/{todo.pop()}/task").glob("*/children"):
-            try:
-                kids = [int(k) for k in children.read_text().split()]
-            except OSError:
-                kids = []
-            found += kids
-            todo += kids
-    return found
-
-
-def _running(pid: int) -> bool:
-    """Alive and not a zombie (a zombie has exited; only its exit status is left)."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state not in ("Z", "X")
-
-
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
-def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
+def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path, procs):
     """kill -9 of the sweep's process alone (not its process group): its fork server and
     workers go by themselves; the stored batches are whole and a re-run adds the rest."""
     n_points, reps = 6, 20
@@ -115,15 +92,15 @@ def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
             len(complete_batches(tmp_path)) < 2 or len(kids) < 3  # fork server + 2 workers
         ):
             time.sleep(0.05)
-            kids = _descendants(proc.pid)
+            kids = procs.descendants(proc.pid)
         assert len(kids) >= 3, f"the sweep never started its workers: {kids}"
         os.kill(proc.pid, signal.SIGKILL)  # the parent only: nothing kills the workers but it
         proc.wait()
         deadline = time.monotonic() + 60  # a hang guard: they go within about a second
-        left = [k for k in kids if _running(k)]
+        left = [k for k in kids if procs.running(k)]
         while left and time.monotonic() < deadline:
             time.sleep(0.1)
-            left = [k for k in left if _running(k)]
+            left = [k for k in left if procs.running(k)]
         assert not left, f"processes left behind by kill -9 of the sweep: {left}"
     finally:
         with contextlib.suppress(ProcessLookupError):
@@ -152,7 +129,7 @@ def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
-def test_kill_9_of_the_sweep_leaves_no_worker_simulating(tmp_path):
+def test_kill_9_of_the_sweep_leaves_no_worker_simulating(tmp_path, procs):
     """Two batches that each take minutes: kill -9 of the sweep's process alone, and its
     workers are gone long before their batch could end by itself (the 15 s is a hang
     guard; they go within about a second: prctl PDEATHSIG and the workers' watch)."""
@@ -167,17 +144,17 @@ def test_kill_9_of_the_sweep_leaves_no_worker_simulating(tmp_path):
         kids: list[int] = []
         while time.monotonic() < deadline and len(kids) < 3:  # fork server + 2 workers
             time.sleep(0.1)
-            kids = _descendants(proc.pid)
+            kids = procs.descendants(proc.pid)
         assert len(kids) >= 3, f"the sweep never started its workers: {kids}"
         time.sleep(1.0)  # the workers are simulating
         assert proc.poll() is None and not complete_batches(tmp_path)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
         deadline = time.monotonic() + 15
-        left = [k for k in kids if _running(k)]
+        left = [k for k in kids if procs.running(k)]
         while left and time.monotonic() < deadline:
             time.sleep(0.1)
-            left = [k for k in left if _running(k)]
+            left = [k for k in left if procs.running(k)]
         assert not left, f"processes left behind by kill -9 of the sweep: {left}"
         assert not complete_batches(tmp_path)  # no batch was finished after the kill
     finally:
