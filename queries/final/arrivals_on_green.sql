@@ -1,6 +1,7 @@
 -- arrivals_on_green: arrivals on green and platoon ratio per phase in time bins (advance detectors)
 -- inputs: hires_events (the view of queries/intermediate/hires_events.sql), detector_config
---   (the view of queries/intermediate/detector_config.sql), runs (the log's origin)
+--   (the view of queries/intermediate/detector_config.sql), run_origins (the view of
+--   queries/intermediate/run_origins.sql: the log's origin)
 -- grain: one row per (run_id, device, bin, phase) with an arrival or green time in the bin
 -- units: counts, ratios 0-1, seconds; bins of 15 minutes by the arrival at the stop bar
 -- outputs: run_id, device, bin_start (timestamp), phase, arrivals (count), arrivals_on_green
@@ -67,13 +68,7 @@ phase_events as (
 ),
 
 origins as (
-    select
-        run_id,
-        coalesce(
-            try_cast(json_extract_string(config_json, '$.origin') as timestamp),
-            timestamp '1970-01-01 00:00:00'
-        ) as origin
-    from runs
+    select run_id, origin from run_origins
 ),
 
 signals as (

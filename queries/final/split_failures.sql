@@ -1,6 +1,7 @@
 -- split_failures: ATSPM split failures per phase and cycle from stop-bar presence detectors
 -- inputs: hires_events (the view of queries/intermediate/hires_events.sql), detector_config
---   (the view of queries/intermediate/detector_config.sql), runs (the log's origin and end)
+--   (the view of queries/intermediate/detector_config.sql), runs (the log's end), run_origins
+--   (the view of queries/intermediate/run_origins.sql: the log's origin)
 -- grain: one row per (run_id, device, phase, cycle) with a complete cycle (begin green,
 --   one begin yellow, the end of the red window)
 -- units: seconds, ratios 0-1
@@ -193,13 +194,7 @@ per_cycle as (
 ),
 
 origins as (
-    select
-        run_id,
-        coalesce(
-            try_cast(json_extract_string(config_json, '$.origin') as timestamp),
-            timestamp '1970-01-01 00:00:00'
-        ) as origin
-    from runs
+    select run_id, origin from run_origins
 ),
 
 final as (

@@ -1,7 +1,8 @@
 -- hires_events: every run's controller log in the Indiana enumeration (device, time, code)
 -- inputs: events (kinds phase, phase_end, detector_on, detector_off, controller; signal and
 --   detector of micro and macro runs), detector_config (the view of
---   queries/intermediate/detector_config.sql), runs (simulator, scenario, config_json)
+--   queries/intermediate/detector_config.sql), runs (simulator, scenario), run_origins (the
+--   view of queries/intermediate/run_origins.sql: the log's origin)
 -- grain: one row per controller event of a run
 -- units: t_s seconds of the run's clock; timestamp = the log's origin + t_s
 -- outputs: run_id, device, t_s (s), timestamp (origin + t_s; the origin is the imported
@@ -20,15 +21,9 @@
 --   (a count detector: no occupancy).
 with
 origins as (
-    select
-        run_id,
-        simulator,
-        scenario,
-        coalesce(
-            try_cast(json_extract_string(config_json, '$.origin') as timestamp),
-            timestamp '1970-01-01 00:00:00'
-        ) as origin
-    from runs
+    select r.run_id, r.simulator, r.scenario, o.origin
+    from runs as r
+    inner join run_origins as o on r.run_id = o.run_id
 ),
 
 configured as (
