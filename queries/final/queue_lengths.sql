@@ -3,7 +3,8 @@
 -- inputs: events (kind = 'queue': source = approach lane, detail 'edge=m1;halting=3', written
 --   every queue_every_s; kind = 'signal': source = signal id, detail
 --   'phase=0;state=GGrr;in=...;links=m1,m1,c2,c3'), steps (edge, v, t; for runs without queue
---   events)
+--   events), signal_links (the view of queries/intermediate/signal_links.sql: each link's
+--   state and approach edge)
 -- grain: one row per run x signal x approach edge x cycle of that approach (green start to the
 --   next green start)
 -- units: vehicles; seconds
@@ -26,50 +27,10 @@
 -- even when the green cannot serve it.) uncleared_streak counts the cycles in a row, up to this
 -- one, that did not clear: an approach whose streak keeps growing is a bottleneck.
 -- Runs with neither queue events nor a steps log give no rows (never zeros).
-with signal_events as (
-    select
-        run_id,
-        source as tls,
-        t,
-        regexp_extract(detail, 'state=([^;]*)', 1) as state,
-        string_split(regexp_extract(detail, 'links=([^;]*)', 1), ',') as links
-    from events
-    where kind = 'signal' and detail like '%links=%'
-),
-
-link_states as (
-    select
-        run_id,
-        tls,
-        t,
-        state,
-        unnest(links) as approach,
-        generate_subscripts(links, 1) as idx
-    from signal_events
-),
-
-link_openness as (
-    select
-        *,
-        bool_and(substring(state, idx, 1) in ('G', 'g', 'y', 'Y')) over (
-            partition by run_id, tls, idx
-        ) as always_open
-    from link_states
-),
-
-closing_links as (
-    -- a link open in every signal state of the run (a right turn on a permanent green arrow)
-    -- never ends a green: left out, else its approach would never cycle; unless every link of
-    -- the approach is (then they all count)
-    select * exclude (always_open)
-    from link_openness
-    qualify not always_open or bool_and(always_open) over (partition by run_id, tls, approach)
-),
-
+with
 approach_states as (
     select run_id, tls, approach, t, bool_or(substring(state, idx, 1) in ('G', 'g')) as green
-    from closing_links
-    where approach <> ''
+    from signal_links
     group by all
 ),
 

@@ -2,7 +2,8 @@
 --   and whether that cycle's queue cleared
 -- inputs: events (kind = 'signal': source = signal id, detail 'phase=0;state=GGyr;...;links=
 --   e1,e1,e2,e3'; kind = 'edge_exit': source = edge id, one per vehicle per edge it left),
---   queue_lengths (the view of queries/final/queue_lengths.sql: per-cycle clears)
+--   queue_lengths (the view of queries/final/queue_lengths.sql: per-cycle clears), signal_links
+--   (the view of queries/intermediate/signal_links.sql: each link's state and approach edge)
 -- grain: one row per run x signal x approach edge x green of that approach
 -- units: vehicles; seconds
 -- outputs: run_id, tls, approach, cycle, green_start_s (s), open_end_s (s, the end of green
@@ -18,39 +19,6 @@
 --   queue_lengths.sql does (both start at the same change to green), and clears is that cycle's
 --   queue_lengths.clears.
 with
-signal_events as (
-    select
-        run_id,
-        source as tls,
-        t,
-        regexp_extract(detail, '(^|;)state=([^;]*)', 2) as state,
-        string_split(regexp_extract(detail, '(^|;)links=([^;]*)', 2), ',') as links
-    from events
-    where kind = 'signal' and detail like '%links=%'
-),
-
-link_states as (
-    select run_id, tls, t, state, unnest(links) as approach, generate_subscripts(links, 1) as idx
-    from signal_events
-),
-
-link_openness as (
-    select
-        *,
-        bool_and(substring(state, idx, 1) in ('G', 'g', 'y', 'Y')) over (
-            partition by run_id, tls, idx
-        ) as always_open
-    from link_states
-),
-
-closing_links as (
-    -- as queue_lengths.sql: a link open in every signal state of the run never closes its
-    -- approach and is left out, unless every link of the approach is (then they all count)
-    select * exclude (always_open)
-    from link_openness
-    qualify not always_open or bool_and(always_open) over (partition by run_id, tls, approach)
-),
-
 approach_states as (
     select
         run_id,
@@ -59,8 +27,7 @@ approach_states as (
         t,
         bool_or(substring(state, idx, 1) in ('G', 'g', 'y', 'Y')) as open,
         bool_or(substring(state, idx, 1) in ('G', 'g')) as green
-    from closing_links
-    where approach <> ''
+    from signal_links
     group by all
 ),
 
