@@ -17,6 +17,8 @@ as subprocesses of their own, so each one's peak resident memory is its own:
 Printed: events, wall and CPU seconds (user + system, all threads: less sensitive to a
 shared machine than the wall clock) and peak memory of each half, and the counts both give
 (actuations, split-failure cycles, split failures) so a reader sees they did the same work.
+Then acclab's time over atspm's: its import + the five measures whose tables atspm
+computes too (the target: no slower), its import + all eight, and the eight alone.
 
     python benchmarks/atspm.py               # 10.0 M events (27 devices x 10 days)
     python benchmarks/atspm.py --smoke       # 2 devices x 1 day, seconds
@@ -52,6 +54,15 @@ MEASURES = (
     "splits",
     "cycle_length",
     "hires_saturation",
+)
+# the measures whose tables atspm computes too (arrivals_on_green holds its platoon ratio);
+# splits, cycle_length and hires_saturation are acclab's own
+SHARED_WITH_ATSPM = (
+    "actuations",
+    "arrivals_on_green",
+    "yellow_red_actuations",
+    "terminations",
+    "split_failures",
 )
 DAY_US = 86_400_000_000
 
@@ -191,15 +202,18 @@ def main() -> None:
         f"atspm counts: actuations {theirs['actuations']} | split-failure cycles "
         f"{theirs['split_failure_cycles']} | split failures {theirs['split_failures']}"
     )
-    # the honest comparison: acclab's import + every measure against atspm's load + its
-    # tables (both start from the same Parquet file); the measures alone beside it
+    # the honest comparison: acclab's import + the measures atspm computes too (its six
+    # tables; the platoon ratio is a column of arrivals_on_green) against atspm's load + its
+    # tables (both start from the same Parquet file); every measure and the measures alone
+    # beside it
     measures_s = sum(ours["measures_s"].values())
     measures_cpu_s = ours["cpu_s"] - ours["import_cpu_s"]
+    shared_s = ours["import_s"] + sum(ours["measures_s"][m] for m in SHARED_WITH_ATSPM)
     print(
-        f"acclab / atspm: import + measures against load + aggregate: wall time "
-        f"{ours['wall_s'] / theirs['wall_s']:.2f}, CPU time {ours['cpu_s'] / theirs['cpu_s']:.2f}"
-        f" | measures alone: wall time {measures_s / theirs['wall_s']:.2f}, CPU time "
-        f"{measures_cpu_s / theirs['cpu_s']:.2f}"
+        f"acclab / atspm, wall time: import + the same measures {shared_s / theirs['wall_s']:.2f}"
+        f" | import + all eight {ours['wall_s'] / theirs['wall_s']:.2f} (CPU time "
+        f"{ours['cpu_s'] / theirs['cpu_s']:.2f}) | the eight measures alone "
+        f"{measures_s / theirs['wall_s']:.2f} (CPU time {measures_cpu_s / theirs['cpu_s']:.2f})"
     )
 
 

@@ -63,11 +63,7 @@ ALLOWED = {
         "pipeline/sql/catalog.py",
         "_ensure_materialized",
     ): "computes a view whose header says '-- materialized: per connection' into its temp "
-    "table (the file's own SQL, by name) and points the view at it",
-    (
-        "pipeline/sql/catalog.py",
-        "_run_ranges",
-    ): "the catalog's runs in order, to materialize a view a range of runs at a time",
+    "table (the file's own SQL without its final sort) and points the view at it",
     (
         "pipeline/sql/catalog.py",
         "stored_run_ids",

@@ -46,6 +46,7 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -87,6 +88,7 @@ FUNCTIONS = {
 }
 _MAX_CODE = 1024
 _CHUNK_ROWS = 1 << 20
+IMPORT_THREADS = 2  # devices written at once (this machine has 2 cores; more adds memory)
 _MAX_PAIRS = 1 << 22  # (event id, parameter) pairs: a table of 4 M booleans at most
 
 Progress = Callable[[str, int, int], None]  # (what, done, total)
@@ -437,6 +439,59 @@ def _content_digest(log: _Log, rows: np.ndarray, config: _Config | None, device:
     return h.hexdigest()
 
 
+def _write_device(
+    data_dir: Path, log: _Log, rows: np.ndarray, device: str, cfg: _Config | None,
+    origin: str, origin_us: int, *, run_config_files: dict, started: float,
+) -> store.BatchInfo:  # fmt: skip
+    """One device's batch: its events in the event-log schema, its runs row, written."""
+    identity = {
+        "config": {"device": device, "origin": origin,
+                   "content_sha256": _content_digest(log, rows, cfg, device)},
+        "code": code_digest(SIMULATOR), "engine": "", "inputs": "",
+    }  # fmt: skip
+    digest = hashlib.sha256(
+        json.dumps(identity, sort_keys=True, separators=(",", ":")).encode()
+    ).hexdigest()[:12]
+    batch_id = f"{SIMULATOR}-{digest}"
+    run_id = run_id_for(SIMULATOR, digest, 0)
+    t_s = (log.ts_us[rows] - origin_us) / 1e6
+    chunks = []
+    run_ids = pa.array([run_id], pa.string())
+    device_text = pa.array([device], pa.string())
+    for start in range(0, len(rows), _CHUNK_ROWS):
+        part = rows[start : start + _CHUNK_ROWS]
+        zeros = np.zeros(len(part), dtype=np.int32)
+        chunks.append(
+            _events_chunk(
+                run_ids.take(zeros), device_text.take(zeros),
+                t_s[start : start + len(part)], log.event_id[part], log.parameter[part],
+            )
+        )  # fmt: skip
+    if cfg is not None:
+        chunks.insert(0, _config_events(run_id, device, float(t_s[0]), cfg))
+    run_config = {"device": device, "origin": origin, **run_config_files}
+    config_json = json.dumps(run_config, sort_keys=True, separators=(",", ":"))
+    runs = pa.table(
+        {
+            "run_id": [run_id], "simulator": [SIMULATOR], "scenario": [device],
+            "experiment": ["field log"], "model": [None], "a_max": [None],
+            "kind": [None], "share": [None], "placement": [None], "pattern": [None],
+            "seed": [None], "replicate": [0], "dt_s": [None],
+            "duration_s": [float(t_s[-1] - t_s[0])],
+            "count_window_start_s": [float(t_s[0])], "count_window_s": [None],
+            "config_json": [config_json],
+        },
+        schema=SIM_RUNS_SCHEMA,
+    )  # fmt: skip
+    result = SimulationResult(runs=runs, steps=steps_schema().empty_table(),
+                              events=pa.concat_tables(chunks))  # fmt: skip
+    return store.write_batch(
+        data_dir, batch_id, result, simulator=SIMULATOR, config=run_config,
+        identity=identity, case_id=batch_id, seed=0, sweep_id=None,
+        simulate_s=time.perf_counter() - started,
+    )  # fmt: skip
+
+
 def import_hires(
     data_dir: Path,
     events: Path,
@@ -460,71 +515,38 @@ def import_hires(
     order = log.order
     n = len(order)
     bounds = np.searchsorted(log.device_index[order], np.arange(len(log.devices) + 1))
-    written: list[store.BatchInfo] = []
+
+    files = {"events_file": events.name, "events_sha256": sha_events,
+             "config_file": config.name if config is not None else None,
+             "config_sha256": sha_config}  # fmt: skip
+    # devices are written side by side: Parquet encoding, hashing and fsync release the GIL
+    # (each batch is atomic on its own, so an interrupted import keeps whole devices only)
+    written: list[store.BatchInfo | None] = [None] * len(log.devices)
     done = 0
-    for d, device in enumerate(log.devices):
-        rows = order[bounds[d] : bounds[d + 1]]
-        identity = {
-            "config": {"device": device, "origin": origin,
-                       "content_sha256": _content_digest(log, rows, cfg, device)},
-            "code": code_digest(SIMULATOR), "engine": "", "inputs": "",
+    say("importing", 0, n)
+    pool = ThreadPoolExecutor(max_workers=min(IMPORT_THREADS, len(log.devices)))
+    try:
+        futures = {
+            pool.submit(
+                _write_device, data_dir, log, order[bounds[d] : bounds[d + 1]], device, cfg,
+                origin, origin_us, run_config_files=files, started=started,
+            ): d
+            for d, device in enumerate(log.devices)
         }  # fmt: skip
-        digest = hashlib.sha256(
-            json.dumps(identity, sort_keys=True, separators=(",", ":")).encode()
-        ).hexdigest()[:12]
-        batch_id = f"{SIMULATOR}-{digest}"
-        run_id = run_id_for(SIMULATOR, digest, 0)
-        t_s = (log.ts_us[rows] - origin_us) / 1e6
-        chunks = []
-        run_ids = pa.array([run_id], pa.string())
-        device_text = pa.array([device], pa.string())
-        for start in range(0, len(rows), _CHUNK_ROWS):
-            part = rows[start : start + _CHUNK_ROWS]
-            zeros = np.zeros(len(part), dtype=np.int32)
-            chunks.append(
-                _events_chunk(
-                    run_ids.take(zeros), device_text.take(zeros),
-                    t_s[start : start + len(part)], log.event_id[part], log.parameter[part],
-                )
-            )  # fmt: skip
-            done += len(part)
+        for future in as_completed(futures):
+            d = futures[future]
+            written[d] = future.result()
+            done += int(bounds[d + 1] - bounds[d])
             say("importing", done, n)
-        if cfg is not None:
-            chunks.insert(0, _config_events(run_id, device, float(t_s[0]), cfg))
-        events_table = pa.concat_tables(chunks)
-        run_config = {
-            "device": device, "origin": origin, "events_file": events.name,
-            "events_sha256": sha_events,
-            "config_file": config.name if config is not None else None,
-            "config_sha256": sha_config,
-        }  # fmt: skip
-        config_json = json.dumps(run_config, sort_keys=True, separators=(",", ":"))
-        runs = pa.table(
-            {
-                "run_id": [run_id], "simulator": [SIMULATOR], "scenario": [device],
-                "experiment": ["field log"], "model": [None], "a_max": [None],
-                "kind": [None], "share": [None], "placement": [None], "pattern": [None],
-                "seed": [None], "replicate": [0], "dt_s": [None],
-                "duration_s": [float(t_s[-1] - t_s[0])],
-                "count_window_start_s": [float(t_s[0])], "count_window_s": [None],
-                "config_json": [config_json],
-            },
-            schema=SIM_RUNS_SCHEMA,
-        )  # fmt: skip
-        result = SimulationResult(runs=runs, steps=steps_schema().empty_table(),
-                                  events=events_table)  # fmt: skip
-        written.append(
-            store.write_batch(
-                data_dir, batch_id, result, simulator=SIMULATOR, config=run_config,
-                identity=identity, case_id=batch_id, seed=0, sweep_id=None,
-                simulate_s=time.perf_counter() - started,
-            )
-        )  # fmt: skip
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
     devices = tuple(log.devices)
-    del log, chunks, events_table
+    del log, futures
     pa.default_memory_pool().release_unused()  # the log's buffers back to the system
     return ImportedLog(
-        batches=tuple(written),
+        batches=tuple(b for b in written if b is not None),
         devices=devices,
         n_events=n,
         n_detectors=0 if cfg is None else len(cfg.channel),

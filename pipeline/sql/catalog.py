@@ -32,7 +32,6 @@ table lives in the connection's memory (the sandbox allows no spill file) and go
 
 from __future__ import annotations
 
-import itertools
 import re
 import sys
 from collections.abc import Callable
@@ -403,40 +402,26 @@ def _ensure_materialized(catalog: Catalog, queries: Queries, name: str) -> None:
     sql = queries.views[name]
     table = f"_materialized_{name}"
     try:
-        # the file's own view first, so that the table's rows are the file's
-        raw.execute(f'create or replace view "{name}" as {sql.text}')
-        if _BY_RUN.search(sql.text):
-            # sorted by run first: computed a range of runs at a time, in order, so that
-            # the sort holds a part of the rows, not all of them
-            raw.execute(f'create or replace temp table "{table}" as from "{name}" limit 0')
-            for where, params in _run_ranges(raw, MATERIALIZE_PARTS):
-                raw.execute(f'insert into "{table}" from "{name}" where {where}', params)
-        else:
-            raw.execute(f'create or replace temp table "{table}" as from "{name}"')
+        # the file's own rows, without its final sort: every reader partitions, orders or
+        # aggregates them itself, and sorting a big log (hires_events) took as long as
+        # deriving it (rows come out sorted from run_metric, which runs the file's text)
+        raw.execute(f'create or replace view "{name}" as {unsorted(sql.text)}')
+        raw.execute(f'create or replace temp table "{table}" as from "{name}"')
         raw.execute(f'create or replace view "{name}" as from "{table}"')
     except duckdb.Error as exc:
         raise AcclabError(f"{sql.label}: {_first_line(exc)}") from None
     catalog._materialized[name] = values
 
 
-# a materialized view whose rows are sorted by run_id first is computed in this many ranges
-# of runs (fewer when there are fewer runs)
-MATERIALIZE_PARTS = 8
-_BY_RUN = re.compile(r"\border\s+by\s+run_id\b[^()]*$", re.IGNORECASE)
+_FINAL_SORT = re.compile(r"(\bselect\s+\*\s+from\s+final)\s+order\s+by\s+[^()]*$", re.IGNORECASE)
 
 
-def _run_ranges(con: duckdb.DuckDBPyConnection, parts: int) -> list[tuple[str, list[Any]]]:
-    """Predicates (with their parameters) that split every run_id, null included, into at
-    most ``parts`` ranges of the catalog's runs, in sort order."""
-    ids = [r for (r,) in con.execute("select distinct run_id from runs order by run_id").fetchall()]
-    size = -(-len(ids) // parts) if ids else 1
-    bounds = ids[size - 1 : -1 : size]  # the upper ends of all ranges but the last
-    if not bounds:
-        return [("run_id is not null", []), ("run_id is null", [])]
-    ranges: list[tuple[str, list[Any]]] = [("run_id <= ?", [bounds[0]])]
-    ranges += [("run_id > ? and run_id <= ?", [lo, hi]) for lo, hi in itertools.pairwise(bounds)]
-    ranges += [("run_id > ?", [bounds[-1]]), ("run_id is null", [])]
-    return ranges
+def unsorted(text: str) -> str:
+    """A SQL file's text without the ``order by`` of its last line, ``select * from final
+    order by ...`` (the file contract): the same rows in no particular order."""
+    stripped = text.rstrip().rstrip(";")
+    out, count = _FINAL_SORT.subn(r"\1", stripped)
+    return out if count else text
 
 
 def _create_view(con: duckdb.DuckDBPyConnection, sql: SqlFile) -> None:

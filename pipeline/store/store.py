@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -434,12 +435,17 @@ _STATISTICS = ["run_id", "t", "veh_id", "kind", "source", "link"]
 
 def write_parquet(table: pa.Table, path: Path) -> None:
     """Parquet tuned for event logs: zstd, dictionary strings and times, byte-stream-split
-    floats (steps at about 5 bytes per row with the micro model's quantized values)."""
+    floats (steps at about 5 bytes per row with the micro model's quantized values).
+
+    Times (``t``; ``x`` of the macro links table) go to a dictionary only when few of them
+    differ (a simulator's steps repeat each step's time for every vehicle); an imported
+    controller log's times nearly all differ, and a dictionary of them is bigger and slower
+    to write than the values themselves."""
     names = table.column_names
     split = [
         f.name
         for f in table.schema
-        if f.type in _FLOAT_TYPES and not (f.name == "t" or (f.name == "x" and "link" in names))
+        if f.type in _FLOAT_TYPES and not (_time_like(f.name, names) and _few_values(table, f.name))
     ]
     pq.write_table(
         table,
@@ -451,6 +457,19 @@ def write_parquet(table: pa.Table, path: Path) -> None:
         write_statistics=[n for n in _STATISTICS if n in names] or False,
         row_group_size=1 << 20,
     )
+
+
+# a float column goes to a dictionary when it has at most this share of distinct values
+FEW_VALUES_SHARE = 0.25
+
+
+def _time_like(name: str, names: list[str]) -> bool:
+    return name == "t" or (name == "x" and "link" in names)
+
+
+def _few_values(table: pa.Table, name: str) -> bool:
+    n = table.num_rows
+    return n == 0 or pc.count_distinct(table.column(name)).as_py() <= FEW_VALUES_SHARE * n
 
 
 # runs.parquet holds RUNS_SCHEMA less the time it was written, which only the manifest

@@ -129,8 +129,20 @@ def test_a_materialized_view_is_computed_once_and_again_when_its_tunables_change
     assert ("_materialized_hires_events",) in temp
     assert devices({"discharge_signal": "elsewhere"}) == {"elsewhere": n}
     assert devices() == {"signal_1": n}  # the variable restored: computed again
-    # the rows and their order are the file's own
+    # the rows are the file's own (the table skips the file's final sort; readers sort)
     from pipeline.sql.loader import metric_sql
 
     plain = con.connection.execute(metric_sql("hires_events")).fetchall()
-    assert con.execute("select * from hires_events").fetchall() == plain
+    stored = con.execute("select * from hires_events").fetchall()
+    assert len(stored) == len(plain) > n
+    assert sorted(stored, key=repr) == sorted(plain, key=repr)
+
+
+def test_unsorted_drops_only_the_files_final_sort():
+    from pipeline.sql.catalog import unsorted
+
+    text = "with final as (select x from t order by x limit 3)\nselect * from final\norder by x, y\n"
+    assert unsorted(text) == "with final as (select x from t order by x limit 3)\nselect * from final"
+    # a last line that is not `select * from final order by ...` is kept as written
+    other = "select x from t order by x"
+    assert unsorted(other) == other
