@@ -52,6 +52,7 @@ from pipeline.sql.loader import (
     SqlFile,
     load_queries,
     staging_sql,
+    unsorted,
 )
 from pipeline.sql.sandbox import lock_down
 from pipeline.store import index, studies
@@ -252,7 +253,6 @@ def connect_tables(
 
 def conform_runs(runs: pa.Table) -> pa.Table:
     """``runs`` in RUNS_SCHEMA, filling the columns the store adds when they are absent."""
-    import re
 
     n = runs.num_rows
     ids = runs.column("run_id").to_pylist()
@@ -411,17 +411,6 @@ def _ensure_materialized(catalog: Catalog, queries: Queries, name: str) -> None:
     except duckdb.Error as exc:
         raise AcclabError(f"{sql.label}: {_first_line(exc)}") from None
     catalog._materialized[name] = values
-
-
-_FINAL_SORT = re.compile(r"(\bselect\s+\*\s+from\s+final)\s+order\s+by\s+[^()]*$", re.IGNORECASE)
-
-
-def unsorted(text: str) -> str:
-    """A SQL file's text without the ``order by`` of its last line, ``select * from final
-    order by ...`` (the file contract): the same rows in no particular order."""
-    stripped = text.rstrip().rstrip(";")
-    out, count = _FINAL_SORT.subn(r"\1", stripped)
-    return out if count else text
 
 
 def _create_view(con: duckdb.DuckDBPyConnection, sql: SqlFile) -> None:

@@ -493,10 +493,29 @@ def read_table(
     if name not in queries.views and name not in queries.analyses and name not in CATALOG_TABLES:
         raise AcclabError(f"unknown table {name!r}")
     sql = f'select * from "{name}"'
+    # a materialized view's table holds its rows unsorted: sort them as the file does
+    view = queries.views.get(name)
+    order = final_order(view.text) if view is not None and view.materialized else ""
     if run_ids is None:
-        return run_sql(con, sql, variables=variables)
-    sql += " where list_contains($run_ids, run_id)"
+        return run_sql(con, f"{sql} {order}", variables=variables)
+    sql += f" where list_contains($run_ids, run_id) {order}"
     return run_sql(con, sql, variables=variables, params={"run_ids": [str(r) for r in run_ids]})
+
+
+_FINAL_SORT = re.compile(r"(\bselect\s+\*\s+from\s+final)\s+(order\s+by\s+[^()]*)$", re.IGNORECASE)
+
+
+def unsorted(text: str) -> str:
+    """A SQL file's text without the ``order by`` of its last line, ``select * from final
+    order by ...`` (the file contract): the same rows in no particular order."""
+    out, count = _FINAL_SORT.subn(r"\1", text.rstrip().rstrip(";"))
+    return out if count else text
+
+
+def final_order(text: str) -> str:
+    """The ``order by ...`` of a SQL file's last line ('' when it has none)."""
+    found = _FINAL_SORT.search(text.rstrip().rstrip(";"))
+    return found.group(2) if found else ""
 
 
 def runs_matching(con: duckdb.DuckDBPyConnection, predicate: str) -> list[str]:

@@ -139,10 +139,25 @@ def test_a_materialized_view_is_computed_once_and_again_when_its_tunables_change
 
 
 def test_unsorted_drops_only_the_files_final_sort():
-    from pipeline.sql.catalog import unsorted
+    from pipeline.sql.loader import final_order, unsorted
 
-    text = "with final as (select x from t order by x limit 3)\nselect * from final\norder by x, y\n"
-    assert unsorted(text) == "with final as (select x from t order by x limit 3)\nselect * from final"
+    text = (
+        "with final as (select x from t order by x limit 3)\nselect * from final\norder by x, y\n"
+    )
+    assert (
+        unsorted(text) == "with final as (select x from t order by x limit 3)\nselect * from final"
+    )
     # a last line that is not `select * from final order by ...` is kept as written
     other = "select x from t order by x"
     assert unsorted(other) == other
+    assert final_order(text) == "order by x, y"
+    assert final_order(other) == ""
+
+
+def test_reading_a_materialized_view_by_name_gives_the_files_order(data_dir):
+    from pipeline.sql.loader import metric_sql, read_table
+
+    con = open_catalog(data_dir, where="model = 'iidm' and replicate = 0")
+    by_name = [tuple(r.values()) for r in read_table(con, "hires_events").to_pylist()]
+    plain = con.connection.execute(metric_sql("hires_events")).fetchall()
+    assert len(plain) > 10 and by_name == plain
