@@ -18,6 +18,7 @@ from simulators.sumo.config import SumoConfig
 SHARED = Path(__file__).resolve().parents[4] / "shared" / "data" / "north_bethesda"
 needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="shared north_bethesda data absent")
 FARM_HAVEN = "cluster_290051904_49145925"
+STEP_S = 0.5  # the actuated run's step
 
 
 @needs_shared
@@ -126,7 +127,9 @@ def test_actuated_phases_stay_within_the_table(tmp_path: Path) -> None:
     """A real 900 s run: at every actuated signal the phases follow each other in order, and
     each lasts between the table's min_green and max_green (its duration when it has no
     detectors); some phases end strictly between them (extended, then gapped out), which a
-    fixed program never does. Farm Haven's fixed program repeats its phase 0 unchanged."""
+    fixed program never does. Farm Haven's fixed program repeats its phase 0 unchanged.
+    Steps of 0.5 s (the study's are 0.1 s): a phase change is seen at the step after it, so
+    durations are within one step of the table's bounds; the network costs five times less."""
     from simulators.sumo import simulate
 
     base = dict(
@@ -139,12 +142,13 @@ def test_actuated_phases_stay_within_the_table(tmp_path: Path) -> None:
         controller_view=False,  # the test reads the signal events only
         edge_exits=False,
         seed=1,
+        step_length_s=STEP_S,
     )
     # three fixed cycles are enough to see phase 0 repeat
     short = dict(base, duration_s=450.0, max_time_s=450.0)
     fixed = _phase_durations(simulate(SumoConfig(**short)).events, FARM_HAVEN)
     main_fixed = [d for p, d in fixed[1:] if p == 0]
-    assert main_fixed and max(main_fixed) - min(main_fixed) < 0.15
+    assert main_fixed and max(main_fixed) - min(main_fixed) < STEP_S + 0.05
     events = simulate(SumoConfig(signals="actuated", **base)).events
     between = 0
     for inter in read_table(SHARED / "actuated_signals_cfg.xml"):
@@ -155,6 +159,6 @@ def test_actuated_phases_stay_within_the_table(tmp_path: Path) -> None:
         for p, d in durations:
             ph = inter.phases[p]
             lo, hi = (ph.min_green_s, ph.max_green_s) if ph.loops else (ph.duration_s,) * 2
-            assert lo - 0.15 <= d <= hi + 0.15, (inter.tls_id, p, d)
-            between += lo + 0.5 < d < hi - 0.5
+            assert lo - STEP_S - 0.05 <= d <= hi + STEP_S + 0.05, (inter.tls_id, p, d)
+            between += lo + 2 * STEP_S < d < hi - 2 * STEP_S
     assert between >= 10
