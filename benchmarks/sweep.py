@@ -28,7 +28,7 @@ from simulators.micro import MicroConfig, simulate
 
 
 def engine_rate(smoke: bool = False) -> None:
-    orderings = 2 if smoke else 100
+    orderings = 1 if smoke else 100
     print(f"## micro engine, one core ({orderings} orderings x 60 vehicles x 1200 steps, "
           "events only)")  # fmt: skip
     for engine in ("numba", "numpy"):
@@ -68,9 +68,9 @@ def queries(data_dir: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--skip-steps", action="store_true")
-    parser.add_argument("--smoke", action="store_true", help="2 orderings, no steps (seconds)")
+    parser.add_argument("--smoke", action="store_true", help="1 ordering, no steps (seconds)")
     args = parser.parse_args()
-    smoke = ("--orderings", "2") if args.smoke else ()
+    smoke = ("--orderings", "1") if args.smoke else ()
     print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {sys.version.split()[0]}")  # fmt: skip
     engine_rate(args.smoke)

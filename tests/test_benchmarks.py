@@ -71,12 +71,12 @@ def _sumo(out: str) -> None:
 
 
 def _sweep(out: str) -> None:
-    # the paper's penetration grid with 2 orderings: 3 models x 2 experiments x (2 kinds x
-    # 5 shares x 2 orderings + 2 kinds at 100 % + the 0 % run) = 138 runs, one x0 row each;
+    # the paper's penetration grid with 1 ordering: 3 models x 2 experiments x (2 kinds x
+    # 5 shares x 1 ordering + 2 kinds at 100 % + the 0 % run) = 78 runs, one x0 row each;
     # the penetration table: 3 x 2 x 2 kinds x 7 shares (0, 10, 25, 50, 75, 90, 100 %) = 84
     assert float(re.search(r"^numba\s+iidm\s+([0-9.]+) M vehicle-updates/s", out, re.M)[1]) > 0
     counts = dict(re.findall(r"^query (\w+)\s+[0-9.]+ s \((\d+) rows\)$", out, re.M))
-    assert counts["throughput"] == str(3 * 2 * (2 * 5 * 2 + 2 + 1)) == "138", out
+    assert counts["throughput"] == str(3 * 2 * (2 * 5 * 1 + 2 + 1)) == "78", out
     assert counts["penetration"] == str(3 * 2 * 2 * 7) == "84", out
 
 
