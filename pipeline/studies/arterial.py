@@ -337,7 +337,11 @@ def flags(params: ArterialParams) -> list[str]:
     if params.external:
         out.append(f"--scenario {params.scenario}")
     if tuple(params.seeds) != default.seeds:
-        out += [f"--seed {s}" for s in params.seeds]
+        seeds = list(params.seeds)
+        if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+            out.append(f"--seeds {seeds[0]}-{seeds[-1]}")  # as the README writes a range
+        else:
+            out += [f"--seed {s}" for s in seeds]
     shown_default = None if params.external else default.duration_s
     if params.duration_s is not None and params.duration_s != shown_default:
         out.append(f"--duration {params.duration_s:g}")

@@ -67,6 +67,10 @@ def test_headline_reuses_the_full_study_batches(full):
     assert not set().union(*(ids[s] for s in range(11, 41))) & full_ids
     command = north_bethesda.command("headline", str(SHARED))
     assert "--share 0.5" in command and "--arms acc,cacc_base" in command
+    # a range of seeds is shown as the README writes it; other seeds one flag each
+    assert "--seeds 1-40" in command and "--seed " not in command
+    odd = arterial.flags(headline.model_copy(update={"seeds": (1, 3, 4)}))
+    assert [f for f in odd if f.startswith("--seed")] == ["--seed 1", "--seed 3", "--seed 4"]
 
 
 class Recording(Execution):
