@@ -27,7 +27,12 @@ origins as (
 ),
 
 configured as (
-    select distinct run_id, detector, device, channel from detector_config
+    -- the simulators' detectors (an imported log's detector is its channel on its device:
+    -- the defaults below), so that a field log's events skip the join
+    select distinct c.run_id, c.detector, c.device, c.channel
+    from detector_config as c
+    inner join origins as o on c.run_id = o.run_id
+    where o.simulator <> 'hires'
 ),
 
 stored as (
