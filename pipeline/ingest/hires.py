@@ -88,7 +88,7 @@ FUNCTIONS = {
 }
 _MAX_CODE = 1024
 _CHUNK_ROWS = 1 << 20
-IMPORT_THREADS = 2  # devices written at once (this machine has 2 cores; more adds memory)
+IMPORT_THREADS = 2  # devices written at once (each holds its table in memory; 2 cores suffice)
 _MAX_PAIRS = 1 << 22  # (event id, parameter) pairs: a table of 4 M booleans at most
 
 Progress = Callable[[str, int, int], None]  # (what, done, total)
