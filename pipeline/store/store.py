@@ -459,8 +459,10 @@ def write_parquet(table: pa.Table, path: Path) -> None:
     )
 
 
-# a float column goes to a dictionary when it has at most this share of distinct values
+# a float column goes to a dictionary when at most this share of its first rows (a bounded
+# sample, so that writing a big steps table does not count all its values) are distinct
 FEW_VALUES_SHARE = 0.25
+FEW_VALUES_SAMPLE_ROWS = 1 << 16
 
 
 def _time_like(name: str, names: list[str]) -> bool:
@@ -468,8 +470,9 @@ def _time_like(name: str, names: list[str]) -> bool:
 
 
 def _few_values(table: pa.Table, name: str) -> bool:
-    n = table.num_rows
-    return n == 0 or pc.count_distinct(table.column(name)).as_py() <= FEW_VALUES_SHARE * n
+    sample = table.column(name).slice(0, FEW_VALUES_SAMPLE_ROWS)
+    n = len(sample)
+    return n == 0 or pc.count_distinct(sample).as_py() <= FEW_VALUES_SHARE * n
 
 
 # runs.parquet holds RUNS_SCHEMA less the time it was written, which only the manifest
