@@ -32,8 +32,6 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
-from scipy import stats as sps
 
 LEVEL = 0.95  # every interval is a 95 % interval
 ALPHA = 0.05  # two-sided level of the tests; each one-sided test of TOST at 5 %
@@ -43,13 +41,27 @@ BOOTSTRAP_SEED = 0
 MAX_SEEDS = 1_000_000  # seeds_needed gives up (None) beyond this many
 
 
+# SciPy is imported on first use: ``scipy.stats`` takes most of a second to import, which
+# every CLI command would otherwise pay at start-up
+def _scipy_stats():
+    from scipy import stats
+
+    return stats
+
+
+def _scipy_optimize():
+    from scipy import optimize
+
+    return optimize
+
+
 def t_quantile(p: float, df: float) -> float:
     """The ``p`` quantile of Student's t with ``df`` degrees of freedom."""
     if not 0.0 < p < 1.0:
         raise ValueError("p must be in (0, 1)")
     if not df > 0:
         raise ValueError("df must be positive")
-    return float(sps.t.ppf(p, df))
+    return float(_scipy_stats().t.ppf(p, df))
 
 
 # ---------------------------------------------------------------- intervals
@@ -88,7 +100,7 @@ def bootstrap_interval(
     x = np.asarray(list(values), dtype=np.float64)
     if x.size < 2:
         raise ValueError("a bootstrap interval needs two values")
-    ci = sps.bootstrap(
+    ci = _scipy_stats().bootstrap(
         (x,), np.mean, n_resamples=resamples, confidence_level=level, method="percentile",
         rng=np.random.default_rng(seed), vectorized=True,
     ).confidence_interval  # fmt: skip
@@ -155,7 +167,7 @@ def paired_t_power(diff: float, sd: float, n: int, alpha: float = ALPHA) -> floa
     nc = abs(diff) * math.sqrt(n) / sd
     # P(T' < -c) written as P(T'(-nc) > c): SciPy's nct.cdf far in the lower tail is NaN
     # for large nc (e.g. df 2, nc 11), its survival function is not
-    return float(sps.nct.sf(c, df, nc) + sps.nct.sf(c, df, -nc))
+    return float(_scipy_stats().nct.sf(c, df, nc) + _scipy_stats().nct.sf(c, df, -nc))
 
 
 def minimum_detectable_difference(
@@ -174,7 +186,7 @@ def minimum_detectable_difference(
     while paired_t_power(hi, sd, n, alpha) < power:
         hi *= 2.0
     return float(
-        optimize.brentq(
+        _scipy_optimize().brentq(
             lambda d: paired_t_power(d, sd, n, alpha) - power, 0.0, hi, xtol=1e-12 * hi,
             rtol=1e-12,
         )
@@ -223,6 +235,6 @@ def tost_p(mean: float, sd: float, n: int, bound: float) -> float:
     if se <= 0.0:
         return 0.0 if abs(mean) < bound else 1.0
     df = n - 1
-    p_lower = float(sps.t.sf((mean + bound) / se, df))
-    p_upper = float(sps.t.cdf((mean - bound) / se, df))
+    p_lower = float(_scipy_stats().t.sf((mean + bound) / se, df))
+    p_upper = float(_scipy_stats().t.cdf((mean - bound) / se, df))
     return max(p_lower, p_upper)

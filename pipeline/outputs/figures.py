@@ -52,18 +52,20 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import duckdb
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-from matplotlib.figure import Figure
 
 from pipeline.analysis import paper
 from pipeline.errors import AcclabError
 from pipeline.outputs.files import atomic_target
 from pipeline.sql.loader import run_metric, run_query
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 FIG_SIZE_IN = (15.0, 10.0)
 DPI = 100
@@ -86,6 +88,9 @@ class FigureDataError(AcclabError, ValueError):
 
 
 def _new_figure() -> Figure:
+    # matplotlib is imported when a figure is drawn, not with the CLI (a second of start-up)
+    from matplotlib.figure import Figure
+
     return Figure(figsize=FIG_SIZE_IN, dpi=DPI)
 
 

@@ -16,8 +16,6 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-from matplotlib.dates import DateFormatter
-from matplotlib.figure import Figure
 
 from pipeline.errors import AcclabError
 from pipeline.outputs.files import atomic_target
@@ -53,6 +51,10 @@ def draw(con, out_file: Path | str, *, device: str, phase: int) -> Path:
         )
     cycles = _select(run_metric(con, "pcd_cycles"), device, phase)
     arrivals = _select(run_metric(con, "pcd_arrivals"), device, phase)
+    # matplotlib is imported when a figure is drawn, not with the CLI (a second of start-up)
+    from matplotlib.dates import DateFormatter
+    from matplotlib.figure import Figure
+
     n = summary.num_rows
     fig = Figure(figsize=(FIG_WIDTH_IN, PANEL_HEIGHT_IN * n), dpi=DPI)
     axes = fig.subplots(n, 1, squeeze=False)[:, 0]
