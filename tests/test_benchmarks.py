@@ -94,6 +94,7 @@ def test_every_benchmark_is_checked() -> None:
     assert sorted(p.name for p in (ROOT / "benchmarks").glob("*.py")) == sorted(CHECKS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script", sorted(CHECKS))
 def test_benchmark_smoke(script: str, tmp_path: Path) -> None:
     proc = subprocess.run(

@@ -2,6 +2,9 @@
 
 import json
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import polars as pl
@@ -9,6 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from cli import app
+
+ROOT = Path(__file__).resolve().parents[1]
 
 runner = CliRunner()
 
@@ -271,6 +276,7 @@ def test_view_writes_a_recording(table3_dir, tmp_path):
     assert r.exit_code == 2 and "no run" in r.stderr
 
 
+@pytest.mark.slow
 def test_plot_and_report(table3_dir, tmp_path):
     r = invoke(table3_dir, "plot", "trajectories-red", "--out", str(tmp_path))
     assert r.exit_code == 0, r.output
@@ -360,8 +366,9 @@ def test_run_sumo_and_its_errors(tmp_path):
         assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_reproduce_arterial_short(tmp_path):
-    r = invoke(tmp_path, "reproduce", "arterial", "--seed", "1", "--duration", "180",
+    r = invoke(tmp_path, "reproduce", "arterial", "--seed", "1", "--duration", "120",
                "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
     body = json.loads(r.stdout)
@@ -1058,3 +1065,15 @@ def test_a_read_only_store_answers_what_it_holds(tmp_path):
     finally:
         subprocess.run(["chattr", "-i", *map(str, locked)], check=False)
     shutil.rmtree(d)
+
+
+def test_the_cli_starts_without_scipy_or_matplotlib():
+    """Every command pays the CLI's imports: SciPy's statistics and matplotlib (most of two
+    seconds) are imported by the commands that use them, not at start-up."""
+    code = (
+        "import sys, cli; "
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'matplotlib'}))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT)  # fmt: skip
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -21,6 +21,7 @@ def _blocks() -> list[str]:
     return re.findall(r"```python\n(.*?)```", DOC.read_text(), re.S)
 
 
+@pytest.mark.slow
 def test_the_worked_example_runs_as_a_plain_script(tmp_path: Path) -> None:
     """docs/python.md's blocks, saved as example.py (no main guard) and run with
     ``python example.py``: the local sweep's worker processes must not run it again."""

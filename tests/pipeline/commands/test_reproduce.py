@@ -80,6 +80,7 @@ def test_unknown_study_names_and_ids_write_nothing(store_copy, tmp_path: Path):
     assert (out / "throughput_share.png").is_file()
 
 
+@pytest.mark.slow
 def test_a_missing_study_suggests_the_variant_in_the_store(store_copy, tmp_path: Path):
     """After a small arterial study, plot and report point at --study arterial=<its id>."""
     data_dir, _ = store_copy

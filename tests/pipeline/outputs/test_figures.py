@@ -50,6 +50,7 @@ EXPECTED_FILES = {
 }
 
 
+@pytest.mark.slow
 def test_every_figure_with_data_is_written(built, tmp_path: Path):
     """``plot all`` draws each figure whose study exists and names the command for the rest."""
     result = figures.plot(built.data_dir, "all", tmp_path, studies=built.studies)

@@ -27,6 +27,7 @@ def _table(built: report.Report, key: str) -> report.ReportTable:
     return next(t for t in built.tables if t.key == key)
 
 
+@pytest.mark.slow
 def test_every_paper_table_is_in_the_report(built: report.Report, page: str) -> None:
     keys = [t.key for t in built.tables]
     for key in ("table1", "table2", "table3", "table4", "table5", "table6", "table7"):

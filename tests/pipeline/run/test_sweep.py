@@ -63,6 +63,7 @@ def test_sweep_runs_once_and_records_its_id(tmp_path):
     assert con.execute("select count(*) from sweep_batches").fetchone()[0] == 2
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
 def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path, procs):
     """kill -9 of the sweep's process alone (not its process group): its fork server and
@@ -128,6 +129,7 @@ def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path, procs):
     assert not [p for p in (tmp_path / "store").iterdir() if p.name.startswith(".tmp")]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
 def test_kill_9_of_the_sweep_leaves_no_worker_simulating(tmp_path, procs):
     """Two batches that each take minutes: kill -9 of the sweep's process alone, and its
@@ -202,6 +204,7 @@ def _sweep_keys_on_cluster(client, prefix: str) -> tuple[list[str], list[str]]:
     return client.run_on_scheduler(on_scheduler), sorted(k for ks in held.values() for k in ks)
 
 
+@pytest.mark.slow
 def test_a_signal_cancels_the_dask_sweep_on_the_cluster(tmp_path):
     """SIGTERM arrives when the first batch is in (SIGINT takes the same path: the handler of
     both raises in the main thread): the sweep raises SweepInterrupted, and

@@ -59,6 +59,7 @@ def _records(data_dir: Path, folder: str) -> list[str]:
     return sorted(p.name for p in path.glob("*.json")) if path.is_dir() else []
 
 
+@pytest.mark.slow
 def test_no_signal_user_links_and_no_collision(scenarios, tmp_path: Path):
     city, town = scenarios
     data = tmp_path / "data"

@@ -94,6 +94,7 @@ def _same(a: list[np.ndarray], b: list[np.ndarray]) -> bool:
     )
 
 
+@pytest.mark.slow
 def test_polluted_store_gives_the_clean_numbers(study_store, polluted, monkeypatch, tmp_path):
     clean, dirty = study_store, polluted
     assert clean.studies == dirty.studies

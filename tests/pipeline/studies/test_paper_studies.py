@@ -41,6 +41,7 @@ def test_ordering_claims(data_dir):
     assert all(r["tail"] == r["baseline"] for r in rows)
 
 
+@pytest.mark.slow
 def test_arterial_study_options_and_shares_reach_every_run(tmp_path):
     """--share and --set make a study of their own, and every one of its runs has them."""
     import json

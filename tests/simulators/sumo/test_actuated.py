@@ -122,6 +122,7 @@ def _phase_durations(events, tls: str) -> list[tuple[int, float]]:
     return [(p, t1 - t0) for (t0, p), (t1, _) in itertools.pairwise(rows)]
 
 
+@pytest.mark.slow
 @needs_shared
 def test_actuated_phases_stay_within_the_table(tmp_path: Path) -> None:
     """A real 900 s run: at every actuated signal the phases follow each other in order, and

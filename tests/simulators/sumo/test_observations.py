@@ -192,6 +192,7 @@ ACTUATED_J1 = """<additional>
 """
 
 
+@pytest.mark.slow
 def test_actuated_program_gaps_out_without_demand_and_maxes_out_saturated(
     cache_dir: Path, tmp_path: Path
 ) -> None:

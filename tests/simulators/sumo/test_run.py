@@ -15,6 +15,7 @@ from simulators.sumo import SumoConfig, build_scenario, simulate, vehicle_classe
 ENABLED = ("m1", "m2")
 
 
+@pytest.mark.slow
 def test_runs_row(cacc_run: Result, cacc_config: SumoConfig) -> None:
     assert cacc_run.runs.schema == SIM_RUNS_SCHEMA
     row = cacc_run.runs.to_pylist()[0]

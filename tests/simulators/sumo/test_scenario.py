@@ -65,6 +65,7 @@ def test_north_bethesda_scenario(cache_dir: Path) -> None:
     assert 150 <= n_a <= 300 and 400 <= n_b <= 650  # SOURCE.md: about 220 and 519
 
 
+@pytest.mark.slow
 @needs_shared
 def test_north_bethesda_short_run(cache_dir: Path, connect) -> None:
     config = SumoConfig(

@@ -174,6 +174,7 @@ def zero(multi: Path) -> SimulationResult:
     return simulate(_config(multi))
 
 
+@pytest.mark.slow
 def test_zero_percent_keeps_every_vehicle_and_sumos_travel_times(
     zero: SimulationResult, plain_sumo: dict[str, ET.Element]
 ) -> None:

@@ -420,6 +420,7 @@ def _cli(data_dir: Path, *args: str):
     return CliRunner().invoke(cli.app, ["--data-dir", str(data_dir), *args])
 
 
+@pytest.mark.slow
 def test_cli_runs_a_sumocfg_and_its_study_with_automatic_links(grid: Path, tmp_path: Path):
     """`run sumo --scenario x.sumocfg`, then `reproduce arterial --scenario x.sumocfg`: the 0 %
     runs' queue table picks the platoon links (the heavy approach), which the CACC configs

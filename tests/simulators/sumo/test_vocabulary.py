@@ -60,6 +60,7 @@ def test_micro_and_macro_write_only_known_values() -> None:
     assert _check(macro) == {"detector", "signal"}
 
 
+@pytest.mark.slow
 def test_sumo_writes_only_known_values(
     cacc_run: SimulationResult, acc_run: SimulationResult, cache_dir: Path, short
 ) -> None:

@@ -1,0 +1,17 @@
+"""Suite-wide: the files with a test marked ``slow`` are collected first.
+
+pytest-xdist (``--dist loadfile``) hands whole files to the workers in collection order, so a
+long file collected last keeps one worker busy while the other waits: with the long files
+first, the last ones to start are short and both cores stay busy to the end. The order of
+the files is otherwise kept, and so is the order of the tests within a file.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    slow_files = {item.path for item in items if item.get_closest_marker("slow") is not None}
+    # sort is stable: within each group, files and tests keep their order
+    items.sort(key=lambda item: item.path not in slow_files)
