@@ -58,12 +58,6 @@ from pipeline.sql.sandbox import lock_down
 from pipeline.store import index, studies
 from pipeline.store.store import require_data_dir, store_root, sweep_batches
 
-# Every ASOF join as a sorted merge: DuckDB otherwise rewrites one whose left side it
-# expects to be small into a join on the equality keys plus an arg_max, and misjudges that
-# side behind a filter on a list of run ids (a figure's crossings against a study's steps
-# log took 2.7 s instead of 0.3 s). The rows are the same either way.
-ASOF_AS_MERGE = "set asof_loop_join_threshold = 0"
-
 _EMPTY = {
     "runs": RUNS_SCHEMA,
     "steps": steps_schema(),
@@ -170,7 +164,11 @@ def open_catalog(
 
     con = duckdb.connect(":memory:")
     con.execute("set enable_progress_bar = false")  # it would write into our tables
-    con.execute(ASOF_AS_MERGE)
+    # every ASOF join as a sorted merge: DuckDB otherwise rewrites one whose left side it
+    # expects to be small into a join on the equality keys plus an arg_max, and misjudges
+    # that side behind a filter on a list of run ids (a figure's crossings against a study's
+    # steps log took 2.7 s instead of 0.3 s); the rows are the same either way
+    con.execute("set asof_loop_join_threshold = 0")
     if threads:
         con.execute(f"set threads = {int(threads)}")
     # pipeline.sql.sandbox: reads the store, writes nowhere
@@ -250,7 +248,7 @@ def connect_tables(
     less ``-rNNN``, so the replicates of one batch form one case)."""
     con = duckdb.connect(":memory:")
     con.execute("set enable_progress_bar = false")
-    con.execute(ASOF_AS_MERGE)
+    con.execute("set asof_loop_join_threshold = 0")  # as open_catalog: ASOF as a merge
     con.register("runs", conform_runs(runs if runs is not None else RUNS_SCHEMA.empty_table()))
     given = {"steps": steps, "events": events, "links": links}
     for name, table in given.items():
