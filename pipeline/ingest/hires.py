@@ -87,7 +87,6 @@ FUNCTIONS = {
     "yellowred": "stop_bar_count",
 }
 _MAX_CODE = 1024
-_CHUNK_ROWS = 1 << 20
 IMPORT_THREADS = 2  # devices written at once (each holds its table in memory; 2 cores suffice)
 _MAX_PAIRS = 1 << 22  # (event id, parameter) pairs: a table of 4 M booleans at most
 
@@ -313,7 +312,12 @@ def _check_detectors(log: _Log, config: _Config) -> None:
     devices, channels = log.device_index[is_det].astype(np.int64), log.parameter[is_det]
     low = int(channels.min()) if channels.size else 0
     width = int(channels.max()) - low + 1 if channels.size else 1
-    if width * max(len(log.devices), 1) < 1 << 62:  # each (device, channel) as one integer
+    cells = width * max(len(log.devices), 1)
+    if cells <= _MAX_PAIRS:  # a table of every (device, channel): mark the reported ones
+        present = np.zeros(cells, dtype=bool)
+        present[devices * width + (channels - low)] = True
+        reported = {(c // width, c % width + low) for c in np.flatnonzero(present).tolist()}
+    elif cells < 1 << 62:  # each (device, channel) as one integer
         codes = np.unique(devices * width + (channels - low)).tolist()
         reported = {(c // width, c % width + low) for c in codes}
     else:
@@ -343,30 +347,51 @@ _KEY2 = _lookup({**dict.fromkeys(PHASE_STATES, ";state="),
 _VALUE2 = _lookup({**PHASE_STATES, **PHASE_ENDS}, None)
 
 
-def _events_chunk(
-    run_id: pa.Array, source_device: pa.Array, t_s: np.ndarray, event_id: np.ndarray,
-    parameter: np.ndarray,
-) -> pa.Table:  # fmt: skip
-    """The events of one chunk of the log in the event-log schema."""
-    codes = pa.array(event_id.astype(np.int32))
-    kind = _KIND.take(codes)
-    is_det = pa.array((event_id == 81) | (event_id == 82))
+# the text columns of an imported log's events are dictionaries (few values each: a run id,
+# the kinds, the device and detector channels, one detail per event id and parameter);
+# pipeline.store writes them as they are, and readers see events_schema's strings
+_TEXT_COLUMNS = ("run_id", "kind", "source", "detail")
+_EVENTS_DICTIONARY_SCHEMA = pa.schema(
+    [f.with_type(pa.dictionary(pa.int32(), f.type)) if f.name in _TEXT_COLUMNS else f
+     for f in events_schema()]
+)  # fmt: skip
+
+
+def _events_table(
+    run_id: str, device: str, t_s: np.ndarray, event_id: np.ndarray, parameter: np.ndarray
+) -> pa.Table:
+    """One device's events in the event-log schema (its text columns as dictionaries): the
+    texts of each distinct (event id, parameter), then each row's index among them."""
     combos = _combinations(event_id, parameter)
-    if combos is None:
-        param_text, detail = _texts(event_id, parameter)
-    else:  # the texts of each distinct (event id, parameter), then one take per row
+    if combos is None:  # a parameter range too wide for a table of pairs: the rows' own
+        inverse, unique_event_id, unique_parameter = None, event_id, parameter
+    else:
         inverse, unique_event_id, unique_parameter = combos
-        param_text, detail = (t.take(inverse) for t in _texts(unique_event_id, unique_parameter))
-    source = pc.if_else(is_det, param_text, source_device)
-    n = len(codes)
-    return pa.table(
-        {
-            "run_id": run_id, "t": pa.array(t_s, pa.float64()), "kind": kind, "source": source,
-            "veh_id": pa.nulls(n, pa.int32()), "vtype": pa.nulls(n, pa.string()),
-            "v": pa.nulls(n, pa.float64()), "gap": pa.nulls(n, pa.float64()), "detail": detail,
-        },
-        schema=events_schema(),
-    )  # fmt: skip
+    codes = pa.array(unique_event_id.astype(np.int32))
+    is_det = pa.array((unique_event_id == 81) | (unique_event_id == 82))
+    param_text, detail = _texts(unique_event_id, unique_parameter)
+    source = pc.if_else(is_det, param_text, pa.scalar(device, pa.string()))
+    n = len(t_s)
+    columns = {
+        "run_id": pa.DictionaryArray.from_arrays(
+            pa.array(np.zeros(n, dtype=np.int32)), pa.array([run_id], pa.string())
+        ),
+        "t": pa.array(t_s, pa.float64()),
+        "kind": _dictionary(_KIND.take(codes), inverse),
+        "source": _dictionary(source, inverse),
+        "veh_id": pa.nulls(n, pa.int32()), "vtype": pa.nulls(n, pa.string()),
+        "v": pa.nulls(n, pa.float64()), "gap": pa.nulls(n, pa.float64()),
+        "detail": _dictionary(detail, inverse),
+    }  # fmt: skip
+    return pa.table(columns, schema=_EVENTS_DICTIONARY_SCHEMA)
+
+
+def _dictionary(values: pa.Array, inverse: pa.Array | None) -> pa.DictionaryArray:
+    """``values`` (one per distinct pair) of every row, as a dictionary of their distinct
+    texts (in the order they first appear: the same log gives the same dictionary)."""
+    encoded = pc.dictionary_encode(values)
+    indices = encoded.indices if inverse is None else encoded.indices.take(inverse)
+    return pa.DictionaryArray.from_arrays(indices, encoded.dictionary)
 
 
 def _texts(event_id: np.ndarray, parameter: np.ndarray) -> tuple[pa.Array, pa.Array]:
@@ -420,7 +445,12 @@ def _config_events(run_id: str, device: str, t0_s: float, config: _Config) -> pa
                 f"label={label}",
             }
         )  # fmt: skip
-    return pa.Table.from_pylist(rows, schema=events_schema())
+    table = pa.Table.from_pylist(rows, schema=events_schema())
+    return pa.table(
+        [pc.dictionary_encode(table[f.name]).cast(f.type) if f.name in _TEXT_COLUMNS
+         else table[f.name] for f in _EVENTS_DICTIONARY_SCHEMA],
+        schema=_EVENTS_DICTIONARY_SCHEMA,
+    )  # fmt: skip
 
 
 def _content_digest(log: _Log, rows: np.ndarray, config: _Config | None, device: str) -> str:
@@ -455,20 +485,11 @@ def _write_device(
     batch_id = f"{SIMULATOR}-{digest}"
     run_id = run_id_for(SIMULATOR, digest, 0)
     t_s = (log.ts_us[rows] - origin_us) / 1e6
-    chunks = []
-    run_ids = pa.array([run_id], pa.string())
-    device_text = pa.array([device], pa.string())
-    for start in range(0, len(rows), _CHUNK_ROWS):
-        part = rows[start : start + _CHUNK_ROWS]
-        zeros = np.zeros(len(part), dtype=np.int32)
-        chunks.append(
-            _events_chunk(
-                run_ids.take(zeros), device_text.take(zeros),
-                t_s[start : start + len(part)], log.event_id[part], log.parameter[part],
-            )
-        )  # fmt: skip
-    if cfg is not None:
-        chunks.insert(0, _config_events(run_id, device, float(t_s[0]), cfg))
+    events = _events_table(run_id, device, t_s, log.event_id[rows], log.parameter[rows])
+    if cfg is not None:  # one dictionary per column for both parts, written as it is
+        events = pa.concat_tables(
+            [_config_events(run_id, device, float(t_s[0]), cfg), events]
+        ).unify_dictionaries()
     run_config = {"device": device, "origin": origin, **run_config_files}
     config_json = json.dumps(run_config, sort_keys=True, separators=(",", ":"))
     runs = pa.table(
@@ -483,8 +504,7 @@ def _write_device(
         },
         schema=SIM_RUNS_SCHEMA,
     )  # fmt: skip
-    result = SimulationResult(runs=runs, steps=steps_schema().empty_table(),
-                              events=pa.concat_tables(chunks))  # fmt: skip
+    result = SimulationResult(runs=runs, steps=steps_schema().empty_table(), events=events)
     return store.write_batch(
         data_dir, batch_id, result, simulator=SIMULATOR, config=run_config,
         identity=identity, case_id=batch_id, seed=0, sweep_id=None,

@@ -54,7 +54,7 @@ import pyarrow.parquet as pq
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from eventlog.identity import sha256_file as _sha256
-from eventlog.schema import RUNS_SCHEMA, SimulationResult
+from eventlog.schema import RUNS_SCHEMA, SimulationResult, events_schema
 from pipeline.errors import AcclabError, one_line
 
 MANIFEST = "manifest.json"
@@ -381,7 +381,7 @@ def write_batch(
         checksums, rows, sizes = {}, {}, {}
         for name, table in tables.items():
             file = tmp / f"{name}.parquet"
-            write_parquet(table, file)
+            write_parquet(table, file, schema=events_schema() if name == "events" else None)
             _fsync_file(file)
             checksums[file.name] = _sha256(file)
             sizes[file.name] = file.stat().st_size
@@ -433,14 +433,23 @@ _STATISTICS = ["run_id", "t", "veh_id", "kind", "source", "link"]
 # dictionaries, the other floats to byte-stream-split
 
 
-def write_parquet(table: pa.Table, path: Path) -> None:
+def write_parquet(table: pa.Table, path: Path, *, schema: pa.Schema | None = None) -> None:
     """Parquet tuned for event logs: zstd, dictionary strings and times, byte-stream-split
     floats (steps at about 5 bytes per row with the micro model's quantized values).
 
     Times (``t``; ``x`` of the macro links table) go to a dictionary only when few of them
     differ (a simulator's steps repeat each step's time for every vehicle); an imported
     controller log's times nearly all differ, and a dictionary of them is bigger and slower
-    to write than the values themselves."""
+    to write than the values themselves.
+
+    ``schema``: the schema readers see, where ``table`` holds some of its string columns as
+    dictionaries instead (an imported log builds them so: its texts are few, and Parquet
+    writes a dictionary array as it is, without hashing every value). The file then stores
+    no Arrow schema of its own, so that a reader sees the Parquet types, which are
+    ``schema``'s; a table without such columns is written as it is."""
+    decode = schema is not None and _has_dictionaries(table.schema, schema)
+    if decode:
+        _check_decodes_to(table.schema, schema)
     names = table.column_names
     split = [
         f.name
@@ -456,7 +465,26 @@ def write_parquet(table: pa.Table, path: Path) -> None:
         use_dictionary=[n for n in names if n not in split],
         write_statistics=[n for n in _STATISTICS if n in names] or False,
         row_group_size=1 << 20,
+        store_schema=not decode,
     )
+
+
+def _has_dictionaries(table_schema: pa.Schema, schema: pa.Schema) -> bool:
+    """Whether a column is a dictionary where ``schema`` has no dictionary of that name."""
+    plain = {f.name for f in schema if not pa.types.is_dictionary(f.type)}
+    return any(pa.types.is_dictionary(f.type) and f.name in plain for f in table_schema)
+
+
+def _check_decodes_to(table_schema: pa.Schema, schema: pa.Schema) -> None:
+    """``table_schema`` is ``schema`` with some columns dictionary-encoded, else ValueError."""
+    ok = table_schema.names == schema.names and all(
+        got.nullable == want.nullable
+        and (got.type == want.type or (pa.types.is_dictionary(got.type)
+                                       and got.type.value_type == want.type))
+        for got, want in zip(table_schema, schema, strict=True)
+    )  # fmt: skip
+    if not ok:
+        raise ValueError(f"a table of schema {table_schema} is not one of {schema}")
 
 
 # a float column goes to a dictionary when at most this share of its first rows (a bounded

@@ -13,6 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 import cli
+from eventlog.schema import events_schema
 from pipeline.errors import AcclabError
 from pipeline.ingest.hires import import_hires
 from pipeline.sql.catalog import open_catalog
@@ -112,6 +113,15 @@ def test_events_are_mapped_as_documented(imported):
         (midnight + 15.5, "phase", "7", "phase=2;state=red"),
         (midnight + 16.0, "controller", "7", "event_id=305;parameter=62"),
     ]  # fmt: skip
+
+
+def test_stored_events_have_the_event_log_schema(imported):
+    # the import builds its text columns as dictionaries; the file shows the plain schema
+    _, result = imported
+    for batch in result.batches:
+        events = pq.read_table(batch.path / "events.parquet")
+        assert events.schema == events_schema()
+        assert pq.read_schema(batch.path / "events.parquet") == events_schema()
 
 
 def test_hires_events_give_back_the_log(imported):

@@ -57,11 +57,11 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     config = build_config("micro", SMALL)
     calls = []
 
-    def failing(table, path):
+    def failing(table, path, **options):
         calls.append(path.name)
         if len(calls) == 2:
             raise OSError("disk full")
-        real(table, path)
+        real(table, path, **options)
 
     real = store.write_parquet
     monkeypatch.setattr(store, "write_parquet", failing)
