@@ -276,10 +276,10 @@ def read_log(path: Path) -> _Log:
     del table
     # by device, file order within (stable); the file order must be time order
     order = np.argsort(index, kind="stable")
-    ts_sorted = ts_us[order]
-    same = index[order][1:] == index[order][:-1]
+    ts_sorted, index_sorted = ts_us[order], index[order]
+    same = index_sorted[1:] == index_sorted[:-1]
     backwards = np.flatnonzero(same & (np.diff(ts_sorted) < 0))
-    del ts_sorted, same
+    del ts_sorted, index_sorted, same
     if backwards.size:
         row = int(order[backwards[0] + 1])
         raise AcclabError(
@@ -524,14 +524,17 @@ def import_hires(
     started = time.perf_counter()
     say = progress or (lambda _what, _done, _total: None)
     say("reading", 0, 1)
-    log = read_log(events)
-    cfg = read_config(config) if config is not None else None
-    if cfg is not None:
-        _check_detectors(log, cfg)
+    # the files' SHA-256 meanwhile (hashlib releases the GIL)
+    with ThreadPoolExecutor(max_workers=1) as hasher:
+        digests = hasher.submit(lambda: (_sha256(events), _sha256(config)))
+        log = read_log(events)
+        cfg = read_config(config) if config is not None else None
+        if cfg is not None:
+            _check_detectors(log, cfg)
+        sha_events, sha_config = digests.result()
     say("reading", 1, 1)
     origin_us = int(np.min(log.ts_us)) // 86_400_000_000 * 86_400_000_000
     origin = np.datetime64(origin_us, "us").astype("datetime64[s]").item().isoformat()
-    sha_events, sha_config = _sha256(events), _sha256(config)
     order = log.order
     n = len(order)
     bounds = np.searchsorted(log.device_index[order], np.arange(len(log.devices) + 1))

@@ -136,7 +136,9 @@ def test_hires_events_give_back_the_log(imported):
 def test_detector_config_view(imported):
     data, _ = imported
     con = open_catalog(data, notice=None)
-    got = run_sql(con, "select device, channel, phase, function, label from detector_config")
+    got = run_sql(
+        con, "select device, channel, phase, function, label from detector_config order by device"
+    )
     assert got.to_pylist() == [
         {"device": "7", "channel": 5, "phase": 2, "function": "stop_bar_presence",
          "label": "Presence"},
