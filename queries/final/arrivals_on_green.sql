@@ -40,7 +40,9 @@ advance as (
 
 approaches as (
     -- an integer key per phase: the window below sorts integers, not run ids and devices
-    select run_id, device, phase, row_number() over (order by run_id, device, phase) as approach_key
+    select
+        run_id, device, phase,
+        cast(row_number() over (order by run_id, device, phase) as integer) as approach_key
     from (select distinct run_id, device, phase from advance)
 ),
 

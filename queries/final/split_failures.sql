@@ -39,8 +39,9 @@ presence as (
     -- window functions below sort integers, not run ids and device names)
     select
         run_id, device, channel, phase,
-        row_number() over (order by run_id, device, channel, phase) as detector_key,
-        dense_rank() over (order by run_id, device, phase) as approach_key
+        cast(row_number() over (order by run_id, device, channel, phase) as integer)
+            as detector_key,
+        cast(dense_rank() over (order by run_id, device, phase) as integer) as approach_key
     from (
         select distinct run_id, device, channel, phase
         from detector_config
@@ -77,7 +78,7 @@ lagged as (
 
 imputed as (
     -- +1 for an on, -1 for an off, imputed ones included
-    select approach_key, t_s, case when event_id = 82 then 1 else -1 end as change
+    select approach_key, t_s, cast(case when event_id = 82 then 1 else -1 end as tinyint) as change
     from detector_events
     union all
     select approach_key, t_s, -1

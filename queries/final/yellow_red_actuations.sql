@@ -41,7 +41,7 @@ yr_detectors as (
     select
         *,
         -- an integer key per phase: the window below sorts integers, not run ids and devices
-        dense_rank() over (order by run_id, device, phase) as approach_key
+        cast(dense_rank() over (order by run_id, device, phase) as integer) as approach_key
     from (
         select distinct run_id, device, channel, phase
         from labelled
