@@ -471,13 +471,13 @@ def _content_digest(log: _Log, rows: np.ndarray, config: _Config | None, device:
 
 def _write_device(
     data_dir: Path, log: _Log, rows: np.ndarray, device: str, cfg: _Config | None,
-    origin: str, origin_us: int, *, run_config_files: dict, started: float,
+    origin: str, origin_us: int, *, code: str, run_config_files: dict, started: float,
 ) -> store.BatchInfo:  # fmt: skip
     """One device's batch: its events in the event-log schema, its runs row, written."""
     identity = {
         "config": {"device": device, "origin": origin,
                    "content_sha256": _content_digest(log, rows, cfg, device)},
-        "code": code_digest(SIMULATOR), "engine": "", "inputs": "",
+        "code": code, "engine": "", "inputs": "",
     }  # fmt: skip
     digest = hashlib.sha256(
         json.dumps(identity, sort_keys=True, separators=(",", ":")).encode()
@@ -544,6 +544,9 @@ def import_hires(
              "config_sha256": sha_config}  # fmt: skip
     # devices are written side by side: Parquet encoding, hashing and fsync release the GIL
     # (each batch is atomic on its own, so an interrupted import keeps whole devices only)
+    # the contract's code digest once, here: it parses source files, and CPython 3.11's
+    # ast.parse fails at random when two threads run it at once
+    code = code_digest(SIMULATOR)
     written: list[store.BatchInfo | None] = [None] * len(log.devices)
     done = 0
     say("importing", 0, n)
@@ -552,7 +555,7 @@ def import_hires(
         futures = {
             pool.submit(
                 _write_device, data_dir, log, order[bounds[d] : bounds[d + 1]], device, cfg,
-                origin, origin_us, run_config_files=files, started=started,
+                origin, origin_us, code=code, run_config_files=files, started=started,
             ): d
             for d, device in enumerate(log.devices)
         }  # fmt: skip
