@@ -157,11 +157,18 @@ def _columns(
     return table
 
 
-def _integers(table: pa.Table, name: str, what: str) -> np.ndarray:
+def _integers(table: pa.Table, name: str, what: str, dtype: type = np.int64) -> np.ndarray:
+    """A column as integers (``dtype``: int64, or the int32 an event id fits), converted
+    chunk by chunk into one array (a big log: no second copy of the whole column)."""
     try:
-        return table.column(name).cast(pa.int64()).to_numpy()
+        column = table.column(name).cast(pa.int64())
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
         raise AcclabError(f"{what}: column {name} must hold integers") from None
+    return _concatenate([c.to_numpy().astype(dtype, copy=False) for c in column.chunks], dtype)
+
+
+def _concatenate(parts: list[np.ndarray], dtype: type) -> np.ndarray:
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
 
 
 def _devices(table: pa.Table, what: str) -> pa.Array:
@@ -250,6 +257,7 @@ class _Log:
     device_index: np.ndarray  # index into devices
     devices: list[str]
     order: np.ndarray  # the rows by device, in time order within each
+    bounds: np.ndarray  # device d's rows are order[bounds[d] : bounds[d + 1]]
     ts_us: np.ndarray
     event_id: np.ndarray
     parameter: np.ndarray
@@ -261,7 +269,7 @@ def read_log(path: Path) -> _Log:
     table = _columns(_read(path, what), EVENTS_COLUMNS, (), what)
     if table.num_rows == 0:
         raise AcclabError(f"{what} {path.name} has no events")
-    event_id = _integers(table, "EventId", what).astype(np.int32)
+    event_id = _integers(table, "EventId", what, np.int32)
     parameter = _integers(table, "Parameter", what)
     unknown = ~known_event_id(event_id)
     if unknown.any():
@@ -276,17 +284,21 @@ def read_log(path: Path) -> _Log:
     del table
     # by device, file order within (stable); the file order must be time order
     order = np.argsort(index, kind="stable")
-    ts_sorted, index_sorted = ts_us[order], index[order]
-    same = index_sorted[1:] == index_sorted[:-1]
-    backwards = np.flatnonzero(same & (np.diff(ts_sorted) < 0))
-    del ts_sorted, index_sorted, same
-    if backwards.size:
-        row = int(order[backwards[0] + 1])
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(index, minlength=len(devices)))])
+
+    def backwards(d: int) -> int | None:  # the first row that goes back in time, if any
+        rows = order[bounds[d] : bounds[d + 1]]
+        found = np.flatnonzero(np.diff(ts_us[rows]) < 0)
+        return int(rows[found[0] + 1]) if found.size else None
+
+    with ThreadPoolExecutor(max_workers=IMPORT_THREADS) as pool:  # numpy releases the GIL
+        rows = [r for r in pool.map(backwards, range(len(devices))) if r is not None]
+    if rows:
         raise AcclabError(
-            f"{what}: timestamps go backwards for device {devices[index[row]]} at row "
-            f"{row + 1} (each device's events must be in time order)"
+            f"{what}: timestamps go backwards for device {devices[index[rows[0]]]} at row "
+            f"{rows[0] + 1} (each device's events must be in time order)"
         )
-    return _Log(index, devices, order, ts_us, event_id, parameter)
+    return _Log(index, devices, order, bounds, ts_us, event_id, parameter)
 
 
 def _device_index(table: pa.Table, what: str) -> tuple[np.ndarray, list[str]]:
@@ -299,10 +311,17 @@ def _device_index(table: pa.Table, what: str) -> tuple[np.ndarray, list[str]]:
         except pa.ArrowInvalid:
             raise AcclabError(f"{what}: column DeviceId must hold integers or text") from None
     uniques = pc.unique(column)
-    position = pc.index_in(column, value_set=uniques).to_numpy().astype(np.int32)
     names = [str(v).strip() for v in uniques.to_pylist()]
     devices = sorted(set(names), key=names.index)
     remap = np.array([devices.index(n) for n in names], dtype=np.int32)
+    if pa.types.is_integer(column.type):  # a table of every id in their range: no hashing
+        low, high = int(pc.min(uniques).as_py()), int(pc.max(uniques).as_py())
+        if high - low < _MAX_PAIRS:
+            lookup = np.zeros(high - low + 1, dtype=np.int32)
+            lookup[uniques.to_numpy().astype(np.int64) - low] = remap
+            parts = [lookup[c.to_numpy().astype(np.int64) - low] for c in column.chunks]
+            return _concatenate(parts, np.int32), devices
+    position = pc.index_in(column, value_set=uniques).to_numpy().astype(np.int32)
     return remap[position], devices
 
 
@@ -453,11 +472,14 @@ def _config_events(run_id: str, device: str, t0_s: float, config: _Config) -> pa
     )  # fmt: skip
 
 
-def _content_digest(log: _Log, rows: np.ndarray, config: _Config | None, device: str) -> str:
+def _content_digest(
+    ts_us: np.ndarray, event_id: np.ndarray, parameter: np.ndarray, config: _Config | None,
+    device: str,
+) -> str:  # fmt: skip
     """SHA-256 of one device's events (time, id, parameter, in time order) and its
     configured detectors: the same device's log from any file names the same batch."""
     h = hashlib.sha256()
-    for values in (log.ts_us[rows], log.event_id[rows], log.parameter[rows]):
+    for values in (ts_us, event_id, parameter):
         h.update(np.ascontiguousarray(values, dtype=np.int64).tobytes())
     if config is not None:
         mask = np.asarray(pc.equal(config.device, device).to_numpy(zero_copy_only=False))
@@ -474,9 +496,10 @@ def _write_device(
     origin: str, origin_us: int, *, code: str, run_config_files: dict, started: float,
 ) -> store.BatchInfo:  # fmt: skip
     """One device's batch: its events in the event-log schema, its runs row, written."""
+    ts_us, event_id, parameter = log.ts_us[rows], log.event_id[rows], log.parameter[rows]
     identity = {
         "config": {"device": device, "origin": origin,
-                   "content_sha256": _content_digest(log, rows, cfg, device)},
+                   "content_sha256": _content_digest(ts_us, event_id, parameter, cfg, device)},
         "code": code, "engine": "", "inputs": "",
     }  # fmt: skip
     digest = hashlib.sha256(
@@ -484,8 +507,8 @@ def _write_device(
     ).hexdigest()[:12]
     batch_id = f"{SIMULATOR}-{digest}"
     run_id = run_id_for(SIMULATOR, digest, 0)
-    t_s = (log.ts_us[rows] - origin_us) / 1e6
-    events = _events_table(run_id, device, t_s, log.event_id[rows], log.parameter[rows])
+    t_s = (ts_us - origin_us) / 1e6
+    events = _events_table(run_id, device, t_s, event_id, parameter)
     if cfg is not None:  # one dictionary per column for both parts, written as it is
         events = pa.concat_tables(
             [_config_events(run_id, device, float(t_s[0]), cfg), events]
@@ -537,7 +560,7 @@ def import_hires(
     origin = np.datetime64(origin_us, "us").astype("datetime64[s]").item().isoformat()
     order = log.order
     n = len(order)
-    bounds = np.searchsorted(log.device_index[order], np.arange(len(log.devices) + 1))
+    bounds = log.bounds
 
     files = {"events_file": events.name, "events_sha256": sha_events,
              "config_file": config.name if config is not None else None,
