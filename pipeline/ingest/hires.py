@@ -258,6 +258,7 @@ class _Log:
     devices: list[str]
     order: np.ndarray  # the rows by device, in time order within each
     bounds: np.ndarray  # device d's rows are order[bounds[d] : bounds[d + 1]]
+    detectors: list[set[int]]  # each device's channels with an 81 or 82
     ts_us: np.ndarray
     event_id: np.ndarray
     parameter: np.ndarray
@@ -286,19 +287,36 @@ def read_log(path: Path) -> _Log:
     order = np.argsort(index, kind="stable")
     bounds = np.concatenate([[0], np.cumsum(np.bincount(index, minlength=len(devices)))])
 
-    def backwards(d: int) -> int | None:  # the first row that goes back in time, if any
+    def device_pass(d: int) -> tuple[int | None, set[int]]:
+        """(the first row that goes back in time, if any; the channels with an 81 or 82)"""
         rows = order[bounds[d] : bounds[d + 1]]
         found = np.flatnonzero(np.diff(ts_us[rows]) < 0)
-        return int(rows[found[0] + 1]) if found.size else None
+        codes = event_id[rows]
+        channels = parameter[rows][(codes == 81) | (codes == 82)]
+        return (int(rows[found[0] + 1]) if found.size else None), set(_distinct(channels))
 
     with ThreadPoolExecutor(max_workers=IMPORT_THREADS) as pool:  # numpy releases the GIL
-        rows = [r for r in pool.map(backwards, range(len(devices))) if r is not None]
+        passes = list(pool.map(device_pass, range(len(devices))))
+    rows = [r for r, _ in passes if r is not None]
     if rows:
         raise AcclabError(
             f"{what}: timestamps go backwards for device {devices[index[rows[0]]]} at row "
             f"{rows[0] + 1} (each device's events must be in time order)"
         )
-    return _Log(index, devices, order, bounds, ts_us, event_id, parameter)
+    detectors = [channels for _, channels in passes]
+    return _Log(index, devices, order, bounds, detectors, ts_us, event_id, parameter)
+
+
+def _distinct(values: np.ndarray) -> list[int]:
+    """The distinct integers of ``values`` (a table of their range where it is small)."""
+    if values.size == 0:
+        return []
+    low, high = int(values.min()), int(values.max())
+    if high - low >= _MAX_PAIRS:
+        return np.unique(values).tolist()
+    present = np.zeros(high - low + 1, dtype=bool)
+    present[values - low] = True
+    return (np.flatnonzero(present) + low).tolist()
 
 
 def _device_index(table: pa.Table, what: str) -> tuple[np.ndarray, list[str]]:
@@ -327,23 +345,10 @@ def _device_index(table: pa.Table, what: str) -> tuple[np.ndarray, list[str]]:
 
 def _check_detectors(log: _Log, config: _Config) -> None:
     """Every configured detector appears in the log (an 81 or 82 of its device and channel)."""
-    is_det = (log.event_id == 81) | (log.event_id == 82)
-    devices, channels = log.device_index[is_det].astype(np.int64), log.parameter[is_det]
-    low = int(channels.min()) if channels.size else 0
-    width = int(channels.max()) - low + 1 if channels.size else 1
-    cells = width * max(len(log.devices), 1)
-    if cells <= _MAX_PAIRS:  # a table of every (device, channel): mark the reported ones
-        present = np.zeros(cells, dtype=bool)
-        present[devices * width + (channels - low)] = True
-        reported = {(c // width, c % width + low) for c in np.flatnonzero(present).tolist()}
-    elif cells < 1 << 62:  # each (device, channel) as one integer
-        codes = np.unique(devices * width + (channels - low)).tolist()
-        reported = {(c // width, c % width + low) for c in codes}
-    else:
-        reported = set(zip(devices.tolist(), channels.tolist(), strict=True))
     position = {d: i for i, d in enumerate(log.devices)}
     for device, channel in zip(config.device.to_pylist(), config.channel.tolist(), strict=True):
-        if (position.get(device, -1), channel) not in reported:
+        d = position.get(device)
+        if d is None or channel not in log.detectors[d]:
             raise AcclabError(
                 f"CONFIG: detector {channel} of device {device} never reports in the log "
                 "(no event 81 or 82)"
