@@ -87,7 +87,6 @@ FUNCTIONS = {
     "yellowred": "stop_bar_count",
 }
 _MAX_CODE = 1024
-_CHUNK_ROWS = 1 << 20
 IMPORT_THREADS = 2  # devices written at once (each holds its table in memory; 2 cores suffice)
 _MAX_PAIRS = 1 << 22  # (event id, parameter) pairs: a table of 4 M booleans at most
 
@@ -158,11 +157,18 @@ def _columns(
     return table
 
 
-def _integers(table: pa.Table, name: str, what: str) -> np.ndarray:
+def _integers(table: pa.Table, name: str, what: str, dtype: type = np.int64) -> np.ndarray:
+    """A column as integers (``dtype``: int64, or the int32 an event id fits), converted
+    chunk by chunk into one array (a big log: no second copy of the whole column)."""
     try:
-        return table.column(name).cast(pa.int64()).to_numpy()
+        column = table.column(name).cast(pa.int64())
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
         raise AcclabError(f"{what}: column {name} must hold integers") from None
+    return _concatenate([c.to_numpy().astype(dtype, copy=False) for c in column.chunks], dtype)
+
+
+def _concatenate(parts: list[np.ndarray], dtype: type) -> np.ndarray:
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
 
 
 def _devices(table: pa.Table, what: str) -> pa.Array:
@@ -251,6 +257,8 @@ class _Log:
     device_index: np.ndarray  # index into devices
     devices: list[str]
     order: np.ndarray  # the rows by device, in time order within each
+    bounds: np.ndarray  # device d's rows are order[bounds[d] : bounds[d + 1]]
+    detectors: list[set[int]]  # each device's channels with an 81 or 82
     ts_us: np.ndarray
     event_id: np.ndarray
     parameter: np.ndarray
@@ -262,7 +270,7 @@ def read_log(path: Path) -> _Log:
     table = _columns(_read(path, what), EVENTS_COLUMNS, (), what)
     if table.num_rows == 0:
         raise AcclabError(f"{what} {path.name} has no events")
-    event_id = _integers(table, "EventId", what).astype(np.int32)
+    event_id = _integers(table, "EventId", what, np.int32)
     parameter = _integers(table, "Parameter", what)
     unknown = ~known_event_id(event_id)
     if unknown.any():
@@ -277,17 +285,38 @@ def read_log(path: Path) -> _Log:
     del table
     # by device, file order within (stable); the file order must be time order
     order = np.argsort(index, kind="stable")
-    ts_sorted = ts_us[order]
-    same = index[order][1:] == index[order][:-1]
-    backwards = np.flatnonzero(same & (np.diff(ts_sorted) < 0))
-    del ts_sorted, same
-    if backwards.size:
-        row = int(order[backwards[0] + 1])
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(index, minlength=len(devices)))])
+
+    def device_pass(d: int) -> tuple[int | None, set[int]]:
+        """(the first row that goes back in time, if any; the channels with an 81 or 82)"""
+        rows = order[bounds[d] : bounds[d + 1]]
+        found = np.flatnonzero(np.diff(ts_us[rows]) < 0)
+        codes = event_id[rows]
+        channels = parameter[rows][(codes == 81) | (codes == 82)]
+        return (int(rows[found[0] + 1]) if found.size else None), set(_distinct(channels))
+
+    with ThreadPoolExecutor(max_workers=IMPORT_THREADS) as pool:  # numpy releases the GIL
+        passes = list(pool.map(device_pass, range(len(devices))))
+    rows = [r for r, _ in passes if r is not None]
+    if rows:
         raise AcclabError(
-            f"{what}: timestamps go backwards for device {devices[index[row]]} at row "
-            f"{row + 1} (each device's events must be in time order)"
+            f"{what}: timestamps go backwards for device {devices[index[rows[0]]]} at row "
+            f"{rows[0] + 1} (each device's events must be in time order)"
         )
-    return _Log(index, devices, order, ts_us, event_id, parameter)
+    detectors = [channels for _, channels in passes]
+    return _Log(index, devices, order, bounds, detectors, ts_us, event_id, parameter)
+
+
+def _distinct(values: np.ndarray) -> list[int]:
+    """The distinct integers of ``values`` (a table of their range where it is small)."""
+    if values.size == 0:
+        return []
+    low, high = int(values.min()), int(values.max())
+    if high - low >= _MAX_PAIRS:
+        return np.unique(values).tolist()
+    present = np.zeros(high - low + 1, dtype=bool)
+    present[values - low] = True
+    return (np.flatnonzero(present) + low).tolist()
 
 
 def _device_index(table: pa.Table, what: str) -> tuple[np.ndarray, list[str]]:
@@ -300,27 +329,26 @@ def _device_index(table: pa.Table, what: str) -> tuple[np.ndarray, list[str]]:
         except pa.ArrowInvalid:
             raise AcclabError(f"{what}: column DeviceId must hold integers or text") from None
     uniques = pc.unique(column)
-    position = pc.index_in(column, value_set=uniques).to_numpy().astype(np.int32)
     names = [str(v).strip() for v in uniques.to_pylist()]
     devices = sorted(set(names), key=names.index)
     remap = np.array([devices.index(n) for n in names], dtype=np.int32)
+    if pa.types.is_integer(column.type):  # a table of every id in their range: no hashing
+        low, high = int(pc.min(uniques).as_py()), int(pc.max(uniques).as_py())
+        if high - low < _MAX_PAIRS:
+            lookup = np.zeros(high - low + 1, dtype=np.int32)
+            lookup[uniques.to_numpy().astype(np.int64) - low] = remap
+            parts = [lookup[c.to_numpy().astype(np.int64) - low] for c in column.chunks]
+            return _concatenate(parts, np.int32), devices
+    position = pc.index_in(column, value_set=uniques).to_numpy().astype(np.int32)
     return remap[position], devices
 
 
 def _check_detectors(log: _Log, config: _Config) -> None:
     """Every configured detector appears in the log (an 81 or 82 of its device and channel)."""
-    is_det = (log.event_id == 81) | (log.event_id == 82)
-    devices, channels = log.device_index[is_det].astype(np.int64), log.parameter[is_det]
-    low = int(channels.min()) if channels.size else 0
-    width = int(channels.max()) - low + 1 if channels.size else 1
-    if width * max(len(log.devices), 1) < 1 << 62:  # each (device, channel) as one integer
-        codes = np.unique(devices * width + (channels - low)).tolist()
-        reported = {(c // width, c % width + low) for c in codes}
-    else:
-        reported = set(zip(devices.tolist(), channels.tolist(), strict=True))
     position = {d: i for i, d in enumerate(log.devices)}
     for device, channel in zip(config.device.to_pylist(), config.channel.tolist(), strict=True):
-        if (position.get(device, -1), channel) not in reported:
+        d = position.get(device)
+        if d is None or channel not in log.detectors[d]:
             raise AcclabError(
                 f"CONFIG: detector {channel} of device {device} never reports in the log "
                 "(no event 81 or 82)"
@@ -343,30 +371,51 @@ _KEY2 = _lookup({**dict.fromkeys(PHASE_STATES, ";state="),
 _VALUE2 = _lookup({**PHASE_STATES, **PHASE_ENDS}, None)
 
 
-def _events_chunk(
-    run_id: pa.Array, source_device: pa.Array, t_s: np.ndarray, event_id: np.ndarray,
-    parameter: np.ndarray,
-) -> pa.Table:  # fmt: skip
-    """The events of one chunk of the log in the event-log schema."""
-    codes = pa.array(event_id.astype(np.int32))
-    kind = _KIND.take(codes)
-    is_det = pa.array((event_id == 81) | (event_id == 82))
+# the text columns of an imported log's events are dictionaries (few values each: a run id,
+# the kinds, the device and detector channels, one detail per event id and parameter);
+# pipeline.store writes them as they are, and readers see events_schema's strings
+_TEXT_COLUMNS = ("run_id", "kind", "source", "detail")
+_EVENTS_DICTIONARY_SCHEMA = pa.schema(
+    [f.with_type(pa.dictionary(pa.int32(), f.type)) if f.name in _TEXT_COLUMNS else f
+     for f in events_schema()]
+)  # fmt: skip
+
+
+def _events_table(
+    run_id: str, device: str, t_s: np.ndarray, event_id: np.ndarray, parameter: np.ndarray
+) -> pa.Table:
+    """One device's events in the event-log schema (its text columns as dictionaries): the
+    texts of each distinct (event id, parameter), then each row's index among them."""
     combos = _combinations(event_id, parameter)
-    if combos is None:
-        param_text, detail = _texts(event_id, parameter)
-    else:  # the texts of each distinct (event id, parameter), then one take per row
+    if combos is None:  # a parameter range too wide for a table of pairs: the rows' own
+        inverse, unique_event_id, unique_parameter = None, event_id, parameter
+    else:
         inverse, unique_event_id, unique_parameter = combos
-        param_text, detail = (t.take(inverse) for t in _texts(unique_event_id, unique_parameter))
-    source = pc.if_else(is_det, param_text, source_device)
-    n = len(codes)
-    return pa.table(
-        {
-            "run_id": run_id, "t": pa.array(t_s, pa.float64()), "kind": kind, "source": source,
-            "veh_id": pa.nulls(n, pa.int32()), "vtype": pa.nulls(n, pa.string()),
-            "v": pa.nulls(n, pa.float64()), "gap": pa.nulls(n, pa.float64()), "detail": detail,
-        },
-        schema=events_schema(),
-    )  # fmt: skip
+    codes = pa.array(unique_event_id.astype(np.int32))
+    is_det = pa.array((unique_event_id == 81) | (unique_event_id == 82))
+    param_text, detail = _texts(unique_event_id, unique_parameter)
+    source = pc.if_else(is_det, param_text, pa.scalar(device, pa.string()))
+    n = len(t_s)
+    columns = {
+        "run_id": pa.DictionaryArray.from_arrays(
+            pa.array(np.zeros(n, dtype=np.int32)), pa.array([run_id], pa.string())
+        ),
+        "t": pa.array(t_s, pa.float64()),
+        "kind": _dictionary(_KIND.take(codes), inverse),
+        "source": _dictionary(source, inverse),
+        "veh_id": pa.nulls(n, pa.int32()), "vtype": pa.nulls(n, pa.string()),
+        "v": pa.nulls(n, pa.float64()), "gap": pa.nulls(n, pa.float64()),
+        "detail": _dictionary(detail, inverse),
+    }  # fmt: skip
+    return pa.table(columns, schema=_EVENTS_DICTIONARY_SCHEMA)
+
+
+def _dictionary(values: pa.Array, inverse: pa.Array | None) -> pa.DictionaryArray:
+    """``values`` (one per distinct pair) of every row, as a dictionary of their distinct
+    texts (in the order they first appear: the same log gives the same dictionary)."""
+    encoded = pc.dictionary_encode(values)
+    indices = encoded.indices if inverse is None else encoded.indices.take(inverse)
+    return pa.DictionaryArray.from_arrays(indices, encoded.dictionary)
 
 
 def _texts(event_id: np.ndarray, parameter: np.ndarray) -> tuple[pa.Array, pa.Array]:
@@ -420,14 +469,22 @@ def _config_events(run_id: str, device: str, t0_s: float, config: _Config) -> pa
                 f"label={label}",
             }
         )  # fmt: skip
-    return pa.Table.from_pylist(rows, schema=events_schema())
+    table = pa.Table.from_pylist(rows, schema=events_schema())
+    return pa.table(
+        [pc.dictionary_encode(table[f.name]).cast(f.type) if f.name in _TEXT_COLUMNS
+         else table[f.name] for f in _EVENTS_DICTIONARY_SCHEMA],
+        schema=_EVENTS_DICTIONARY_SCHEMA,
+    )  # fmt: skip
 
 
-def _content_digest(log: _Log, rows: np.ndarray, config: _Config | None, device: str) -> str:
+def _content_digest(
+    ts_us: np.ndarray, event_id: np.ndarray, parameter: np.ndarray, config: _Config | None,
+    device: str,
+) -> str:  # fmt: skip
     """SHA-256 of one device's events (time, id, parameter, in time order) and its
     configured detectors: the same device's log from any file names the same batch."""
     h = hashlib.sha256()
-    for values in (log.ts_us[rows], log.event_id[rows], log.parameter[rows]):
+    for values in (ts_us, event_id, parameter):
         h.update(np.ascontiguousarray(values, dtype=np.int64).tobytes())
     if config is not None:
         mask = np.asarray(pc.equal(config.device, device).to_numpy(zero_copy_only=False))
@@ -441,34 +498,26 @@ def _content_digest(log: _Log, rows: np.ndarray, config: _Config | None, device:
 
 def _write_device(
     data_dir: Path, log: _Log, rows: np.ndarray, device: str, cfg: _Config | None,
-    origin: str, origin_us: int, *, run_config_files: dict, started: float,
+    origin: str, origin_us: int, *, code: str, run_config_files: dict, started: float,
 ) -> store.BatchInfo:  # fmt: skip
     """One device's batch: its events in the event-log schema, its runs row, written."""
+    ts_us, event_id, parameter = log.ts_us[rows], log.event_id[rows], log.parameter[rows]
     identity = {
         "config": {"device": device, "origin": origin,
-                   "content_sha256": _content_digest(log, rows, cfg, device)},
-        "code": code_digest(SIMULATOR), "engine": "", "inputs": "",
+                   "content_sha256": _content_digest(ts_us, event_id, parameter, cfg, device)},
+        "code": code, "engine": "", "inputs": "",
     }  # fmt: skip
     digest = hashlib.sha256(
         json.dumps(identity, sort_keys=True, separators=(",", ":")).encode()
     ).hexdigest()[:12]
     batch_id = f"{SIMULATOR}-{digest}"
     run_id = run_id_for(SIMULATOR, digest, 0)
-    t_s = (log.ts_us[rows] - origin_us) / 1e6
-    chunks = []
-    run_ids = pa.array([run_id], pa.string())
-    device_text = pa.array([device], pa.string())
-    for start in range(0, len(rows), _CHUNK_ROWS):
-        part = rows[start : start + _CHUNK_ROWS]
-        zeros = np.zeros(len(part), dtype=np.int32)
-        chunks.append(
-            _events_chunk(
-                run_ids.take(zeros), device_text.take(zeros),
-                t_s[start : start + len(part)], log.event_id[part], log.parameter[part],
-            )
-        )  # fmt: skip
-    if cfg is not None:
-        chunks.insert(0, _config_events(run_id, device, float(t_s[0]), cfg))
+    t_s = (ts_us - origin_us) / 1e6
+    events = _events_table(run_id, device, t_s, event_id, parameter)
+    if cfg is not None:  # one dictionary per column for both parts, written as it is
+        events = pa.concat_tables(
+            [_config_events(run_id, device, float(t_s[0]), cfg), events]
+        ).unify_dictionaries()
     run_config = {"device": device, "origin": origin, **run_config_files}
     config_json = json.dumps(run_config, sort_keys=True, separators=(",", ":"))
     runs = pa.table(
@@ -483,8 +532,7 @@ def _write_device(
         },
         schema=SIM_RUNS_SCHEMA,
     )  # fmt: skip
-    result = SimulationResult(runs=runs, steps=steps_schema().empty_table(),
-                              events=pa.concat_tables(chunks))  # fmt: skip
+    result = SimulationResult(runs=runs, steps=steps_schema().empty_table(), events=events)
     return store.write_batch(
         data_dir, batch_id, result, simulator=SIMULATOR, config=run_config,
         identity=identity, case_id=batch_id, seed=0, sweep_id=None,
@@ -504,23 +552,29 @@ def import_hires(
     started = time.perf_counter()
     say = progress or (lambda _what, _done, _total: None)
     say("reading", 0, 1)
-    log = read_log(events)
-    cfg = read_config(config) if config is not None else None
-    if cfg is not None:
-        _check_detectors(log, cfg)
+    # the files' SHA-256 meanwhile (hashlib releases the GIL)
+    with ThreadPoolExecutor(max_workers=1) as hasher:
+        digests = hasher.submit(lambda: (_sha256(events), _sha256(config)))
+        log = read_log(events)
+        cfg = read_config(config) if config is not None else None
+        if cfg is not None:
+            _check_detectors(log, cfg)
+        sha_events, sha_config = digests.result()
     say("reading", 1, 1)
     origin_us = int(np.min(log.ts_us)) // 86_400_000_000 * 86_400_000_000
     origin = np.datetime64(origin_us, "us").astype("datetime64[s]").item().isoformat()
-    sha_events, sha_config = _sha256(events), _sha256(config)
     order = log.order
     n = len(order)
-    bounds = np.searchsorted(log.device_index[order], np.arange(len(log.devices) + 1))
+    bounds = log.bounds
 
     files = {"events_file": events.name, "events_sha256": sha_events,
              "config_file": config.name if config is not None else None,
              "config_sha256": sha_config}  # fmt: skip
     # devices are written side by side: Parquet encoding, hashing and fsync release the GIL
     # (each batch is atomic on its own, so an interrupted import keeps whole devices only)
+    # the contract's code digest once, here: it parses source files, and CPython 3.11's
+    # ast.parse fails at random when two threads run it at once
+    code = code_digest(SIMULATOR)
     written: list[store.BatchInfo | None] = [None] * len(log.devices)
     done = 0
     say("importing", 0, n)
@@ -529,7 +583,7 @@ def import_hires(
         futures = {
             pool.submit(
                 _write_device, data_dir, log, order[bounds[d] : bounds[d + 1]], device, cfg,
-                origin, origin_us, run_config_files=files, started=started,
+                origin, origin_us, code=code, run_config_files=files, started=started,
             ): d
             for d, device in enumerate(log.devices)
         }  # fmt: skip

@@ -13,6 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 import cli
+from eventlog.schema import events_schema
 from pipeline.errors import AcclabError
 from pipeline.ingest.hires import import_hires
 from pipeline.sql.catalog import open_catalog
@@ -114,6 +115,15 @@ def test_events_are_mapped_as_documented(imported):
     ]  # fmt: skip
 
 
+def test_stored_events_have_the_event_log_schema(imported):
+    # the import builds its text columns as dictionaries; the file shows the plain schema
+    _, result = imported
+    for batch in result.batches:
+        events = pq.read_table(batch.path / "events.parquet")
+        assert events.schema == events_schema()
+        assert pq.read_schema(batch.path / "events.parquet") == events_schema()
+
+
 def test_hires_events_give_back_the_log(imported):
     """The view maps every stored event back to its Indiana code, time and device."""
     data, _ = imported
@@ -126,7 +136,9 @@ def test_hires_events_give_back_the_log(imported):
 def test_detector_config_view(imported):
     data, _ = imported
     con = open_catalog(data, notice=None)
-    got = run_sql(con, "select device, channel, phase, function, label from detector_config")
+    got = run_sql(
+        con, "select device, channel, phase, function, label from detector_config order by device"
+    )
     assert got.to_pylist() == [
         {"device": "7", "channel": 5, "phase": 2, "function": "stop_bar_presence",
          "label": "Presence"},
