@@ -1,5 +1,12 @@
-"""Suite-wide: the files with a test marked ``slow`` are collected first.
+"""Suite-wide: compiled modules are cached, and the files with a test marked ``slow`` are
+handed to the workers first.
 
+Caching: with PYTHONDONTWRITEBYTECODE set (as on some CI machines), every worker and every
+subprocess a test starts would compile the whole product from source, and pytest would
+rewrite the asserts of every test file again (seconds per process). The suite writes
+``__pycache__`` anyway (ignored by git); subprocesses read it even when they may not write.
+
+Order:
 pytest-xdist (``--dist loadfile``) hands whole files to the workers in collection order, so a
 long file collected last keeps one worker busy while the other waits: with the long files
 first, the last ones to start are short and both cores stay busy to the end. The order of
@@ -8,7 +15,11 @@ the files is otherwise kept, and so is the order of the tests within a file.
 
 from __future__ import annotations
 
+import sys
+
 import pytest
+
+sys.dont_write_bytecode = False
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
