@@ -68,7 +68,7 @@ def test_sweep_runs_once_and_records_its_id(tmp_path):
 def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path, procs):
     """kill -9 of the sweep's process alone (not its process group): its fork server and
     workers go by themselves; the stored batches are whole and a re-run adds the rest."""
-    n_points, reps = 6, 5
+    n_points, reps = 6, 10
     args = [
         "sweep",
         "micro",
