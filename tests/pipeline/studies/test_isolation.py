@@ -73,6 +73,9 @@ def _figure_data(data_dir: Path, study_ids: dict[str, str], monkeypatch, tmp: Pa
                 arr = coll.get_array()
                 if arr is not None:
                     arrays.append(np.ma.filled(np.asarray(arr, float), np.nan))
+                if hasattr(coll, "get_coordinates"):  # a mesh: its grid, not a path per cell
+                    arrays.append(np.asarray(coll.get_coordinates(), float))
+                    continue
                 for path in coll.get_paths():
                     arrays.append(np.asarray(path.vertices, float))
         captured[name] = arrays
