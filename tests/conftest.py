@@ -1,5 +1,11 @@
-"""Suite-wide: compiled modules are cached, and the files with a test marked ``slow`` are
-handed to the workers first.
+"""Suite-wide: stores without fsync, compiled modules cached, and the files with a test
+marked ``slow`` handed to the workers first.
+
+Stores: ``ACCLAB_FSYNC=0`` (unless the environment sets it): the test stores are thrown
+away, and syncing every batch to disk was about a twentieth of the suite's time. Batches
+are still written to a temporary directory and renamed into place, so what a killed process
+leaves is what it leaves without the setting; ``tests/pipeline/store/test_store.py`` checks
+both settings.
 
 Caching: with PYTHONDONTWRITEBYTECODE set (as on some CI machines), every worker and every
 subprocess a test starts would compile the whole product from source, and pytest would
@@ -15,10 +21,12 @@ the files is otherwise kept, and so is the order of the tests within a file.
 
 from __future__ import annotations
 
+import os
 import sys
 
 import pytest
 
+os.environ.setdefault("ACCLAB_FSYNC", "0")  # inherited by every subprocess a test starts
 sys.dont_write_bytecode = False
 
 

@@ -15,7 +15,8 @@ never read by default.
 
 Writes. A batch is written into ``store/.tmp-<batch_id>-<host>-<pid>-<n>/``; every file and
 the directory are fsynced, the directory is renamed into place, and the store directory is
-fsynced, so a batch either appears complete or not at all, also after a power loss. A
+fsynced, so a batch either appears complete or not at all, also after a power loss
+(``ACCLAB_FSYNC=0`` skips the syncs, :func:`fsync_enabled`: then only a killed process). A
 temporary directory is removed by a later write only when it belongs to this host and its
 process is gone, or when it is older than ``STALE_TMP_AGE_S`` (another host's, on a shared
 file system, is never removed while it may still be written).
@@ -531,7 +532,17 @@ def _stored_runs(
     return pa.table({f.name: columns[f.name] for f in RUNS_SCHEMA}, schema=RUNS_SCHEMA)
 
 
+def fsync_enabled() -> bool:
+    """False when ``ACCLAB_FSYNC=0``: no fsync at all, for throwaway stores (the test suite
+    sets it). A batch still appears whole or not at all when a process dies (the rename is
+    atomic, the page cache survives); only a power loss or an OS crash could then leave a
+    batch half on disk, which the next read's verification sets aside."""
+    return os.environ.get("ACCLAB_FSYNC", "1") != "0"
+
+
 def _fsync_file(path: Path) -> None:
+    if not fsync_enabled():
+        return
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
@@ -540,6 +551,8 @@ def _fsync_file(path: Path) -> None:
 
 
 def _fsync_dir(path: Path) -> None:
+    if not fsync_enabled():
+        return
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     except OSError:

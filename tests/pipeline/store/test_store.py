@@ -369,3 +369,23 @@ def test_a_sweep_record_of_the_wrong_shape_is_named_and_ignored(tmp_path, capsys
     assert store.sweep_batches(tmp_path) == [("sweep-good", "b1")]
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "sweep-bad.json" in err[0] and "batch_ids" in err[0]
+
+
+@pytest.mark.parametrize(("setting", "synced"), [("1", True), ("0", False), (None, True)])
+def test_acclab_fsync_0_skips_every_fsync_and_the_batch_is_whole(
+    tmp_path, monkeypatch, setting, synced
+):
+    """A batch's files, its directory and the store directory are fsynced by default (and
+    with ACCLAB_FSYNC=1); ACCLAB_FSYNC=0 (the test suite's setting) skips them all, and the
+    batch is written and verifies the same."""
+    if setting is None:
+        monkeypatch.delenv("ACCLAB_FSYNC", raising=False)
+    else:
+        monkeypatch.setenv("ACCLAB_FSYNC", setting)
+    synced_fds: list[int] = []
+    real_fsync = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced_fds.append(fd), real_fsync(fd))[1])
+    info = ensure_batch(tmp_path, "micro", build_config("micro", SMALL))
+    # the batch's Parquet files and manifest, its directory, the store: at least 5 syncs
+    assert (len(synced_fds) >= 5) is synced and (len(synced_fds) == 0) is not synced
+    assert store.verify_batch(info.path, deep=True) is None
