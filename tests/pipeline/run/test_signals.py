@@ -55,7 +55,8 @@ def stored_batches(data_dir: Path) -> list[Path]:
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_signal_stops_the_sweep_and_every_worker(tmp_path, signum, procs):
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # every fsync on (the suite's stores skip them): the batches a user's sweep writes
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "ACCLAB_FSYNC": "1"}
     proc = subprocess.Popen(
         sweep_command(tmp_path / "data"), cwd=tmp_path, env=env, text=True,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE,

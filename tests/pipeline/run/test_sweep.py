@@ -84,8 +84,11 @@ def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path, procs):
         "2",
     ]
     cmd = [sys.executable, "-c", "from cli import main; main()", "--data-dir", str(tmp_path)]
+    # with every fsync (the suite's stores skip them): what kill -9 leaves is what a user's
+    # store would hold, and the batches take long enough to be killed mid-way
+    env = {**os.environ, "ACCLAB_FSYNC": "1"}
     proc = subprocess.Popen(cmd + args, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)  # fmt: skip
+                            stderr=subprocess.DEVNULL, env=env)  # fmt: skip
     kids: list[int] = []
     try:
         deadline = time.time() + 120
