@@ -49,7 +49,8 @@ ALLOWED = {
         "pipeline/sql/catalog.py",
         "open_catalog",
     ): "connection settings and the runs views over the store's selection (a user's --where)",
-    ("pipeline/sql/catalog.py", "connect_tables"): "connection settings (no progress bar)",
+    ("pipeline/sql/catalog.py", "_new_connection"): "connection settings (no progress bar, "
+    "ASOF joins as merges)",
     (
         "pipeline/sql/catalog.py",
         "_materialize",

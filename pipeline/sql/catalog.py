@@ -162,13 +162,7 @@ def open_catalog(
             raise AcclabError(f"no run {missing[0]!r} in the store (see `acclab runs`)")
         runs = runs.filter(pc.is_in(runs["run_id"], value_set=pa.array(run_ids, pa.string())))
 
-    con = duckdb.connect(":memory:")
-    con.execute("set enable_progress_bar = false")  # it would write into our tables
-    # every ASOF join as a sorted merge: DuckDB otherwise rewrites one whose left side it
-    # expects to be small into a join on the equality keys plus an arg_max, and misjudges
-    # that side behind a filter on a list of run ids (a figure's crossings against a study's
-    # steps log took 2.7 s instead of 0.3 s); the rows are the same either way
-    con.execute("set asof_loop_join_threshold = 0")
+    con = _new_connection()
     if threads:
         con.execute(f"set threads = {int(threads)}")
     # pipeline.sql.sandbox: reads the store, writes nowhere
@@ -246,14 +240,24 @@ def connect_tables(
     views and metric views as :func:`open_catalog`. ``runs`` may be what a simulator
     returns: missing store columns are filled (``batch_id`` and ``case_id`` = the run id
     less ``-rNNN``, so the replicates of one batch form one case)."""
-    con = duckdb.connect(":memory:")
-    con.execute("set enable_progress_bar = false")
-    con.execute("set asof_loop_join_threshold = 0")  # as open_catalog: ASOF as a merge
+    con = _new_connection()
     con.register("runs", conform_runs(runs if runs is not None else RUNS_SCHEMA.empty_table()))
     given = {"steps": steps, "events": events, "links": links}
     for name, table in given.items():
         con.register(name, table if table is not None else _EMPTY[name].empty_table())
     create_metric_views(con)
+    return con
+
+
+def _new_connection() -> duckdb.DuckDBPyConnection:
+    """An in-memory DuckDB connection with the settings of every catalog."""
+    con = duckdb.connect(":memory:")
+    con.execute("set enable_progress_bar = false")  # it would write into our tables
+    # every ASOF join as a sorted merge: DuckDB otherwise rewrites one whose left side it
+    # expects to be small into a join on the equality keys plus an arg_max, and misjudges
+    # that side behind a filter on a list of run ids (a figure's crossings against a study's
+    # steps log took 2.7 s instead of 0.3 s); the rows are the same either way
+    con.execute("set asof_loop_join_threshold = 0")
     return con
 
 
