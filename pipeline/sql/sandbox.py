@@ -254,6 +254,7 @@ def check_variables(variables: dict[str, object] | None, metric: str | None = No
 # ---------------------------------------------------------------- limits of ad hoc SQL
 
 DEFAULT_TIMEOUT_S = 60.0
+_REINTERRUPT_S = 0.02  # how often a noted SIGINT or time limit interrupts again until obeyed
 DEFAULT_MEMORY = "4GB"
 _MEMORY_RE = re.compile(r"^\s*([0-9]+(?:\.[0-9]+)?)\s*(KB|MB|GB|TB|KiB|MiB|GiB|TiB)\s*$", re.I)
 
@@ -314,7 +315,7 @@ def unwatch_sigint() -> None:
     signal.set_wakeup_fd(_Sigint.previous_fd)
     os.close(_Sigint.read_fd)
     os.close(_Sigint.write_fd)  # type: ignore[attr-defined]
-    _Sigint.read_fd = None
+    _Sigint.read_fd, _Sigint.seen = None, False  # a later query in this process is not stopped
 
 
 def sigint_seen() -> bool:
@@ -350,13 +351,18 @@ def limited(con: duckdb.DuckDBPyConnection, limits: Limits) -> Iterator[None]:
             if readable and sigint_seen():
                 why.append("sigint")
                 break
-        if why and not done.is_set():
+        # an interrupt that lands before DuckDB has started the statement is lost (DuckDB
+        # clears it when a statement begins): keep interrupting until the block has ended
+        while why and not done.is_set():
             con.interrupt()
+            done.wait(_REINTERRUPT_S)
 
     watcher = threading.Thread(target=watch, name="acclab-sql-limits", daemon=True)
     watcher.start()
     try:
         yield
+        if "sigint" in why or sigint_seen():  # the block finished although SIGINT came
+            raise KeyboardInterrupt
     except Exception as exc:
         if "sigint" in why or sigint_seen():
             raise KeyboardInterrupt from None

@@ -250,6 +250,47 @@ def test_time_limit_stops_an_endless_query(store):
     assert con.sql("select 42 as x").fetchall() == [(42,)]  # the connection still works
 
 
+def _sigint_noted() -> None:
+    """What the C-level SIGINT handler does first: the signal's number in the wakeup pipe
+    (Python's own handler runs later, on the main thread, if at all before DuckDB is done)."""
+    import os
+    import signal
+
+    os.write(sandbox._Sigint.write_fd, bytes([signal.SIGINT]))
+
+
+def test_a_sigint_noted_before_the_statement_starts_still_stops_it():
+    """The watcher sees the SIGINT while no statement runs yet (DuckDB drops an interrupt
+    that comes before a statement starts): the query that follows is stopped all the same,
+    at once, not run to its end (about a minute on two cores)."""
+    import time
+
+    cross = "select sum(a.range * b.range) from range(100000) a, range(100000) b"
+    con = duckdb.connect()
+    sandbox.watch_sigint()
+    try:
+        _sigint_noted()
+        started = time.monotonic()
+        with pytest.raises(KeyboardInterrupt), sandbox.limited(con, sandbox.Limits()):
+            time.sleep(0.3)  # the watcher has seen the SIGINT and interrupted nothing
+            con.sql(cross).fetchall()
+        assert time.monotonic() - started < 5
+    finally:
+        sandbox.unwatch_sigint()
+    assert con.sql("select 42").fetchall() == [(42,)]  # no interrupt is left behind
+
+
+def test_a_block_that_ends_although_sigint_came_is_still_interrupted():
+    con = duckdb.connect()
+    sandbox.watch_sigint()
+    try:
+        with pytest.raises(KeyboardInterrupt), sandbox.limited(con, sandbox.Limits()):
+            _sigint_noted()
+            assert con.sql("select 1").fetchall() == [(1,)]
+    finally:
+        sandbox.unwatch_sigint()
+
+
 def test_memory_limit_stops_a_large_query(store):
     import acclab
 
