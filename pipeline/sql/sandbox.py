@@ -336,6 +336,10 @@ def limited(con: duckdb.DuckDBPyConnection, limits: Limits) -> Iterator[None]:
     line, a SIGINT a KeyboardInterrupt (the CLI's guard answers it with exit 130)."""
     done = threading.Event()
     why: list[str] = []
+    sigint_fd = _Sigint.read_fd
+    # the block's end wakes the watcher at once (a select on the SIGINT pipe alone would
+    # keep every query waiting for its timeout to pass)
+    wake_r, wake_w = os.pipe() if sigint_fd is not None else (-1, -1)
 
     def watch() -> None:
         deadline = time.monotonic() + limits.timeout_s
@@ -344,11 +348,11 @@ def limited(con: duckdb.DuckDBPyConnection, limits: Limits) -> Iterator[None]:
             if left <= 0:
                 why.append("timeout")
                 break
-            if _Sigint.read_fd is None:
-                done.wait(min(left, 0.5))
+            if sigint_fd is None:
+                done.wait(left)
                 continue
-            readable, _, _ = select.select([_Sigint.read_fd], [], [], min(left, 0.5))
-            if readable and sigint_seen():
+            readable, _, _ = select.select([sigint_fd, wake_r], [], [], left)
+            if sigint_fd in readable and sigint_seen():
                 why.append("sigint")
                 break
         # an interrupt that lands before DuckDB has started the statement is lost (DuckDB
@@ -379,7 +383,12 @@ def limited(con: duckdb.DuckDBPyConnection, limits: Limits) -> Iterator[None]:
         raise
     finally:
         done.set()
+        if wake_w >= 0:
+            os.write(wake_w, b"x")
         watcher.join()
+        if wake_w >= 0:
+            os.close(wake_r)
+            os.close(wake_w)
 
 
 def _is_interrupt(exc: BaseException) -> bool:
