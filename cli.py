@@ -117,6 +117,7 @@ class Guarded(TyperGroup):
 
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
         sandbox.watch_sigint()
+        _started()
         try:
             code = super().main(*args, standalone_mode=False, **kwargs)
         except click_errors.NoArgsIsHelpError as exc:
@@ -943,11 +944,20 @@ def prune(
     commands.prune(data_dir(ctx), stale, out)
 
 
-if _STARTING:  # loaded: Python's own SIGINT handling again (KeyboardInterrupt, the guard)
-    signal.signal(signal.SIGINT, _PREVIOUS_SIGINT)
+def _started() -> None:
+    """Python's own SIGINT handling again (KeyboardInterrupt, the guard), once the guard
+    notes SIGINT: until then (loading, typer building the command tree) Ctrl-C is the
+    starting handler's one line and exit 130."""
+    if _STARTING and signal.getsignal(signal.SIGINT) is _interrupted_while_starting:
+        signal.signal(signal.SIGINT, _PREVIOUS_SIGINT)
+
+
+_started()  # imported as a library (a notebook, the tests): nothing more to wait for
 
 
 def main() -> None:
+    if _STARTING:  # the command line: the starting handler until the guard takes over
+        signal.signal(signal.SIGINT, _interrupted_while_starting)
     sys.exit(app())
 
 

@@ -17,6 +17,10 @@ pytest-xdist (``--dist loadfile``) hands whole files to the workers in collectio
 long file collected last keeps one worker busy while the other waits: with the long files
 first, the last ones to start are short and both cores stay busy to the end. The order of
 the files is otherwise kept, and so is the order of the tests within a file.
+
+The CLI's command tree: typer's CliRunner rebuilds the click command of ``cli.app`` on every
+invoke (about 30 ms of introspection of every command's signature, several hundred times in
+the suite); it is built once per app here. A real ``acclab`` process builds it once anyway.
 """
 
 from __future__ import annotations
@@ -25,9 +29,22 @@ import os
 import sys
 
 import pytest
+import typer.testing
 
 os.environ.setdefault("ACCLAB_FSYNC", "0")  # inherited by every subprocess a test starts
 sys.dont_write_bytecode = False
+
+_build_command = typer.testing._get_command
+_commands: dict[object, object] = {}
+
+
+def _command_of(app):  # the app as key keeps it alive, so no other app takes its place
+    if app not in _commands:
+        _commands[app] = _build_command(app)
+    return _commands[app]
+
+
+typer.testing._get_command = _command_of
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -970,6 +970,28 @@ def test_ctrl_c_is_one_line_and_exit_130(data_dir, started):
     assert time.monotonic() - sent < 10
 
 
+def test_ctrl_c_while_typer_builds_the_commands_is_one_line_and_130():
+    """After the imports and before the guard notes SIGINT, typer builds the command tree
+    (tens of milliseconds): a SIGINT then is still one line and exit 130, not a traceback."""
+    root = Path(__file__).resolve().parent.parent
+    code = (
+        "import os, signal, sys\n"
+        "import typer.main\n"
+        "import cli\n"
+        "build = typer.main.get_command\n"
+        "def interrupted(app):\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    return build(app)\n"
+        "typer.main.get_command = interrupted\n"
+        "sys.argv = ['acclab', '--help']\n"
+        "cli.main()\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=root, timeout=60)  # fmt: skip
+    assert out.returncode == 130, out.stderr
+    assert out.stderr.strip() == "interrupted (SIGINT)", out.stderr
+
+
 def test_sigint_turned_into_an_sql_error_is_still_130(monkeypatch):
     """Code that wraps DuckDB's interrupt as an AcclabError ("SQL error: ...") on its way up
     does not decide the answer: the SIGINT noted by the guard does."""
