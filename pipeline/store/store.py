@@ -600,14 +600,23 @@ def remove_stale_tmp(root: Path, *, now: float | None = None) -> list[Path]:
 
 
 def pid_alive(pid: int) -> bool:
-    """Whether a process of this host with this pid exists."""
+    """Whether a process of this host with this pid exists and has not exited. A zombie
+    (exited, its status not yet collected by its parent) counts as gone: a killed sweep's
+    workers are orphans, and where PID 1 never collects orphans (some containers) they stay
+    zombies for ever, which would keep their temporary batches from being removed."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
+        pass
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:  # gone meanwhile, or a system without /proc
+        return not Path("/proc/self/stat").exists()
+    except OSError:
         return True
-    return True
+    return stat.rsplit(")", 1)[1].split()[0] not in ("Z", "X")
 
 
 def require_writable(data_dir: Path) -> None:

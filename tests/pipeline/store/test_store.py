@@ -83,6 +83,30 @@ def test_stale_temporary_directory_is_ignored_then_removed(tmp_path):
     assert [n for n in os.listdir(tmp_path / "store") if not n.startswith(".")] == [batch_id]
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="needs Linux /proc")
+def test_a_zombies_temporary_batch_is_removed(tmp_path):
+    """A process that has exited but was never collected (a killed sweep's orphaned worker
+    where PID 1 collects nothing) is gone: its temporary batch is removed."""
+    import subprocess
+
+    child = subprocess.Popen(["sleep", "0"])
+    try:
+        stat = Path(f"/proc/{child.pid}/stat")
+        deadline = time.monotonic() + 10
+        while stat.read_text().rsplit(")", 1)[1].split()[0] != "Z":  # exited, not waited for
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        assert not store.pid_alive(child.pid)
+        root = tmp_path / "store"
+        zombies = root / f".tmp-micro-eee-{store.host_name()}-{child.pid}-0"
+        zombies.mkdir(parents=True)
+        assert store.remove_stale_tmp(root) == [zombies] and not zombies.exists()
+    finally:
+        child.wait()
+    assert store.pid_alive(os.getpid())
+    assert not store.pid_alive(child.pid)  # collected: no such process
+
+
 def test_two_hosts_share_a_store(tmp_path):
     """A host removes its own dead temporaries, never another host's live-looking ones,
     and anyone's past STALE_TMP_AGE_S."""
