@@ -870,9 +870,19 @@ def report(
     out_file: Annotated[Path, typer.Option("--out", help="The HTML file.")] = Path("report.html"),
     where: WhereOpt = None,
     study: StudyMapOpt = None,
+    figures: Annotated[
+        bool,
+        typer.Option(
+            "--figures/--no-figures",
+            help="Draw the figures; --no-figures writes the tables only (seconds sooner) "
+            "and says so where the figures would be.",
+        ),
+    ] = True,
 ) -> None:
     """One self-contained HTML report: the paper's tables and figures beside ours."""
-    commands.report(data_dir(ctx), out_file, where, out, studies=commands.study_map(study))
+    commands.report(
+        data_dir(ctx), out_file, where, out, studies=commands.study_map(study), figures=figures
+    )
 
 
 @import_app.command("hires")

@@ -285,10 +285,10 @@ def test_plot_and_report(table3_dir, tmp_path):
     r = invoke(table3_dir, "plot", "queues", "--out", str(tmp_path))
     assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1
     html = tmp_path / "report.html"
-    r = invoke(table3_dir, "report", "--out", str(html))
+    r = invoke(table3_dir, "report", "--out", str(html), "--no-figures")
     assert r.exit_code == 0, r.output
     text = html.read_text()
-    assert "Table 3" in text
+    assert "Table 3" in text and "<img" not in text
     # the paper's Table 3 (17 of its 18 cells, pipeline/errata.md: Gipps red light a_max 1.5
     # gives 21 where the paper prints 22), as the report's note states it
     assert "17 of 18 cells equal the paper" in text

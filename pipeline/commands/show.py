@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -82,6 +82,7 @@ def report(
     where: str | None,
     out: Console,
     studies: dict[str, str] | None = None,
+    figures: bool = True,
 ) -> None:
     from pipeline.outputs.report import write_report
 
@@ -89,10 +90,12 @@ def report(
         sandbox.check_expression(where, "--where")
     check_study_map(readable_store(data_dir), studies)
     target = outputs.check_target(out_file, "report")
-    with _figure_bar("all") as step:
+    bar = _figure_bar("all") if figures else nullcontext(None)
+    with bar as step:
         path = write_report(
-            readable_store(data_dir), target, where=where, progress=step, studies=studies
-        )
+            readable_store(data_dir), target, where=where, progress=step, studies=studies,
+            figures=figures,
+        )  # fmt: skip
     out.print(f"wrote {path}")
 
 

@@ -96,6 +96,7 @@ class Report:
     runs: ReportTable
     conventions: ReportTable
     notes_markdown: str
+    figures_drawn: bool = True  # False: built without figures (``acclab report --no-figures``)
 
 
 def _rows(con: duckdb.DuckDBPyConnection, sql: str, params: Sequence[Any] = ()) -> list[dict]:
@@ -503,6 +504,7 @@ def build_report(
         conventions=conventions_table(everything) if not isinstance(everything, str) else
         ReportTable("conventions", "Conventions", [], not_run=everything),
         notes_markdown=read_errata(),
+        figures_drawn=figure_source is not None,
     )  # fmt: skip
 
 
@@ -759,6 +761,13 @@ def _choices() -> list[str]:
     return out
 
 
+NO_FIGURES_HTML = (
+    "<p>Not drawn: this report was written with <code>--no-figures</code>. "
+    "<code>acclab report</code> without it draws them; <code>acclab plot all</code> writes "
+    "them as PNG files.</p>"
+)
+
+
 def render_html(report: Report) -> str:
     toc = "".join(f'<li><a href="#{t.key}">{html.escape(t.title)}</a></li>' for t in report.tables)
     return "\n".join(
@@ -776,6 +785,7 @@ def render_html(report: Report) -> str:
             *[_table_html(t) for t in report.tables],
             "<h2>Figures</h2>",
             *[_figure_html(f) for f in report.figures],
+            *([] if report.figures_drawn else [NO_FIGURES_HTML]),
             "<h2>Conventions</h2>",
             _table_html(report.conventions),
             "<h3>Choices of the figures and of this report</h3>",
@@ -797,14 +807,21 @@ def write_report(
     studies: dict[str, str] | None = None,
     built: Report | None = None,
     progress: Callable[[str], None] | None = None,
+    figures: bool = True,
 ) -> Path:
     """``acclab report --out f.html``: write the self-contained HTML report; return its path.
 
-    ``built`` reuses a :func:`build_report` result instead of building it again.
+    ``built`` reuses a :func:`build_report` result instead of building it again;
+    ``figures=False`` leaves the figures out (the tables only, seconds sooner; the report
+    says so where the figures would be).
     """
     out = Path(out_path)
+    source = report_figures if figures else None
     text = render_html(
-        built or build_report(data_dir, where=where, studies=studies, progress=progress)
+        built
+        or build_report(
+            data_dir, where=where, studies=studies, progress=progress, figure_source=source
+        )
     )
     write_text(out, text, "report")  # pipeline.outputs.files: temp file, fsync, rename
     return out

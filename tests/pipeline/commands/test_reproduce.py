@@ -90,9 +90,12 @@ def test_a_missing_study_suggests_the_variant_in_the_store(store_copy, tmp_path:
                  {"seeds": [1], "shares": [0.5], "duration_s": 120.0}, table3.roles)  # fmt: skip
     r = invoke(data_dir, "plot", "queues", "--out", str(tmp_path / "f"))
     one_line(r, "--study arterial=arterial-1a2b3c4d")
-    r = invoke(data_dir, "report", "--out", str(tmp_path / "r.html"))
+    r = invoke(data_dir, "report", "--no-figures", "--out", str(tmp_path / "r.html"))
     assert r.exit_code == 0, r.output
-    assert "--study arterial=arterial-1a2b3c4d" in (tmp_path / "r.html").read_text()
+    text = (tmp_path / "r.html").read_text()
+    assert "--study arterial=arterial-1a2b3c4d" in text
+    # the tables only, and the report says where its figures are
+    assert "<img" not in text and "written with <code>--no-figures</code>" in text
 
 
 def test_a_garbled_study_record_is_one_line_and_the_rest_works(store_copy):

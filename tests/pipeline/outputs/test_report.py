@@ -128,6 +128,7 @@ def test_report_is_self_contained(study_store, built: report.Report, tmp_path: P
     assert "Runs in the catalog" in text and "code version" in text
     assert "Errata and facts" in text and "rescales each vehicle" in text
     assert "Choices of the figures" in text and "first ten vehicles" in text.lower()
+    assert "<img" in text and "--no-figures" not in text  # drawn: no notice of leaving out
 
 
 def test_empty_catalog_gives_a_report_of_not_run(tmp_path: Path) -> None:
