@@ -65,6 +65,9 @@ def _internal_error(exc: BaseException, debug: bool) -> None:
     typer.echo(f"internal error: {type(exc).__name__}: {one_line(exc)}{hint}", err=True)
 
 
+_INTERRUPTED_SAID: list[bool] = []  # not empty once a command's interruption has been said
+
+
 @contextlib.contextmanager
 def guard(debug: Callable[[], bool] = lambda: False) -> Iterator[None]:
     """The one error guard of every command (the root group runs each command inside it).
@@ -82,12 +85,14 @@ def guard(debug: Callable[[], bool] = lambda: False) -> Iterator[None]:
         yield
     except SweepInterrupted as exc:  # SIGINT/SIGTERM during a sweep: 130 / 143
         typer.echo(str(exc), err=True)
+        _INTERRUPTED_SAID.append(True)
         raise typer.Exit(exc.exit_code) from None
     except (click_errors.ClickException, typer.Exit, typer.Abort, SystemExit):
         raise
     except BaseException as exc:
         if isinstance(exc, KeyboardInterrupt) or sandbox.sigint_seen():
             typer.echo("interrupted (SIGINT)", err=True)
+            _INTERRUPTED_SAID.append(True)
             raise typer.Exit(130) from None
         if isinstance(exc, AcclabError):
             typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
@@ -113,13 +118,16 @@ class Guarded(TyperGroup):
 
     def invoke(self, ctx: typer.Context) -> Any:
         with guard(debug=lambda: bool(getattr(ctx.obj, "debug", False))):
+            _started()  # from here a SIGINT is the guard's to answer
             return super().invoke(ctx)
 
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
         sandbox.watch_sigint()
-        _started()
+        _INTERRUPTED_SAID.clear()
         try:
             code = super().main(*args, standalone_mode=False, **kwargs)
+            if code == 130 and not _INTERRUPTED_SAID:  # typer's silent answer to a late Ctrl-C
+                typer.echo("interrupted (SIGINT)", err=True)
         except click_errors.NoArgsIsHelpError as exc:
             exc.show()
             code = exc.exit_code
@@ -955,9 +963,9 @@ def prune(
 
 
 def _started() -> None:
-    """Python's own SIGINT handling again (KeyboardInterrupt, the guard), once the guard
-    notes SIGINT: until then (loading, typer building the command tree) Ctrl-C is the
-    starting handler's one line and exit 130."""
+    """Python's own SIGINT handling again (KeyboardInterrupt, the guard), once inside the
+    guard: until then (loading, typer building the command tree, parsing the root options)
+    Ctrl-C is the starting handler's one line and exit 130."""
     if _STARTING and signal.getsignal(signal.SIGINT) is _interrupted_while_starting:
         signal.signal(signal.SIGINT, _PREVIOUS_SIGINT)
 

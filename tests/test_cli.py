@@ -970,20 +970,51 @@ def test_ctrl_c_is_one_line_and_exit_130(data_dir, started):
     assert time.monotonic() - sent < 10
 
 
-def test_ctrl_c_while_typer_builds_the_commands_is_one_line_and_130():
-    """After the imports and before the guard notes SIGINT, typer builds the command tree
-    (tens of milliseconds): a SIGINT then is still one line and exit 130, not a traceback."""
-    root = Path(__file__).resolve().parent.parent
-    code = (
-        "import os, signal, sys\n"
+# Ctrl-C at the moments between the imports and the command, made exact: the process sends
+# itself SIGINT from inside typer's work (a patched function), then goes on as it would
+_SIGINT_AT = {
+    # typer builds the command tree (tens of milliseconds)
+    "building the commands": (
         "import typer.main\n"
-        "import cli\n"
         "build = typer.main.get_command\n"
         "def interrupted(app):\n"
         "    os.kill(os.getpid(), signal.SIGINT)\n"
         "    return build(app)\n"
         "typer.main.get_command = interrupted\n"
-        "sys.argv = ['acclab', '--help']\n"
+    ),
+    # click parses the root options (typer itself answers a KeyboardInterrupt there with a
+    # silent exit 130)
+    "parsing the options": (
+        "parse = cli.Guarded.make_context\n"
+        "def interrupted(self, *args, **kwargs):\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    return parse(self, *args, **kwargs)\n"
+        "cli.Guarded.make_context = interrupted\n"
+    ),
+    # the command has returned, typer is finishing
+    "after the command": (
+        "invoke = cli.Guarded.invoke\n"
+        "def interrupted(self, ctx):\n"
+        "    done = invoke(self, ctx)\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    return done\n"
+        "cli.Guarded.invoke = interrupted\n"
+    ),
+}
+
+
+@pytest.mark.parametrize("moment", list(_SIGINT_AT))
+def test_ctrl_c_between_the_imports_and_the_command_is_one_line_and_130(tmp_path, moment):
+    """After the imports and outside the command's guard (typer building the command tree,
+    click parsing the root options, typer finishing after the command): a SIGINT is still
+    one line and exit 130, never a traceback or a silent exit."""
+    root = Path(__file__).resolve().parent.parent
+    (tmp_path / "data" / "store").mkdir(parents=True)  # an empty store: `runs` succeeds
+    code = (
+        "import os, signal, sys\n"
+        "import cli\n"
+        + _SIGINT_AT[moment]
+        + f"sys.argv = ['acclab', '--data-dir', {str(tmp_path / 'data')!r}, 'runs']\n"
         "cli.main()\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
