@@ -18,6 +18,11 @@ long file collected last keeps one worker busy while the other waits: with the l
 first, the last ones to start are short and both cores stay busy to the end. The order of
 the files is otherwise kept, and so is the order of the tests within a file.
 
+Shared fixtures: a few session fixtures (the study store, the 3-minute SUMO runs) are built
+once per test session, not once per worker: ``shared_build`` builds into a directory beside
+the workers' own, under a file lock, and every worker reads what the first one wrote (the
+tests only read them; a test that changes a store copies it first).
+
 The CLI's command tree: typer's CliRunner rebuilds the click command of ``cli.app`` on every
 invoke (about 30 ms of introspection of every command's signature, several hundred times in
 the suite); it is built once per app here. A real ``acclab`` process builds it once anyway.
@@ -25,8 +30,12 @@ the suite); it is built once per app here. A real ``acclab`` process builds it o
 
 from __future__ import annotations
 
+import fcntl
 import os
+import shutil
 import sys
+from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 import typer.testing
@@ -51,3 +60,27 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     slow_files = {item.path for item in items if item.get_closest_marker("slow") is not None}
     # sort is stable: within each group, files and tests keep their order
     items.sort(key=lambda item: item.path not in slow_files)
+
+
+def _shared_build(
+    factory: pytest.TempPathFactory, name: str, build: Callable[[Path], None]
+) -> Path:
+    """``build(directory)`` once per session, whichever worker asks first; returns the
+    directory. A build that fails leaves nothing marked done: the next asker builds again."""
+    base = factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base  # beside gw0, gw1
+    target = root / f"shared-{name}"
+    with open(root / f"shared-{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if not (target / ".built").is_file():
+            shutil.rmtree(target, ignore_errors=True)
+            target.mkdir()
+            build(target)
+            (target / ".built").touch()
+    return target
+
+
+@pytest.fixture(scope="session")
+def shared_build(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
+    """``shared_build(name, build)``: see :func:`_shared_build`."""
+    return lambda name, build: _shared_build(tmp_path_factory, name, build)

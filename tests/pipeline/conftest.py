@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,8 +28,15 @@ def build_study_store(data_dir: Path) -> StudyStore:
 
 
 @pytest.fixture(scope="session")
-def study_store(tmp_path_factory: pytest.TempPathFactory) -> StudyStore:
-    return build_study_store(tmp_path_factory.mktemp("studies"))
+def study_store(shared_build) -> StudyStore:
+    """Built once per session (every worker reads it; tests that change it copy it)."""
+
+    def build(directory: Path) -> None:
+        built = build_study_store(directory / "data")
+        (directory / "studies.json").write_text(json.dumps(built.studies))
+
+    directory = shared_build("study-store", build)
+    return StudyStore(directory / "data", json.loads((directory / "studies.json").read_text()))
 
 
 @pytest.fixture(scope="session")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 
@@ -29,8 +30,10 @@ def short_config(tmp_cache: Path, **kw: object) -> SumoConfig:
 
 
 @pytest.fixture(scope="session")
-def cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.mktemp("sumo-cache")
+def cache_dir(shared_build) -> Path:
+    """One scenario cache for the session (a sweep's workers share theirs the same way), so
+    that a shared run's config is the config every worker builds."""
+    return shared_build("sumo-cache", lambda directory: None)
 
 
 @pytest.fixture(scope="session")
@@ -38,14 +41,40 @@ def cacc_config(cache_dir: Path) -> SumoConfig:
     return short_config(cache_dir, share=0.5, kind="cacc", platoon_links="base")
 
 
-@pytest.fixture(scope="session")
-def cacc_run(cacc_config: SumoConfig) -> SimulationResult:
-    return simulate(cacc_config)
+def _shared_run(
+    shared_build: Callable[..., Path], name: str, config: SumoConfig
+) -> SimulationResult:
+    """``simulate(config)`` once per session: the first worker to ask writes its tables as
+    Arrow IPC files, every worker reads them back (the same tables, schema and all)."""
+
+    def build(directory: Path) -> None:
+        result = simulate(config)
+        for table, rows in result.tables().items():
+            path = str(directory / f"{table}.arrow")
+            with pa.OSFile(path, "wb") as sink, pa.ipc.new_file(sink, rows.schema) as writer:
+                writer.write_table(rows)
+        meta = {"extra": result.extra, "warnings": list(result.warnings)}
+        (directory / "meta.json").write_text(json.dumps(meta))
+
+    directory = shared_build(name, build)
+    tables = {
+        path.stem: pa.ipc.open_file(pa.memory_map(str(path))).read_all()
+        for path in directory.glob("*.arrow")
+    }
+    meta = json.loads((directory / "meta.json").read_text())
+    return SimulationResult(
+        **tables, extra=meta["extra"], warnings=tuple(meta["warnings"])
+    )  # fmt: skip
 
 
 @pytest.fixture(scope="session")
-def acc_run(cache_dir: Path) -> SimulationResult:
-    return simulate(short_config(cache_dir, share=0.5, kind="acc"))
+def cacc_run(cacc_config: SumoConfig, shared_build) -> SimulationResult:
+    return _shared_run(shared_build, "sumo-cacc-run", cacc_config)
+
+
+@pytest.fixture(scope="session")
+def acc_run(cache_dir: Path, shared_build) -> SimulationResult:
+    return _shared_run(shared_build, "sumo-acc-run", short_config(cache_dir, share=0.5, kind="acc"))
 
 
 def _connect(*results: SimulationResult) -> duckdb.DuckDBPyConnection:
