@@ -190,7 +190,7 @@ def test_dask_cluster_sweep_equals_local(tmp_path):
 def test_unreachable_scheduler_is_one_line(tmp_path):
     spec = SweepSpec(base=SMALL, grid={"share": [0.5]})
     with pytest.raises(AcclabError, match="cannot reach Dask scheduler"):
-        run_sweep(tmp_path, spec, scheduler="tcp://127.0.0.1:1", connect_timeout_s=1.0)
+        run_sweep(tmp_path, spec, scheduler="tcp://127.0.0.1:1", connect_timeout_s=0.2)
 
 
 def _sweep_keys_on_cluster(client, prefix: str) -> tuple[list[str], list[str]]:
