@@ -22,8 +22,12 @@ def _interrupted_while_starting(signum: int, frame: object) -> None:
     os._exit(130)
 
 
-# Ctrl-C while the libraries below load (a second or more) is one line and exit 130 too
-_STARTING = threading.current_thread() is threading.main_thread()
+# Ctrl-C while the libraries below load (a second or more) is one line and exit 130 too;
+# a SIGINT ignored by whoever started us (nohup, a shell's background job) stays ignored
+_STARTING = (
+    threading.current_thread() is threading.main_thread()
+    and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN
+)
 _PREVIOUS_SIGINT = signal.signal(signal.SIGINT, _interrupted_while_starting) if _STARTING else None
 
 import contextlib  # noqa: E402

@@ -33,6 +33,7 @@ from __future__ import annotations
 import fcntl
 import os
 import shutil
+import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -41,6 +42,11 @@ import pytest
 import typer.testing
 
 os.environ.setdefault("ACCLAB_FSYNC", "0")  # inherited by every subprocess a test starts
+# A suite started in the background by a shell script inherits SIGINT ignored (POSIX shells
+# ignore it in asynchronous commands), and so would every CLI a test starts, where acclab
+# keeps it ignored: the tests of Ctrl-C need Python's own handling in the processes they start
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 sys.dont_write_bytecode = False
 
 _build_command = typer.testing._get_command

@@ -1023,6 +1023,30 @@ def test_ctrl_c_between_the_imports_and_the_command_is_one_line_and_130(tmp_path
     assert out.stderr.strip() == "interrupted (SIGINT)", out.stderr
 
 
+def test_an_ignored_sigint_stays_ignored(tmp_path):
+    """Started with SIGINT ignored (nohup, a shell's background job), acclab does not take
+    it up: a SIGINT while typer builds the commands changes nothing, the command completes."""
+    import signal
+
+    root = Path(__file__).resolve().parent.parent
+    (tmp_path / "data" / "store").mkdir(parents=True)
+    code = (
+        "import os, signal, sys\n"
+        "import cli\n"
+        + _SIGINT_AT["building the commands"]
+        + f"sys.argv = ['acclab', '--data-dir', {str(tmp_path / 'data')!r}, 'runs']\n"
+        "cli.main()\n"
+    )
+
+    def ignore_sigint() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root,
+                         timeout=60, preexec_fn=ignore_sigint)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "runs (0 in the store)" in out.stdout and "interrupted" not in out.stderr
+
+
 def test_sigint_turned_into_an_sql_error_is_still_130(monkeypatch):
     """Code that wraps DuckDB's interrupt as an AcclabError ("SQL error: ...") on its way up
     does not decide the answer: the SIGINT noted by the guard does."""
