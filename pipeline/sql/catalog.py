@@ -93,9 +93,12 @@ class Catalog:
     """A DuckDB connection over the store (``open_catalog``). It behaves as the connection
     (every attribute is the connection's) and creates each view the first time a query
     reads it: the metric views, and the views over the Parquet event logs, whose batches are
-    checked against what was verified just before they are first read."""
+    checked against what was verified just before they are first read.
 
-    def __init__(self, con: duckdb.DuckDBPyConnection, pending: _Pending) -> None:
+    Over in-memory tables (``connect_tables``: ``pending`` is None) the views are created
+    the same way, as queries read them, and a materialized file stays an ordinary view."""
+
+    def __init__(self, con: duckdb.DuckDBPyConnection, pending: _Pending | None) -> None:
         self.connection = con
         self._pending = pending
         # materialized view -> the values of its tunables when its table was computed
@@ -194,6 +197,7 @@ def _materialize(catalog: Catalog) -> None:
     """Create the views over the event logs, after checking the files of the batches they
     read (a batch that fails is quarantined and leaves every view, runs included)."""
     pending = catalog._pending
+    assert pending is not None  # only a store's catalog has event logs to check
     con = catalog.connection
     good, bad = index.check_batches(pending.data_dir, pending.state.batches_of(pending.chosen))
     if bad:
@@ -235,9 +239,13 @@ def connect_tables(
     steps: pa.Table | None = None,
     events: pa.Table | None = None,
     links: pa.Table | None = None,
-) -> duckdb.DuckDBPyConnection:
+    *,
+    metric_views: bool = False,
+) -> Catalog:
     """A connection over in-memory tables instead of a store (tests, notebooks): the same
-    views and metric views as :func:`open_catalog`. ``runs`` may be what a simulator
+    views and metric views as :func:`open_catalog`, each created when a query first reads it
+    (``metric_views=True``: all of them now; creating the sixty took most of a second, for
+    the one or two a caller reads). ``runs`` may be what a simulator
     returns: missing store columns are filled (``batch_id`` and ``case_id`` = the run id
     less ``-rNNN``, so the replicates of one batch form one case)."""
     con = _new_connection()
@@ -245,8 +253,10 @@ def connect_tables(
     given = {"steps": steps, "events": events, "links": links}
     for name, table in given.items():
         con.register(name, table if table is not None else _EMPTY[name].empty_table())
-    create_metric_views(con)
-    return con
+    catalog = Catalog(con, None)
+    if metric_views:
+        create_metric_views(catalog)
+    return catalog
 
 
 def _new_connection() -> duckdb.DuckDBPyConnection:
@@ -361,7 +371,7 @@ def create_metric_views(con: Any, queries: Queries | None = None) -> None:
     declared inputs give (``queries``: another folder's files, for tests). Usually not
     needed: :func:`ensure_views` creates just the views a query reads, which keeps opening a
     big store cheap."""
-    if isinstance(con, Catalog) and not con._pending.done:
+    if isinstance(con, Catalog) and con._pending is not None and not con._pending.done:
         _materialize(con)
     raw = con.connection if isinstance(con, Catalog) else con
     raw.execute(CONFIG_CONTEXT_MACRO)
@@ -382,7 +392,12 @@ def ensure_views(con: Any, sql: str) -> None:
     wanted = queries.closure(sorted(names & set(queries.views)))
     needs_logs = bool(names & BASE_TABLES) or bool(queries.base_tables(wanted))
     raw = con.connection if isinstance(con, Catalog) else con
-    if isinstance(con, Catalog) and needs_logs and not con._pending.done:
+    if (
+        isinstance(con, Catalog)
+        and con._pending is not None
+        and needs_logs
+        and not con._pending.done
+    ):
         _materialize(con)
     if not wanted:
         return
@@ -392,7 +407,7 @@ def ensure_views(con: Any, sql: str) -> None:
         raw.execute(CONFIG_CONTEXT_MACRO)
         for name in todo:
             _create_view(raw, queries.views[name])
-    if isinstance(con, Catalog):
+    if isinstance(con, Catalog) and con._pending is not None:  # a store's catalog
         for name in wanted:  # in creation order: an input's table before its reader's
             if queries.views[name].materialized:
                 _ensure_materialized(con, queries, name)

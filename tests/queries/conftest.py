@@ -17,7 +17,7 @@ import pyarrow as pa
 import pytest
 
 from eventlog.schema import LINKS_SCHEMA, RUNS_SCHEMA, events_schema, steps_schema
-from pipeline.sql.catalog import create_metric_views
+from pipeline.sql.catalog import connect_tables
 from pipeline.sql.loader import load_queries
 
 RUN_DEFAULTS: dict[str, Any] = {
@@ -125,13 +125,13 @@ def connect(
     steps: Sequence[dict[str, Any]] = (),
     links: Sequence[dict[str, Any]] = (),
 ) -> duckdb.DuckDBPyConnection:
-    con = duckdb.connect()
-    con.register("runs", runs)
-    con.register("events", pa.Table.from_pylist(list(events), schema=events_schema()))
-    con.register("steps", pa.Table.from_pylist(list(steps), schema=steps_schema()))
-    con.register("links", pa.Table.from_pylist(list(links), schema=LINKS_SCHEMA))
-    create_metric_views(con)  # metrics that build on other metrics read them as views
-    return con
+    # each metric view is created when a query first reads it (with the views it reads)
+    return connect_tables(
+        runs,
+        events=pa.Table.from_pylist(list(events), schema=events_schema()),
+        steps=pa.Table.from_pylist(list(steps), schema=steps_schema()),
+        links=pa.Table.from_pylist(list(links), schema=LINKS_SCHEMA),
+    )
 
 
 def query(con: duckdb.DuckDBPyConnection, name: str, **variables: Any) -> list[dict[str, Any]]:
@@ -188,16 +188,14 @@ def micro_con() -> Callable[..., duckdb.DuckDBPyConnection]:
 
     def build(*configs: Any) -> duckdb.DuckDBPyConnection:
         results = [simulate(c) for c in configs]
-        con = duckdb.connect()
         runs = [
             _stored_runs(r.runs, batch_id_for("micro", c), case_id_for("micro", c), None, "t", [])
             for r, c in zip(results, configs, strict=True)
         ]
-        con.register("runs", pa.concat_tables(runs))
-        for name in ("steps", "events"):
-            con.register(name, pa.concat_tables([getattr(r, name) for r in results]))
-        con.register("links", LINKS_SCHEMA.empty_table())
-        create_metric_views(con)
-        return con
+        return connect_tables(
+            pa.concat_tables(runs),
+            steps=pa.concat_tables([r.steps for r in results]),
+            events=pa.concat_tables([r.events for r in results]),
+        )
 
     return build

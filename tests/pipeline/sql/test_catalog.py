@@ -161,3 +161,26 @@ def test_reading_a_materialized_view_by_name_gives_the_files_order(data_dir):
     by_name = [tuple(r.values()) for r in read_table(con, "hires_events").to_pylist()]
     plain = con.connection.execute(metric_sql("hires_events")).fetchall()
     assert len(plain) > 10 and by_name == plain
+
+
+def test_a_connection_over_tables_creates_the_views_a_query_reads():
+    """connect_tables: no metric view until a query reads one; then that view and the views
+    it declares as inputs (transitively), nothing else; ``metric_views=True``: all of them."""
+    from pipeline.sql.catalog import connect_tables
+    from pipeline.sql.loader import load_queries
+
+    def views(con) -> set[str]:
+        listed = "select view_name from duckdb_views() where not internal"
+        return {v for (v,) in con.connection.execute(listed).fetchall()} & set(queries.views)
+
+    queries = load_queries()
+    con = connect_tables()
+    assert views(con) == set()
+    assert con.execute("select count(*) from travel_times").fetchone() == (0,)
+
+    def inputs(name: str) -> set[str]:  # the declared inputs, walked here by hand
+        direct = set(queries.views[name].inputs) & set(queries.views)
+        return {name}.union(*(inputs(n) for n in direct))
+
+    assert views(con) == inputs("travel_times") and len(inputs("travel_times")) > 1
+    assert views(connect_tables(metric_views=True)) == set(queries.views)
