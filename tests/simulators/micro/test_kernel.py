@@ -1,6 +1,8 @@
 """The compiled kernel and the numpy reference engine give the same runs (to round-off)."""
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 import pytest
 
 from simulators.micro import MicroConfig, simulate
@@ -25,10 +27,9 @@ def test_engines_agree(model, experiment):
         fast.events.column("t").to_numpy(zero_copy_only=False),
         atol=1e-9,
     )
-    modes_equal = np.mean(
-        np.asarray(ref.steps.column("cf_mode").to_pylist())
-        == np.asarray(fast.steps.column("cf_mode").to_pylist())
-    )
+    # compared in Arrow (a Python list of 200 000 modes took longer than both runs)
+    modes = [pc.fill_null(r.steps.column("cf_mode").cast(pa.string()), "") for r in (ref, fast)]
+    modes_equal = pc.sum(pc.equal(*modes)).as_py() / len(modes[0])
     assert modes_equal > 0.99  # ties between branches may break differently at round-off
 
 
