@@ -15,8 +15,10 @@ rewrite the asserts of every test file again (seconds per process). The suite wr
 Order:
 pytest-xdist (``--dist loadfile``) hands whole files to the workers in collection order, so a
 long file collected last keeps one worker busy while the other waits: with the long files
-first, the last ones to start are short and both cores stay busy to the end. The order of
-the files is otherwise kept, and so is the order of the tests within a file.
+first, the last ones to start are short and both cores stay busy to the end. Among the long
+files, those that read a shared build (below) take turns with those that do not, so that the
+worker that waits for another's build has a file of its own meanwhile. The order of the files
+is otherwise kept, and so is the order of the tests within a file.
 
 Shared fixtures: a few session fixtures (the study store, the 3-minute SUMO runs) are built
 once per test session, not once per worker: ``shared_build`` builds into a directory beside
@@ -31,6 +33,7 @@ the suite); it is built once per app here. A real ``acclab`` process builds it o
 from __future__ import annotations
 
 import fcntl
+import itertools
 import os
 import shutil
 import signal
@@ -63,9 +66,17 @@ typer.testing._get_command = _command_of
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    slow_files = {item.path for item in items if item.get_closest_marker("slow") is not None}
-    # sort is stable: within each group, files and tests keep their order
-    items.sort(key=lambda item: item.path not in slow_files)
+    files = list(dict.fromkeys(item.path for item in items))
+    slow = {item.path for item in items if item.get_closest_marker("slow") is not None}
+    shared = {item.path for item in items if "shared_build" in getattr(item, "fixturenames", ())}
+    # the slow files first, those that read a shared build taking turns with those that do
+    # not: while one worker builds the study store, the other has a file of its own to run
+    first = [f for f in files if f in slow and f in shared]
+    other = [f for f in files if f in slow and f not in shared]
+    turns = [f for pair in itertools.zip_longest(first, other) for f in pair if f is not None]
+    rank = {f: i for i, f in enumerate(turns)}
+    # sort is stable: the other files, and the tests within each file, keep their order
+    items.sort(key=lambda item: rank.get(item.path, len(rank)))
 
 
 def _shared_build(
@@ -90,3 +101,15 @@ def _shared_build(
 def shared_build(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
     """``shared_build(name, build)``: see :func:`_shared_build`."""
     return lambda name, build: _shared_build(tmp_path_factory, name, build)
+
+
+@pytest.fixture(scope="session")
+def table3_store(shared_build) -> Path:
+    """A data directory holding the table3 study alone (``acclab reproduce throughput``: 18
+    micro runs), built once per session; a test that writes copies it first."""
+    from pipeline import studies
+
+    def build(directory: Path) -> None:
+        studies.reproduce(directory / "data", "table3")
+
+    return shared_build("table3-store", build) / "data"

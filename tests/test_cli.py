@@ -2,6 +2,7 @@
 
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -100,7 +101,9 @@ def test_run_micro_table_output_names_the_batch(data_dir):
         assert re.search(rf"\b{src}\b.*\b{n}\b", again.stdout), (src, n, again.stdout)
 
 
-def test_reproduce_throughput_json(tmp_path):
+def test_reproduce_throughput_json(table3_store, tmp_path):
+    # the session's table3 store answers (the study's own runs are what it reads)
+    shutil.copytree(table3_store, tmp_path, dirs_exist_ok=True)
     r = invoke(tmp_path, "reproduce", "throughput", "--format", "json")
     assert r.exit_code == 0, r.output
     rows = json.loads(r.stdout)
@@ -244,9 +247,9 @@ def test_reproduce_macro_json(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def table3_dir(tmp_path_factory):
+def table3_dir(table3_store, tmp_path_factory):
     d = tmp_path_factory.mktemp("table3")
-    assert invoke(d, "reproduce", "throughput", "-f", "json").exit_code == 0
+    shutil.copytree(table3_store, d, dirs_exist_ok=True)
     return d
 
 
@@ -502,9 +505,9 @@ def _departed_arrived(data_dir) -> list[tuple[str, int, int, int]]:
     return out
 
 
-def test_micro_and_sumo_runs_share_one_store(tmp_path):
+def test_micro_and_sumo_runs_share_one_store(table3_store, tmp_path):
     # veh_id is int32 in micro batches and a string in SUMO ones: the catalog unifies them
-    assert invoke(tmp_path, "reproduce", "throughput", "-f", "json").exit_code == 0
+    shutil.copytree(table3_store, tmp_path, dirs_exist_ok=True)
     assert invoke(tmp_path, "run", "sumo", "--duration", "60", "-f", "json").exit_code == 0
     r = invoke(tmp_path, "sql", "select distinct simulator from runs order by 1", "-f", "csv")
     assert r.stdout == "simulator\nmicro\nsumo\n"
@@ -1119,13 +1122,11 @@ def test_runs_never_lists_a_batch_damaged_after_indexing(tmp_path, damage):
     assert len(lines) == 1 and batch in lines[0] and "quarantined" in lines[0], lines
 
 
-def test_a_read_only_store_answers_what_it_holds(tmp_path):
+def test_a_read_only_store_answers_what_it_holds(table3_store, tmp_path):
     """A fully cached study on a store that cannot be written (chattr +i: as root, mode bits
     never refuse) answers from the store; computing something new says so in one line."""
-    import shutil
-    import subprocess
-
     d = tmp_path / "d"
+    shutil.copytree(table3_store, d)
     first = invoke(d, "reproduce", "throughput", "-f", "json")
     assert first.exit_code == 0, first.output
     invoke(d, "runs")  # the index is written while it can be

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
 from pipeline import studies
+
+if TYPE_CHECKING:
+    from pipeline.outputs.figures import PlotResult
 
 ORDERINGS = 3  # a small penetration study, read in place of the default one
 
@@ -28,10 +33,12 @@ def build_study_store(data_dir: Path) -> StudyStore:
 
 
 @pytest.fixture(scope="session")
-def study_store(shared_build) -> StudyStore:
-    """Built once per session (every worker reads it; tests that change it copy it)."""
+def study_store(shared_build, table3_store: Path) -> StudyStore:
+    """Built once per session (every worker reads it; tests that change it copy it), on a
+    copy of the session's table3 store (its table3 study is then answered from the store)."""
 
     def build(directory: Path) -> None:
+        shutil.copytree(table3_store, directory / "data")
         built = build_study_store(directory / "data")
         (directory / "studies.json").write_text(json.dumps(built.studies))
 
@@ -44,3 +51,34 @@ def study_store_builder():
     """The builder itself, for tests that make a second store (tests cannot import conftest
     under --import-mode=importlib)."""
     return build_study_store
+
+
+@dataclass(frozen=True)
+class StudyFigures:
+    """``figures.plot(data_dir, "all", ...)`` of the study store, with its arguments."""
+
+    data_dir: Path
+    studies: dict[str, str]
+    result: PlotResult
+
+
+@pytest.fixture(scope="session")
+def study_figures(study_store: StudyStore, shared_build) -> StudyFigures:
+    """Every figure of the study store, drawn once per session (matplotlib takes seconds)
+    and read by the figure and report tests."""
+    from pipeline.outputs import figures
+
+    def build(directory: Path) -> None:
+        result = figures.plot(
+            study_store.data_dir, "all", directory / "figures", studies=study_store.studies
+        )
+        drawn = {"paths": [p.name for p in result.paths], "skipped": result.skipped}
+        (directory / "result.json").write_text(json.dumps(drawn))
+
+    directory = shared_build("study-figures", build)
+    drawn = json.loads((directory / "result.json").read_text())
+    result = figures.PlotResult(
+        [directory / "figures" / name for name in drawn["paths"]],
+        [tuple(pair) for pair in drawn["skipped"]],
+    )
+    return StudyFigures(study_store.data_dir, study_store.studies, result)

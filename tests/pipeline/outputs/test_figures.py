@@ -51,9 +51,10 @@ EXPECTED_FILES = {
 
 
 @pytest.mark.slow
-def test_every_figure_with_data_is_written(built, tmp_path: Path):
-    """``plot all`` draws each figure whose study exists and names the command for the rest."""
-    result = figures.plot(built.data_dir, "all", tmp_path, studies=built.studies)
+def test_every_figure_with_data_is_written(study_figures):
+    """``plot all`` draws each figure whose study exists and names the command for the rest
+    (the session's one ``plot all`` of the study store)."""
+    result = study_figures.result
     assert {p.name for p in result.paths} == EXPECTED_FILES
     for p in result.paths:
         assert_png(p)

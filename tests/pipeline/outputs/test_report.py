@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import re
+import shutil
 from pathlib import Path
 
 import duckdb
@@ -14,8 +15,23 @@ from pipeline.sql.catalog import connect_tables
 
 
 @pytest.fixture(scope="module")
-def built(study_store) -> report.Report:
-    return report.build_report(study_store.data_dir, studies=study_store.studies)
+def built(study_store, study_figures) -> report.Report:
+    """The report of the study store; its ``plot all`` is the session's one (the same call,
+    the same PNGs), so :func:`report.report_figures` is what is tested here, not matplotlib."""
+
+    def plot_once(data_dir, name, out_dir, *, where=None, studies=None, progress=None):
+        assert (data_dir, name, where, studies) == (
+            study_figures.data_dir, "all", None, study_figures.studies
+        )  # fmt: skip
+        paths = []
+        for path in study_figures.result.paths:
+            paths.append(Path(out_dir) / path.name)
+            shutil.copyfile(path, paths[-1])
+        return figures.PlotResult(paths, list(study_figures.result.skipped))
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(figures, "plot", plot_once)
+        return report.build_report(study_store.data_dir, studies=study_store.studies)
 
 
 @pytest.fixture(scope="module")
