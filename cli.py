@@ -256,7 +256,8 @@ WhereOpt = Annotated[
 OrderingsOpt = Annotated[int, typer.Option(help="Random orderings per case.")]
 SeedOpt = Annotated[int, typer.Option(help="Seed of the orderings.")]
 WorkersOpt = Annotated[
-    int | None, typer.Option(help="Local worker processes (default: all cores).")
+    int | None,
+    typer.Option(help="Local worker processes (default: $ACCLAB_WORKERS, else all cores)."),
 ]
 SchedulerOpt = Annotated[
     str | None, typer.Option(help="Dask scheduler address, e.g. tcp://HOST:8786.")

@@ -7,6 +7,12 @@ are still written to a temporary directory and renamed into place, so what a kil
 leaves is what it leaves without the setting; ``tests/pipeline/store/test_store.py`` checks
 both settings.
 
+Workers: ``ACCLAB_WORKERS=1`` (unless the environment sets it): a sweep or study runs its
+batches in the test's own process. pytest-xdist already keeps every core busy; a pool of the
+sweep's own only added a fork server that imports the simulators again (about 2 s of CPU a
+sweep) and more processes than cores. The tests of the pool, its signals and kill -9 ask for
+``--workers 2`` (``workers=2``) themselves.
+
 Caching: with PYTHONDONTWRITEBYTECODE set (as on some CI machines), every worker and every
 subprocess a test starts would compile the whole product from source, and pytest would
 rewrite the asserts of every test file again (seconds per process). The suite writes
@@ -45,6 +51,7 @@ import pytest
 import typer.testing
 
 os.environ.setdefault("ACCLAB_FSYNC", "0")  # inherited by every subprocess a test starts
+os.environ.setdefault("ACCLAB_WORKERS", "1")  # sweeps in the calling process (see above)
 # A suite started in the background by a shell script inherits SIGINT ignored (POSIX shells
 # ignore it in asynchronous commands), and so would every CLI a test starts, where acclab
 # keeps it ignored: the tests of Ctrl-C need Python's own handling in the processes they start

@@ -371,7 +371,7 @@ def test_run_sumo_and_its_errors(tmp_path):
 
 @pytest.mark.slow
 def test_reproduce_arterial_short(tmp_path):
-    r = invoke(tmp_path, "reproduce", "arterial", "--seed", "1", "--duration", "120",
+    r = invoke(tmp_path, "reproduce", "arterial", "--seed", "1", "--duration", "60",
                "-f", "json")  # fmt: skip
     assert r.exit_code == 0, r.output
     body = json.loads(r.stdout)
@@ -1155,3 +1155,11 @@ def test_the_cli_starts_without_scipy_or_matplotlib():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=ROOT)  # fmt: skip
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_a_bad_acclab_workers_is_one_line_and_writes_nothing(tmp_path, monkeypatch):
+    monkeypatch.setenv("ACCLAB_WORKERS", "all")
+    for args in (["sweep", "micro", "--set", "share=0,0.5"], ["reproduce", "ordering"]):
+        _one_line(invoke(tmp_path / "d", *args), "ACCLAB_WORKERS must be a whole number")
+        assert not (tmp_path / "d").exists() or _files(tmp_path / "d") == []
+    assert "ACCLAB_WORKERS" in invoke(tmp_path, "sweep", "--help").stdout

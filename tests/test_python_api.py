@@ -31,7 +31,8 @@ def test_the_worked_example_runs_as_a_plain_script(tmp_path: Path) -> None:
     # after the example, its table as JSON (for the assertions below)
     dump = "import json\njson.dump(cacc.to_dicts(), open('cacc.json', 'w'))\n"
     (tmp_path / "run_it.py").write_text(script + "\n" + dump)
-    env = {**os.environ, "PYTHONPATH": str(DOC.parents[1])}
+    # two worker processes, whatever the suite's default (ACCLAB_WORKERS=1) and the cores
+    env = {**os.environ, "PYTHONPATH": str(DOC.parents[1]), "ACCLAB_WORKERS": "2"}
     done = subprocess.run(
         [sys.executable, "run_it.py"], cwd=tmp_path, env=env, capture_output=True, text=True,
         timeout=600,

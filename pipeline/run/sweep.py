@@ -7,10 +7,12 @@ not run again. Killing a sweep (kill -9 included) loses at most the batches in f
 which were being written to temporary directories that the catalog never reads; rerunning
 it runs only what is missing.
 
-Execution: a local process pool over all cores by default; with ``scheduler`` set to a
-Dask address (``tcp://HOST:PORT``) the same tasks run on a ``distributed`` cluster, whose
-workers must see the same data directory (a shared filesystem). A task simulates and
-writes its own batch, so results are byte-identical whichever way they ran.
+Execution: a local process pool over all cores by default (``ACCLAB_WORKERS=N``: N
+processes, as when ``workers=N`` is given; 1 runs the batches in the calling process);
+with ``scheduler`` set to a Dask address (``tcp://HOST:PORT``) the same tasks run on a
+``distributed`` cluster, whose workers must see the same data directory (a shared
+filesystem). A task simulates and writes its own batch, so results are byte-identical
+whichever way they ran.
 
 Signals: while a sweep runs in the main thread, SIGINT and SIGTERM raise
 :class:`SweepInterrupted` (the CLI prints its one line and exits 128 + the signal: 130, 143)
@@ -50,6 +52,8 @@ from pipeline.run.runner import SIMULATORS, batch_id_for, build_config, ensure_b
 from pipeline.store import store
 
 SWEEPS_DIR = store.SWEEPS_DIR
+
+WORKERS_ENV = "ACCLAB_WORKERS"  # the default number of local worker processes
 
 
 class SweepSpec(BaseModel):
@@ -205,6 +209,7 @@ def run_sweep(
 ) -> SweepResult:
     """Run every missing batch of ``spec``; return what the sweep holds when all are done."""
     started = time.perf_counter()
+    n_workers = workers or (None if scheduler else default_workers())  # checked before work
     configs = spec.configs()
     batch_ids = [batch_id_for(spec.simulator, c) for c in configs]
     if len(set(batch_ids)) != len(batch_ids):
@@ -227,7 +232,7 @@ def run_sweep(
         if client is not None:
             results = _run_dask(data_dir, spec, todo, client)
         else:
-            results = _run_local(data_dir, spec, todo, workers)
+            results = _run_local(data_dir, spec, todo, n_workers)
         try:
             with _signals_raise():
                 for batch_id, ids in results:
@@ -252,8 +257,19 @@ def run_sweep(
     )
 
 
+def default_workers() -> int:
+    """The local worker processes of a sweep not told how many: ``ACCLAB_WORKERS`` when it
+    is set (a whole number from 1), else every core."""
+    text = os.environ.get(WORKERS_ENV, "").strip()
+    if not text:
+        return os.cpu_count() or 1
+    if not text.isdigit() or int(text) < 1:
+        raise AcclabError(f"{WORKERS_ENV} must be a whole number from 1, not {text!r}")
+    return int(text)
+
+
 def _run_local(data_dir: Path, spec: SweepSpec, todo: list, workers: int | None):
-    n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    n_workers = max(1, min(workers or default_workers(), len(todo)))
     if n_workers == 1:
         for batch_id, config in todo:
             yield batch_id, _task(str(data_dir), spec.simulator, config, spec.sweep_id)

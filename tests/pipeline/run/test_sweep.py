@@ -187,6 +187,42 @@ def test_dask_cluster_sweep_equals_local(tmp_path):
         assert ra.column("batch_id").to_pylist() == [batch_id] * 3
 
 
+def test_acclab_workers_is_the_default_pool_size(tmp_path, monkeypatch):
+    """Unset: every core; N: N processes (1: none, the batches run in the calling process);
+    anything else is one line, before the sweep writes anything."""
+    import concurrent.futures as cf
+
+    from pipeline.run import sweep
+
+    monkeypatch.delenv("ACCLAB_WORKERS", raising=False)
+    assert sweep.default_workers() == os.cpu_count()
+    monkeypatch.setenv("ACCLAB_WORKERS", " 3 ")
+    assert sweep.default_workers() == 3
+    pools: list[int] = []
+
+    class NoPool:  # records the size asked for and refuses, so nothing runs in a pool
+        def __init__(self, max_workers, **kw):
+            pools.append(max_workers)
+            raise RuntimeError("no pool here")
+
+    monkeypatch.setattr(cf, "ProcessPoolExecutor", NoPool)
+    spec = SweepSpec(base=SMALL, grid={"share": [0.25, 0.75]})
+    monkeypatch.setenv("ACCLAB_WORKERS", "1")
+    assert len(run_sweep(tmp_path / "one", spec).run_ids) == 2 and pools == []
+    monkeypatch.setenv("ACCLAB_WORKERS", "2")
+    with pytest.raises(RuntimeError, match="no pool here"):
+        run_sweep(tmp_path / "two", spec)
+    assert pools == [2]
+    for bad in ("0", "-1", "two", "1.5"):
+        monkeypatch.setenv("ACCLAB_WORKERS", bad)
+        with pytest.raises(
+            AcclabError, match=f"ACCLAB_WORKERS must be a whole number from 1, not '{bad}'"
+        ):
+            run_sweep(tmp_path / "bad", spec)
+        assert not (tmp_path / "bad").exists()  # nothing written
+    assert run_sweep(tmp_path / "bad", spec, workers=1).ran == 2  # an explicit count wins
+
+
 def test_unreachable_scheduler_is_one_line(tmp_path):
     spec = SweepSpec(base=SMALL, grid={"share": [0.5]})
     with pytest.raises(AcclabError, match="cannot reach Dask scheduler"):
