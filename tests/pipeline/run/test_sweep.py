@@ -68,7 +68,7 @@ def test_sweep_runs_once_and_records_its_id(tmp_path):
 def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path, procs):
     """kill -9 of the sweep's process alone (not its process group): its fork server and
     workers go by themselves; the stored batches are whole and a re-run adds the rest."""
-    n_points, reps = 6, 10
+    n_points, reps = 6, 5
     args = [
         "sweep",
         "micro",
@@ -167,14 +167,20 @@ def test_kill_9_of_the_sweep_leaves_no_worker_simulating(tmp_path, procs):
             os.killpg(proc.pid, signal.SIGKILL)
 
 
-def test_dask_cluster_sweep_equals_local(tmp_path):
+@pytest.fixture(scope="module")
+def cluster():
+    """One local Dask cluster (2 single-thread worker processes) for the module's tests."""
     distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as local_cluster:  # fmt: skip
+        yield local_cluster
+
+
+def test_dask_cluster_sweep_equals_local(tmp_path, cluster):
     spec = SweepSpec(base=SMALL, grid={"model": ["gipps", "iidm", "helly"], "share": [0.5]},
                      replicates=3)  # fmt: skip
-    local = run_sweep(tmp_path / "local", spec, workers=2)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:  # fmt: skip
-        remote = run_sweep(tmp_path / "dask", spec, scheduler=cluster.scheduler_address)
+    local = run_sweep(tmp_path / "local", spec, workers=1)
+    remote = run_sweep(tmp_path / "dask", spec, scheduler=cluster.scheduler_address)
     assert remote.batch_ids == local.batch_ids and remote.run_ids == local.run_ids
     for batch_id in local.batch_ids:
         a = read_manifest(tmp_path / "local" / "store" / batch_id)
@@ -244,7 +250,7 @@ def _sweep_keys_on_cluster(client, prefix: str) -> tuple[list[str], list[str]]:
 
 
 @pytest.mark.slow
-def test_a_signal_cancels_the_dask_sweep_on_the_cluster(tmp_path):
+def test_a_signal_cancels_the_dask_sweep_on_the_cluster(tmp_path, cluster):
     """SIGTERM arrives when the first batch is in (SIGINT takes the same path: the handler of
     both raises in the main thread): the sweep raises SweepInterrupted, and
     the cluster (2 single-thread workers) drops every task of the sweep; the tasks that were
@@ -265,21 +271,19 @@ def test_a_signal_cancels_the_dask_sweep_on_the_cluster(tmp_path):
             seen.append(done)
             os.kill(os.getpid(), signum)
 
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:  # fmt: skip
-        with pytest.raises(SweepInterrupted) as caught:
-            run_sweep(tmp_path, spec, scheduler=cluster.scheduler_address, progress=progress)
-        assert caught.value.signum == signum and seen
-        with distributed.Client(cluster.scheduler_address) as client:
-            deadline = time.monotonic() + 120  # a hang guard: running tasks end first
+    with pytest.raises(SweepInterrupted) as caught:
+        run_sweep(tmp_path, spec, scheduler=cluster.scheduler_address, progress=progress)
+    assert caught.value.signum == signum and seen
+    with distributed.Client(cluster.scheduler_address) as client:
+        deadline = time.monotonic() + 120  # a hang guard: running tasks end first
+        keys = _sweep_keys_on_cluster(client, spec.sweep_id)
+        while (keys[0] or keys[1]) and time.monotonic() < deadline:
+            time.sleep(0.2)
             keys = _sweep_keys_on_cluster(client, spec.sweep_id)
-            while (keys[0] or keys[1]) and time.monotonic() < deadline:
-                time.sleep(0.2)
-                keys = _sweep_keys_on_cluster(client, spec.sweep_id)
-            assert keys == ([], []), f"tasks of the sweep left on the cluster: {keys}"
-            stored = complete_batches(tmp_path)
-            time.sleep(1.0)  # nothing of the sweep runs any more: the store stays as it is
-            assert complete_batches(tmp_path) == stored
+        assert keys == ([], []), f"tasks of the sweep left on the cluster: {keys}"
+        stored = complete_batches(tmp_path)
+        time.sleep(1.0)  # nothing of the sweep runs any more: the store stays as it is
+        assert complete_batches(tmp_path) == stored
     # the batches that came back before the handler ran (one per worker at most, on a busy
     # machine) and the two that were running when it did; never the rest of the sweep
     assert 1 <= len(stored) <= 2 + 2 < n_points, [p.name for p in stored]

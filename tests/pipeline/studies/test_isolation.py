@@ -3,6 +3,7 @@ numbers of a clean store behind every reproduce table, every figure and every re
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from pipeline.run.sweep import SweepSpec, run_sweep
 from pipeline.sql.catalog import open_catalog
 from pipeline.sql.loader import run_sql
 from pipeline.store import studies
+from pipeline.store.store import STUDIES_DIR, store_root
 
 
 def pollute(data_dir: Path) -> None:
@@ -54,8 +56,13 @@ def pollute(data_dir: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def polluted(tmp_path_factory: pytest.TempPathFactory, study_store_builder):
-    data_dir = tmp_path_factory.mktemp("polluted")
+def polluted(tmp_path_factory: pytest.TempPathFactory, study_store, study_store_builder):
+    """The clean store's batches, the pollution beside them, then every study reproduced on
+    that store: the same batches as reproducing the studies after the pollution (batches are
+    named by their config), without simulating them a second time."""
+    data_dir = tmp_path_factory.mktemp("polluted") / "data"
+    shutil.copytree(study_store.data_dir, data_dir)
+    shutil.rmtree(store_root(data_dir) / STUDIES_DIR)  # the records: reproduced below
     pollute(data_dir)
     return study_store_builder(data_dir)
 
