@@ -13,6 +13,13 @@ sweep's own only added a fork server that imports the simulators again (about 2 
 sweep) and more processes than cores. The tests of the pool, its signals and kill -9 ask for
 ``--workers 2`` (``workers=2``) themselves.
 
+Compiled kernels: the micro and macro kernels are numba functions cached beside their
+source (``__pycache__/*.nbi``, ``*.nbc``). In a fresh clone (every CI run) there is no
+cache yet, and every process that simulated before one was written compiled them again:
+both workers and the sweep workers they start, about 30 s of the suite. Before the workers
+start, the controller compiles them once in a subprocess (about 6 s) when their cache is
+missing or older than their source; numba itself still decides whether a cache is valid.
+
 Caching: with PYTHONDONTWRITEBYTECODE set (as on some CI machines), every worker and every
 subprocess a test starts would compile the whole product from source, and pytest would
 rewrite the asserts of every test file again (seconds per process). The suite writes
@@ -43,6 +50,7 @@ import itertools
 import os
 import shutil
 import signal
+import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -58,6 +66,37 @@ os.environ.setdefault("ACCLAB_WORKERS", "1")  # sweeps in the calling process (s
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 sys.dont_write_bytecode = False
+
+ROOT = Path(__file__).resolve().parents[1]
+_KERNELS = (
+    ROOT / "simulators" / "micro" / "kernel.py",
+    ROOT / "simulators" / "macro" / "kernel.py",
+)
+_COMPILE_KERNELS = """
+from simulators.macro import MacroConfig, simulate as simulate_macro
+from simulators.micro import MicroConfig, simulate as simulate_micro
+for model in ("gipps", "iidm", "helly"):
+    for experiment in ("free_road", "red_light"):
+        simulate_micro(MicroConfig(model=model, experiment=experiment, n_vehicles=5,
+                                   duration_s=2.0))
+        simulate_macro(MacroConfig(model=model, experiment=experiment, duration_s=2.0))
+"""
+
+
+def _kernel_cache_is_current() -> bool:
+    for source in _KERNELS:
+        index = list((source.parent / "__pycache__").glob(f"{source.stem}.*.nbi"))
+        if not index or min(p.stat().st_mtime for p in index) < source.stat().st_mtime:
+            return False
+    return True
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if os.environ.get("PYTEST_XDIST_WORKER") is None and not _kernel_cache_is_current():
+        # a failure here is the tests' to report: they compile the kernels themselves
+        subprocess.run([sys.executable, "-c", _COMPILE_KERNELS], cwd=ROOT, check=False,
+                       capture_output=True, timeout=600)  # fmt: skip
+
 
 _build_command = typer.testing._get_command
 _commands: dict[object, object] = {}
