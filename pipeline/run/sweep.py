@@ -209,7 +209,7 @@ def run_sweep(
 ) -> SweepResult:
     """Run every missing batch of ``spec``; return what the sweep holds when all are done."""
     started = time.perf_counter()
-    n_workers = workers or (None if scheduler else default_workers())  # checked before work
+    n_workers = workers or (1 if scheduler else default_workers())  # checked before work
     configs = spec.configs()
     batch_ids = [batch_id_for(spec.simulator, c) for c in configs]
     if len(set(batch_ids)) != len(batch_ids):
@@ -268,8 +268,8 @@ def default_workers() -> int:
     return int(text)
 
 
-def _run_local(data_dir: Path, spec: SweepSpec, todo: list, workers: int | None):
-    n_workers = max(1, min(workers or default_workers(), len(todo)))
+def _run_local(data_dir: Path, spec: SweepSpec, todo: list, workers: int):
+    n_workers = max(1, min(workers, len(todo)))
     if n_workers == 1:
         for batch_id, config in todo:
             yield batch_id, _task(str(data_dir), spec.simulator, config, spec.sweep_id)

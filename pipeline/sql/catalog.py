@@ -107,6 +107,11 @@ class Catalog:
     def __getattr__(self, name: str) -> Any:
         return getattr(self.connection, name)
 
+    @property
+    def logs_pending(self) -> bool:
+        """A store's catalog whose event-log views are not created yet."""
+        return self._pending is not None and not self._pending.done
+
     def execute(self, query: str, parameters: Any = None) -> duckdb.DuckDBPyConnection:
         ensure_views(self, query)
         if parameters is None:
@@ -371,7 +376,7 @@ def create_metric_views(con: Any, queries: Queries | None = None) -> None:
     declared inputs give (``queries``: another folder's files, for tests). Usually not
     needed: :func:`ensure_views` creates just the views a query reads, which keeps opening a
     big store cheap."""
-    if isinstance(con, Catalog) and con._pending is not None and not con._pending.done:
+    if isinstance(con, Catalog) and con.logs_pending:
         _materialize(con)
     raw = con.connection if isinstance(con, Catalog) else con
     raw.execute(CONFIG_CONTEXT_MACRO)
@@ -392,12 +397,7 @@ def ensure_views(con: Any, sql: str) -> None:
     wanted = queries.closure(sorted(names & set(queries.views)))
     needs_logs = bool(names & BASE_TABLES) or bool(queries.base_tables(wanted))
     raw = con.connection if isinstance(con, Catalog) else con
-    if (
-        isinstance(con, Catalog)
-        and con._pending is not None
-        and needs_logs
-        and not con._pending.done
-    ):
+    if isinstance(con, Catalog) and needs_logs and con.logs_pending:
         _materialize(con)
     if not wanted:
         return
