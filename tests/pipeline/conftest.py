@@ -53,19 +53,10 @@ def study_store_builder():
     return build_study_store
 
 
-@dataclass(frozen=True)
-class StudyFigures:
-    """``figures.plot(data_dir, "all", ...)`` of the study store, with its arguments."""
-
-    data_dir: Path
-    studies: dict[str, str]
-    result: PlotResult
-
-
 @pytest.fixture(scope="session")
-def study_figures(study_store: StudyStore, shared_build) -> StudyFigures:
-    """Every figure of the study store, drawn once per session (matplotlib takes seconds)
-    and read by the figure and report tests."""
+def study_figures(study_store: StudyStore, shared_build) -> PlotResult:
+    """``figures.plot(study_store.data_dir, "all", ..., studies=study_store.studies)``, drawn
+    once per session (matplotlib takes seconds) and read by the figure and report tests."""
     from pipeline.outputs import figures
 
     def build(directory: Path) -> None:
@@ -77,8 +68,7 @@ def study_figures(study_store: StudyStore, shared_build) -> StudyFigures:
 
     directory = shared_build("study-figures", build)
     drawn = json.loads((directory / "result.json").read_text())
-    result = figures.PlotResult(
+    return figures.PlotResult(
         [directory / "figures" / name for name in drawn["paths"]],
         [tuple(pair) for pair in drawn["skipped"]],
     )
-    return StudyFigures(study_store.data_dir, study_store.studies, result)

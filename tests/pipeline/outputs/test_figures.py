@@ -54,7 +54,7 @@ EXPECTED_FILES = {
 def test_every_figure_with_data_is_written(study_figures):
     """``plot all`` draws each figure whose study exists and names the command for the rest
     (the session's one ``plot all`` of the study store)."""
-    result = study_figures.result
+    result = study_figures
     assert {p.name for p in result.paths} == EXPECTED_FILES
     for p in result.paths:
         assert_png(p)

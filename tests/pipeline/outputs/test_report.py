@@ -21,13 +21,13 @@ def built(study_store, study_figures) -> report.Report:
 
     def plot_once(data_dir, name, out_dir, *, where=None, studies=None, progress=None):
         assert (data_dir, name, where, studies) == (
-            study_figures.data_dir, "all", None, study_figures.studies
+            study_store.data_dir, "all", None, study_store.studies
         )  # fmt: skip
         paths = []
-        for path in study_figures.result.paths:
+        for path in study_figures.paths:
             paths.append(Path(out_dir) / path.name)
             shutil.copyfile(path, paths[-1])
-        return figures.PlotResult(paths, list(study_figures.result.skipped))
+        return figures.PlotResult(paths, list(study_figures.skipped))
 
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(figures, "plot", plot_once)
